@@ -83,3 +83,42 @@ def write_bytes_atomic(path: Path, data: bytes, force: bool = False) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+class StagedDirectory:
+    """Builds an output folder's files in a temporary folder, then moves them all into place.
+
+    Use as a context manager: write files under :attr:`path`; on a clean exit every file is
+    checked against the destination first (a file biped_pin did not write is only replaced with
+    ``force``) and then moved in with :func:`os.replace`. On an exception nothing reaches the
+    destination and the temporary folder is removed.
+    """
+
+    def __init__(self, destination: Path, force: bool = False) -> None:
+        self.destination = Path(destination)
+        self.force = force
+        if self.destination.exists() and not self.destination.is_dir():
+            raise OutputExistsError(f"{self.destination} exists and is not a directory")
+        self.destination.parent.mkdir(parents=True, exist_ok=True)
+        self.path = Path(tempfile.mkdtemp(prefix=f".{self.destination.name}.", dir=self.destination.parent))
+
+    def __enter__(self) -> StagedDirectory:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        try:
+            if exc_type is None:
+                self._commit()
+        finally:
+            import shutil
+
+            shutil.rmtree(self.path, ignore_errors=True)
+
+    def _commit(self) -> None:
+        files = sorted(p for p in self.path.rglob("*") if p.is_file())
+        targets = [self.destination / p.relative_to(self.path) for p in files]
+        for target in targets:
+            check_writable(target, self.force)
+        for source, target in zip(files, targets):
+            target.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(source, target)
