@@ -37,6 +37,27 @@ from .design import BipedDesign, LegGeometry, paper_design
 from .errors import DesignError, ModelFileError, ProjectionError
 from .urdf import SIDECAR_FORMAT, Kind, joint_coordinates, model_closures, model_urdf
 
+__all__ = [
+    "RobotModel",
+    "Closure",
+    "Foot",
+    "ReferenceConfiguration",
+    "build_robot_model",
+    "load_robot_model",
+    "assemble_configuration",
+    "assemble_leg_configuration",
+    "configuration_jacobian",
+    "configuration_from_joint_values",
+    "joint_values",
+    "stance_contact_model",
+    "constraint_residual",
+    "constraint_jacobian",
+    "project_configuration",
+    "closure_residuals",
+    "frame_positions_world",
+    "frame_id",
+]
+
 FloatArray = NDArray[np.float64]
 
 #: Largest loop-closure residual accepted for a sidecar's reference configuration [m].
@@ -588,6 +609,9 @@ def project_configuration(
     q = np.array(q0, dtype=float)
     if q.shape != (model.nq,):
         raise ValueError(f"q0 must have shape ({model.nq},), got {q.shape}")
+    if not np.all(np.isfinite(q)):
+        raise ValueError("q0 must be finite")
+    q = pin.normalize(model, q)  # (cos, sin) pairs of continuous joints back on the unit circle
 
     def worst(e: FloatArray) -> float:
         return float(np.max(np.linalg.norm(e.reshape(-1, 3), axis=1))) if e.size else 0.0
@@ -595,7 +619,7 @@ def project_configuration(
     pin.computeJointJacobians(model, data, q)
     e = _residual(data, models)
     iterations = 0
-    while worst(e) > tol:
+    while not worst(e) <= tol:  # also stops on NaN
         if iterations >= max_iter:
             names = ", ".join(cm.name or "?" for cm in models)
             raise ProjectionError(
@@ -610,7 +634,7 @@ def project_configuration(
             q_new = pin.integrate(model, q, step * dq)
             pin.computeJointJacobians(model, data, q_new)
             e_new = _residual(data, models)
-            if np.linalg.norm(e_new) < current or step < 1e-6:
+            if np.linalg.norm(e_new) < current or step < 1e-6 or not np.all(np.isfinite(e_new)):
                 break
             step *= 0.5
         q, e = q_new, e_new

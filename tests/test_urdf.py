@@ -178,3 +178,14 @@ def test_write_model_files_refuses_foreign_files(tmp_path):
     edited.write_text(edited.read_text().replace('"crank"', '"motor"', 1))
     with pytest.raises(OutputExistsError, match="closures.json"):
         urdf.write_model_files(paper_design(), out)
+
+
+def test_export_script_smoke(tmp_path, texts):
+    import subprocess
+    import sys
+
+    script = REPO / "scripts" / "export_example_urdf.py"
+    done = subprocess.run([sys.executable, str(script), "--out", str(tmp_path)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    for fname, text in texts.values():
+        assert (tmp_path / fname).read_text(encoding="utf-8") == text
