@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import math
 import sys
 import time
 from pathlib import Path
@@ -50,14 +49,19 @@ def _synthesis_outputs(args: argparse.Namespace, out_dir: Path) -> dict[str, Pat
     from .design import BipedDesign, paper_masses
     from .design_io import save_design
     from .output import write_text_atomic
-    from .synthesis import synthesize
+    from .synthesis import SynthesisSettings, synthesize
     from .target_gait import load_target_csv, winter_target
 
     target = winter_target() if args.target is None else load_target_csv(args.target)
-    log.info("synthesising a leg for target %s", target.source)
+    log.info("synthesising a leg for target %s (window: %s)", target.source, args.window)
     start = time.perf_counter()
-    result = synthesize(target, seed=args.seed)
-    log.info("synthesis done in %.1f s", time.perf_counter() - start)
+    make = SynthesisSettings.fast if args.fast else SynthesisSettings
+    result = synthesize(target, make(seed=args.seed, window=args.window))
+    log.info(
+        "synthesis done in %.1f s: femur RMS %.2f deg (max %.2f), tibia RMS %.2f deg (max %.2f)",
+        time.perf_counter() - start, result.femur_rms_deg, result.femur_max_deg, result.tibia_rms_deg,
+        result.tibia_max_deg,
+    )
     design = BipedDesign(geometry=result.geometry, masses=paper_masses(), name="synthesized")
     paths = {
         "design": save_design(design, out_dir / "design.toml", force=args.force),
@@ -102,6 +106,23 @@ def _composition_summary(design, step_length: float) -> dict:
     }
 
 
+def _paper_linkage_fit(design, target_path: str | None) -> dict:
+    """How well the design's own linkage follows the target with its best crank phase and pitch."""
+    from .synthesis import fit_offsets
+    from .target_gait import load_target_csv, winter_target
+
+    target = winter_target() if target_path is None else load_target_csv(target_path)
+    fit = fit_offsets(design.geometry, target)
+    return {
+        "femur_rms_deg": fit.femur_rms_deg,
+        "femur_max_deg": fit.femur_max_deg,
+        "tibia_rms_deg": fit.tibia_rms_deg,
+        "tibia_max_deg": fit.tibia_max_deg,
+        "crank_phase_rad": fit.phi0,
+        "body_pitch_rad": fit.body_pitch0,
+    }
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .design_io import save_design
     from .output import StagedDirectory, write_text_atomic
@@ -116,9 +137,12 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         log.info("[2/3] URDF + loop closures")
         write_model_files(design, stage.path / "urdf")
         log.info("[3/3] kinematic synthesis against the target gait")
-        synth = _synthesis_outputs(argparse.Namespace(target=args.target, seed=args.seed, force=True),
-                                   stage.path / "synthesis")
+        synth = _synthesis_outputs(
+            argparse.Namespace(target=args.target, seed=args.seed, force=True, fast=False, window="stride"),
+            stage.path / "synthesis",
+        )
         summary["synthesis"] = json.loads(synth["summary"].read_text())
+        summary["paper_linkage_vs_target"] = _paper_linkage_fit(design, args.target)
         write_text_atomic(stage.path / "results.json", _json_dump(summary))
     print(out / "results.json")
     return 0
@@ -154,6 +178,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--target", help="target gait CSV (default: Winter 2009 human stride)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--seed", type=int, default=0, help="random seed of the global search")
+    p.add_argument("--window", choices=("stride", "stance"), default="stride",
+                   help="fit the whole stride (stance + swing, default) or the stance step only (paper eq. 15)")
+    p.add_argument("--fast", action="store_true", help="cheaper global search (a preview)")
     p.add_argument("--force", action="store_true", help="replace files biped_pin did not write")
 
     p = add("reproduce", _cmd_reproduce, "run the pipeline on a design (default: the paper's biped)",
