@@ -91,7 +91,7 @@ class Walker:
     reference_q: FloatArray
     actuated_joint: str
     design: BipedDesign | None = None
-    _rows: dict = field(default_factory=dict, repr=False, compare=False)
+    _rows: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
     def legs(self) -> tuple[str, ...]:
