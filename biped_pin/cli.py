@@ -13,8 +13,8 @@ import logging
 import math
 import sys
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Sequence
 
 from . import __version__
 from .errors import BipedPinError
@@ -60,7 +60,10 @@ def _synthesis_outputs(args: argparse.Namespace, out_dir: Path) -> dict[str, Pat
     result = synthesize(target, make(seed=args.seed, window=args.window))
     log.info(
         "synthesis done in %.1f s: femur RMS %.2f deg (max %.2f), tibia RMS %.2f deg (max %.2f)",
-        time.perf_counter() - start, result.femur_rms_deg, result.femur_max_deg, result.tibia_rms_deg,
+        time.perf_counter() - start,
+        result.femur_rms_deg,
+        result.femur_max_deg,
+        result.tibia_rms_deg,
         result.tibia_max_deg,
     )
     design = BipedDesign(geometry=result.geometry, masses=paper_masses(), name="synthesized")
@@ -204,7 +207,8 @@ def _cmd_dynamics(args: argparse.Namespace) -> int:
         sys.stdout.write(_json_dump(out))
     else:
         d = dyn.mass_matrix
-        print(f"stance {dyn.stance}, q = ({args.q_i:.6g}, {args.q_m:.6g}) rad, qd = ({args.qd_i:.6g}, {args.qd_m:.6g}) rad/s")
+        print(f"stance {dyn.stance}, q = ({args.q_i:.6g}, {args.q_m:.6g}) rad, ", end="")
+        print(f"qd = ({args.qd_i:.6g}, {args.qd_m:.6g}) rad/s")
         print(f"D    = [[{d[0, 0]:.6g}, {d[0, 1]:.6g}], [{d[1, 0]:.6g}, {d[1, 1]:.6g}]]  [kg m^2]")
         print(f"C qd = [{dyn.coriolis[0]:.6g}, {dyn.coriolis[1]:.6g}]  [N m]")
         print(f"G    = [{dyn.gravity[0]:.6g}, {dyn.gravity[1]:.6g}]  [N m]")
@@ -248,10 +252,16 @@ def _cmd_impact(args: argparse.Namespace) -> int:
     if args.json:
         sys.stdout.write(_json_dump(out))
     else:
-        print(f"impact at step length {support.step_length:.4g} m, q- = ({q[0]:.6g}, {q[1]:.6g}) rad, "
-              f"qd- = ({qd_i:.6g}, {qd_m:.6g}) rad/s, stance {r.stance_before} -> {r.stance_after}")
-        print(f"q+ = ({r.q_after[0]:.6g}, {r.q_after[1]:.6g}) rad, qd+ = ({r.qd_after[0]:.6g}, {r.qd_after[1]:.6g}) rad/s")
-        print(f"impulse: f_h = {r.impulse[0]:.6g} N s, f_v = {r.impulse[1]:.6g} N s (|f_h/f_v| = {r.friction_ratio:.3g})")
+        print(
+            f"impact at step length {support.step_length:.4g} m, q- = ({q[0]:.6g}, {q[1]:.6g}) rad, "
+            f"qd- = ({qd_i:.6g}, {qd_m:.6g}) rad/s, stance {r.stance_before} -> {r.stance_after}"
+        )
+        print(
+            f"q+ = ({r.q_after[0]:.6g}, {r.q_after[1]:.6g}) rad, qd+ = ({r.qd_after[0]:.6g}, {r.qd_after[1]:.6g}) rad/s"
+        )
+        print(
+            f"impulse: f_h = {r.impulse[0]:.6g} N s, f_v = {r.impulse[1]:.6g} N s (|f_h/f_v| = {r.friction_ratio:.3g})"
+        )
         print(f"kinetic energy {r.kinetic_energy_before:.6g} J -> {r.kinetic_energy_after:.6g} J")
         print("flags: " + ", ".join(f"{k} = {v}" for k, v in r.flags().items()))
     return 0
@@ -271,29 +281,49 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def add(name: str, func: Callable[[argparse.Namespace], int], help_: str, example: str) -> argparse.ArgumentParser:
-        p = sub.add_parser(name, help=help_, description=f"{help_}\n\nExample:\n  {example}",
-                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        p = sub.add_parser(
+            name,
+            help=help_,
+            description=f"{help_}\n\nExample:\n  {example}",
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
         p.set_defaults(func=func)
         return p
 
-    p = add("export", _cmd_export, "write the biped and leg URDFs and the loop-closure sidecar",
-            "biped-pin export --out model/ --design my_biped.toml")
+    p = add(
+        "export",
+        _cmd_export,
+        "write the biped and leg URDFs and the loop-closure sidecar",
+        "biped-pin export --out model/ --design my_biped.toml",
+    )
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--design", help="design TOML (default: the paper's example)")
     p.add_argument("--force", action="store_true", help="replace files biped_pin did not write")
 
-    p = add("synth", _cmd_synth, "fit a leg linkage to a target gait (four-bar femur, then the tibia loop)",
-            "biped-pin synth --target my_gait.csv --out synth/")
+    p = add(
+        "synth",
+        _cmd_synth,
+        "fit a leg linkage to a target gait (four-bar femur, then the tibia loop)",
+        "biped-pin synth --target my_gait.csv --out synth/",
+    )
     p.add_argument("--target", help="target gait CSV (default: Winter 2009 human stride)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--seed", type=int, default=0, help="random seed of the global search")
-    p.add_argument("--window", choices=("stride", "stance"), default="stride",
-                   help="fit the whole stride (stance + swing, default) or the stance step only (paper eq. 15)")
+    p.add_argument(
+        "--window",
+        choices=("stride", "stance"),
+        default="stride",
+        help="fit the whole stride (stance + swing, default) or the stance step only (paper eq. 15)",
+    )
     p.add_argument("--fast", action="store_true", help="cheaper global search (a preview)")
     p.add_argument("--force", action="store_true", help="replace files biped_pin did not write")
 
-    p = add("dynamics", _cmd_dynamics, "evaluate D, C qd, G, B and the stance GRF of eq. (1) at a state",
-            "biped-pin dynamics --q-i 2.0 --q-m -1.6 --qd-i -6.28 --qd-m -1.5 --json")
+    p = add(
+        "dynamics",
+        _cmd_dynamics,
+        "evaluate D, C qd, G, B and the stance GRF of eq. (1) at a state",
+        "biped-pin dynamics --q-i 2.0 --q-m -1.6 --qd-i -6.28 --qd-m -1.5 --json",
+    )
     p.add_argument("--design", help="design TOML (default: the paper's example)")
     p.add_argument("--q-i", type=_finite, required=True, help="stance crank angle, body-relative [rad]")
     p.add_argument("--q-m", type=_finite, required=True, help="stance femur absolute angle [rad]")
@@ -302,20 +332,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--stance", choices=("right", "left"), default="right", help="stance leg")
     p.add_argument("--json", action="store_true", help="print JSON")
 
-    p = add("impact", _cmd_impact, "evaluate the touchdown impact at the level double support of a step",
-            "biped-pin impact --qd-i -6.28 --qd-m -1.5 --json")
+    p = add(
+        "impact",
+        _cmd_impact,
+        "evaluate the touchdown impact at the level double support of a step",
+        "biped-pin impact --qd-i -6.28 --qd-m -1.5 --json",
+    )
     p.add_argument("--design", help="design TOML (default: the paper's example)")
     p.add_argument("--step-length", type=_positive, default=PAPER_STEP_LENGTH, help="step length [m]")
-    p.add_argument("--step-time", type=_positive, default=0.5,
-                   help="step time [s] setting the default pre-impact velocity (straight-line gait)")
+    p.add_argument(
+        "--step-time",
+        type=_positive,
+        default=0.5,
+        help="step time [s] setting the default pre-impact velocity (straight-line gait)",
+    )
     p.add_argument("--qd-i", type=_finite, help="pre-impact crank velocity [rad/s] (default -pi / step time)")
-    p.add_argument("--qd-m", type=_finite, help="pre-impact femur velocity [rad/s] (default (theta- - theta+) / step time)")
+    p.add_argument(
+        "--qd-m", type=_finite, help="pre-impact femur velocity [rad/s] (default (theta- - theta+) / step time)"
+    )
     p.add_argument("--mu", type=_finite, default=0.65, help="friction coefficient of the validity check")
     p.add_argument("--method", choices=("pinocchio", "reduced"), default="pinocchio", help="impact route")
     p.add_argument("--json", action="store_true", help="print JSON")
 
-    p = add("reproduce", _cmd_reproduce, "run the pipeline on a design (default: the paper's biped)",
-            "biped-pin reproduce --out results/")
+    p = add(
+        "reproduce",
+        _cmd_reproduce,
+        "run the pipeline on a design (default: the paper's biped)",
+        "biped-pin reproduce --out results/",
+    )
     p.add_argument("--out", required=True, help="output folder (written completely or not at all)")
     p.add_argument("--design", help="design TOML (default: the paper's example)")
     p.add_argument("--target", help="target gait CSV for the synthesis check (default: Winter 2009)")

@@ -39,6 +39,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from ._common import xml_number
 from .conventions import JOINT_AXIS
 from .errors import DesignError
 from .output import stamp
@@ -128,17 +129,8 @@ class CompassGait:
 # --------------------------------------------------------------------------- URDF text
 
 
-def _num(x: float) -> str:
-    """Shortest round-trip decimal of ``x`` (parsed values are bit-exact), no ``-0``."""
-    x = float(x)
-    if x == 0.0:
-        return "0"
-    text = repr(x)
-    return text[:-2] if text.endswith(".0") else text
-
-
 def _nums(values: tuple[float, ...]) -> str:
-    return " ".join(_num(v) for v in values)
+    return " ".join(xml_number(v) for v in values)
 
 
 def _leg_inertials(params: CompassGait) -> dict[str, tuple[float, float, float, float]]:
@@ -155,8 +147,9 @@ def _inertial_xml(mass: float, com_x: float, ixx: float, iyy: float) -> str:
     return (
         "    <inertial>\n"
         f'      <origin xyz="{_nums((com_x, 0.0, 0.0))}" rpy="0 0 0"/>\n'
-        f'      <mass value="{_num(mass)}"/>\n'
-        f'      <inertia ixx="{_num(ixx)}" ixy="0" ixz="0" iyy="{_num(iyy)}" iyz="0" izz="{_num(iyy)}"/>\n'
+        f'      <mass value="{xml_number(mass)}"/>\n'
+        f'      <inertia ixx="{xml_number(ixx)}" ixy="0" ixz="0" iyy="{xml_number(iyy)}" '
+        f'iyz="0" izz="{xml_number(iyy)}"/>\n'
         "    </inertial>\n"
     )
 
@@ -178,7 +171,7 @@ def _joint_xml(
     if axis is not None:
         out.append(f'    <axis xyz="{_nums(axis)}"/>\n')
     if limit:
-        out.append("    <limit " + " ".join(f'{k}="{_num(v)}"' for k, v in limit.items()) + "/>\n")
+        out.append("    <limit " + " ".join(f'{k}="{xml_number(v)}"' for k, v in limit.items()) + "/>\n")
     out.append("  </joint>\n")
     return "".join(out)
 
@@ -194,7 +187,7 @@ def _leg_visual_xml(params: CompassGait, leg: str) -> str:
         f'      <material name="{colour}"/>\n    </visual>\n'
         f'    <visual name="leg_{leg}_mass">\n'
         f'      <origin xyz="{_nums((b, 0.0, 0.0))}" rpy="0 0 0"/>\n'
-        f'      <geometry>\n        <sphere radius="{_num(0.04 * ell)}"/>\n      </geometry>\n'
+        f'      <geometry>\n        <sphere radius="{xml_number(0.04 * ell)}"/>\n      </geometry>\n'
         f'      <material name="{colour}"/>\n    </visual>\n'
     )
 
@@ -247,7 +240,7 @@ def compass_gait_urdf(params: CompassGait | None = None) -> str:
         _inertial_xml(*inertials["leg_a"]),
         _leg_visual_xml(p, "a"),
         '    <visual name="hip_mass">\n      <origin xyz="0 0 0" rpy="0 0 0"/>\n'
-        f'      <geometry>\n        <sphere radius="{_num(0.06 * ell)}"/>\n      </geometry>\n'
+        f'      <geometry>\n        <sphere radius="{xml_number(0.06 * ell)}"/>\n      </geometry>\n'
         '      <material name="hip"/>\n    </visual>\n',
         "  </link>\n",
         _joint_xml(

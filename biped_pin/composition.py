@@ -15,25 +15,20 @@ clockwise (q_i decreasing by pi) and ``theta`` decreasing for forward (+x) walki
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Mapping
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq
 
+from ._common import readonly
 from .design import LegGeometry
 from .errors import BipedPinError
 from .kinematics import POINT_NAMES, StanceLegKinematics, leg_kinematics, rotate, stance_leg_kinematics
 
 FloatArray = NDArray[np.float64]
-
-
-def _readonly(a: np.ndarray) -> FloatArray:
-    a = np.array(a, dtype=float, copy=True)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True)
@@ -83,12 +78,12 @@ def biped_kinematics(
     points, jacobians = {}, {}
     for name in POINT_NAMES:
         p = swing.points[name]
-        points[name] = _readonly(origin + rotate(pitch, p))
+        points[name] = readonly(origin + rotate(pitch, p))
         d_pitch = rotate(pitch + 0.5 * math.pi, p)
         jac = origin_jac + d_pitch[..., :, None] * stance.body_pitch_gradient[..., None, :]
         jac[..., :, 0] += rotate(pitch, swing.point_rates[name])
-        jacobians[name] = _readonly(jac)
-    angles = {k: _readonly(v + pitch) for k, v in swing.angles.items()}
+        jacobians[name] = readonly(jac)
+    angles = {k: readonly(v + pitch) for k, v in swing.angles.items()}
     return BipedKinematics(stance, MappingProxyType(points), MappingProxyType(jacobians), MappingProxyType(angles))
 
 
@@ -153,7 +148,7 @@ def step_length(geometry: LegGeometry, crank_angle_minus: ArrayLike) -> FloatArr
     q = np.asarray(crank_angle_minus, float)
     a = leg_kinematics(geometry, q).points["P"]
     b = leg_kinematics(geometry, q + math.pi).points["P"]
-    return _readonly(np.linalg.norm(b - a, axis=-1))
+    return readonly(np.linalg.norm(b - a, axis=-1))
 
 
 def crank_angles_for_step_length(geometry: LegGeometry, length: float, samples: int = 720) -> list[DoubleSupport]:
@@ -243,10 +238,10 @@ def swing_clearance(
     inside = (s >= margin) & (s <= 1.0 - margin)
     k = int(np.argmin(np.where(inside, height, np.inf)))
     return SwingClearance(
-        s=_readonly(s),
-        crank_angle=_readonly(q_i),
-        femur_angle=_readonly(q_m),
-        height=_readonly(height),
+        s=readonly(s),
+        crank_angle=readonly(q_i),
+        femur_angle=readonly(q_m),
+        height=readonly(height),
         min_interior_height=float(height[k]),
         s_at_min=float(s[k]),
         margin=margin,

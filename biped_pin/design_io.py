@@ -34,7 +34,15 @@ from pathlib import Path
 from typing import Any
 
 from . import __version__
-from .design import GEOMETRY_SYMBOLS, LINK_NAMES, MASS_SYMBOLS, BipedDesign, LegGeometry, LegInertials, LinkInertial, LinkMasses
+from .design import (
+    LINK_NAMES,
+    MASS_SYMBOLS,
+    BipedDesign,
+    LegGeometry,
+    LegInertials,
+    LinkInertial,
+    LinkMasses,
+)
 from .errors import BipedPinError, DesignFileError
 from .output import stamp, write_text_atomic
 
@@ -126,7 +134,9 @@ def _table(where: str, data: dict, key: str, required: bool = True) -> dict:
     return value
 
 
-def _check_keys(where: str, table: str, data: dict, expected: list[str] | tuple[str, ...], optional: tuple = ()) -> None:
+def _check_keys(
+    where: str, table: str, data: dict, expected: list[str] | tuple[str, ...], optional: tuple = ()
+) -> None:
     valid = list(expected) + list(optional)
     unknown = [k for k in data if k not in valid]
     if unknown:

@@ -29,6 +29,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from ._common import readonly
 from .walker import Walker, constraint_rows, tangent_map
 
 FloatArray = NDArray[np.float64]
@@ -38,12 +39,6 @@ FloatArray = NDArray[np.float64]
 PROX_ACCURACY: float = 1e-13
 PROX_MU: float = 1e-8
 PROX_MAX_ITER: int = 200
-
-
-def _ro(a: np.ndarray) -> FloatArray:
-    a = np.array(a, dtype=float, copy=True)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True)
@@ -93,7 +88,10 @@ def _check_state(q: FloatArray, qd: FloatArray) -> None:
 
 
 def reduced_dynamics(
-    walker: Walker, q: ArrayLike, qd: ArrayLike = (0.0, 0.0), stance: str | None = None,
+    walker: Walker,
+    q: ArrayLike,
+    qd: ArrayLike = (0.0, 0.0),
+    stance: str | None = None,
     stance_foot: tuple[float, float] = (0.0, 0.0),
 ) -> ReducedDynamics:
     """D, C qd, G and B of eq. (1) at the state (q, qd) with ``stance`` on the ground.
@@ -118,20 +116,22 @@ def reduced_dynamics(
     d_mat = s.T @ mass @ s
     return ReducedDynamics(
         stance=stance,
-        q=_ro(q),
-        qd=_ro(qd),
-        mass_matrix=_ro(0.5 * (d_mat + d_mat.T)),
-        coriolis=_ro(s.T @ (mass @ gamma + h - g)),
-        gravity=_ro(s.T @ g),
-        input_matrix=_ro(s.T @ e_act),
-        q_full=_ro(q_full),
-        v_full=_ro(v),
-        tangent=_ro(s),
-        gamma=_ro(gamma),
+        q=readonly(q),
+        qd=readonly(qd),
+        mass_matrix=readonly(0.5 * (d_mat + d_mat.T)),
+        coriolis=readonly(s.T @ (mass @ gamma + h - g)),
+        gravity=readonly(s.T @ g),
+        input_matrix=readonly(s.T @ e_act),
+        q_full=readonly(q_full),
+        v_full=readonly(v),
+        tangent=readonly(s),
+        gamma=readonly(gamma),
     )
 
 
-def coriolis_matrix(walker: Walker, q: ArrayLike, qd: ArrayLike, stance: str | None = None, step: float = 1e-5) -> FloatArray:
+def coriolis_matrix(
+    walker: Walker, q: ArrayLike, qd: ArrayLike, stance: str | None = None, step: float = 1e-5
+) -> FloatArray:
     r"""Coriolis matrix C (2, 2) from Christoffel symbols of D (central differences, step [rad]).
 
     :math:`C_{kj} = \sum_i \tfrac12(\partial_i D_{kj} + \partial_j D_{ki} - \partial_k D_{ij})\dot q_i`,
@@ -249,8 +249,8 @@ def constrained_dynamics(walker: Walker, dyn: ReducedDynamics, u: float = 0.0) -
     residual = float(np.max(np.abs(jc @ ddq + drift)))
     rows = walker.coordinate_rows(dyn.stance)
     return ConstrainedDynamics(
-        ddq_full=_ro(ddq),
-        qdd=_ro(rows @ ddq),
+        ddq_full=readonly(ddq),
+        qdd=readonly(rows @ ddq),
         ground_reaction=GroundReaction(float(force_world[0]), float(force_world[2])),
         closure_acceleration_residual=residual,
     )
@@ -289,7 +289,7 @@ def mass_properties(walker: Walker, q_full: ArrayLike, v_full: ArrayLike | None 
     potential = pin.computePotentialEnergy(model, data, q_full)
     return MassProperties(
         total_mass=float(data.mass[0]),
-        com=_ro(com[[0, 2]]),
+        com=readonly(com[[0, 2]]),
         kinetic_energy=float(kinetic),
         potential_energy=float(potential),
     )

@@ -32,6 +32,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from ._common import readonly
 from .dynamics import angular_momentum_about, mass_properties
 from .walker import Walker, constraint_rows, tangent_map
 
@@ -41,12 +42,6 @@ FloatArray = NDArray[np.float64]
 DEFAULT_MU: float = 0.65
 
 Method = Literal["pinocchio", "reduced"]
-
-
-def _ro(a: np.ndarray) -> FloatArray:
-    a = np.array(a, dtype=float, copy=True)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True)
@@ -148,10 +143,12 @@ def relabel(walker: Walker, q_full: ArrayLike, v_full: ArrayLike, new_stance: st
     q_full, v_full = np.asarray(q_full, float), np.asarray(v_full, float)
     q = walker.reduced_coordinates(q_full, new_stance)
     qd = walker.coordinate_rows(new_stance) @ v_full
-    return _ro(q), _ro(qd)
+    return readonly(q), readonly(qd)
 
 
-def _pinocchio_route(walker: Walker, q_full: FloatArray, v_minus: FloatArray, new_stance: str) -> tuple[FloatArray, FloatArray]:
+def _pinocchio_route(
+    walker: Walker, q_full: FloatArray, v_minus: FloatArray, new_stance: str
+) -> tuple[FloatArray, FloatArray]:
     model = walker.model
     data = model.createData()
     pin.computeJointJacobians(model, data, q_full)
@@ -178,7 +175,9 @@ def extended_tangent_map(walker: Walker, q_full: FloatArray, stance: str) -> Flo
     return np.linalg.solve(a_mat, rhs)
 
 
-def _reduced_route(walker: Walker, q_full: FloatArray, qd: FloatArray, stance: str, new_stance: str) -> tuple[FloatArray, FloatArray]:
+def _reduced_route(
+    walker: Walker, q_full: FloatArray, qd: FloatArray, stance: str, new_stance: str
+) -> tuple[FloatArray, FloatArray]:
     model = walker.model
     data = model.createData()
     s_e = extended_tangent_map(walker, q_full, stance)
@@ -187,7 +186,9 @@ def _reduced_route(walker: Walker, q_full: FloatArray, qd: FloatArray, stance: s
     d_e = s_e.T @ mass @ s_e
     pin.computeJointJacobians(model, data, q_full)
     frame = model.frames[walker.foot_frames[new_stance]]
-    j_swing = pin.getFrameJacobian(model, data, frame.parentJoint, frame.placement, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[[0, 2]]
+    j_swing = pin.getFrameJacobian(
+        model, data, frame.parentJoint, frame.placement, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    )[[0, 2]]
     j_e = j_swing @ s_e
     qd_e_minus = np.concatenate([qd, np.zeros(2)])
     kkt = np.block([[d_e, -j_e.T], [j_e, np.zeros((2, 2))]])
@@ -234,16 +235,16 @@ def impact_map(
     return ImpactResult(
         stance_before=stance,
         stance_after=new_stance,
-        q_before=_ro(q),
-        qd_before=_ro(qd),
+        q_before=readonly(q),
+        qd_before=readonly(qd),
         q_after=q_after,
         qd_after=qd_after,
-        q_full=_ro(q_full),
-        v_before=_ro(v_minus),
-        v_after=_ro(v_plus),
-        impulse=_ro(impulse),
-        old_stance_foot_velocity=_ro(_foot_velocity(walker, q_full, v_plus, stance)),
-        new_stance_foot_velocity=_ro(_foot_velocity(walker, q_full, v_plus, new_stance)),
+        q_full=readonly(q_full),
+        v_before=readonly(v_minus),
+        v_after=readonly(v_plus),
+        impulse=readonly(impulse),
+        old_stance_foot_velocity=readonly(_foot_velocity(walker, q_full, v_plus, stance)),
+        new_stance_foot_velocity=readonly(_foot_velocity(walker, q_full, v_plus, new_stance)),
         closure_velocity_residual=_closure_velocity_residual(walker, q_full, v_plus),
         kinetic_energy_before=before.kinetic_energy,
         kinetic_energy_after=after.kinetic_energy,

@@ -16,14 +16,15 @@ in :mod:`biped_pin.conventions`.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 from types import MappingProxyType
-from typing import Mapping
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._common import readonly
 from .design import LegGeometry
 from .errors import LinkageAssemblyError, SingularConfigurationError
 
@@ -38,12 +39,6 @@ ANGLE_NAMES: tuple[str, ...] = ("crank", "crank_arm", "femur_coupler", "femur", 
 
 #: Smallest |sin| of a loop's transmission angle accepted as non-singular.
 SINGULAR_SIN_TOL: float = 1e-9
-
-
-def _readonly(a: np.ndarray) -> FloatArray:
-    a = np.array(a, dtype=float, copy=True)
-    a.setflags(write=False)
-    return a
 
 
 def _unit(angle: np.ndarray) -> np.ndarray:
@@ -151,7 +146,9 @@ def _solve(g: LegGeometry, q: np.ndarray) -> tuple[dict, dict, np.ndarray, np.nd
     return points, angles, margin_femur, margin_tibia
 
 
-def _raise_if_open(g: LegGeometry, q: np.ndarray, points: dict, margin_femur: np.ndarray, margin_tibia: np.ndarray) -> None:
+def _raise_if_open(
+    g: LegGeometry, q: np.ndarray, points: dict, margin_femur: np.ndarray, margin_tibia: np.ndarray
+) -> None:
     bad = ~(margin_femur >= 0.0)
     if np.any(bad):
         k = np.flatnonzero(bad.ravel())[0]
@@ -159,8 +156,13 @@ def _raise_if_open(g: LegGeometry, q: np.ndarray, points: dict, margin_femur: np
         raise LinkageAssemblyError(
             "femur",
             float(q.ravel()[k]),
-            {"r_3 (femur_coupler_length)": g.femur_coupler_length, "r_4 (femur_lever_length)": g.femur_lever_length,
-             "|C - B|": dist, "r_i (crank_length)": g.crank_length, "r_b (body_length)": g.body_length},
+            {
+                "r_3 (femur_coupler_length)": g.femur_coupler_length,
+                "r_4 (femur_lever_length)": g.femur_lever_length,
+                "|C - B|": dist,
+                "r_i (crank_length)": g.crank_length,
+                "r_b (body_length)": g.body_length,
+            },
             _femur_loop_hint(g),
         )
     bad = ~(margin_tibia >= 0.0)
@@ -170,8 +172,13 @@ def _raise_if_open(g: LegGeometry, q: np.ndarray, points: dict, margin_femur: np
         raise LinkageAssemblyError(
             "tibia",
             float(q.ravel()[k]),
-            {"r_6 (tibia_coupler_length)": g.tibia_coupler_length, "r_7 (tibia_lever_length)": g.tibia_lever_length,
-             "|K - E|": dist, "r_5 (crank_arm_length)": g.crank_arm_length, "r_m (femur_length)": g.femur_length},
+            {
+                "r_6 (tibia_coupler_length)": g.tibia_coupler_length,
+                "r_7 (tibia_lever_length)": g.tibia_lever_length,
+                "|K - E|": dist,
+                "r_5 (crank_arm_length)": g.crank_arm_length,
+                "r_m (femur_length)": g.femur_length,
+            },
             _tibia_loop_hint(g),
         )
 
@@ -255,11 +262,11 @@ def leg_kinematics(geometry: LegGeometry, crank_angle: ArrayLike) -> LegKinemati
         "P": dk + g.tibia_length * _unit_rate(angles["tibia"]) * tibia_rate[..., None],
     }
     return LegKinematics(
-        crank_angle=_readonly(q),
-        points=MappingProxyType({k: _readonly(v) for k, v in points.items()}),
-        point_rates=MappingProxyType({k: _readonly(v) for k, v in point_rates.items()}),
-        angles=MappingProxyType({k: _readonly(v) for k, v in angles.items()}),
-        angle_rates=MappingProxyType({k: _readonly(v) for k, v in angle_rates.items()}),
+        crank_angle=readonly(q),
+        points=MappingProxyType({k: readonly(v) for k, v in points.items()}),
+        point_rates=MappingProxyType({k: readonly(v) for k, v in point_rates.items()}),
+        angles=MappingProxyType({k: readonly(v) for k, v in angles.items()}),
+        angle_rates=MappingProxyType({k: readonly(v) for k, v in angle_rates.items()}),
     )
 
 
@@ -321,21 +328,21 @@ def stance_leg_kinematics(
         d_pitch = rotate(pitch + 0.5 * np.pi, rel)
         jac = d_pitch[..., :, None] * pitch_grad[..., None, :]
         jac[..., :, 0] += rotate(pitch, rel_rate)
-        points[name] = _readonly(world)
-        jacobians[name] = _readonly(jac)
-    angles = {k: _readonly(v + pitch) for k, v in leg.angles.items()}
+        points[name] = readonly(world)
+        jacobians[name] = readonly(jac)
+    angles = {k: readonly(v + pitch) for k, v in leg.angles.items()}
     return StanceLegKinematics(
-        crank_angle=_readonly(q_i),
-        femur_angle=_readonly(q_m),
-        body_pitch=_readonly(pitch),
-        body_pitch_gradient=_readonly(pitch_grad),
+        crank_angle=readonly(q_i),
+        femur_angle=readonly(q_m),
+        body_pitch=readonly(pitch),
+        body_pitch_gradient=readonly(pitch_grad),
         points=MappingProxyType(points),
         point_jacobians=MappingProxyType(jacobians),
         angles=MappingProxyType(angles),
     )
 
 
-class GrashofClass(str, Enum):
+class GrashofClass(StrEnum):
     """Grashof type of the femur four-bar (ground O-B, crank O-C, coupler C-D, rocker B-D)."""
 
     CRANK_ROCKER = "crank-rocker"
@@ -353,14 +360,18 @@ def grashof_class(geometry: LegGeometry, rel_tol: float = 1e-12) -> GrashofClass
     linkage is Grashof and the input or the ground is the shortest link.
     """
     g = geometry
-    links = {"ground": g.body_length, "input": g.crank_length, "coupler": g.femur_coupler_length,
-             "output": g.femur_lever_length}
+    links = {
+        "ground": g.body_length,
+        "input": g.crank_length,
+        "coupler": g.femur_coupler_length,
+        "output": g.femur_lever_length,
+    }
     values = sorted(links.values())
-    s, p, q, l = values
+    s, p, q, longest = values
     scale = max(values)
-    if abs((s + l) - (p + q)) <= rel_tol * scale:
+    if abs((s + longest) - (p + q)) <= rel_tol * scale:
         return GrashofClass.CHANGE_POINT
-    if s + l > p + q:
+    if s + longest > p + q:
         return GrashofClass.TRIPLE_ROCKER
     shortest = min(links, key=links.__getitem__)
     return {
@@ -444,4 +455,4 @@ def closure_margins(geometry: LegGeometry, crank_angle: ArrayLike) -> tuple[Floa
 
 def crank_angle_grid(samples: int) -> FloatArray:
     """``samples`` equally spaced crank angles over one turn, [0, 2 pi) [rad]."""
-    return _readonly(np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False))
+    return readonly(np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False))

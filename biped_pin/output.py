@@ -119,6 +119,6 @@ class StagedDirectory:
         targets = [self.destination / p.relative_to(self.path) for p in files]
         for target in targets:
             check_writable(target, self.force)
-        for source, target in zip(files, targets):
+        for source, target in zip(files, targets, strict=True):
             target.parent.mkdir(parents=True, exist_ok=True)
             os.replace(source, target)

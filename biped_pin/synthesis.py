@@ -64,6 +64,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import differential_evolution, least_squares
 
+from ._common import readonly
 from .conventions import wrap_angle
 from .design import LegGeometry
 from .errors import BipedPinError, SynthesisError
@@ -91,12 +92,6 @@ Window = Literal["stride", "stance"]
 PENALTY: float = 1.0e3
 
 _TWO_PI = 2.0 * math.pi
-
-
-def _readonly(values: ArrayLike) -> FloatArray:
-    out = np.array(values, dtype=float, copy=True)
-    out.setflags(write=False)
-    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -305,8 +300,13 @@ def _femur_body_angles(
 
 
 def _tibia_body_angles(
-    knee: np.ndarray, r_5: np.ndarray, r_6: np.ndarray, r_7: np.ndarray, alpha: np.ndarray,
-    q: np.ndarray, branch: int,
+    knee: np.ndarray,
+    r_5: np.ndarray,
+    r_6: np.ndarray,
+    r_7: np.ndarray,
+    alpha: np.ndarray,
+    q: np.ndarray,
+    branch: int,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Body-frame tibia angle theta_9 (S, N) and |K - E| (S, N) for knees (S, N, 2)."""
     arm = q + alpha[..., None]
@@ -385,7 +385,10 @@ class _TibiaProblem:
         ca, sa = np.cos(alpha)[:, None], np.sin(alpha)[:, None]
         rm, r5 = r_m[:, None], r_5[:, None]
         d2 = (
-            self.r_b**2 + rm**2 + r5**2 + 2.0 * self.r_b * rm * np.cos(th)[None, :]
+            self.r_b**2
+            + rm**2
+            + r5**2
+            + 2.0 * self.r_b * rm * np.cos(th)[None, :]
             - 2.0 * self.r_b * r5 * (ca * np.cos(q)[None, :] - sa * np.sin(q)[None, :])
             - 2.0 * rm * r5 * (ca * np.cos(th - q)[None, :] + sa * np.sin(th - q)[None, :])
         )
@@ -515,15 +518,21 @@ class SynthesisResult:
         return {
             "target": self.target.source,
             "window": self.window,
-            "geometry": {**g.lengths(), "alpha_mech": float(g.alpha_mech),
-                         "femur_branch": int(g.femur_branch), "tibia_branch": int(g.tibia_branch)},
+            "geometry": {
+                **g.lengths(),
+                "alpha_mech": float(g.alpha_mech),
+                "femur_branch": int(g.femur_branch),
+                "tibia_branch": int(g.tibia_branch),
+            },
             "phi0": float(self.phi0),
             "phi0_deg": math.degrees(self.phi0),
             "body_pitch0": float(self.body_pitch0),
             "body_pitch0_deg": math.degrees(self.body_pitch0),
             "errors_deg": {
-                "femur_rms": self.femur_rms_deg, "femur_max": self.femur_max_deg,
-                "tibia_rms": self.tibia_rms_deg, "tibia_max": self.tibia_max_deg,
+                "femur_rms": self.femur_rms_deg,
+                "femur_max": self.femur_max_deg,
+                "tibia_rms": self.tibia_rms_deg,
+                "tibia_max": self.tibia_max_deg,
             },
             "assembly": {
                 "grashof": a.grashof.value,
@@ -532,16 +541,27 @@ class SynthesisResult:
                 "max_closure_residual": a.max_closure_residual,
             },
             "stages": [
-                {"stage": s.stage, "branch": s.branch, "cost": s.cost,
-                 "branch_costs": {str(b): c for b, c in s.branch_costs},
-                 "nfev": s.nfev, "nit": s.nit, "polish_nfev": s.polish_nfev, "message": s.message}
+                {
+                    "stage": s.stage,
+                    "branch": s.branch,
+                    "cost": s.cost,
+                    "branch_costs": {str(b): c for b, c in s.branch_costs},
+                    "nfev": s.nfev,
+                    "nit": s.nit,
+                    "polish_nfev": s.polish_nfev,
+                    "message": s.message,
+                }
                 for s in self.stages
             ],
             "wall_time_s": self.wall_time_s,
-            "settings": {"maxiter": self.settings.maxiter, "popsize": self.settings.popsize,
-                         "restarts": self.settings.restarts, "seed": self.settings.seed,
-                         "samples": self.settings.samples,
-                         "min_transmission_deg": self.settings.min_transmission_deg},
+            "settings": {
+                "maxiter": self.settings.maxiter,
+                "popsize": self.settings.popsize,
+                "restarts": self.settings.restarts,
+                "seed": self.settings.seed,
+                "samples": self.settings.samples,
+                "min_transmission_deg": self.settings.min_transmission_deg,
+            },
         }
 
     def plot(self, path: str | Path) -> Path:
@@ -587,8 +607,17 @@ def _global_then_polish(
 
         for _ in range(settings.restarts):
             res = differential_evolution(
-                cost, de_bounds, maxiter=settings.maxiter, popsize=settings.popsize, tol=settings.tol,
-                atol=settings.atol, rng=rng, polish=False, init="sobol", updating="deferred", vectorized=True,
+                cost,
+                de_bounds,
+                maxiter=settings.maxiter,
+                popsize=settings.popsize,
+                tol=settings.tol,
+                atol=settings.atol,
+                rng=rng,
+                polish=False,
+                init="sobol",
+                updating="deferred",
+                vectorized=True,
             )
             nit += int(res.nit)
             if branch_best is None or res.fun < branch_best[0]:
@@ -618,9 +647,17 @@ def _global_then_polish(
         cost = start_cost
     # Polishing may refine the winning branch; record the polished value for it.
     branch_costs = [(b, cost if b == branch else c) for b, c in branch_costs]
-    stats = StageStats(stage=stage, branch=branch, cost=cost, branch_costs=tuple(branch_costs), nfev=nfev,
-                       nit=nit, polish_nfev=int(sol.nfev), message=str(sol.message))
-    return _StageOutcome(x=_readonly(y_best), cost=cost, branch=branch, stats=stats)
+    stats = StageStats(
+        stage=stage,
+        branch=branch,
+        cost=cost,
+        branch_costs=tuple(branch_costs),
+        nfev=nfev,
+        nit=nit,
+        polish_nfev=int(sol.nfev),
+        message=str(sol.message),
+    )
+    return _StageOutcome(x=readonly(y_best), cost=cost, branch=branch, stats=stats)
 
 
 def _no_linkage(stage: str, branch_costs: list[tuple[int, float]], x: np.ndarray) -> SynthesisError:
@@ -672,8 +709,9 @@ def _tibia_setup(
     target_body = target.tibia_at(phase) - pitch
 
     def make(branch: int) -> _TibiaProblem:
-        return _TibiaProblem(theta_m_window, theta_m_check, q_window, q_check, settings.body_length, branch,
-                             weight, target_body, cos_min)
+        return _TibiaProblem(
+            theta_m_window, theta_m_check, q_window, q_check, settings.body_length, branch, weight, target_body, cos_min
+        )
 
     lo = np.array([rm_bounds[0], b.crank_arm_length[0], b.tibia_coupler_length[0], b.tibia_lever_length[0], -np.inf])
     hi = np.array([rm_bounds[1], b.crank_arm_length[1], b.tibia_coupler_length[1], b.tibia_lever_length[1], np.inf])
@@ -684,8 +722,16 @@ def _tibia_stage(
     target: TargetGait, settings: SynthesisSettings, rng: np.random.Generator, femur: _StageOutcome
 ) -> _StageOutcome:
     make, de_bounds, polish_bounds = _tibia_setup(target, settings, femur.x, femur.branch)
-    return _global_then_polish(make, settings.tibia_branches, de_bounds, lambda p, x: np.asarray(x, float),
-                               polish_bounds, settings, rng, "tibia")
+    return _global_then_polish(
+        make,
+        settings.tibia_branches,
+        de_bounds,
+        lambda p, x: np.asarray(x, float),
+        polish_bounds,
+        settings,
+        rng,
+        "tibia",
+    )
 
 
 def _confirm_buildable(geometry: LegGeometry, samples: int) -> AssemblyReport:
@@ -726,22 +772,37 @@ def _curves(geometry: LegGeometry, phi0: float, pitch: float, target: TargetGait
     # Express the generated angles on the target's 2 pi branch (plot continuity).
     femur = femur_t + wrap_angle(femur - femur_t)
     tibia = tibia_t + wrap_angle(tibia - tibia_t)
-    return SynthesisCurves(_readonly(phase), _readonly(femur), _readonly(tibia), _readonly(femur_t), _readonly(tibia_t))
+    return SynthesisCurves(readonly(phase), readonly(femur), readonly(tibia), readonly(femur_t), readonly(tibia_t))
 
 
 def _result(
-    geometry: LegGeometry, phi0: float, pitch: float, target: TargetGait, settings: SynthesisSettings,
-    stages: tuple[StageStats, ...], started: float,
+    geometry: LegGeometry,
+    phi0: float,
+    pitch: float,
+    target: TargetGait,
+    settings: SynthesisSettings,
+    stages: tuple[StageStats, ...],
+    started: float,
 ) -> SynthesisResult:
     assembly = _confirm_buildable(geometry, 10 * settings.check_samples)
     phi0 = float(phi0 % _TWO_PI)
     pitch = float(wrap_angle(pitch))
     errors = _fit_errors(geometry, phi0, pitch, target, settings.window, settings.eval_samples)
     return SynthesisResult(
-        geometry=geometry, phi0=phi0, body_pitch0=pitch, window=settings.window,
-        femur_rms_deg=errors[0], femur_max_deg=errors[1], tibia_rms_deg=errors[2], tibia_max_deg=errors[3],
-        target=target, curves=_curves(geometry, phi0, pitch, target), assembly=assembly, stages=stages,
-        wall_time_s=time.perf_counter() - started, settings=settings,
+        geometry=geometry,
+        phi0=phi0,
+        body_pitch0=pitch,
+        window=settings.window,
+        femur_rms_deg=errors[0],
+        femur_max_deg=errors[1],
+        tibia_rms_deg=errors[2],
+        tibia_max_deg=errors[3],
+        target=target,
+        curves=_curves(geometry, phi0, pitch, target),
+        assembly=assembly,
+        stages=stages,
+        wall_time_s=time.perf_counter() - started,
+        settings=settings,
     )
 
 
@@ -768,9 +829,18 @@ def synthesize(target: TargetGait, settings: SynthesisSettings | None = None) ->
     r_i, r_3, r_4, phi0, pitch = (float(v) for v in femur.x)
     r_m, r_5, r_6, r_7, alpha = (float(v) for v in tibia.x)
     geometry = LegGeometry(
-        body_length=settings.body_length, crank_length=r_i, crank_arm_length=r_5, alpha_mech=float(alpha % _TWO_PI),
-        femur_coupler_length=r_3, femur_lever_length=r_4, femur_length=r_m, tibia_coupler_length=r_6,
-        tibia_lever_length=r_7, tibia_length=r_m, femur_branch=femur.branch, tibia_branch=tibia.branch,
+        body_length=settings.body_length,
+        crank_length=r_i,
+        crank_arm_length=r_5,
+        alpha_mech=float(alpha % _TWO_PI),
+        femur_coupler_length=r_3,
+        femur_lever_length=r_4,
+        femur_length=r_m,
+        tibia_coupler_length=r_6,
+        tibia_lever_length=r_7,
+        tibia_length=r_m,
+        femur_branch=femur.branch,
+        tibia_branch=tibia.branch,
     )
     return _result(geometry, phi0, pitch, target, settings, (femur.stats, tibia.stats), started)
 
@@ -816,7 +886,14 @@ def fit_offsets(
     tol = settings.polish_tol
     sol = least_squares(residuals, y0, xtol=tol, ftol=tol, gtol=tol, method="lm")
     cost = float(np.sum(sol.fun**2))
-    stats = StageStats(stage="offsets", branch=int(geometry.femur_branch), cost=cost,
-                       branch_costs=((int(geometry.femur_branch), cost),), nfev=scan.size, nit=1,
-                       polish_nfev=int(sol.nfev), message=str(sol.message))
+    stats = StageStats(
+        stage="offsets",
+        branch=int(geometry.femur_branch),
+        cost=cost,
+        branch_costs=((int(geometry.femur_branch), cost),),
+        nfev=scan.size,
+        nit=1,
+        polish_nfev=int(sol.nfev),
+        message=str(sol.message),
+    )
     return _result(geometry, float(sol.x[0]), float(sol.x[1]), target, settings, (stats,), started)

@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import CubicSpline
 
+from ._common import readonly
 from .errors import TargetGaitError
 
 __all__ = [
@@ -55,12 +56,6 @@ USER_COLUMNS: tuple[str, str, str] = ("phase", "femur_deg", "tibia_deg")
 WINTER_COLUMNS: tuple[str, ...] = ("time_s", "event", "thigh_deg", "shank_deg")
 
 _WINTER_RESOURCE = "winter2009_walking_stride.csv"
-
-
-def _readonly(values: ArrayLike) -> FloatArray:
-    out = np.array(values, dtype=float, copy=True)
-    out.setflags(write=False)
-    return out
 
 
 @dataclass(frozen=True)
@@ -114,9 +109,7 @@ class TargetGait:
             except (TypeError, ValueError) as e:
                 raise TargetGaitError(f"target gait ({self.source}): {name} must be numeric: {e}") from e
             if value.ndim != 1:
-                raise TargetGaitError(
-                    f"target gait ({self.source}): {name} must be 1-D, got shape {value.shape}"
-                )
+                raise TargetGaitError(f"target gait ({self.source}): {name} must be 1-D, got shape {value.shape}")
             if not np.all(np.isfinite(value)):
                 k = int(np.flatnonzero(~np.isfinite(value))[0])
                 raise TargetGaitError(
@@ -152,7 +145,7 @@ class TargetGait:
                 f"target gait ({self.source}): stride_time must be positive or None, got {self.stride_time!r}"
             )
         for name, value in arrays.items():
-            object.__setattr__(self, name, _readonly(value))
+            object.__setattr__(self, name, readonly(value))
         object.__setattr__(self, "_splines", (self._closed_spline(self.femur), self._closed_spline(self.tibia)))
 
     def _closed_spline(self, angle: FloatArray) -> CubicSpline:
@@ -196,11 +189,11 @@ class TargetGait:
         s = np.linspace(0.0, 1.0, n)
         stance, swing = 0.5 * s, 0.5 + 0.5 * s
         return StepTargets(
-            s=_readonly(s),
-            stance_femur=_readonly(self.femur_at(stance)),
-            stance_tibia=_readonly(self.tibia_at(stance)),
-            swing_femur=_readonly(self.femur_at(swing)),
-            swing_tibia=_readonly(self.tibia_at(swing)),
+            s=readonly(s),
+            stance_femur=readonly(self.femur_at(stance)),
+            stance_tibia=readonly(self.tibia_at(stance)),
+            swing_femur=readonly(self.femur_at(swing)),
+            swing_tibia=readonly(self.tibia_at(swing)),
         )
 
 
@@ -226,7 +219,9 @@ def _read_rows(text: str, source: str) -> tuple[list[str], list[tuple[int, dict[
             continue
         if len(cells) != len(header):
             raise _fail(
-                source, line_no, f"{len(cells)} cells but the header has {len(header)} ({', '.join(header)})",
+                source,
+                line_no,
+                f"{len(cells)} cells but the header has {len(header)} ({', '.join(header)})",
                 "Give every row one value per header column.",
             )
         rows.append((line_no, dict(zip(header, cells, strict=True))))
@@ -242,7 +237,9 @@ def _number(source: str, line_no: int, column: str, cell: str) -> float:
         value = float(cell)
     except ValueError:
         raise _fail(
-            source, line_no, f"column '{column}' value {cell!r} is not a number",
+            source,
+            line_no,
+            f"column '{column}' value {cell!r} is not a number",
             "Use a plain decimal number such as 12.5 (degrees for *_deg columns).",
         ) from None
     if not math.isfinite(value):
@@ -255,7 +252,9 @@ def _number(source: str, line_no: int, column: str, cell: str) -> float:
 def _check_count(source: str, count: int, what: str) -> None:
     if count < MIN_SAMPLES:
         raise _fail(
-            source, None, f"{count} data rows {what}, need at least {MIN_SAMPLES}",
+            source,
+            None,
+            f"{count} data rows {what}, need at least {MIN_SAMPLES}",
             "Sample the stride more densely (a few dozen rows is typical).",
         )
 
@@ -267,12 +266,16 @@ def _parse_user(source: str, rows: list[tuple[int, dict[str, str]]]) -> TargetGa
         p = _number(source, line_no, "phase", row["phase"])
         if not 0.0 <= p < 1.0:
             raise _fail(
-                source, line_no, f"phase {p} is outside [0, 1)",
+                source,
+                line_no,
+                f"phase {p} is outside [0, 1)",
                 "Phase is (t - t_touchdown) / T_stride; do not repeat phase 1.",
             )
         if previous is not None and p <= previous:
             raise _fail(
-                source, line_no, f"phase {p} is not greater than the previous row's {previous}",
+                source,
+                line_no,
+                f"phase {p} is not greater than the previous row's {previous}",
                 "Sort the rows by phase and remove duplicates (phase must be strictly increasing).",
             )
         previous = p
@@ -280,9 +283,7 @@ def _parse_user(source: str, rows: list[tuple[int, dict[str, str]]]) -> TargetGa
         femur_deg.append(_number(source, line_no, "femur_deg", row["femur_deg"]))
         tibia_deg.append(_number(source, line_no, "tibia_deg", row["tibia_deg"]))
     _check_count(source, len(rows), "in the stride")
-    return TargetGait(
-        phase=np.asarray(phase), femur=np.radians(femur_deg), tibia=np.radians(tibia_deg), source=source
-    )
+    return TargetGait(phase=np.asarray(phase), femur=np.radians(femur_deg), tibia=np.radians(tibia_deg), source=source)
 
 
 def _parse_winter(source: str, rows: list[tuple[int, dict[str, str]]]) -> TargetGait:
@@ -290,7 +291,9 @@ def _parse_winter(source: str, rows: list[tuple[int, dict[str, str]]]) -> Target
     hcr = [i for i, (_, row) in enumerate(rows) if row["event"].upper() == "HCR"]
     if len(hcr) < 2:
         raise _fail(
-            source, None, f"found {len(hcr)} 'HCR' event(s) in column 'event', need two",
+            source,
+            None,
+            f"found {len(hcr)} 'HCR' event(s) in column 'event', need two",
             "Mark the stance leg's heel contact at the start and at the end of the stride with HCR.",
         )
     first, last = hcr[0], hcr[1]
@@ -300,7 +303,9 @@ def _parse_winter(source: str, rows: list[tuple[int, dict[str, str]]]) -> Target
         t = _number(source, line_no, "time_s", row["time_s"])
         if times and t <= times[-1]:
             raise _fail(
-                source, line_no, f"time_s {t} is not greater than the previous row's {times[-1]}",
+                source,
+                line_no,
+                f"time_s {t} is not greater than the previous row's {times[-1]}",
                 "Sort the rows by time.",
             )
         times.append(t)
@@ -327,7 +332,9 @@ def parse_target_csv(text: str, source: str = "<string>") -> TargetGait:
     needed = WINTER_COLUMNS if any(c in header for c in ("thigh_deg", "shank_deg")) else USER_COLUMNS
     missing = [c for c in needed if c not in header]
     raise _fail(
-        source, 1, f"missing column(s) {', '.join(missing)} (header has: {', '.join(header)})",
+        source,
+        1,
+        f"missing column(s) {', '.join(missing)} (header has: {', '.join(header)})",
         f"The header must name the columns {','.join(USER_COLUMNS)} (user format) or "
         f"{','.join(WINTER_COLUMNS)} (Winter table format).",
     )

@@ -86,6 +86,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._common import xml_number
 from .composition import DoubleSupport, design_double_support
 from .conventions import JOINT_AXIS, LEG_NAMES, wrap_angle
 from .design import BipedDesign, LegGeometry, LinkInertial, combine_inertials, paper_design
@@ -421,17 +422,8 @@ def generator_version() -> str:
     return str(version)
 
 
-def _num(x: float) -> str:
-    """Shortest round-trip decimal of ``x`` (so parsed values are bit-exact), no ``-0``."""
-    x = float(x)
-    if x == 0.0:
-        return "0"
-    text = repr(x)
-    return text[:-2] if text.endswith(".0") else text
-
-
 def _nums(values: tuple[float, ...] | list[float]) -> str:
-    return " ".join(_num(v) for v in values)
+    return " ".join(xml_number(v) for v in values)
 
 
 def _note(kind: Kind, robot: str) -> str:
@@ -463,7 +455,7 @@ def _render(tree: _Tree) -> str:
             out.append(f'    <origin xyz="{_nums(j.xyz)}" rpy="0 0 0"/>\n')
             if j.kind != "fixed":
                 out.append(f'    <axis xyz="{_nums(j.axis)}"/>\n')
-                attrs = " ".join(f'{k}="{_num(v)}"' for k, v in j.limit.items())
+                attrs = " ".join(f'{k}="{xml_number(v)}"' for k, v in j.limit.items())
                 out.append(f"    <limit {attrs}/>\n")
             out.append("  </joint>\n")
         if link.inertial is None and not link.visuals:
@@ -475,18 +467,19 @@ def _render(tree: _Tree) -> str:
             ixx = 0.5 * iyy + m * OUT_OF_PLANE_THICKNESS**2 / 12.0
             out.append("    <inertial>\n")
             out.append(f'      <origin xyz="{_nums((cx, 0.0, cz))}" rpy="0 0 0"/>\n')
-            out.append(f'      <mass value="{_num(m)}"/>\n')
+            out.append(f'      <mass value="{xml_number(m)}"/>\n')
             out.append(
-                f'      <inertia ixx="{_num(ixx)}" ixy="0" ixz="0" iyy="{_num(iyy)}" iyz="0" izz="{_num(ixx)}"/>\n'
+                f'      <inertia ixx="{xml_number(ixx)}" ixy="0" ixz="0" iyy="{xml_number(iyy)}" '
+                f'iyz="0" izz="{xml_number(ixx)}"/>\n'
             )
             out.append("    </inertial>\n")
         for k, v in enumerate(link.visuals):
             if v.shape == "box":
                 geom = f'<box size="{_nums(v.size)}"/>'
             elif v.shape == "cylinder":
-                geom = f'<cylinder radius="{_num(v.size[0])}" length="{_num(v.size[1])}"/>'
+                geom = f'<cylinder radius="{xml_number(v.size[0])}" length="{xml_number(v.size[1])}"/>'
             else:
-                geom = f'<sphere radius="{_num(v.size[0])}"/>'
+                geom = f'<sphere radius="{xml_number(v.size[0])}"/>'
             out.append(f'    <visual name="{link.name}_visual_{k}">\n')
             out.append(f'      <origin xyz="{_nums(v.xyz)}" rpy="{_nums(v.rpy)}"/>\n')
             out.append(f"      <geometry>\n        {geom}\n      </geometry>\n")

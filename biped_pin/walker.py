@@ -281,14 +281,25 @@ def project_to_coordinates(
         pin.updateFramePlacements(model, data)
         res = []
         for cm in walker.closures:
-            p1 = data.oMi[cm.joint1_id].act(cm.joint1_placement.translation) if cm.joint1_id else cm.joint1_placement.translation
-            p2 = data.oMi[cm.joint2_id].act(cm.joint2_placement.translation) if cm.joint2_id else cm.joint2_placement.translation
+            p1 = (
+                data.oMi[cm.joint1_id].act(cm.joint1_placement.translation)
+                if cm.joint1_id
+                else cm.joint1_placement.translation
+            )
+            p2 = (
+                data.oMi[cm.joint2_id].act(cm.joint2_placement.translation)
+                if cm.joint2_id
+                else cm.joint2_placement.translation
+            )
             res.append((p1 - p2)[[0, 2]])
         foot = data.oMf[foot_id].translation
         res.append(foot[[0, 2]] - np.asarray(stance_foot, float))
         coords = walker.reduced_coordinates(q, stance)
-        res.append(np.array([math.remainder(coords[0] - target[0], 2 * math.pi),
-                             math.remainder(coords[1] - target[1], 2 * math.pi)]))
+        res.append(
+            np.array(
+                [math.remainder(coords[0] - target[0], 2 * math.pi), math.remainder(coords[1] - target[1], 2 * math.pi)]
+            )
+        )
         e = np.concatenate(res)
         if np.max(np.abs(e)) <= tol:
             return q

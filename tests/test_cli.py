@@ -48,8 +48,12 @@ def test_export_writes_and_protects_user_files(tmp_path, capsys):
     out = tmp_path / "model"
     assert main(["-q", "export", "--out", str(out)]) == 0
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["paper_biped.closures.json", "paper_biped.urdf", "paper_biped_leg.closures.json",
-                     "paper_biped_leg.urdf"]
+    assert names == [
+        "paper_biped.closures.json",
+        "paper_biped.urdf",
+        "paper_biped_leg.closures.json",
+        "paper_biped_leg.urdf",
+    ]
     assert main(["-q", "export", "--out", str(out)]) == 0  # its own files: replaced
     capsys.readouterr()
     user = out / "paper_biped.urdf"
@@ -135,14 +139,21 @@ def test_reproduce_writes_the_whole_folder(tmp_path, capsys):
     assert comp["total_mass_kg"] == pytest.approx(6.275, abs=0.01)
     assert comp["swing_min_clearance_m"] > 0.0
     assert results["synthesis"]["errors_deg"]["femur_rms"] < 1.5
-    for rel in ["design.toml", "urdf/paper_biped.urdf", "urdf/paper_biped.closures.json",
-                "synthesis/fig3_synthesis.png", "synthesis/design.toml"]:
+    for rel in [
+        "design.toml",
+        "urdf/paper_biped.urdf",
+        "urdf/paper_biped.closures.json",
+        "synthesis/fig3_synthesis.png",
+        "synthesis/design.toml",
+    ]:
         assert (out / rel).is_file(), rel
 
 
 def test_reproduce_failure_leaves_no_folder(tmp_path, capsys):
     design = tmp_path / "bad.toml"
-    design.write_text(design_to_toml(paper_design()).replace("tibia_coupler_length = 0.192", "tibia_coupler_length = 0.05"))
+    design.write_text(
+        design_to_toml(paper_design()).replace("tibia_coupler_length = 0.192", "tibia_coupler_length = 0.05")
+    )
     out = tmp_path / "results"
     assert main(["reproduce", "--out", str(out), "--design", str(design)]) == 1
     assert "tibia loop" in _one_line_error(capsys)

@@ -13,7 +13,7 @@ from biped_pin.dynamics import (
     mass_properties,
     reduced_dynamics,
 )
-from biped_pin.model import closure_residuals, build_robot_model
+from biped_pin.model import build_robot_model, closure_residuals
 from biped_pin.walker import paper_walker
 
 
@@ -97,7 +97,11 @@ def test_static_ground_reaction_carries_the_weight(walker):
     props = mass_properties(walker, dyn.q_full)
     qdd = dyn.acceleration(u)
     h = 1e-5
-    com = lambda s: mass_properties(walker, walker.configuration(*(dyn.q + s * qdd * 0.0 + 0.5 * s**2 * qdd), "right")).com  # noqa: E731
+
+    def com(t: float) -> np.ndarray:
+        """CoM along q(t) = q + qdd t^2 / 2 (at rest: the CoM acceleration at t = 0 is exact)."""
+        return mass_properties(walker, walker.configuration(*(dyn.q + 0.5 * t**2 * qdd), "right")).com
+
     com_acc = (com(h) - 2 * com(0.0) + com(-h)) / h**2
     assert grf.normal == pytest.approx(props.total_mass * (9.81 + com_acc[1]), rel=1e-4)
     assert grf.tangential == pytest.approx(props.total_mass * com_acc[0], abs=1e-3)
@@ -108,8 +112,16 @@ def _simulate(walker, q0, qd0, t_end, stance="right"):
         dyn = reduced_dynamics(walker, x[:2], x[2:], stance)
         return np.concatenate([x[2:], dyn.acceleration(0.0)])
 
-    return solve_ivp(rhs, (0.0, t_end), np.concatenate([q0, qd0]), method="DOP853", rtol=1e-12, atol=1e-12,
-                     dense_output=False, t_eval=np.linspace(0.0, t_end, 11))
+    return solve_ivp(
+        rhs,
+        (0.0, t_end),
+        np.concatenate([q0, qd0]),
+        method="DOP853",
+        rtol=1e-12,
+        atol=1e-12,
+        dense_output=False,
+        t_eval=np.linspace(0.0, t_end, 11),
+    )
 
 
 @pytest.mark.slow

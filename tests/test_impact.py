@@ -69,8 +69,7 @@ def test_validity_flags_at_the_design_touchdown(walker, support):
     assert r.normal_impulse_positive and r.impulse[1] > 0.0
     assert r.in_friction_cone == (abs(r.impulse[0]) <= 0.65 * r.impulse[1])
     assert r.old_stance_lifts_off == (r.old_stance_foot_velocity[1] > 0.0)
-    tight = impact_map(walker, [support.crank_angle_minus, support.theta_minus], (-2 * np.pi, -1.5), "right",
-                       mu=0.0)
+    tight = impact_map(walker, [support.crank_angle_minus, support.theta_minus], (-2 * np.pi, -1.5), "right", mu=0.0)
     assert not tight.in_friction_cone or tight.impulse[0] == 0.0
 
 
@@ -84,8 +83,9 @@ def test_upstream_constraint_model_impulse_overload_leaves_closure_velocity(walk
     models = pin.StdVec_RigidConstraintModel(list(walker.closures) + [stance_contact(walker, r.q_full, "left")])
     datas = pin.StdVec_RigidConstraintData([cm.createData() for cm in models])
     pin.initConstraintDynamics(model, data, models, datas)
-    v_plus = pin.impulseDynamics(model, data, r.q_full, r.v_before, models, datas, 0.0,
-                                 pin.ProximalSettings(1e-14, 1e-8, 200))
+    v_plus = pin.impulseDynamics(
+        model, data, r.q_full, r.v_before, models, datas, 0.0, pin.ProximalSettings(1e-14, 1e-8, 200)
+    )
     pin.computeJointJacobians(model, data, r.q_full)
     from biped_pin.walker import constraint_rows
 

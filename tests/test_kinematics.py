@@ -36,9 +36,14 @@ def test_loops_close_over_the_whole_crank_turn():
     assert max(r14.max(), r16.max()) <= 1e-10, f"residual at q_i = {q[worst]:.4f} rad"
     # Link lengths between the solved points (independent of the angle bookkeeping).
     p = leg.points
-    for a, b, length in [("B", "D", g.femur_lever_length), ("C", "D", g.femur_coupler_length),
-                         ("E", "F", g.tibia_coupler_length), ("F", "K", g.tibia_lever_length),
-                         ("B", "K", g.femur_length), ("K", "P", g.tibia_length)]:
+    for a, b, length in [
+        ("B", "D", g.femur_lever_length),
+        ("C", "D", g.femur_coupler_length),
+        ("E", "F", g.tibia_coupler_length),
+        ("F", "K", g.tibia_lever_length),
+        ("B", "K", g.femur_length),
+        ("K", "P", g.tibia_length),
+    ]:
         err = np.abs(np.linalg.norm(p[b] - p[a], axis=-1) - length)
         assert err.max() <= 1e-12, f"|{a}{b}| off by {err.max():.2e} m"
     # D on the femur line, K-P along F-K (rigid femur and tibia).
@@ -101,8 +106,14 @@ def test_grashof_classes():
     base = paper_geometry()
 
     def four_bar(ground, crank, coupler, rocker):
-        return dataclasses.replace(base, body_length=ground, crank_length=crank, femur_coupler_length=coupler,
-                                   femur_lever_length=rocker, femur_length=max(rocker, base.femur_length))
+        return dataclasses.replace(
+            base,
+            body_length=ground,
+            crank_length=crank,
+            femur_coupler_length=coupler,
+            femur_lever_length=rocker,
+            femur_length=max(rocker, base.femur_length),
+        )
 
     assert grashof_class(four_bar(0.02, 0.08, 0.09, 0.07)) is GrashofClass.DOUBLE_CRANK
     assert grashof_class(four_bar(0.08, 0.07, 0.09, 0.02)) is GrashofClass.ROCKER_CRANK
@@ -160,8 +171,9 @@ def test_bad_branch_is_rejected():
 )
 def test_random_crank_rocker_legs_close_and_differentiate(crank, coupler, lever, alpha, q):
     """Property: any leg that assembles closes its loops to 1e-12 and its rates match FD."""
-    g = dataclasses.replace(paper_geometry(), crank_length=crank, femur_coupler_length=coupler,
-                            femur_lever_length=lever, alpha_mech=alpha)
+    g = dataclasses.replace(
+        paper_geometry(), crank_length=crank, femur_coupler_length=coupler, femur_lever_length=lever, alpha_mech=alpha
+    )
     try:
         leg = leg_kinematics(g, np.array([q - FD_STEP, q, q + FD_STEP]))
     except LinkageAssemblyError:

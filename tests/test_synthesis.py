@@ -148,8 +148,15 @@ def test_winter_errors_are_dense_grid_errors(winter_fit: SynthesisResult) -> Non
 def test_winter_linkage_is_buildable_and_within_bounds(winter_fit: SynthesisResult) -> None:
     g = winter_fit.geometry
     b = winter_fit.settings.bounds
-    for name in ("crank_length", "femur_coupler_length", "femur_lever_length", "femur_length",
-                 "crank_arm_length", "tibia_coupler_length", "tibia_lever_length"):
+    for name in (
+        "crank_length",
+        "femur_coupler_length",
+        "femur_lever_length",
+        "femur_length",
+        "crank_arm_length",
+        "tibia_coupler_length",
+        "tibia_lever_length",
+    ):
         lo, hi = getattr(b, name)
         assert lo - 1e-12 <= getattr(g, name) <= hi + 1e-12, name
     assert g.body_length == winter_fit.settings.body_length
@@ -220,14 +227,24 @@ def _femur_problem(branch: int) -> syn._FemurProblem:
 
 def _geometry(r_i: float, r_3: float, r_4: float, femur_branch: int = 1, **tibia: float) -> LegGeometry:
     g = paper_geometry()
-    return replace(g, crank_length=r_i, femur_coupler_length=r_3, femur_lever_length=r_4,
-                   femur_length=max(g.femur_length, r_4), femur_branch=femur_branch, **tibia)
+    return replace(
+        g,
+        crank_length=r_i,
+        femur_coupler_length=r_3,
+        femur_lever_length=r_4,
+        femur_length=max(g.femur_length, r_4),
+        femur_branch=femur_branch,
+        **tibia,
+    )
 
 
 @settings(max_examples=60, deadline=None)
 @given(
-    r_i=st.floats(0.005, 0.06), r_3=st.floats(0.02, 0.3), r_4=st.floats(0.02, 0.2),
-    phi0=st.floats(0.0, 2 * math.pi), branch=st.sampled_from([1, -1]),
+    r_i=st.floats(0.005, 0.06),
+    r_3=st.floats(0.02, 0.3),
+    r_4=st.floats(0.02, 0.2),
+    phi0=st.floats(0.0, 2 * math.pi),
+    branch=st.sampled_from([1, -1]),
 )
 def test_femur_cost_is_finite_and_accepts_only_buildable_four_bars(
     r_i: float, r_3: float, r_4: float, phi0: float, branch: int
@@ -249,8 +266,12 @@ def test_femur_cost_is_finite_and_accepts_only_buildable_four_bars(
 
 @settings(max_examples=60, deadline=None)
 @given(
-    r_m=st.floats(0.1, 0.4), r_5=st.floats(0.005, 0.15), r_6=st.floats(0.03, 0.4), r_7=st.floats(0.02, 0.3),
-    alpha=st.floats(0.0, 2 * math.pi), branch=st.sampled_from([1, -1]),
+    r_m=st.floats(0.1, 0.4),
+    r_5=st.floats(0.005, 0.15),
+    r_6=st.floats(0.03, 0.4),
+    r_7=st.floats(0.02, 0.3),
+    alpha=st.floats(0.0, 2 * math.pi),
+    branch=st.sampled_from([1, -1]),
 )
 def test_tibia_cost_is_finite_and_accepts_only_buildable_loops(
     r_m: float, r_5: float, r_6: float, r_7: float, alpha: float, branch: int
@@ -261,8 +282,16 @@ def test_tibia_cost_is_finite_and_accepts_only_buildable_loops(
     cost = make(branch).population_cost(np.array([[r_m], [r_5], [r_6], [r_7], [alpha]]))[0]
     assert math.isfinite(cost) and cost >= 0.0
     if cost < PENALTY:
-        leg = replace(g, femur_length=r_m, tibia_length=r_m, crank_arm_length=r_5, tibia_coupler_length=r_6,
-                      tibia_lever_length=r_7, alpha_mech=alpha, tibia_branch=branch)
+        leg = replace(
+            g,
+            femur_length=r_m,
+            tibia_length=r_m,
+            crank_arm_length=r_5,
+            tibia_coupler_length=r_6,
+            tibia_lever_length=r_7,
+            alpha_mech=alpha,
+            tibia_branch=branch,
+        )
         _, m_t = closure_margins(leg, np.linspace(0, 2 * np.pi, 2000))
         assert m_t.min() > 0.0
         assert check_assembly(leg).min_transmission_sin_tibia > math.sin(math.radians(19.0))
@@ -270,8 +299,9 @@ def test_tibia_cost_is_finite_and_accepts_only_buildable_loops(
 
 def test_no_buildable_linkage_raises_with_the_best_point() -> None:
     # |C - B| >= 0.08 - 0.006 > r_3 + r_4 <= 0.042: the femur loop can never close.
-    tight = SynthesisBounds(crank_length=(0.005, 0.006), femur_coupler_length=(0.02, 0.021),
-                            femur_lever_length=(0.02, 0.021))
+    tight = SynthesisBounds(
+        crank_length=(0.005, 0.006), femur_coupler_length=(0.02, 0.021), femur_lever_length=(0.02, 0.021)
+    )
     with pytest.raises(SynthesisError) as info:
         synthesize(winter_target(), SynthesisSettings.fast(bounds=tight, maxiter=10, popsize=5))
     message = str(info.value)
@@ -281,8 +311,15 @@ def test_no_buildable_linkage_raises_with_the_best_point() -> None:
 
 @pytest.mark.parametrize(
     "changes",
-    [{"window": "step"}, {"femur_branches": (2,)}, {"tibia_branches": ()}, {"min_transmission_deg": 95.0},
-     {"body_length": -1.0}, {"maxiter": 0}, {"body_pitch_bounds": (0.5, 0.1)}],
+    [
+        {"window": "step"},
+        {"femur_branches": (2,)},
+        {"tibia_branches": ()},
+        {"min_transmission_deg": 95.0},
+        {"body_length": -1.0},
+        {"maxiter": 0},
+        {"body_pitch_bounds": (0.5, 0.1)},
+    ],
 )
 def test_bad_settings_raise(changes: dict) -> None:
     with pytest.raises(SynthesisError):

@@ -28,8 +28,10 @@ def _user_csv(rows: list[str], header: str = "phase,femur_deg,tibia_deg") -> str
 
 
 def _good_rows(n: int = 12) -> list[str]:
-    return [f"{k / n!r},{-90 + 20 * math.cos(2 * math.pi * k / n)!r},{-100 + 30 * math.sin(2 * math.pi * k / n)!r}"
-            for k in range(n)]
+    return [
+        f"{k / n!r},{-90 + 20 * math.cos(2 * math.pi * k / n)!r},{-100 + 30 * math.sin(2 * math.pi * k / n)!r}"
+        for k in range(n)
+    ]
 
 
 # ----------------------------------------------------------------------------- Winter data
@@ -164,9 +166,10 @@ MALFORMED = {
     "too few rows": (_user_csv(_good_rows(5)), None, f"at least {MIN_SAMPLES}"),
     "empty file": ("", None, "empty"),
     "winter with one HCR": (
-        "frame,time_s,event,thigh_deg,shank_deg\n" + "".join(f"{k},{0.01 * k},{'HCR' if k == 1 else ''},100,90\n"
-                                                           for k in range(1, 20)),
-        None, "HCR",
+        "frame,time_s,event,thigh_deg,shank_deg\n"
+        + "".join(f"{k},{0.01 * k},{'HCR' if k == 1 else ''},100,90\n" for k in range(1, 20)),
+        None,
+        "HCR",
     ),
 }
 
