@@ -26,8 +26,9 @@ the compass gait (:mod:`biped_pin.compass_gait`).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from types import MappingProxyType
 
 import numpy as np
@@ -35,7 +36,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from .design import BipedDesign
-from .errors import ProjectionError, SingularConfigurationError
+from .errors import ModelFileError, ProjectionError, SingularConfigurationError
 
 FloatArray = NDArray[np.float64]
 
@@ -276,7 +277,7 @@ def project_to_coordinates(
     rows = walker.coordinate_rows(stance)
     target = np.array([q_i, q_m], float)
     foot_id = walker.foot_frames[stance]
-    for _ in range(max_iter):
+    for iteration in range(max_iter + 1):
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
         res = []
@@ -303,6 +304,8 @@ def project_to_coordinates(
         e = np.concatenate(res)
         if np.max(np.abs(e)) <= tol:
             return q
+        if iteration == max_iter:
+            break
         jc, _ = constraint_rows(walker, data, stance)
         dq = np.linalg.lstsq(np.vstack([jc, rows]), -e, rcond=None)[0]
         q = pin.integrate(model, q, dq)
@@ -355,3 +358,88 @@ def walker_from_robot(robot, assemble_configuration, crank_offsets: Mapping[str,
         actuated_joint=robot.actuated_joint,
         design=robot.design,
     )
+
+
+def build_walker(
+    urdf_xml: str,
+    *,
+    feet: Mapping[str, str],
+    coordinates: Mapping[str, CoordinateMap],
+    reference_q: FloatArray,
+    actuated_joint: str,
+    closures: Sequence[tuple[str, str]] = (),
+    name: str = "walker",
+    assemble: AssembleFn | None = None,
+) -> Walker:
+    """A :class:`Walker` from any planar URDF: the generic entry point of the dynamics layers.
+
+    Args:
+        urdf_xml: URDF text of the open tree (planar base included, joints about -y).
+        feet: Leg -> name of the frame at its contact point.
+        coordinates: Stance leg -> its :class:`CoordinateMap`.
+        reference_q: A configuration (nq,) near the walking poses (Newton's start).
+        actuated_joint: The motor-driven joint.
+        closures: Loop closures as pairs of frame names that must coincide.
+        name: Label.
+        assemble: Analytical (q_i, q_m) -> q map; None uses :func:`project_to_coordinates`.
+
+    Raises:
+        ModelFileError: the URDF does not parse, or a named frame or joint is missing.
+    """
+    try:
+        model = pin.buildModelFromXML(urdf_xml)
+    except (RuntimeError, ValueError) as e:
+        raise ModelFileError(f"{name}: Pinocchio cannot parse the URDF ({e})") from e
+
+    def frame(label: str, frame_name: str) -> pin.Frame:
+        if not model.existFrame(frame_name):
+            names = ", ".join(f.name for f in model.frames if f.type != pin.FrameType.JOINT)
+            raise ModelFileError(f"{name}: {label} frame {frame_name!r} is not in the URDF; frames: {names}")
+        matches = [f for f in model.frames if f.name == frame_name]
+        return next((f for f in matches if f.type == pin.FrameType.BODY), matches[0])
+
+    for joint in [actuated_joint] + [c.actuated_joint for c in coordinates.values()]:
+        if not model.existJointName(joint):
+            raise ModelFileError(f"{name}: joint {joint!r} is not in the URDF; joints: {', '.join(model.names[1:])}")
+    models = []
+    for first, second in closures:
+        f1, f2 = frame("closure", first), frame("closure", second)
+        cm = pin.RigidConstraintModel(
+            pin.ContactType.CONTACT_3D,
+            model,
+            f1.parentJoint,
+            f1.placement,
+            f2.parentJoint,
+            f2.placement,
+            pin.ReferenceFrame.LOCAL,
+        )
+        cm.name = f"{first}={second}"
+        models.append(cm)
+    foot_ids = {}
+    for leg, frame_name in feet.items():
+        frame("foot", frame_name)
+        foot_ids[leg] = next(i for i, f in enumerate(model.frames) if f.name == frame_name)
+    for cmap in coordinates.values():
+        frame("stance link", cmap.stance_link)
+    q_ref = np.array(reference_q, dtype=float)
+    if q_ref.shape != (model.nq,):
+        raise ModelFileError(f"{name}: reference_q must have shape ({model.nq},), got {q_ref.shape}")
+    q_ref.setflags(write=False)
+    return Walker(
+        name=name,
+        model=model,
+        closures=tuple(models),
+        foot_frames=MappingProxyType(foot_ids),
+        coordinates=MappingProxyType(dict(coordinates)),
+        assemble=assemble,
+        reference_q=q_ref,
+        actuated_joint=actuated_joint,
+    )
+
+
+def walker_from_files(urdf_path: str | Path, closures_path: str | Path) -> Walker:
+    """The biped walker from an exported URDF + closures sidecar (``biped-pin export``)."""
+    from .model import assemble_configuration, load_robot_model
+    from .urdf import LEG_CRANK_OFFSET
+
+    return walker_from_robot(load_robot_model(urdf_path, closures_path), assemble_configuration, LEG_CRANK_OFFSET)
