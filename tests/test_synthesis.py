@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import math
-import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -207,11 +206,9 @@ def test_body_pitch_bounds_are_respected() -> None:
 
 
 @pytest.mark.slow
-def test_default_winter_synthesis_runtime_and_agreement(winter_fit: SynthesisResult) -> None:
-    started = time.perf_counter()
+def test_default_and_fast_winter_synthesis_agree(winter_fit: SynthesisResult) -> None:
+    """The default (thorough) search lands where the fast one does (runtime is a benchmark's job)."""
     full = synthesize(winter_target())
-    elapsed = time.perf_counter() - started
-    assert elapsed < 60.0, f"default synthesis took {elapsed:.1f} s"
     assert full.femur_rms_deg == pytest.approx(winter_fit.femur_rms_deg, abs=0.01)
     assert full.tibia_rms_deg == pytest.approx(winter_fit.tibia_rms_deg, abs=0.02)
 
