@@ -165,9 +165,7 @@ def _point_kinematics(w: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndar
     vel = _rot(qm, w1 * qd[0] + _perp(w0) * qd[1])
     if qdd is None:
         return pos, vel
-    acc_local = (
-        w2 * qd[0] ** 2 + w1 * qdd[0] + 2.0 * _perp(w1) * qd[0] * qd[1] + _perp(w0) * qdd[1] - w0 * qd[1] ** 2
-    )
+    acc_local = w2 * qd[0] ** 2 + w1 * qdd[0] + 2.0 * _perp(w1) * qd[0] * qd[1] + _perp(w0) * qdd[1] - w0 * qd[1] ** 2
     return pos, vel, _rot(qm, acc_local)
 
 
