@@ -216,15 +216,40 @@ def _evaluate(ctx: _Context, x: np.ndarray, stance: str) -> tuple[float, np.ndar
 
 
 def _progress(ctx: _Context, theta: float, theta_plus: float, theta_minus: float) -> float:
+    """s of eq. (4); a passive walker has no h_d, so only the swing-ahead test arms touchdown."""
+    if ctx.constraint is None:
+        return 1.0
     return (theta - theta_plus) / (theta_minus - theta_plus)
 
 
+class _Segments:
+    """Dense outputs of consecutive integration phases of one step."""
+
+    def __init__(self) -> None:
+        self.parts: list[tuple[float, float, object]] = []
+
+    def add(self, sol) -> None:
+        self.parts.append((float(sol.t[0]), float(sol.t[-1]), sol.sol))
+
+    def __call__(self, t: np.ndarray) -> np.ndarray:
+        out = np.empty((t.size, 4))
+        for k, tk in enumerate(t):
+            for lo, hi, fn in self.parts:
+                if tk <= hi or (lo, hi, fn) is self.parts[-1]:
+                    out[k] = fn(tk)
+                    break
+        return out
+
+
 def _integrate_step(ctx: _Context, t0: float, x0: np.ndarray, stance: str, theta_plus: float, theta_minus: float):
-    """One single-support phase; returns (solution, event name or None, event state)."""
+    """One single-support phase in two parts: until touchdown is armed, then until touchdown.
+
+    Returns (segments, event name or None, event time, event state, last solver message).
+    """
     opts = ctx.options
     direction = math.copysign(1.0, theta_minus - theta_plus)
     base0 = ctx.model.point_state("base", x0[:2], x0[2:], None, stance)[0][1]
-    min_base = opts.min_base_height
+    min_base = min(opts.min_base_height, 0.5 * base0)
 
     def rhs(_t: float, x: np.ndarray) -> np.ndarray:
         try:
@@ -233,27 +258,32 @@ def _integrate_step(ctx: _Context, t0: float, x0: np.ndarray, stance: str, theta
             return np.zeros(4)
         return np.array([x[2], x[3], qdd[0], qdd[1]])
 
-    def armed(x: np.ndarray, pos: np.ndarray) -> bool:
-        return (
-            _progress(ctx, x[1], theta_plus, theta_minus) >= opts.touchdown_after_s and pos[0] >= opts.min_swing_ahead
+    def swing(x: np.ndarray) -> np.ndarray:
+        return ctx.model.point_state("swing_foot", x[:2], x[2:], None, stance)[0]
+
+    def arm(_t: float, x: np.ndarray) -> float:
+        # Armed once s >= touchdown_after_s, the swing foot is far enough ahead and above ground.
+        pos = swing(x)
+        return min(
+            _progress(ctx, x[1], theta_plus, theta_minus) - opts.touchdown_after_s,
+            float(pos[0]) - opts.min_swing_ahead,
+            float(pos[1]),
         )
 
     def touchdown(_t: float, x: np.ndarray) -> float:
-        pos, _ = ctx.model.point_state("swing_foot", x[:2], x[2:], None, stance)
-        return float(pos[1]) if armed(x, pos) else abs(float(pos[1])) + 1.0
+        return float(swing(x)[1])
 
     def scuff(_t: float, x: np.ndarray) -> float:
-        pos, _ = ctx.model.point_state("swing_foot", x[:2], x[2:], None, stance)
-        if armed(x, pos) or opts.ignore_ground_pass:
-            return 1.0
-        return float(pos[1]) + 1e-9  # a foot resting exactly on the ground at s = 0 is not a scuff
+        return 1.0 if opts.ignore_ground_pass else float(swing(x)[1]) + 1e-9
 
     def theta_reversal(_t: float, x: np.ndarray) -> float:
         return -direction * float(x[3])
 
     def normal_force(_t: float, x: np.ndarray) -> float:
+        if not opts.check_contact:
+            return 1.0
         try:
-            return float(_evaluate(ctx, x, stance)[2][1]) if opts.check_contact else 1.0
+            return float(_evaluate(ctx, x, stance)[2][1])
         except BipedPinError:
             return -1.0
 
@@ -267,35 +297,47 @@ def _integrate_step(ctx: _Context, t0: float, x0: np.ndarray, stance: str, theta
         return float(opts.mu * grf[1] - abs(grf[0]))
 
     def base_fall(_t: float, x: np.ndarray) -> float:
-        return float(ctx.model.point_state("base", x[:2], x[2:], None, stance)[0][1]) - min(min_base, 0.5 * base0)
+        return float(ctx.model.point_state("base", x[:2], x[2:], None, stance)[0][1]) - min_base
 
-    events = {
-        "touchdown": touchdown,
-        "scuff": scuff,
-        "theta": theta_reversal,
-        "normal": normal_force,
-        "friction": friction,
-        "base": base_fall,
-    }
-    funcs = []
-    for fn in events.values():
-        fn.terminal = True
-        fn.direction = -1.0
-        funcs.append(fn)
-    sol = solve_ivp(
-        rhs,
-        (t0, t0 + opts.max_step_time),
-        x0,
-        method=opts.method,
-        rtol=opts.rtol,
-        atol=opts.atol,
-        events=funcs,
-        dense_output=True,
-    )
-    for name, t_ev, x_ev in zip(events, sol.t_events, sol.y_events, strict=True):
-        if len(t_ev):
-            return sol, name, float(t_ev[0]), np.array(x_ev[0])
-    return sol, None, float(sol.t[-1]), np.array(sol.y[:, -1])
+    common = {"theta": theta_reversal, "normal": normal_force, "friction": friction, "base": base_fall}
+    phases = [{"armed": arm, "scuff": scuff, **common}, {"touchdown": touchdown, **common}]
+    segments = _Segments()
+    t_start, x_start, t_final = t0, np.array(x0, float), t0 + opts.max_step_time
+    message = ""
+    for events in phases:
+        funcs = []
+        for name, fn in events.items():
+            wrapped = (lambda f: lambda t, x: f(t, x))(fn)
+            wrapped.terminal = True
+            wrapped.direction = 1.0 if name == "armed" else -1.0
+            funcs.append(wrapped)
+        if arm(t_start, x_start) >= 0.0 and "armed" in events:
+            continue  # already armed (e.g. a start state past the arming point)
+        sol = solve_ivp(
+            rhs,
+            (t_start, t_final),
+            x_start,
+            method=opts.method,
+            rtol=opts.rtol,
+            atol=opts.atol,
+            events=funcs,
+            dense_output=True,
+        )
+        message = sol.message
+        if sol.sol is not None:
+            segments.add(sol)
+        hit = None
+        for name, t_ev, x_ev in zip(events, sol.t_events, sol.y_events, strict=True):
+            if len(t_ev):
+                hit = (name, float(t_ev[0]), np.array(x_ev[0]))
+                break
+        if hit is None:
+            return segments, None, float(sol.t[-1]), np.array(sol.y[:, -1]), message
+        name, t_ev, x_ev = hit
+        if name != "armed":
+            return segments, name, t_ev, x_ev, message
+        t_start, x_start = t_ev, x_ev
+    return segments, None, t_start, x_start, message
 
 
 _EVENT_REASON = {
@@ -338,18 +380,17 @@ def simulate(
         raise BipedPinError(f"initial state must be four finite numbers (q_i, q_m, dq_i, dq_m), got {x0!r}")
     if constraint is not None:
         theta_plus, theta_minus = constraint.theta_plus, constraint.theta_minus
-    else:  # passive: measure progress from the start state towards the mirrored stance angle
-        theta_plus = float(x[1])
-        theta_minus = float(x[1]) + math.copysign(1.0, -x[3]) * -abs(x[0]) if x[3] != 0.0 else float(x[1]) - 0.1
+    else:  # passive: theta_dot's initial sign gives the walking direction (CG1)
+        theta_plus, theta_minus = float(x[1]), float(x[1]) + (math.copysign(1.0, x[3]) if x[3] != 0.0 else -1.0)
     t0, foot_x = 0.0, 0.0
     ts, xs, steps_idx, feet = [], [], [], []
     summaries, post, pre, stances = [], [], [], []
     reason, detail = StopReason.COMPLETED, ""
     for k in range(int(opts.steps)):
         stances.append(stance)
-        sol, event, t_end, x_end = _integrate_step(ctx, t0, x, stance, theta_plus, theta_minus)
+        segments, event, t_end, x_end, message = _integrate_step(ctx, t0, x, stance, theta_plus, theta_minus)
         grid = np.arange(t0, t_end, opts.sample_dt)
-        samples = np.vstack([sol.sol(grid).T, x_end[None, :]]) if grid.size else x_end[None, :]
+        samples = np.vstack([segments(grid), x_end[None, :]]) if grid.size and segments.parts else x_end[None, :]
         times = np.append(grid, t_end)
         ts.append(times)
         xs.append(samples)
@@ -380,14 +421,11 @@ def simulate(
             stance = r.stance_after
             foot_x += length
             t0 = t_end
-            if constraint is None:
-                theta_plus = float(x[1])
-                theta_minus = float(x_end[1])
             continue
         summaries.append(_summary(k, stance, times, step_u, samples, grf, length, impulse))
         reason = StopReason.NO_TOUCHDOWN if event is None else _EVENT_REASON[event]
-        if event is None and sol.status == -1:
-            detail = f"step {k}: integrator failed at t = {t_end:.4f} s ({sol.message})"
+        if event is None and t_end < t0 + opts.max_step_time - 1e-9:
+            detail = f"step {k}: integrator stopped at t = {t_end:.4f} s ({message})"
         else:
             detail = f"step {k} at t = {t_end:.4f} s, state {np.array2string(x_end, precision=4)}"
         break
