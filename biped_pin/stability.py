@@ -417,7 +417,7 @@ def stability_report(analysis: GaitAnalysis) -> dict:
     zero_dynamics_walking_rate_mps; None for a passive walker), the full-order fixed point
     (fixed_point, fixed_point_residual, eigenvalues as [re, im] largest first, spectral_radius),
     the fixed-point orbit's step_time_s, step_length_m, walking_rate_mps, the verdict, and the
-    paper's reference values under "paper".
+    paper's reference values under "paper" (None for the compass gait).
     """
     zd = analysis.zero_dynamics
     fp = analysis.fixed_point
@@ -453,7 +453,8 @@ def stability_report(analysis: GaitAnalysis) -> dict:
         "step_length_m": _num(step.length) if step else None,
         "walking_rate_mps": _num(step.speed) if step else None,
         "verdict": analysis.verdict,
-        "paper": dict(PAPER_REFERENCE),
+        # The paper's values describe its biped; a compass gait has nothing to compare with.
+        "paper": dict(PAPER_REFERENCE) if zd is not None else None,
     }
     if analysis.orbit is not None and not analysis.orbit.completed:
         report["orbit_failure"] = f"{analysis.orbit.reason.value} ({analysis.orbit.detail})"
