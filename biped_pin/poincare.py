@@ -42,7 +42,7 @@ def section_q_m(model: ReducedModel, q_i: float, stance: str, near: float) -> fl
     w = model.tables[stance].evaluate(float(q_i)).swing_foot[0]
     base = math.atan2(-w[1], w[0])
     candidates = [base + k * math.pi for k in range(-3, 4)]
-    return min(candidates, key=lambda c: abs(math.remainder(c - near, 2.0 * math.pi)))
+    return min(candidates, key=lambda c: abs(c - near))
 
 
 @dataclass(frozen=True)

@@ -277,7 +277,7 @@ def _integrate_step(ctx: _Context, t0: float, x0: np.ndarray, stance: str, theta
         return 1.0 if opts.ignore_ground_pass else float(swing(x)[1]) + 1e-9
 
     def theta_reversal(_t: float, x: np.ndarray) -> float:
-        return -direction * float(x[3])
+        return direction * float(x[3])  # positive while theta moves towards theta^-
 
     def normal_force(_t: float, x: np.ndarray) -> float:
         if not opts.check_contact:

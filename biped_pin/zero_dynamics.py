@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 from scipy.integrate import cumulative_simpson, simpson
 
 from ._common import readonly
+from .errors import BipedPinError
 from .impact import impact_map
 from .reduced_model import ReducedModel
 from .virtual_constraint import VirtualConstraint
@@ -61,6 +62,40 @@ def invariant_start_slope(walker: Walker, q_minus: np.ndarray, end_slope: float,
     delta, _ = impact_matrix(walker, q_minus, stance)
     after = delta @ np.array([end_slope, 1.0])
     return float(after[0] / after[1])
+
+
+def invariant_end_slope(walker: Walker, q_minus: np.ndarray, start_slope: float, stance: str) -> float:
+    """The h_d'(theta^-) that makes the surface impact-invariant, given h_d'(theta^+).
+
+    Inverts the Mobius relation r = (D11 e + D12) / (D21 e + D22) of :func:`invariant_start_slope`.
+
+    Raises:
+        BipedPinError: no finite end slope gives that start slope.
+    """
+    d, _ = impact_matrix(walker, q_minus, stance)
+    denom = start_slope * d[1, 0] - d[0, 0]
+    if abs(denom) < 1e-12:
+        raise BipedPinError(f"no finite end slope makes the surface invariant with start slope {start_slope:.6g}")
+    return float((d[0, 1] - start_slope * d[1, 1]) / denom)
+
+
+def make_impact_invariant(walker: Walker, constraint: VirtualConstraint, stance: str) -> VirtualConstraint:
+    """The same h_d with alpha_1 moved so that the surface is impact-invariant (end slope kept).
+
+    Needs degree >= 2 so that alpha_1 is free of the endpoints and the end slope.
+
+    Raises:
+        BipedPinError: the degree is too low.
+    """
+    if constraint.degree < 3:
+        raise BipedPinError(
+            f"degree {constraint.degree} is too low: the endpoints and both end slopes need degree >= 3"
+        )
+    q_minus = np.array([constraint.coefficients[-1], constraint.theta_minus])
+    slope = invariant_start_slope(walker, q_minus, constraint.end_slope, stance)
+    alphas = list(constraint.coefficients)
+    alphas[1] = alphas[0] + slope * constraint.span / constraint.degree
+    return VirtualConstraint(constraint.theta_plus, constraint.theta_minus, tuple(alphas))
 
 
 def impact_invariance_defect(walker: Walker, constraint: VirtualConstraint, stance: str) -> float:

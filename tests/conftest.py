@@ -1,0 +1,47 @@
+"""Shared fixtures: built models are expensive, so build them once per session."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from biped_pin.compass_gait import compass_gait_walker
+from biped_pin.reduced_model import tabulate
+from biped_pin.virtual_constraint import VirtualConstraint
+from biped_pin.walker import paper_walker
+from biped_pin.zero_dynamics import invariant_start_slope
+
+SLOPE = math.radians(3.0)
+
+
+@pytest.fixture(scope="session")
+def paper_models():
+    """(walker, tabulated model) of the paper's biped on level ground."""
+    walker = paper_walker()
+    return walker, tabulate(walker)
+
+
+@pytest.fixture(scope="session")
+def compass_models():
+    """(walker, tabulated model) of the default compass gait on a 3 deg slope."""
+    walker = compass_gait_walker()
+    return walker, tabulate(walker).with_slope(SLOPE)
+
+
+@pytest.fixture(scope="session")
+def invariant_compass_constraint(compass_models):
+    """A degree-5 h_d for the actuated compass gait on 3 deg, impact-invariant by construction.
+
+    Symmetric double support with half inter-leg angle 0.25 rad; end slope -0.6; alpha_1 from
+    the invariance condition; interior points keep the swing foot above ground for s > 0.55.
+    """
+    walker, _ = compass_models
+    half = 0.25
+    theta_plus, theta_minus = -math.pi / 2 + half, -math.pi / 2 - half
+    q_plus, q_minus = -2 * half, 2 * half
+    span, degree, end_slope = theta_minus - theta_plus, 5, -0.6
+    start = invariant_start_slope(walker, np.array([q_minus, theta_minus]), end_slope, "a")
+    alphas = (q_plus, q_plus + start * span / degree, 0.35, 0.3875, q_minus - end_slope * span / degree, q_minus)
+    return VirtualConstraint(theta_plus, theta_minus, alphas)
