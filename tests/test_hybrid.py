@@ -103,3 +103,28 @@ def test_bad_initial_state_is_a_clear_error(paper_models):
 
     with pytest.raises(BipedPinError, match="four finite numbers"):
         simulate(walker, model, None, Passive(), np.array([0.0, np.nan, 0.0, 0.0]))
+
+
+@pytest.mark.slow
+def test_transverse_eigenvalues_shrink_with_higher_pd_gains(compass_models, invariant_compass_constraint):
+    """High-gain PD (no model) approaches the zero dynamics: the dominant eigenvalue tends to
+    delta_zero^2 and the transverse ones shrink (measured: 5e-3 -> 4e-9 for Kp 200 -> 3200)."""
+    from biped_pin.control import PDControl
+
+    walker, model = compass_models
+    constraint = invariant_compass_constraint
+    zd = zero_dynamics(model, walker, constraint, "a")
+    h, dh, _ = constraint.evaluate(constraint.theta_plus)
+    d = model.terms(np.array([h, constraint.theta_plus]), np.zeros(2), "a")[0].mass_matrix
+    theta_dot = zd.sigma2()[0] / (d[1, 0] * dh + d[1, 1])
+    z0 = np.array([h, dh * theta_dot, theta_dot])
+    dominant_gap, transverse = [], []
+    for kp, kd in [(200.0, 20.0), (3200.0, 80.0)]:
+        pmap = ReturnMap(walker, model, constraint, PDControl(kp, kd), "a", COMPASS_OPTIONS, constraint.theta_plus)
+        fp = find_fixed_point(pmap, z0)
+        assert fp.residual <= 1e-10 and fp.verdict == "stable"
+        magnitudes = sorted(np.abs(fp.eigenvalues), reverse=True)
+        dominant_gap.append(abs(magnitudes[0] - zd.delta_zero_sq))
+        transverse.append(magnitudes[1])
+    assert dominant_gap[1] < dominant_gap[0] and dominant_gap[1] < 0.01
+    assert transverse[1] < 1e-3 * transverse[0]
