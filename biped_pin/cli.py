@@ -375,7 +375,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(out / path.name)
     if not traj.completed:
         print(
-            f"biped-pin simulate: the walker stopped after {len(traj.post_impact_states)} of {args.steps} step(s): "
+            f"biped-pin simulate: the walker stopped in step {len(traj.steps)} of {args.steps}: "
             f"{traj.reason.value} ({traj.detail}); the partial trajectory is in {out}",
             file=sys.stderr,
         )
