@@ -7,6 +7,11 @@ shape, so for any planar walker whose q_m is an absolute angle and q_i a relativ
 * every point's position relative to the stance foot is ``R(q_m) w(q_i)`` with ``w`` the
   position at ``q_m = 0`` and ``R`` the planar rotation.
 
+D, B and the first moment of mass ``M w_com`` are *linear in the link inertias* (uniform rods:
+inertia proportional to mass at a fixed centre of mass), so a mass group's contribution can
+be tabulated once and rescaled freely (:meth:`ReducedModel.with_mass_scale`), which the gait
+optimisation uses for the femur and tibia masses.
+
 :func:`tabulate` samples ``D``, ``B``, the centre of mass ``w_com``, the swing foot
 ``w_swing`` and the base origin ``w_base`` on an equispaced q_i grid through Pinocchio (the
 exact route of :mod:`biped_pin.dynamics`) and keeps their Fourier series. The functions are
@@ -26,7 +31,8 @@ and the ground reaction is Newton's law for the whole robot,
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pinocchio as pin
@@ -60,7 +66,7 @@ class Sample:
     mass_matrix: FloatArray  # D (2, 2)
     mass_matrix_rate: FloatArray  # dD/dq_i (2, 2)
     input_matrix: FloatArray  # B (2,)
-    com: FloatArray  # w_com and derivatives: (3, 2) rows value, d/dq_i, d2/dq_i2
+    first_moment: FloatArray  # M w_com and derivatives: (3, 2) rows value, d/dq_i, d2/dq_i2 [kg m]
     swing_foot: FloatArray  # (3, 2)
     base: FloatArray  # (3, 2)
 
@@ -107,6 +113,8 @@ class ReducedModel:
     slope: float
     tables: dict[str, StanceTable] = field(repr=False)
     samples: int = DEFAULT_SAMPLES
+    groups: dict[str, dict[str, StanceTable]] = field(default_factory=dict, repr=False)
+    group_mass: dict[str, float] = field(default_factory=dict)
 
     @property
     def gravity_vector(self) -> FloatArray:
@@ -115,7 +123,32 @@ class ReducedModel:
 
     def with_slope(self, slope: float) -> ReducedModel:
         """The same walker on a ground of slope ``slope`` [rad]."""
-        return ReducedModel(self.name, self.total_mass, self.gravity, float(slope), self.tables, self.samples)
+        return replace(self, slope=float(slope))
+
+    def with_mass_scale(self, **factors: float) -> ReducedModel:
+        """The model with each named mass group's inertias multiplied by its factor (exact: linear).
+
+        Raises:
+            KeyError: an unknown group.
+        """
+        tables = {stance: t.coefficients.copy() for stance, t in self.tables.items()}
+        total = self.total_mass
+        group_mass = dict(self.group_mass)
+        groups = {}
+        for name, factor in factors.items():
+            if name not in self.groups:
+                raise KeyError(f"no mass group {name!r}; groups: {', '.join(self.groups) or 'none'}")
+            for stance, contribution in self.groups[name].items():
+                tables[stance] = tables[stance] + (factor - 1.0) * contribution.coefficients
+            total += (factor - 1.0) * self.group_mass[name]
+            group_mass[name] = factor * self.group_mass[name]
+        for name, per_stance in self.groups.items():
+            f = factors.get(name, 1.0)
+            groups[name] = {
+                s: StanceTable(readonly_complex(f * t.coefficients), t.orders) for s, t in per_stance.items()
+            }
+        new_tables = {s: StanceTable(readonly_complex(c), self.tables[s].orders) for s, c in tables.items()}
+        return replace(self, tables=new_tables, total_mass=total, groups=groups, group_mass=group_mass)
 
     # -- dynamics ---------------------------------------------------------------------------
     def terms(self, q: np.ndarray, qd: np.ndarray, stance: str) -> tuple[Sample, np.ndarray, np.ndarray, np.ndarray]:
@@ -125,8 +158,8 @@ class ReducedModel:
         c_qd = qd[0] * (dd @ qd)
         c_qd[0] -= 0.5 * float(qd @ dd @ qd)
         g_vec = self.gravity_vector
-        w, w1 = t.com[0], t.com[1]
-        grav = -self.total_mass * np.array([g_vec @ _rot(q[1], w1), g_vec @ _rot(q[1], _perp(w))])
+        w, w1 = t.first_moment[0], t.first_moment[1]
+        grav = -np.array([g_vec @ _rot(q[1], w1), g_vec @ _rot(q[1], _perp(w))])
         return t, c_qd, grav, t.input_matrix
 
     def acceleration(self, q: np.ndarray, qd: np.ndarray, u: float, stance: str) -> np.ndarray:
@@ -136,20 +169,22 @@ class ReducedModel:
 
     def com(self, q: np.ndarray, stance: str) -> FloatArray:
         """Centre of mass relative to the stance foot, ground frame (2,) [m]."""
-        return _rot(q[1], self.tables[stance].evaluate(float(q[0])).com[0])
+        return _rot(q[1], self.tables[stance].evaluate(float(q[0])).first_moment[0]) / self.total_mass
 
     def point_state(self, which: str, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray | None, stance: str) -> tuple:
         """Position, velocity (and acceleration when ``qdd`` is given) of ``"com"``,
         ``"swing_foot"`` or ``"base"`` relative to the stance foot, ground frame."""
         t = self.tables[stance].evaluate(float(q[0]))
-        w = {"com": t.com, "swing_foot": t.swing_foot, "base": t.base}[which]
+        if which == "com":
+            return tuple(v / self.total_mass for v in _point_kinematics(t.first_moment, q, qd, qdd))
+        w = {"swing_foot": t.swing_foot, "base": t.base}[which]
         return _point_kinematics(w, q, qd, qdd)
 
     def ground_reaction(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, stance: str) -> FloatArray:
         """Force of the ground on the stance foot (F_T, F_N), ground frame [N]: M (c'' - g)."""
         t = self.tables[stance].evaluate(float(q[0]))
-        _, _, acc = _point_kinematics(t.com, q, qd, qdd)
-        return self.total_mass * (acc - self.gravity_vector)
+        _, _, first_moment_acc = _point_kinematics(t.first_moment, q, qd, qdd)
+        return first_moment_acc - self.total_mass * self.gravity_vector
 
     def angular_momentum(self, q: np.ndarray, qd: np.ndarray, stance: str) -> float:
         """sigma_2 = dL/d qd_m = D_21 qd_i + D_22 qd_m: angular momentum about the stance foot."""
@@ -191,7 +226,7 @@ def _sample_stance(walker: Walker, stance: str, grid: np.ndarray) -> np.ndarray:
         foot = data.oMf[walker.foot_frames[stance]].translation
         sw = data.oMf[walker.foot_frames[swing]].translation - foot
         base = data.oMf[base_frame].translation - foot
-        c = com - foot
+        c = data.mass[0] * (com - foot)  # first moment of mass: linear in the link masses
         rows[:, k] = [d[0, 0], d[0, 1], d[1, 1], b[0], b[1], c[0], c[2], sw[0], sw[2], base[0], base[2]]
     return rows
 
@@ -207,32 +242,85 @@ def _base_frame(walker: Walker) -> int:
     raise ValueError(f"{walker.name}: no body frame at the origin of joint {names[jid]!r}")
 
 
-def tabulate(walker: Walker, samples: int = DEFAULT_SAMPLES, slope: float = 0.0) -> ReducedModel:
-    """Builds the :class:`ReducedModel` of ``walker`` from ``samples`` exact evaluations per stance.
-
-    Raises:
-        ValueError: ``samples`` is not an even number >= 16.
-    """
-    if samples < 16 or samples % 2:
-        raise ValueError(f"samples must be an even number >= 16, got {samples}")
+def _spectra(walker: Walker, samples: int) -> dict[str, np.ndarray]:
+    """Full complex Fourier spectra (11, samples/2 + 1) per stance leg."""
     grid = np.arange(samples) * (2.0 * math.pi / samples)
-    orders = np.arange(samples // 2 + 1)
-    tables = {}
+    out = {}
     for stance in walker.legs:
         rows = _sample_stance(walker, stance, grid)
         spec = np.fft.rfft(rows, axis=1) / samples
         spec[:, 1:] *= 2.0
-        if samples % 2 == 0:
-            spec[:, -1] /= 2.0  # Nyquist term counted once
-        # Drop the orders below round-off of every row (the series converge geometrically).
-        scale = np.abs(spec).max(axis=1, keepdims=True)
-        significant = np.flatnonzero((np.abs(spec) > 1e-16 * scale).any(axis=0))
-        keep = min(orders.size, int(significant[-1]) + 4) if significant.size else 1
-        tables[stance] = StanceTable(readonly_complex(spec[:, :keep]), orders[:keep])
+        spec[:, -1] /= 2.0  # Nyquist term counted once (samples is even)
+        out[stance] = spec
+    return out
+
+
+def _truncation(spec: np.ndarray) -> int:
+    """Number of orders to keep: the last one above round-off in any row, plus a margin."""
+    scale = np.abs(spec).max(axis=1, keepdims=True)
+    significant = np.flatnonzero((np.abs(spec) > 1e-16 * scale).any(axis=0))
+    return min(spec.shape[1], int(significant[-1]) + 4) if significant.size else 1
+
+
+def tabulate(
+    walker: Walker,
+    samples: int = DEFAULT_SAMPLES,
+    slope: float = 0.0,
+    mass_groups: Mapping[str, tuple[str, ...]] | None = None,
+) -> ReducedModel:
+    """Builds the :class:`ReducedModel` of ``walker`` from ``samples`` exact evaluations per stance.
+
+    Args:
+        walker: The robot.
+        samples: q_i samples per stance leg (even, >= 16).
+        slope: Ground slope [rad].
+        mass_groups: Optional name -> joints whose child-link inertias form a group that
+            :meth:`ReducedModel.with_mass_scale` can rescale (e.g. ``{"femur": ("right_hip",
+            "left_hip")}``); each group costs one more tabulation.
+
+    Raises:
+        ValueError: ``samples`` is not an even number >= 16, or a group names an unknown joint.
+    """
+    if samples < 16 or samples % 2:
+        raise ValueError(f"samples must be an even number >= 16, got {samples}")
+    full = _spectra(walker, samples)
+    keep = max(_truncation(spec) for spec in full.values())
+    orders = np.arange(samples // 2 + 1)[:keep]
+    tables = {stance: StanceTable(readonly_complex(spec[:, :keep]), orders) for stance, spec in full.items()}
+    groups: dict[str, dict[str, StanceTable]] = {}
+    group_mass: dict[str, float] = {}
+    for name, joints in (mass_groups or {}).items():
+        zeroed = scaled_inertias(walker, {joint: 0.0 for joint in joints})
+        rest = _spectra(zeroed, samples)
+        groups[name] = {
+            stance: StanceTable(readonly_complex((full[stance] - rest[stance])[:, :keep]), orders) for stance in full
+        }
+        group_mass[name] = float(sum(walker.model.inertias[walker.model.getJointId(j)].mass for j in joints))
     data = walker.model.createData()
     pin.computeTotalMass(walker.model, data)
     gravity = float(np.linalg.norm(walker.model.gravity.linear))
-    return ReducedModel(walker.name, float(data.mass[0]), gravity, float(slope), tables, samples)
+    return ReducedModel(walker.name, float(data.mass[0]), gravity, float(slope), tables, samples, groups, group_mass)
+
+
+def scaled_inertias(walker: Walker, scales: Mapping[str, float]) -> Walker:
+    """A copy of ``walker`` whose joints' child-link inertias are multiplied by ``scales[joint]``.
+
+    Scaling a uniform rod's inertia scales its mass at a fixed centre of mass, so this changes
+    link masses the way the paper's optimisation does (m_m, m_9).
+
+    Raises:
+        ValueError: an unknown joint or a negative scale.
+    """
+    model = walker.model.copy()
+    for joint, factor in scales.items():
+        if not model.existJointName(joint):
+            raise ValueError(f"{walker.name}: no joint {joint!r}; joints: {', '.join(model.names[1:])}")
+        if not (math.isfinite(factor) and factor >= 0.0):
+            raise ValueError(f"inertia scale of {joint!r} must be >= 0, got {factor!r}")
+        jid = model.getJointId(joint)
+        inertia = model.inertias[jid]
+        model.inertias[jid] = pin.Inertia(inertia.mass * factor, inertia.lever.copy(), inertia.inertia * factor)
+    return replace(walker, model=model)
 
 
 def readonly_complex(a: np.ndarray) -> np.ndarray:

@@ -210,8 +210,8 @@ def _evaluate(ctx: _Context, x: np.ndarray, stance: str) -> tuple[float, np.ndar
     """(u, qdd, grf) at the state x."""
     q, qd = x[:2], x[2:]
     u, qdd, sample = control_torque(ctx.model, ctx.constraint, ctx.controller, q, qd, stance)
-    _, _, acc = _point_kinematics(sample.com, q, qd, qdd)
-    grf = ctx.model.total_mass * (acc - ctx.model.gravity_vector)
+    _, _, first_moment_acc = _point_kinematics(sample.first_moment, q, qd, qdd)
+    grf = first_moment_acc - ctx.model.total_mass * ctx.model.gravity_vector
     return u, qdd, grf
 
 

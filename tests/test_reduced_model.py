@@ -93,3 +93,27 @@ def test_slope_is_gravity_turned_in_the_ground_frame():
 def test_bad_sample_count_is_rejected(paper):
     with pytest.raises(ValueError, match="even"):
         tabulate(paper[0], samples=15)
+
+
+def test_mass_groups_rescale_exactly_like_a_rebuilt_model(paper):
+    """D, C qd, G and the GRF are linear in the link inertias: rescaling a tabulated group equals
+    tabulating nothing new and evaluating the exact route on a walker with scaled inertias."""
+    from biped_pin.reduced_model import scaled_inertias
+
+    walker, _ = paper
+    groups = {"femur": ("right_hip", "left_hip"), "tibia": ("right_knee", "left_knee")}
+    model = tabulate(walker, samples=64, mass_groups=groups)
+    scaled = model.with_mass_scale(femur=1.3, tibia=0.7)
+    exact_walker = scaled_inertias(walker, {"right_hip": 1.3, "left_hip": 1.3, "right_knee": 0.7, "left_knee": 0.7})
+    assert scaled.total_mass == pytest.approx(model.total_mass + 0.3 * 2 * 1.478 - 0.3 * 2 * 0.468, rel=1e-12)
+    for q, qd, u, k in _states(4, seed=21):
+        stance = walker.legs[k % 2]
+        exact = reduced_dynamics(exact_walker, q, qd, stance)
+        sample, c_qd, grav, _ = scaled.terms(q, qd, stance)
+        assert np.abs(sample.mass_matrix - exact.mass_matrix).max() <= 1e-12
+        assert np.abs(c_qd - exact.coriolis).max() <= 1e-10 and np.abs(grav - exact.gravity).max() <= 1e-10
+        qdd = scaled.acceleration(q, qd, u, stance)
+        grf = ground_reaction(exact_walker, exact, u)
+        assert scaled.ground_reaction(q, qd, qdd, stance) == pytest.approx([grf.tangential, grf.normal], rel=1e-9)
+    with pytest.raises(KeyError, match="no mass group"):
+        model.with_mass_scale(crank=2.0)
