@@ -154,18 +154,19 @@ def find_fixed_point(
         dz = np.linalg.solve(jac - np.eye(3), -res)
         # Damped step: halve until the residual decreases (or give up halving).
         step, current = 1.0, float(np.max(np.abs(res)))
+        last_error = ""
         while True:
             trial = z + step * dz
             try:
                 r_trial = return_map.residual(trial)
-            except PoincareError:
-                r_trial = None
+            except PoincareError as e:
+                r_trial, last_error = None, str(e)
             if r_trial is not None and (float(np.max(np.abs(r_trial))) < current or step < 1e-3):
                 break
             step *= 0.5
             if step < 1e-3:
                 if r_trial is None:
-                    raise PoincareError(f"Newton step left the map's domain near z = {z}")
+                    raise PoincareError(f"Newton step left the map's domain near z = {z}: {last_error}")
                 break
         z, res = trial, r_trial
         k += 1

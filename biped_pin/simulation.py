@@ -304,6 +304,10 @@ def _integrate_step(ctx: _Context, t0: float, x0: np.ndarray, stance: str, theta
     segments = _Segments()
     t_start, x_start, t_final = t0, np.array(x0, float), t0 + opts.max_step_time
     message = ""
+    # A limit already broken at the start never crosses zero: report it at once.
+    for name in ("theta", "normal", "friction", "base"):
+        if common[name](t0, x_start) < 0.0:
+            return segments, name, t0, x_start, "violated at the start of the step"
     for events in phases:
         funcs = []
         for name, fn in events.items():

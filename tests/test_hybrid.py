@@ -93,8 +93,10 @@ def test_friction_violation_is_detected_and_reported(paper_models):
     x0 = np.array([h, vc.theta_plus, dh * -2.6, -2.6])
     traj = simulate(walker, model, vc, ComputedTorque(), x0, "right", SimulationOptions(steps=3, mu=0.2))
     assert traj.reason is StopReason.FRICTION, traj.detail
-    last = traj.grf[-1]
-    assert abs(last[0]) == pytest.approx(0.2 * last[1], rel=1e-6)
+    last = traj.grf[-1]  # where it stopped: on the cone (a crossing) or outside it (at a step start)
+    assert abs(last[0]) >= 0.2 * last[1] * (1.0 - 1e-6)
+    ratio = np.abs(traj.grf[:-1, 0]) / traj.grf[:-1, 1]
+    assert np.all(ratio <= 0.2 * (1.0 + 1e-6))  # never outside the cone before the stop
 
 
 def test_bad_initial_state_is_a_clear_error(paper_models):
