@@ -76,7 +76,9 @@ class ViewerError(BipedPinError, RuntimeError):
 
 def _meshcat() -> Any:
     try:
-        import meshcat
+        with warnings.catch_warnings():  # meshcat's server module imports a deprecated pyzmq module
+            warnings.simplefilter("ignore", DeprecationWarning)
+            import meshcat
         import meshcat.animation
         import meshcat.geometry
         import meshcat.transformations
@@ -369,9 +371,7 @@ class _InMemoryWindow:
     def get_scene(self) -> str:
         from meshcat.servers.tree import walk
 
-        with warnings.catch_warnings():  # meshcat's server module imports a deprecated pyzmq module
-            warnings.simplefilter("ignore", DeprecationWarning)
-            from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
+        from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
 
         commands = ""
         for node in walk(self.tree):
