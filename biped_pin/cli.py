@@ -601,6 +601,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--step-length", type=_positive, default=PAPER_STEP_LENGTH, help="step length [m]")
     p.add_argument("--seed", type=int, default=0, help="random seed of the global search")
     p.add_argument("--force", action="store_true", help="replace files biped_pin did not write")
+    from .cli_viz import register as register_viz  # light: meshcat is imported only when run
+
+    register_viz(sub, add)
     return parser
 
 
