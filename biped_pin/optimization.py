@@ -51,7 +51,7 @@ from .errors import BipedPinError
 from .gait import Gait
 from .impact import impact_map
 from .reduced_model import ReducedModel, scaled_inertias, tabulate
-from .simulation import SimulationOptions, simulate
+from .simulation import SimulationOptions, StopReason, simulate
 from .virtual_constraint import VirtualConstraint
 from .walker import Walker, paper_walker
 
@@ -405,9 +405,13 @@ class Evaluation:
         if self.failure is not None:
             out[self.failure_constraint or "step"] = math.inf
         for name, r in self.residuals.items():
+            if math.isnan(r):
+                continue  # not measured (the step failed): reported as the failure above
             if not (abs(r) <= problem.tolerance * scales[name]):
                 out[name] = abs(r) if math.isfinite(r) else math.inf
         for name, m in self.margins.items():
+            if math.isnan(m):
+                continue
             if not (m >= -problem.tolerance * scales[name]):
                 out[name] = -m if math.isfinite(m) else math.inf
         return out
@@ -454,6 +458,9 @@ class Evaluation:
             "failure": self.failure,
         }
 
+
+#: Friction coefficient of the inner simulation's own checks (off: friction is a margin).
+_NO_FRICTION_LIMIT: float = 1e6
 
 # -- models -------------------------------------------------------------------------------------
 
@@ -506,7 +513,7 @@ def evaluate(problem: GaitProblem, point: GaitPoint | Sequence[float]) -> Evalua
         )
     steps = (0.0, *point.crank_progress, 1.0)
     monotonicity = min(b - a for a, b in zip(steps, steps[1:], strict=False)) - problem.min_progress_gap
-    margins: dict[str, float] = dict.fromkeys(INEQUALITIES, -math.inf)
+    margins: dict[str, float] = dict.fromkeys(INEQUALITIES, math.nan)  # NaN: not measured
     margins["monotonicity"] = monotonicity
     margins["femur_mass"] = _bound_margin(point.femur_mass, problem.femur_mass_bounds)
     margins["tibia_mass"] = _bound_margin(point.tibia_mass, problem.tibia_mass_bounds)
@@ -565,7 +572,7 @@ def evaluate(problem: GaitProblem, point: GaitPoint | Sequence[float]) -> Evalua
     post = readonly(np.concatenate([imp.q_after, imp.qd_after]))
     options = SimulationOptions(
         steps=1,
-        mu=problem.mu,
+        mu=_NO_FRICTION_LIMIT,  # the impacts' friction is a margin here, not a stop
         max_step_time=max(4.0 * problem.step_time, 1.0),
         check_contact=False,
         rtol=problem.rtol,
@@ -576,7 +583,9 @@ def evaluate(problem: GaitProblem, point: GaitPoint | Sequence[float]) -> Evalua
         traj = simulate(walker, model, constraint, problem.controller, post, imp.stance_after, options)
     except BipedPinError as e:
         return failed(f"the step could not be simulated: {e}", pre, post, impulse)
-    if not traj.completed or len(traj.pre_impact_states) == 0:
+    # The next impact is checked at the orbit's x^- (margins above): a touchdown counts even when
+    # its impact would be invalid (at a fixed point it is the same impact).
+    if traj.reason not in (StopReason.COMPLETED, StopReason.INVALID_IMPACT) or len(traj.pre_impact_states) == 0:
         return failed(f"the step failed: {traj.reason.value} ({traj.detail})", pre, post, impulse)
     summary = traj.steps[0]
     nxt = readonly(traj.pre_impact_states[0])
@@ -691,6 +700,9 @@ def default_start(problem: GaitProblem) -> GaitPoint:
 #: Scaled margins and residuals handed to SLSQP are clipped to +-this (a failed step reports
 #: -inf; SLSQP needs finite numbers).
 _CLIP: float = 10.0
+
+#: Largest change of a unit-box variable asked by SLSQP's first (steepest-descent) step.
+_FIRST_STEP: float = 0.1
 
 #: Margins that are the variables' own bounds (SLSQP enforces them as bounds, not constraints).
 _BOUND_MARGINS: frozenset[str] = frozenset({"femur_mass", "tibia_mass", "theta_dot", "monotonicity"})
@@ -885,8 +897,15 @@ def optimize(
     first_eval = evaluate(problem, first)
     cost_scale = first_eval.cost if math.isfinite(first_eval.cost) and first_eval.cost > 0.0 else 1.0
     objective = _Objective(problem, cost_scale)
-    objective.cache[objective.z(first.vector(problem)).tobytes()] = first_eval
+    z_first = np.clip(objective.z(first.vector(problem)), 0.0, 1.0)
+    objective.cache[z_first.tobytes()] = first_eval
     objective.evaluations = 1
+    if first_eval.failure is None:
+        # SLSQP's first step is steepest descent with a unit Hessian: scale J so that it moves at
+        # most ~_FIRST_STEP of each variable's range (else it jumps across the box).
+        slope = float(np.max(np.abs(objective.gradients(z_first)[0])))
+        objective.cost_scale *= max(1.0, slope / _FIRST_STEP)
+        objective.grads.clear()
     messages, history = [], []
     total_iter = 0
     for j in range(starts):
