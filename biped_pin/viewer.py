@@ -22,6 +22,8 @@ meshcat is imported only inside functions; without it they raise ImportError wit
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
 import os
 import subprocess
@@ -370,7 +372,6 @@ class _InMemoryWindow:
 
     def get_scene(self) -> str:
         from meshcat.servers.tree import walk
-
         from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
 
         commands = ""
@@ -579,7 +580,8 @@ def serve(
     frames = list(_frames(robot, schedule, _shapes(robot)))
     server = _start_server(port)
     try:
-        window = mc.visualizer.ViewerWindow(zmq_url=server.zmq_url, start_server=False, server_args=[])
+        with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL itself; we print it once
+            window = mc.visualizer.ViewerWindow(zmq_url=server.zmq_url, start_server=False, server_args=[])
         vis, shapes = _load_scene(mc.Visualizer(window=window), robot, schedule)
         echo(f"meshcat viewer: {server.web_url} (serving on 127.0.0.1; Ctrl-C to stop)")
         if open_browser:

@@ -266,3 +266,32 @@ def test_cli_registers_view_and_animate(tmp_path, monkeypatch):
 def test_empty_scene_page_has_no_robot():
     html = static_html(None, None)
     assert not [c for c in _commands(html) if c["type"] in ("set_object", "set_animation")]
+
+
+@pytest.mark.slow
+def test_animate_walks_the_default_gait_end_to_end(tmp_path, capsys):
+    """The real pipeline: tabulate, start on the zero-dynamics surface, simulate, write the page."""
+    from biped_pin import cli_viz
+    from biped_pin.gait import default_gait
+    from biped_pin.reduced_model import tabulate
+    from biped_pin.walker import paper_walker
+    from biped_pin.zero_dynamics import zero_dynamics
+
+    design, gait = paper_design(), default_gait()
+    if gait.initial_theta_dot is None:  # the start speed is the restricted fixed point's, eq. (5)
+        walker = paper_walker(design)
+        model = tabulate(walker)
+        x0 = cli_viz.gait_start_state(design, gait, walker, model)
+        zd = zero_dynamics(model, walker, gait.virtual_constraint(design.geometry))
+        assert x0[3] == pytest.approx(zd.kappa[0] * zd.sigma2()[0], rel=1e-9)
+
+    parser = argparse.ArgumentParser(prog="biped-pin")
+    sub = parser.add_subparsers(dest="command", required=True)
+    cli_viz.register(sub, lambda name, func, h, e: sub.add_parser(name).set_defaults(func=func) or sub.choices[name])
+    out = tmp_path / "walk.html"
+    args = parser.parse_args(["animate", "--out", str(out), "--steps", "2"])
+    code = args.func(args)
+    captured = capsys.readouterr()
+    assert str(out) in captured.out and was_generated(out)
+    assert code == 0 or "the walker stopped after" in captured.err
+    assert sum(c["type"] == "set_animation" for c in _commands(out.read_text(encoding="utf-8"))) == 1
