@@ -36,12 +36,17 @@ def _json_dump(data: object) -> str:
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
+    from .mjcf import write_mjcf
+    from .output import StagedDirectory
     from .urdf import write_model_files
 
     design = _load_design(args.design)
-    written = write_model_files(design, Path(args.out), force=args.force)
-    for path in written.values():
-        print(path)
+    out = Path(args.out)
+    with StagedDirectory(out, force=args.force) as stage:  # all files or none
+        written = list(write_model_files(design, stage.path).values())
+        written.append(write_mjcf(design, stage.path / f"{design.name}.xml"))
+    for path in written:
+        print(out / path.name)
     return 0
 
 
@@ -498,7 +503,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = add(
         "export",
         _cmd_export,
-        "write the biped and leg URDFs and the loop-closure sidecar",
+        "write the biped and leg URDFs, the loop-closure sidecar and an MJCF for MuJoCo",
         "biped-pin export --out model/ --design my_biped.toml",
     )
     p.add_argument("--out", required=True, help="output folder")

@@ -14,7 +14,7 @@ from biped_pin.design_io import design_to_toml
 from biped_pin.dynamics import reduced_dynamics
 from biped_pin.walker import paper_walker
 
-SUBCOMMANDS = ["export", "synth", "dynamics", "impact", "reproduce"]
+SUBCOMMANDS = ["export", "synth", "dynamics", "impact", "simulate", "stability", "reproduce", "view", "animate"]
 
 
 def _one_line_error(capsys) -> str:
@@ -51,6 +51,7 @@ def test_export_writes_and_protects_user_files(tmp_path, capsys):
     assert names == [
         "paper_biped.closures.json",
         "paper_biped.urdf",
+        "paper_biped.xml",
         "paper_biped_leg.closures.json",
         "paper_biped_leg.urdf",
     ]
