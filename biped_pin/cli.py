@@ -157,6 +157,23 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+class ProgressBar:
+    """A one-line text progress bar on stderr (only on a terminal, and not with -q)."""
+
+    def __init__(self, label: str, enabled: bool = True, width: int = 30) -> None:
+        self.label, self.width = label, width
+        self.enabled = enabled and sys.stderr.isatty() and log.isEnabledFor(logging.INFO)
+
+    def __call__(self, done: int, total: int) -> None:
+        if not self.enabled or total <= 0:
+            return
+        filled = int(self.width * done / total)
+        sys.stderr.write(f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] {done}/{total}")
+        if done >= total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
 def _finite(text: str) -> float:
     """argparse type: a finite float."""
     try:
@@ -351,7 +368,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     gait = _load_gait(args.gait)
     log.info("simulating %d step(s) of gait %s on design %s (mu = %g)", args.steps, gait.name, design.name, args.mu)
     start = time.perf_counter()
-    analysis = analyse_gait(design, gait, args.steps, SimulationOptions(mu=args.mu), fixed_point=False)
+    analysis = analyse_gait(
+        design, gait, args.steps, SimulationOptions(mu=args.mu), fixed_point=False, progress=ProgressBar("walking")
+    )
     traj = analysis.trajectory
     log.info(
         "simulation done in %.1f s: %d impact(s), %s",
@@ -467,7 +486,7 @@ def _cmd_stability(args: argparse.Namespace) -> int:
             args.steps,
         )
         options = SimulationOptions(mu=args.mu, sample_dt=MAP_SAMPLE_DT)
-        analysis = analyse_gait(design, gait, args.steps, options)
+        analysis = analyse_gait(design, gait, args.steps, options, progress=ProgressBar("warm-up walk"))
     report = stability_report(analysis)
     log.info("analysis done in %.1f s: %s", time.perf_counter() - start, report["verdict"])
     if args.json:

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -361,6 +362,7 @@ def simulate(
     x0: np.ndarray,
     stance: str | None = None,
     options: SimulationOptions | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Trajectory:
     """Simulates ``options.steps`` steps from the post-impact state ``x0`` (stance leg ``stance``).
 
@@ -372,6 +374,7 @@ def simulate(
         x0: Initial state (q_i, q_m, dq_i, dq_m) at the start of a step.
         stance: Initial stance leg (default: the walker's first leg).
         options: Settings.
+        progress: Called as ``progress(steps_done, steps_requested)`` after each step.
 
     Returns:
         The trajectory; ``reason`` says why it stopped (it never raises from the integrator).
@@ -422,6 +425,8 @@ def simulate(
                 break
             x = np.concatenate([r.q_after, r.qd_after])
             post.append(x)
+            if progress is not None:
+                progress(k + 1, int(opts.steps))
             stance = r.stance_after
             foot_x += length
             t0 = t_end

@@ -16,7 +16,7 @@ The start of a step is the post-impact state on the zero-dynamics surface
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -279,6 +279,7 @@ def analyse_gait(
     *,
     fixed_point: bool = True,
     stance: str = "right",
+    progress: Callable[[int, int], None] | None = None,
 ) -> GaitAnalysis:
     """Zero dynamics, a walk of ``steps`` steps and (optionally) the full-order fixed point.
 
@@ -290,6 +291,7 @@ def analyse_gait(
         fixed_point: Also solve P(z) = z (Newton from the walk's last post-impact state when the
             walk completed, else from its start state) with integrator tolerances 1e-12.
         stance: Stance leg of the first step and of the return map.
+        progress: Passed to :func:`~biped_pin.simulation.simulate` (steps done, requested).
 
     Raises:
         VirtualConstraintError: h_d is not strictly monotonic (checked before simulating).
@@ -304,7 +306,7 @@ def analyse_gait(
     constraint.check_monotonic()
     zd = zero_dynamics(model, walker, constraint, stance)
     x0 = initial_state(model, constraint, gait, stance, zd)
-    traj = simulate(walker, model, constraint, gait.controller, x0, stance, opts)
+    traj = simulate(walker, model, constraint, gait.controller, x0, stance, opts, progress)
     analysis = GaitAnalysis(
         name=f"{gait.name} on {design.name}",
         walker=walker,
