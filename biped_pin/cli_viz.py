@@ -30,13 +30,9 @@ AddFn = Callable[[str, Callable[[argparse.Namespace], int], str, str], argparse.
 
 
 def _steps(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
-    return value
+    from .cli import _positive_int  # the CLI's own argument type (cli imports this module lazily)
+
+    return _positive_int(text)
 
 
 def _port(text: str) -> int:
