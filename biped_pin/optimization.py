@@ -665,6 +665,25 @@ def _fit_progress(progress: Sequence[float], degree: int, gap: float) -> tuple[f
     return tuple(out)
 
 
+def _zero_dynamics_theta_dot(
+    problem: GaitProblem, m_m: float, m_9: float, progress: tuple[float, ...], fallback: float
+) -> float:
+    """thetadot^- of the zero-dynamics fixed point (eq. (12)) of a gait, clipped into the bounds;
+    ``fallback`` when it has none (condition (11) fails) or cannot be evaluated."""
+    from .zero_dynamics import zero_dynamics
+
+    theta_dot = fallback
+    try:
+        constraint = _constraint(problem.double_support(), progress)
+        walker, model = _scaled_models(problem, GaitPoint(m_m, m_9, progress, fallback))
+        zd = zero_dynamics(model, walker, constraint, walker.other(problem.stance), samples=501)
+        if zd.condition_11:
+            theta_dot = float(zd.kappa[-1] * zd.sigma2()[-1])
+    except (BipedPinError, ValueError, RuntimeError, np.linalg.LinAlgError):
+        pass
+    return float(np.clip(theta_dot, *problem.theta_dot_bounds))
+
+
 def default_start(problem: GaitProblem) -> GaitPoint:
     """The start of the default optimisation (from a zero-dynamics scan).
 
@@ -673,26 +692,13 @@ def default_start(problem: GaitProblem) -> GaitPoint:
     thetadot^- of the zero-dynamics fixed point of that gait (eq. (12)); -1.9 rad/s clipped into
     the bounds when the zero dynamics has no fixed point or cannot be evaluated.
     """
-    from .zero_dynamics import zero_dynamics
-
     if problem.fixed_masses is not None:
         m_m, m_9 = problem.fixed_masses
     else:
         m_m = float(np.clip(_SCAN_START[0], *problem.femur_mass_bounds))
         m_9 = float(np.clip(_SCAN_START[1], *problem.tibia_mass_bounds))
     progress = _fit_progress(_SCAN_START[2], problem.degree, problem.min_progress_gap)
-    theta_dot = -1.9
-    try:
-        ds = problem.double_support()
-        constraint = _constraint(ds, progress)
-        walker, model = _scaled_models(problem, GaitPoint(m_m, m_9, progress, theta_dot))
-        zd = zero_dynamics(model, walker, constraint, walker.other(problem.stance), samples=501)
-        if zd.condition_11:
-            theta_dot = float(zd.kappa[-1] * zd.sigma2()[-1])
-    except (BipedPinError, ValueError, RuntimeError, np.linalg.LinAlgError):
-        pass
-    lo, hi = problem.theta_dot_bounds
-    return GaitPoint(m_m, m_9, progress, float(np.clip(theta_dot, lo, hi)))
+    return GaitPoint(m_m, m_9, progress, _zero_dynamics_theta_dot(problem, m_m, m_9, progress, -1.9))
 
 
 # -- optimisation -------------------------------------------------------------------------------
@@ -824,10 +830,37 @@ class OptimizationResult:
         masses = replace(self.problem.design.masses, femur=self.point.femur_mass, tibia=self.point.tibia_mass)
         return replace(self.problem.design, masses=masses)
 
+    def active_constraints(self, threshold: float = 1e-4) -> tuple[str, ...]:
+        """Inequalities within ``threshold`` (scaled) of their limit and variables at a bound.
+
+        At a successful optimum these (with EQ1 and EQ2) are what limits the gait.
+        """
+        scales = self.problem.scales()
+        names = [
+            n
+            for n, m in self.evaluation.margins.items()
+            if n not in _BOUND_MARGINS and math.isfinite(m) and m / scales[n] <= threshold
+        ]
+        lo, hi = self.problem.bounds()
+        x = self.point.vector(self.problem)
+        for name, v, a, b in zip(self.problem.variable_names, x, lo, hi, strict=True):
+            if v - a <= threshold * (b - a):
+                names.append(f"{name} at its lower bound")
+            elif b - v <= threshold * (b - a):
+                names.append(f"{name} at its upper bound")
+        f = self.point.crank_progress
+        names += [
+            f"crank_progress[{k + 1}] - crank_progress[{k}] at the gap"
+            for k in range(len(f) - 1)
+            if f[k + 1] - f[k] - self.problem.min_progress_gap <= threshold
+        ]
+        return tuple(names)
+
     def summary(self) -> dict:
         """JSON-able summary."""
         return {
             "success": self.success,
+            "active_constraints": list(self.active_constraints()),
             "violations": {k: (v if math.isfinite(v) else None) for k, v in self.violations.items()},
             "message": self.message,
             "iterations": self.iterations,
@@ -838,7 +871,8 @@ class OptimizationResult:
 
 
 def _random_start(problem: GaitProblem, base: GaitPoint, rng: np.random.Generator, spread: float) -> GaitPoint:
-    """``base`` moved by up to ``spread`` of each variable's range (ordering kept)."""
+    """``base``'s masses and crank_progress moved by up to ``spread`` of their ranges (ordering
+    kept), with the zero-dynamics thetadot^- of the moved gait."""
     lo, hi = problem.bounds()
     x = base.vector(problem) + spread * (hi - lo) * rng.uniform(-1.0, 1.0, lo.size)
     x = np.clip(x, lo, hi)
@@ -847,7 +881,12 @@ def _random_start(problem: GaitProblem, base: GaitPoint, rng: np.random.Generato
     for k in range(1, f.size):
         f[k] = max(f[k], f[k - 1] + problem.min_progress_gap)
     x[i0 : i0 + f.size] = np.minimum(f, hi[i0 : i0 + f.size])
-    return GaitPoint.from_vector(problem, x)
+    moved = GaitPoint.from_vector(problem, x)
+    # thetadot^- follows the new masses and shape (a random speed mostly gives a step that fails).
+    theta_dot = _zero_dynamics_theta_dot(
+        problem, moved.femur_mass, moved.tibia_mass, moved.crank_progress, base.theta_dot_minus
+    )
+    return replace(moved, theta_dot_minus=theta_dot)
 
 
 def optimize(
@@ -864,7 +903,8 @@ def optimize(
     Gradients are forward differences of the one-step shooting evaluation (step
     ``problem.fd_step`` of each variable's range, well above the integration noise at
     ``problem.rtol``). The first start is ``x0`` (default :func:`default_start`); further
-    ``starts`` are ``x0`` moved uniformly by up to ``spread`` of each range (seeded). The result
+    ``starts`` move ``x0``'s masses and crank_progress uniformly by up to ``spread`` of their
+    ranges (seeded) and take thetadot^- from the moved gait's zero dynamics. The result
     is the cheapest feasible point evaluated in any start, else the least violating one; an
     infeasible request ends with ``success = False`` and the violations listed, never raising.
 

@@ -55,7 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _row(name: str, ours: float | None, paper: float | None, unit: str) -> str:
     def fmt(v: float | None) -> str:
-        return "-" if v is None or not math.isfinite(v) else f"{v:.4g}"
+        return "-" if v is None or not math.isfinite(v) else f"{v:.5g}"
 
     return f"  {name:<28} {fmt(ours):>12} {fmt(paper):>10}  {unit}"
 
@@ -84,6 +84,7 @@ def main(argv: list[str] | None = None) -> int:
         f"  wall time {result.wall_time:.1f} s (incl. model tabulation), {result.iterations} iterations, "
         f"{result.evaluations} one-step evaluations ({result.wall_time / max(result.evaluations, 1):.2f} s each)"
     )
+    print("  active at the optimum: " + (", ".join(result.active_constraints()) or "none") + " (+ EQ1, EQ2)")
     if result.violations:
         print("  violated: " + ", ".join(f"{k} by {v:.3g}" for k, v in result.violations.items()))
     pt = result.point

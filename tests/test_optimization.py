@@ -76,6 +76,10 @@ def test_evaluate_is_deterministic_and_accepts_vectors():
     assert a.failure is None
     assert a.cost == b.cost and dict(a.residuals) == dict(b.residuals) and dict(a.margins) == dict(b.margins)
     np.testing.assert_array_equal(a.next_pre_impact_state, b.next_pre_impact_state)
+    assert a.margins["power"] == math.inf  # IN2 off by default
+    limited = evaluate(replace(REDUCED, max_power=5.0), point)
+    assert limited.margins["power"] == pytest.approx(5.0 - a.peak_power, abs=1e-12)
+    assert "power" in limited.violations(replace(REDUCED, max_power=5.0))  # peak power ~22 W here
     with pytest.raises(OptimizationError, match="crank_progress"):
         evaluate(REDUCED, GaitPoint(0.3, 0.2, (0.2,), -1.8))
 
@@ -122,6 +126,8 @@ def test_reduced_optimum_satisfies_its_constraints(reduced_run):
     # Progress is reported once per iteration, in order, with the documented keys.
     assert [k for k, _ in calls] == list(range(1, len(calls) + 1)) and len(calls) == result.iterations
     assert {"start", "cost", "max_violation", "point", "evaluations", "elapsed_s"} <= set(calls[-1][1])
+    # The impact reverses the crank, so the cheapest h_d starts as flat as the monotonicity gap allows.
+    assert "crank_progress[0] at its lower bound" in result.active_constraints()
     # The design and the gait carry the optimum.
     design = result.design()
     assert (design.masses.femur, design.masses.tibia) == REDUCED.fixed_masses
@@ -165,3 +171,16 @@ def test_too_little_friction_reports_violations():
     assert {"friction", "impact_friction"} <= set(result.violations)
     assert all(v > 0.0 for v in result.violations.values())
     assert math.isfinite(result.point.theta_dot_minus)
+
+
+def test_benchmark_script_smoke(capsys):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "scripts" / "benchmark_optimization.py"
+    spec = importlib.util.spec_from_file_location("benchmark_optimization", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.main(["--quick", "--max-iter", "1", "--no-verify"])
+    out = capsys.readouterr().out
+    assert "optimum (one-step shooting)" in out and "peak torque" in out and "3.6" in out
