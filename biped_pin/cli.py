@@ -157,6 +157,85 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_optimize(args: argparse.Namespace) -> int:
+    from .design_io import save_design
+    from .gait import save_gait
+    from .optimization import GaitProblem, optimize, verify
+    from .output import StagedDirectory, write_text_atomic
+
+    design = _load_design(args.design)
+    problem = GaitProblem(
+        design=design,
+        walking_rate=args.rate,
+        steps_per_s=args.steps_per_s,
+        mu=args.mu,
+        max_power=args.max_power,
+        degree=args.degree,
+    )
+    log.info(
+        "optimising the gait of %s: %.3g m/s at %.3g steps/s, mu %.3g (min of the integral of u^4)",
+        design.name,
+        args.rate,
+        args.steps_per_s,
+        args.mu,
+    )
+
+    def progress(k: int, info: dict) -> None:
+        log.info(
+            "  iteration %d: cost %.5g, max violation %.3g, %d evaluations, %.0f s",
+            k,
+            info["cost"],
+            info["max_violation"],
+            info["evaluations"],
+            info["elapsed_s"],
+        )
+
+    result = optimize(problem, progress=progress, max_iter=args.max_iter, starts=args.starts, seed=args.seed)
+    point = result.point.as_dict()
+    if not result.success:
+        violated = ", ".join(f"{k} by {v:.3g}" for k, v in result.violations.items())
+        raise BipedPinError(
+            f"no feasible gait found ({result.message}); best point {json.dumps(point)} violates {violated}. "
+            "Relax the request (--rate, --steps-per-s, --mu, --max-power) or change the design"
+        )
+    log.info("optimum found in %.0f s; verifying on the full-order closed loop", result.wall_time)
+    check = verify(result, steps=3)
+    fp = check.fixed_point
+    summary = {
+        "design": design.name,
+        "request": {
+            "walking_rate_mps": args.rate,
+            "steps_per_s": args.steps_per_s,
+            "mu": args.mu,
+            "max_power_W": args.max_power,
+            "degree": args.degree,
+        },
+        "optimum": point,
+        "optimization": result.summary(),
+        "verification": {
+            "walked_steps": len(check.walk.steps),
+            "walk_reason": check.walk.reason.name,
+            "fixed_point_residual": None if fp is None else fp.residual,
+            "eigenvalues": None if fp is None else fp.eigenvalue_pairs(),
+            "verdict": "no fixed point" if fp is None else fp.verdict,
+            "fixed_point_error": check.fixed_point_error,
+            "delta_zero_sq": check.zero_dynamics.delta_zero_sq,
+            "zeta2_star": check.zero_dynamics.zeta2_star,
+            "shooting_offset": check.shooting_offset,
+        },
+    }
+    out = Path(args.out)
+    with StagedDirectory(out, force=args.force) as stage:
+        save_design(result.design(), stage.path / "design.toml")
+        if result.gait is not None:
+            save_gait(result.gait, stage.path / "gait.toml")
+        write_text_atomic(stage.path / "optimization.json", _json_dump(_jsonable(summary)))
+    for name in ("design.toml", "gait.toml", "optimization.json"):
+        if (out / name).exists():
+            print(out / name)
+    return 0 if summary["verification"]["verdict"] == "stable" else 1
+
+
 class ProgressBar:
     """A one-line text progress bar on stderr (only on a terminal, and not with -q)."""
 
@@ -612,6 +691,24 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--mu", type=_positive, default=0.65, help="friction coefficient of CG3 and the impacts")
     p.add_argument("--json", action="store_true", help="print JSON")
+
+    p = add(
+        "optimize",
+        _cmd_optimize,
+        "optimise the gait (min of the integral of u^4, eq. 18) and verify it on the full-order closed loop",
+        "biped-pin optimize --out opt/ --rate 0.49 --steps-per-s 2",
+    )
+    p.add_argument("--out", required=True, help="output folder (design.toml, gait.toml, optimization.json)")
+    p.add_argument("--design", help="design TOML (default: the paper's example)")
+    p.add_argument("--rate", type=_positive, default=0.49, help="EQ1 walking rate [m/s]")
+    p.add_argument("--steps-per-s", type=_positive, default=2.0, help="EQ1 step rate [1/s]")
+    p.add_argument("--mu", type=_positive, default=0.65, help="IN1 friction coefficient")
+    p.add_argument("--max-power", type=_positive, default=None, help="IN2 peak mechanical power [W] (default: off)")
+    p.add_argument("--degree", type=_positive_int, default=4, help="Bezier degree of h_d")
+    p.add_argument("--max-iter", type=_positive_int, default=40, help="SLSQP iterations per start")
+    p.add_argument("--starts", type=_positive_int, default=1, help="number of (seeded) starts")
+    p.add_argument("--seed", type=int, default=0, help="seed of the extra starts")
+    p.add_argument("--force", action="store_true", help="replace files biped_pin did not write")
 
     p = add(
         "reproduce",

@@ -714,6 +714,22 @@ _FIRST_STEP: float = 0.1
 _BOUND_MARGINS: frozenset[str] = frozenset({"femur_mass", "tibia_mass", "theta_dot", "monotonicity"})
 
 
+
+def _surface_theta_dot(problem: GaitProblem, point: GaitPoint, post_impact_state: np.ndarray) -> float:
+    """theta_dot at theta^+ on the surface with the orbit's post-impact angular momentum sigma_2.
+
+    The orbit starts off the surface (the impact reverses the crank), so a gait file, which
+    starts on it, keeps what the motor cannot change at once: sigma_2 about the stance foot
+    (its rate -G_2 does not depend on u). Then theta_dot = kappa(theta^+) sigma_2.
+    """
+    _, model = _scaled_models(problem, point)
+    x = np.asarray(post_impact_state, float)
+    sigma = model.angular_momentum(x[:2], x[2:], problem.stance)
+    constraint = _constraint(problem.double_support(), point.crank_progress)
+    h, dh, _ = constraint.evaluate(constraint.theta_plus)
+    d = model.terms(np.array([h, constraint.theta_plus]), np.zeros(2), problem.stance)[0].mass_matrix
+    return float(sigma / (d[1, 0] * dh + d[1, 1]))
+
 class _Objective:
     """Cached evaluations in the unit-box variables z = (x - lo) / (hi - lo), with gradients."""
 
@@ -804,10 +820,10 @@ class OptimizationResult:
         start: The first start point.
         post_impact_state: Start of a step on the optimised orbit, stance ``problem.stance``
             (q_i, q_m, dq_i, dq_m) (4,): pass it to :func:`~biped_pin.simulation.simulate`.
-        gait: The optimised gait; its ``initial_theta_dot`` is the orbit's post-impact
-            thetadot^+ (the gait file starts *on* the surface, while the orbit's post-impact
-            state is off it: use ``post_impact_state`` to start exactly on the orbit). None when
-            crank_progress is not strictly increasing.
+        gait: The optimised gait; its ``initial_theta_dot`` starts on the surface with the
+            orbit's post-impact angular momentum about the foot (the orbit's post-impact state
+            is off the surface: use ``post_impact_state`` to start exactly on the orbit). None
+            when crank_progress is not strictly increasing.
         history: (iteration, scaled cost, max scaled violation) after each SLSQP iteration.
     """
 
@@ -998,14 +1014,14 @@ def optimize(
     best = objective.best()
     violations = best.violations(problem)
     gait = None
-    if best.failure is None or np.all(np.isfinite(best.post_impact_state)):
+    if np.all(np.isfinite(best.post_impact_state)):
         try:
             gait = Gait(
                 "optimized",
                 problem.step_length,
                 best.point.crank_progress,
                 problem.controller,
-                float(best.post_impact_state[3]) if math.isfinite(best.post_impact_state[3]) else None,
+                _surface_theta_dot(problem, best.point, best.post_impact_state),
             )
         except BipedPinError:
             gait = None

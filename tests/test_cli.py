@@ -160,3 +160,11 @@ def test_reproduce_failure_leaves_no_folder(tmp_path, capsys):
     assert "tibia loop" in _one_line_error(capsys)
     assert not out.exists()
     assert not any(p.name.startswith(".results") for p in Path(tmp_path).iterdir())
+
+
+def test_optimize_infeasible_request_names_the_violation_and_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "opt"
+    assert main(["-q", "optimize", "--out", str(out), "--rate", "2.0"]) == 1
+    line = _one_line_error(capsys)
+    assert "no feasible gait" in line and "walking_rate" in line and "best point" in line
+    assert not out.exists()
