@@ -132,7 +132,18 @@ def test_reduced_optimum_satisfies_its_constraints(reduced_run):
     design = result.design()
     assert (design.masses.femur, design.masses.tibia) == REDUCED.fixed_masses
     assert result.gait.crank_progress == result.point.crank_progress
-    assert result.gait.initial_theta_dot == result.post_impact_state[3]
+    # The gait file starts on the surface with the orbit's post-impact angular momentum about the foot.
+    from biped_pin.reduced_model import tabulate
+    from biped_pin.walker import paper_walker
+
+    model = tabulate(paper_walker(design), samples=64)
+    constraint = result.gait.virtual_constraint(design.geometry)
+    h, dh, _ = constraint.evaluate(constraint.theta_plus)
+    on_surface = np.array([dh, 1.0]) * result.gait.initial_theta_dot
+    x = np.asarray(result.post_impact_state)
+    sigma_orbit = model.angular_momentum(x[:2], x[2:], REDUCED.stance)
+    sigma_file = model.angular_momentum(np.array([h, constraint.theta_plus]), on_surface, REDUCED.stance)
+    assert sigma_file == pytest.approx(sigma_orbit, rel=1e-9)
 
 
 def test_reduced_optimum_walks_on_an_independent_model(reduced_run, reduced_verification):
