@@ -115,45 +115,54 @@ def _composition_summary(design, step_length: float) -> dict:
     }
 
 
-def _paper_linkage_fit(design, target_path: str | None) -> dict:
-    """How well the design's own linkage follows the target with its best crank phase and pitch."""
-    from .synthesis import fit_offsets
-    from .target_gait import load_target_csv, winter_target
-
-    target = winter_target() if target_path is None else load_target_csv(target_path)
-    fit = fit_offsets(design.geometry, target)
-    return {
-        "femur_rms_deg": fit.femur_rms_deg,
-        "femur_max_deg": fit.femur_max_deg,
-        "tibia_rms_deg": fit.tibia_rms_deg,
-        "tibia_max_deg": fit.tibia_max_deg,
-        "crank_phase_rad": fit.phi0,
-        "body_pitch_rad": fit.body_pitch0,
-    }
-
-
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .design_io import save_design
+    from .figures import plot_ground_reaction, plot_joint_trajectories, plot_torque_power
+    from .gait import save_gait
+    from .main_job import MainJobSettings, run_main_job
+    from .mjcf import write_mjcf
     from .output import StagedDirectory, write_text_atomic
+    from .report import report_html, report_markdown
+    from .target_gait import load_target_csv, winter_target
     from .urdf import write_model_files
+    from .viewer import write_static_html
 
     design = _load_design(args.design)
+    target = winter_target() if args.target is None else load_target_csv(args.target)
+    settings = MainJobSettings(
+        walking_rate=args.rate, steps_per_s=args.steps_per_s, mu=args.mu, max_power=args.max_power
+    )
     out = Path(args.out)
+    started = time.perf_counter()
     with StagedDirectory(out, force=args.force) as stage:
-        log.info("[1/3] design %s: assembly check and composition", design.name)
-        summary = {"design": design.name, "composition": _composition_summary(design, args.step_length)}
-        save_design(design, stage.path / "design.toml")
-        log.info("[2/3] URDF + loop closures")
-        write_model_files(design, stage.path / "urdf")
-        log.info("[3/3] kinematic synthesis against the target gait")
-        synth = _synthesis_outputs(
-            argparse.Namespace(target=args.target, seed=args.seed, force=True, fast=False, window="stride"),
-            stage.path / "synthesis",
+        composition = _composition_summary(design, settings.walking_rate / settings.steps_per_s)
+        job = run_main_job(
+            design,
+            target,
+            settings,
+            progress=lambda msg: log.info("[%5.0f s] %s", time.perf_counter() - started, msg),
+            studies=not args.no_studies,
         )
-        summary["synthesis"] = json.loads(synth["summary"].read_text())
-        summary["paper_linkage_vs_target"] = _paper_linkage_fit(design, args.target)
-        write_text_atomic(stage.path / "results.json", _json_dump(summary))
-    print(out / "results.json")
+        optimized = job.optimized_design
+        results = job.results()
+        results["composition"] = composition
+        results["wall_time_s"] = time.perf_counter() - started
+        save_design(optimized, stage.path / "design.toml")
+        write_model_files(optimized, stage.path / "urdf")
+        write_mjcf(optimized, stage.path / "urdf" / f"{optimized.name}.xml")
+        if job.optimization.gait is not None:
+            save_gait(job.optimization.gait, stage.path / "gait.toml")
+        job.synthesis_check.plot(stage.path / "fig3_synthesis.png")
+        walk = job.verification.walk
+        plot_joint_trajectories(walk, stage.path / "fig4_joint_angles.png")
+        plot_torque_power(walk, stage.path / "fig5_torque_power.png")
+        plot_ground_reaction(walk, settings.mu, stage.path / "fig6_grf.png")
+        write_static_html(optimized, walk, stage.path / "animation.html")
+        write_text_atomic(stage.path / "results.json", _json_dump(_jsonable(results)))
+        write_text_atomic(stage.path / "report.md", report_markdown(results))
+        write_text_atomic(stage.path / "report.html", report_html(results, stage.path))
+    log.info("main job done in %.0f s: verdict %s", time.perf_counter() - started, results["verdict"])
+    print(out / "report.html")
     return 0
 
 
@@ -713,14 +722,17 @@ def build_parser() -> argparse.ArgumentParser:
     p = add(
         "reproduce",
         _cmd_reproduce,
-        "run the pipeline on a design (default: the paper's biped)",
+        "the main job: synthesis check, gait optimisation, full-order certificate, studies and report",
         "biped-pin reproduce --out results/",
     )
     p.add_argument("--out", required=True, help="output folder (written completely or not at all)")
     p.add_argument("--design", help="design TOML (default: the paper's example)")
     p.add_argument("--target", help="target gait CSV for the synthesis check (default: Winter 2009)")
-    p.add_argument("--step-length", type=_positive, default=PAPER_STEP_LENGTH, help="step length [m]")
-    p.add_argument("--seed", type=int, default=0, help="random seed of the global search")
+    p.add_argument("--rate", type=_positive, default=0.49, help="EQ1 walking rate [m/s]")
+    p.add_argument("--steps-per-s", type=_positive, default=2.0, help="EQ1 step rate [1/s]")
+    p.add_argument("--mu", type=_positive, default=0.65, help="IN1 friction coefficient")
+    p.add_argument("--max-power", type=_positive, default=None, help="IN2 peak power [W] (default: off)")
+    p.add_argument("--no-studies", action="store_true", help="skip the speed-range and motor studies")
     p.add_argument("--force", action="store_true", help="replace files biped_pin did not write")
     from .cli_viz import register as register_viz  # light: meshcat is imported only when run
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import pytest
@@ -132,22 +133,27 @@ def test_impact_unreachable_step_is_one_line(capsys):
 
 @pytest.mark.slow
 def test_reproduce_writes_the_whole_folder(tmp_path, capsys):
+    """The main job (studies skipped to keep CI short): every file, and the must-show conditions."""
     out = tmp_path / "results"
-    assert main(["-q", "reproduce", "--out", str(out)]) == 0
-    results = json.loads((out / "results.json").read_text())
-    comp = results["composition"]
-    assert comp["step_length_m"] == pytest.approx(0.245, abs=1e-9)
-    assert comp["total_mass_kg"] == pytest.approx(6.275, abs=0.01)
-    assert comp["swing_min_clearance_m"] > 0.0
-    assert results["synthesis"]["errors_deg"]["femur_rms"] < 1.5
-    for rel in [
-        "design.toml",
-        "urdf/paper_biped.urdf",
-        "urdf/paper_biped.closures.json",
-        "synthesis/fig3_synthesis.png",
-        "synthesis/design.toml",
-    ]:
+    assert main(["-q", "reproduce", "--out", str(out), "--no-studies"]) == 0
+    for rel in ["design.toml", "gait.toml", "results.json", "report.md", "report.html", "animation.html",
+                "fig3_synthesis.png", "fig4_joint_angles.png", "fig5_torque_power.png", "fig6_grf.png",
+                "urdf/paper_biped.urdf", "urdf/paper_biped.closures.json", "urdf/paper_biped.xml"]:
         assert (out / rel).is_file(), rel
+    r = json.loads((out / "results.json").read_text())
+    assert r["condition_11"] and r["condition_13"]
+    assert all(math.hypot(a, b) < 1.0 for a, b in r["full_order_eigenvalues"])
+    assert r["fixed_point_residual"] <= 1e-9
+    assert r["walking_rate_mps"] == pytest.approx(0.49, rel=0.01)
+    assert r["max_friction_ratio"] <= 0.65 and r["min_normal_grf_N"] > 0.0
+    assert r["verdict"] == "stable"
+    for key in ["total_mass_kg", "step_length_m", "step_time_s", "steps_per_s", "delta_zero_sq", "zeta2_star",
+                "v_zero_minus", "impact_invariance_defect", "peak_torque_Nm", "peak_power_W", "cost_int_u4",
+                "femur_mass_kg", "tibia_mass_kg", "crank_progress", "theta_dot_minus_rad_s"]:
+        assert key in r and r[key] is not None, key
+    html_text = (out / "report.html").read_text()
+    assert html_text.count("data:image/png;base64,") == 4 and "http://" not in html_text
+    assert "stable" in (out / "report.md").read_text()
 
 
 def test_reproduce_failure_leaves_no_folder(tmp_path, capsys):
