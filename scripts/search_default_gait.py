@@ -84,7 +84,7 @@ def steady_ratio(tr) -> float:
 def nominal(setup: Setup, length: float, progress) -> dict | None:
     """One step exactly on the surface (CT from the fixed point): the gait's friction need."""
     progress = tuple(float(f) for f in progress)
-    if any(not (0.0 < f < 1.0) for f in progress) or any(b <= a for a, b in zip(progress, progress[1:])):
+    if any(not (0.0 < f < 1.0) for f in progress) or any(b <= a for a, b in zip(progress, progress[1:], strict=False)):
         return None
     gait = Gait("candidate", length, progress, ComputedTorque(400.0, 40.0))
     try:
@@ -97,8 +97,14 @@ def nominal(setup: Setup, length: float, progress) -> dict | None:
     if tr is None or not tr.completed:
         return None
     s = tr.steps[0]
-    return {"ratio": s.max_friction_ratio, "fn": s.min_normal_force, "T": z.step_time, "v": z.walking_rate,
-            "d2": z.delta_zero_sq, "torque": s.peak_torque}
+    return {
+        "ratio": s.max_friction_ratio,
+        "fn": s.min_normal_force,
+        "T": z.step_time,
+        "v": z.walking_rate,
+        "d2": z.delta_zero_sq,
+        "torque": s.peak_torque,
+    }
 
 
 def stage0(setup: Setup, length: float) -> None:
@@ -111,17 +117,21 @@ def stage0(setup: Setup, length: float) -> None:
     print(f"== stage 0: impact physics at step length {length} m")
     print(f"theta+ = {vc.theta_plus:.4f} rad, theta- = {vc.theta_minus:.4f} rad, |span| = {span:.4f} rad")
     print(f"impact matrix (qd+ = Delta qd-): {np.array2string(delta, precision=4)}")
-    print(f"on the surface qd- = (h'(theta-), 1) theta_dot-: dq_i+ = ({delta[0, 0]:.3f} h'- {delta[0, 1]:+.3f}) theta_dot-;"
-          f" the crank keeps turning forwards after the impact only if h'(theta-) > {need:.1f}")
-    print(f"a monotonic Bezier of degree M has h'(theta-) = M pi (1 - f_last)/|span| < {math.pi / span:.2f} M"
-          f" (<= {6 * math.pi / span:.1f} for M = 6): the post-impact velocity ratio dq_i+/dq_m+ is negative,"
-          " h'(theta+) > 0, so the surface is never impact-invariant and every step starts with y_dot != 0.")
+    print(
+        f"on the surface qd- = (h'(theta-), 1) theta_dot-: dq_i+ = ({delta[0, 0]:.3f} h'- {delta[0, 1]:+.3f}) theta_dot-;"
+        f" the crank keeps turning forwards after the impact only if h'(theta-) > {need:.1f}"
+    )
+    print(
+        f"a monotonic Bezier of degree M has h'(theta-) = M pi (1 - f_last)/|span| < {math.pi / span:.2f} M"
+        f" (<= {6 * math.pi / span:.1f} for M = 6): the post-impact velocity ratio dq_i+/dq_m+ is negative,"
+        " h'(theta+) > 0, so the surface is never impact-invariant and every step starts with y_dot != 0."
+    )
 
 
 def transient_ratio(setup: Setup, length: float, progress, kd: float, steps: int) -> tuple[float, float]:
     """(max |F_T/F_N|, peak torque) over ``steps`` steps with CT(2500, kd); inf if it stops."""
     progress = tuple(float(f) for f in progress)
-    if any(not (0.0 < f < 1.0) for f in progress) or any(b <= a + 1e-3 for a, b in zip(progress, progress[1:])):
+    if any(not (0.0 < f < 1.0) for f in progress) or any(b <= a + 1e-3 for a, b in zip(progress, progress[1:], strict=False)):
         return math.inf, math.inf
     gait = Gait("candidate", length, progress, ComputedTorque(KP, float(kd)))
     try:
@@ -150,26 +160,36 @@ def stage1(setup: Setup, length: float, rng: np.random.Generator, n_random: int,
         print(f"   {str(list(progress)):42s} nominal {r['ratio']:.3f}  with transient {ratio:.3f}")
     if not scored:
         raise SystemExit("no shape walks one step on the surface")
-    print(f"{len(times)} of {n_random} shapes walk one step on the surface; zero-dynamics step time "
-          f"{min(times):.3f}..{max(times):.3f} s (the paper's 0.5 s is out of reach at this step length)")
+    print(
+        f"{len(times)} of {n_random} shapes walk one step on the surface; zero-dynamics step time "
+        f"{min(times):.3f}..{max(times):.3f} s (the paper's 0.5 s is out of reach at this step length)"
+    )
     ratio, progress, r = min(scored, key=lambda t: t[0])
     print(f"best random: crank_progress {list(progress)}: max |F_T/F_N| {ratio:.3f} (nominal {r['ratio']:.3f})")
-    res = minimize(lambda x: transient_ratio(setup, length, x, KD0, 3)[0], np.array(progress), method="Nelder-Mead",
-                   options={"maxfev": polish, "xatol": 1e-3, "fatol": 1e-4})
+    res = minimize(
+        lambda x: transient_ratio(setup, length, x, KD0, 3)[0],
+        np.array(progress),
+        method="Nelder-Mead",
+        options={"maxfev": polish, "xatol": 1e-3, "fatol": 1e-4},
+    )
     polished = tuple(round(float(f), 3) for f in res.x)
     pr, _ = transient_ratio(setup, length, polished, KD0, 3)
     if pr < ratio:
         progress, ratio = polished, pr
     r = nominal(setup, length, progress)
-    print(f"polished: crank_progress {list(progress)}: max |F_T/F_N| {ratio:.3f}; on the surface: nominal "
-          f"{r['ratio']:.3f}, min F_N {r['fn']:.1f} N, T {r['T']:.3f} s, v {r['v']:.3f} m/s, delta_zero^2 {r['d2']:.4f}")
+    print(
+        f"polished: crank_progress {list(progress)}: max |F_T/F_N| {ratio:.3f}; on the surface: nominal "
+        f"{r['ratio']:.3f}, min F_N {r['fn']:.1f} N, T {r['T']:.3f} s, v {r['v']:.3f} m/s, delta_zero^2 {r['d2']:.4f}"
+    )
     return progress
 
 
 def stage2(setup: Setup, length: float, progress, margin: float, polish: int):
     cap = MU - margin
-    print(f"\n== stage 2: controller. Peak torque ~ kd * y_dot+ / (b_1 - h' b_2) right after the impact, so find the"
-          f" least kd (kp = {KP:.0f}) with max |F_T/F_N| <= {cap:.2f} over 6 steps (bisection), then polish shape and kd")
+    print(
+        f"\n== stage 2: controller. Peak torque ~ kd * y_dot+ / (b_1 - h' b_2) right after the impact, so find the"
+        f" least kd (kp = {KP:.0f}) with max |F_T/F_N| <= {cap:.2f} over 6 steps (bisection), then polish shape and kd"
+    )
     print("   kd     max|FT/FN|  peak torque [N m]")
     lo, hi = 40.0, 300.0
     r_hi = transient_ratio(setup, length, progress, hi, 6)
@@ -193,7 +213,9 @@ def stage2(setup: Setup, length: float, progress, margin: float, polish: int):
     r = transient_ratio(setup, length, *cand, 6)
     base = transient_ratio(setup, length, progress, kd, 6)
     print(f"bisection: kd = {kd:.1f}: max |F_T/F_N| {base[0]:.4f}, peak torque {base[1]:.3f} N m")
-    print(f"joint polish: crank_progress {list(cand[0])}, kd = {cand[1]}: max |F_T/F_N| {r[0]:.4f}, peak torque {r[1]:.3f} N m")
+    print(
+        f"joint polish: crank_progress {list(cand[0])}, kd = {cand[1]}: max |F_T/F_N| {r[0]:.4f}, peak torque {r[1]:.3f} N m"
+    )
     if r[0] <= cap and r[1] < base[1]:
         progress, kd = cand
     else:
@@ -203,33 +225,43 @@ def stage2(setup: Setup, length: float, progress, margin: float, polish: int):
 
 
 def verify(setup: Setup, gait: Gait, steps: int, label: str) -> bool:
-    print(f"\n== verify {label}: {gait.name}, step {gait.step_length} m, crank_progress {list(gait.crank_progress)},"
-          f" {type(gait.controller).__name__}({gait.controller.kp}, {gait.controller.kd}), {steps} steps, mu = {MU}")
+    print(
+        f"\n== verify {label}: {gait.name}, step {gait.step_length} m, crank_progress {list(gait.crank_progress)},"
+        f" {type(gait.controller).__name__}({gait.controller.kp}, {gait.controller.kd}), {steps} steps, mu = {MU}"
+    )
     vc, z, tr = setup.run(gait, steps, samples=2001)
-    print(f"zero dynamics: delta_zero^2 = {z.delta_zero_sq:.4f}, zeta2* = {z.zeta2_star:.4f}, step time {z.step_time:.4f} s,"
-          f" speed {z.walking_rate:.4f} m/s, (11) {z.condition_11}, (13) {z.condition_13},"
-          f" impact-invariance defect h'(theta+) - dq_i+/dq_m+ = {z.impact_invariance_defect:.3f}")
+    print(
+        f"zero dynamics: delta_zero^2 = {z.delta_zero_sq:.4f}, zeta2* = {z.zeta2_star:.4f}, step time {z.step_time:.4f} s,"
+        f" speed {z.walking_rate:.4f} m/s, (11) {z.condition_11}, (13) {z.condition_13},"
+        f" impact-invariance defect h'(theta+) - dq_i+/dq_m+ = {z.impact_invariance_defect:.3f}"
+    )
     print(f"stop: {tr.reason.name} ({tr.reason.value}) {tr.detail}")
     n = len(tr.post_impact_states)
     print(f"steps walked: {n}")
     print("per step:  k  duration[s] speed[m/s] peak_u[N m] peak_P[W] max|FT/FN| min_FN[N] |impulse f_T/f_N|")
     for s in tr.steps:
         imp = abs(s.impulse[0] / s.impulse[1]) if math.isfinite(s.impulse[1]) else math.nan
-        print(f"          {s.index:2d}  {s.duration:9.4f} {s.speed:9.4f} {s.peak_torque:10.3f} {s.peak_power:9.2f}"
-              f" {s.max_friction_ratio:9.4f} {s.min_normal_force:9.3f} {imp:9.4f}")
+        print(
+            f"          {s.index:2d}  {s.duration:9.4f} {s.speed:9.4f} {s.peak_torque:10.3f} {s.peak_power:9.2f}"
+            f" {s.max_friction_ratio:9.4f} {s.min_normal_force:9.3f} {imp:9.4f}"
+        )
     diffs = np.max(np.abs(np.diff(tr.post_impact_states, axis=0)), axis=1) if n >= 2 else np.array([math.nan])
     if n >= 2:
         tail = diffs[-8:]
         rate = float(np.exp(np.mean(np.log(tail[1:] / tail[:-1])))) if np.all(tail > 0) else math.nan
         print("post-impact |x+_k - x+_(k-1)|: " + " ".join(f"{d:.1e}" for d in diffs))
-        print(f"contraction per step ~ {rate:.3f}; fixed point x+* = {np.array2string(tr.post_impact_states[-1], precision=6)}")
+        print(
+            f"contraction per step ~ {rate:.3f}; fixed point x+* = {np.array2string(tr.post_impact_states[-1], precision=6)}"
+        )
     converged = bool(n >= 2 and diffs[-1] < 1e-6)
     walks = tr.completed and n >= 30
     if tr.steps:
-        print(f"totals: max |F_T/F_N| {max(s.max_friction_ratio for s in tr.steps):.4f}, min F_N "
-              f"{min(s.min_normal_force for s in tr.steps):.3f} N, peak torque {max(s.peak_torque for s in tr.steps):.3f} N m,"
-              f" peak power {max(s.peak_power for s in tr.steps):.2f} W; steady step {tr.steps[-1].duration:.4f} s at "
-              f"{tr.steps[-1].speed:.4f} m/s")
+        print(
+            f"totals: max |F_T/F_N| {max(s.max_friction_ratio for s in tr.steps):.4f}, min F_N "
+            f"{min(s.min_normal_force for s in tr.steps):.3f} N, peak torque {max(s.peak_torque for s in tr.steps):.3f} N m,"
+            f" peak power {max(s.peak_power for s in tr.steps):.2f} W; steady step {tr.steps[-1].duration:.4f} s at "
+            f"{tr.steps[-1].speed:.4f} m/s"
+        )
     print(f"RESULT {label}: walks {n} steps without a stop: {walks}; period-one convergence (< 1e-6): {converged}")
     return walks and converged
 
