@@ -130,7 +130,13 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     design = _load_design(args.design)
     target = winter_target() if args.target is None else load_target_csv(args.target)
     settings = MainJobSettings(
-        walking_rate=args.rate, steps_per_s=args.steps_per_s, mu=args.mu, max_power=args.max_power
+        walking_rate=args.rate,
+        steps_per_s=args.steps_per_s,
+        mu=args.mu,
+        max_power=args.max_power,
+        speed_study=tuple(args.speeds),
+        rotor_inertias=tuple(args.rotor_inertias),
+        motor_mass=args.motor_mass,
     )
     out = Path(args.out)
     started = time.perf_counter()
@@ -271,6 +277,11 @@ def _finite(text: str) -> float:
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
     return value
+
+
+def _number_list(text: str) -> tuple[float, ...]:
+    """argparse type: comma-separated finite numbers."""
+    return tuple(_finite(part) for part in text.split(",") if part.strip())
 
 
 def _positive(text: str) -> float:
@@ -733,6 +744,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mu", type=_positive, default=0.65, help="IN1 friction coefficient")
     p.add_argument("--max-power", type=_positive, default=None, help="IN2 peak power [W] (default: off)")
     p.add_argument("--no-studies", action="store_true", help="skip the speed-range and motor studies")
+    p.add_argument(
+        "--speeds",
+        type=_number_list,
+        default=(0.45, 0.53),
+        help="walking rates of the speed study [m/s], comma-separated (default 0.45,0.53)",
+    )
+    p.add_argument(
+        "--rotor-inertias",
+        type=_number_list,
+        default=(0.0, 0.002, 0.01),
+        help="reflected rotor inertias of the motor study [kg m^2], comma-separated",
+    )
+    p.add_argument("--motor-mass", type=_finite, default=0.3, help="motor + gearhead mass of the motor study [kg]")
     p.add_argument("--force", action="store_true", help="replace files biped_pin did not write")
     from .cli_viz import register as register_viz  # light: meshcat is imported only when run
 

@@ -174,3 +174,11 @@ def test_optimize_infeasible_request_names_the_violation_and_writes_nothing(tmp_
     line = _one_line_error(capsys)
     assert "no feasible gait" in line and "walking_rate" in line and "best point" in line
     assert not out.exists()
+
+
+def test_reproduce_infeasible_request_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "results"
+    assert main(["-q", "reproduce", "--out", str(out), "--rate", "2.0", "--no-studies"]) == 1
+    line = _one_line_error(capsys)  # 2 m/s at 2 steps/s needs 1 m steps: the reachable range is named
+    assert "step length 1 m" in line and "reaches" in line
+    assert not out.exists()
