@@ -175,17 +175,18 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 def _cmd_optimize(args: argparse.Namespace) -> int:
     from .design_io import save_design
     from .gait import save_gait
-    from .optimization import GaitProblem, optimize, verify
+    from .main_job import MainJobSettings, solve_gait
+    from .optimization import verify
     from .output import StagedDirectory, write_text_atomic
 
     design = _load_design(args.design)
-    problem = GaitProblem(
-        design=design,
+    settings = MainJobSettings(
         walking_rate=args.rate,
         steps_per_s=args.steps_per_s,
         mu=args.mu,
         max_power=args.max_power,
         degree=args.degree,
+        max_iter=args.max_iter,
     )
     log.info(
         "optimising the gait of %s: %.3g m/s at %.3g steps/s, mu %.3g (min of the integral of u^4)",
@@ -205,14 +206,8 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
             info["elapsed_s"],
         )
 
-    result = optimize(problem, progress=progress, max_iter=args.max_iter, starts=args.starts, seed=args.seed)
+    result = solve_gait(design, settings, progress=progress, starts=args.starts, seed=args.seed)
     point = result.point.as_dict()
-    if not result.success:
-        violated = ", ".join(f"{k} by {v:.3g}" for k, v in result.violations.items())
-        raise BipedPinError(
-            f"no feasible gait found ({result.message}); best point {json.dumps(point)} violates {violated}. "
-            "Relax the request (--rate, --steps-per-s, --mu, --max-power) or change the design"
-        )
     log.info("optimum found in %.0f s; verifying on the full-order closed loop", result.wall_time)
     check = verify(result, steps=3)
     fp = check.fixed_point

@@ -29,11 +29,11 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
-import tomllib
 from pathlib import Path
 from typing import Any
 
 from . import __version__
+from ._common import read_toml
 from .design import (
     LINK_NAMES,
     MASS_SYMBOLS,
@@ -210,16 +210,7 @@ def load_design(path: str | Path) -> BipedDesign:
         DesignFileError: The file is missing, not TOML, or a key is missing, unknown or invalid
             (the message names the file and the key); also when the linkage cannot assemble.
     """
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as e:
-        raise DesignFileError(f"{path}: cannot read design file ({e.strerror})") from e
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise DesignFileError(f"{path}: not valid TOML: {e}") from e
-    return design_from_dict(data, where=str(path))
+    return design_from_dict(read_toml(path, DesignFileError, "design file"), where=str(path))
 
 
 def replace_geometry(design: BipedDesign, **changes: float) -> BipedDesign:

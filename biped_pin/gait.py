@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from . import __version__
+from ._common import read_toml
 from .composition import DoubleSupport, design_double_support
 from .control import ComputedTorque, Controller, Passive, PDControl
 from .design import LegGeometry
@@ -162,16 +163,7 @@ def gait_from_dict(data: dict, where: str = "<gait>") -> Gait:
 
 def load_gait(path: str | Path) -> Gait:
     """Reads a gait TOML file (errors name the file and the field)."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as e:
-        raise GaitFileError(f"{path}: cannot read gait file ({e.strerror})") from e
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise GaitFileError(f"{path}: not valid TOML: {e}") from e
-    return gait_from_dict(data, str(path))
+    return gait_from_dict(read_toml(path, GaitFileError, "gait file"), str(path))
 
 
 def default_gait() -> Gait:

@@ -274,6 +274,41 @@ def _stance_after(walk) -> str:
     return legs[1 - legs.index(last)]
 
 
+def solve_gait(
+    design: BipedDesign,
+    settings: MainJobSettings,
+    progress: Callable[[int, dict], None] | None = None,
+    starts: int = 1,
+    seed: int = 0,
+) -> OptimizationResult:
+    """The eq. (18) optimisation of ``design`` for ``settings``; raises when nothing is feasible.
+
+    Raises:
+        OptimizationError: no feasible gait; the message names the best point and the violated
+            constraints with their amounts.
+    """
+    from .optimization import OptimizationError
+
+    s = settings
+    problem = GaitProblem(
+        design=design,
+        walking_rate=s.walking_rate,
+        steps_per_s=s.steps_per_s,
+        mu=s.mu,
+        max_power=s.max_power,
+        degree=s.degree,
+    )
+    result = optimize(problem, progress=progress, max_iter=s.max_iter, starts=starts, seed=seed)
+    if not result.success:
+        violated = ", ".join(f"{k} by {v:.3g}" for k, v in result.violations.items())
+        raise OptimizationError(
+            f"no feasible gait for {s.walking_rate:g} m/s at {s.steps_per_s:g} steps/s with mu {s.mu:g} "
+            f"({result.message}): best point {result.point.as_dict()} violates {violated}. Relax the request "
+            "(walking rate, step rate, mu, power limit) or change the design"
+        )
+    return result
+
+
 def run_main_job(
     design: BipedDesign,
     target: TargetGait,
@@ -287,28 +322,12 @@ def run_main_job(
         OptimizationError: the optimisation found no feasible gait (the message names the best
             point and the violated constraints).
     """
-    from .optimization import OptimizationError
-
     s = settings or MainJobSettings()
     say = progress or (lambda _msg: None)
     say("synthesis check: the design's linkage against the target gait")
     synthesis_check = fit_offsets(design.geometry, target)
     say("gait optimisation (min of the integral of u^4, eq. 18)")
-    problem = GaitProblem(
-        design=design,
-        walking_rate=s.walking_rate,
-        steps_per_s=s.steps_per_s,
-        mu=s.mu,
-        max_power=s.max_power,
-        degree=s.degree,
-    )
-    result = optimize(problem, max_iter=s.max_iter)
-    if not result.success:
-        violated = ", ".join(f"{k} by {v:.3g}" for k, v in result.violations.items())
-        raise OptimizationError(
-            f"no feasible gait for {s.walking_rate:g} m/s at {s.steps_per_s:g} steps/s with mu {s.mu:g}: best point "
-            f"{result.point.as_dict()} violates {violated}. Relax the request or change the design"
-        )
+    result = solve_gait(design, s)
     say("full-order verification: walk, closed-loop fixed point, eigenvalues")
     check = verify(result, steps=s.verify_steps)
     speed_cases: list[SpeedCase] = []

@@ -714,7 +714,6 @@ _FIRST_STEP: float = 0.1
 _BOUND_MARGINS: frozenset[str] = frozenset({"femur_mass", "tibia_mass", "theta_dot", "monotonicity"})
 
 
-
 def _surface_theta_dot(problem: GaitProblem, point: GaitPoint, post_impact_state: np.ndarray) -> float:
     """theta_dot at theta^+ on the surface with the orbit's post-impact angular momentum sigma_2.
 
@@ -729,6 +728,7 @@ def _surface_theta_dot(problem: GaitProblem, point: GaitPoint, post_impact_state
     h, dh, _ = constraint.evaluate(constraint.theta_plus)
     d = model.terms(np.array([h, constraint.theta_plus]), np.zeros(2), problem.stance)[0].mass_matrix
     return float(sigma / (d[1, 0] * dh + d[1, 1]))
+
 
 class _Objective:
     """Cached evaluations in the unit-box variables z = (x - lo) / (hi - lo), with gradients."""
