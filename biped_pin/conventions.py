@@ -12,7 +12,7 @@ flip; a rotation about +y (Pinocchio's ``RY``) by ``a`` equals a paper rotation 
 Link angles
 -----------
 All link angles are measured counter-clockwise from the +x axis of the frame they are given
-in. :mod:`biped_pin.kinematics` returns them in the **body frame** (origin at the crank pivot
+in. :mod:`biped_pin.mechanism.kinematics` returns them in the **body frame** (origin at the crank pivot
 O, +x from O to the hip pivot B); world angles add the body pitch ``q_b``.
 
 The leg (DESIGN.md section 3): O crank pivot, B hip pivot (both on the body), C and E on the

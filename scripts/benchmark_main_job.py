@@ -15,7 +15,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from biped_pin.cli import main
+from biped_pin.app.cli.main import main
 
 
 def run_once(out: Path) -> float:

@@ -16,9 +16,9 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from biped_pin.design import paper_design  # noqa: E402
 from biped_pin.errors import BipedPinError  # noqa: E402
-from biped_pin.urdf import write_model_files  # noqa: E402
+from biped_pin.mechanism.design import paper_design  # noqa: E402
+from biped_pin.model.urdf import write_model_files  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:

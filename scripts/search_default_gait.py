@@ -37,14 +37,14 @@ from scipy.optimize import minimize
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from biped_pin.control import ComputedTorque  # noqa: E402
-from biped_pin.design import paper_design  # noqa: E402
+from biped_pin.dynamics.tabulated import tabulate  # noqa: E402
 from biped_pin.errors import BipedPinError  # noqa: E402
-from biped_pin.gait import Gait, default_gait  # noqa: E402
-from biped_pin.reduced_model import tabulate  # noqa: E402
-from biped_pin.simulation import SimulationOptions, simulate  # noqa: E402
-from biped_pin.walker import paper_walker  # noqa: E402
-from biped_pin.zero_dynamics import impact_matrix, zero_dynamics  # noqa: E402
+from biped_pin.mechanism.design import paper_design  # noqa: E402
+from biped_pin.model.walker import paper_walker  # noqa: E402
+from biped_pin.stability.zero_dynamics import impact_matrix, zero_dynamics  # noqa: E402
+from biped_pin.walking.control import ComputedTorque  # noqa: E402
+from biped_pin.walking.gait import Gait, default_gait  # noqa: E402
+from biped_pin.walking.simulation import SimulationOptions, simulate  # noqa: E402
 
 MU = 0.65
 KP = 2500.0  # [1/s^2]: the top of the explored range; faster correction = less friction

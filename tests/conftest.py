@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from biped_pin.compass_gait import compass_gait_walker
-from biped_pin.reduced_model import tabulate
-from biped_pin.virtual_constraint import VirtualConstraint
-from biped_pin.walker import paper_walker
-from biped_pin.zero_dynamics import invariant_start_slope
+from biped_pin.dynamics.tabulated import tabulate
+from biped_pin.model.compass_gait import compass_gait_walker
+from biped_pin.model.walker import paper_walker
+from biped_pin.stability.zero_dynamics import invariant_start_slope
+from biped_pin.walking.virtual_constraint import VirtualConstraint
 
 SLOPE = math.radians(3.0)
 

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from biped_pin.viewer import static_html, write_static_html
+from biped_pin.app.viewer import static_html, write_static_html
 
 BROWSERS = ("chromium", "chromium-browser", "google-chrome")
 

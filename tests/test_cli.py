@@ -9,11 +9,11 @@ from pathlib import Path
 import pytest
 
 from biped_pin import __version__
-from biped_pin.cli import build_parser, main
-from biped_pin.design import paper_design
-from biped_pin.design_io import design_to_toml
-from biped_pin.dynamics import reduced_dynamics
-from biped_pin.walker import paper_walker
+from biped_pin.app.cli.main import build_parser, main
+from biped_pin.dynamics.reduced import reduced_dynamics
+from biped_pin.io.design_toml import design_to_toml
+from biped_pin.mechanism.design import paper_design
+from biped_pin.model.walker import paper_walker
 
 SUBCOMMANDS = ["export", "synth", "dynamics", "impact", "simulate", "stability", "reproduce", "view", "animate"]
 

@@ -18,17 +18,17 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from biped_pin.cli import TRAJECTORY_COLUMNS, main
-from biped_pin.control import ComputedTorque
-from biped_pin.design import paper_design
-from biped_pin.gait import Gait, default_gait, gait_to_toml
-from biped_pin.stability import (
+from biped_pin.app.cli.main import TRAJECTORY_COLUMNS, main
+from biped_pin.mechanism.design import paper_design
+from biped_pin.stability.certificate import (
     NoZeroDynamicsFixedPointError,
     OffSurfaceError,
     check_on_surface,
     initial_state,
 )
-from biped_pin.zero_dynamics import zero_dynamics
+from biped_pin.stability.zero_dynamics import zero_dynamics
+from biped_pin.walking.control import ComputedTorque
+from biped_pin.walking.gait import Gait, default_gait, gait_to_toml
 
 # Measured once (stability --model compass-gait --slope-deg 3 --passive): the stable gait.
 COMPASS_Z = np.array([-0.54205736, 0.71500964, -1.09238359])
@@ -311,7 +311,7 @@ def paper_gait_setup(paper_models):
 
 
 def test_initial_state_is_on_the_surface_with_the_fixed_point_momentum(paper_gait_setup):
-    from biped_pin.control import output
+    from biped_pin.walking.control import output
 
     _, model, constraint, zd = paper_gait_setup
     assert zd.condition_11, "the default gait's zero dynamics should have a fixed point"

@@ -1,7 +1,7 @@
 r"""Compass-gait walker against the textbook closed forms (Goswami et al. 1996; Spong), derived here.
 
 The closed forms below are written out from Lagrange's equations in this file and import
-nothing from :mod:`biped_pin.compass_gait` except the object under test.
+nothing from :mod:`biped_pin.model.compass_gait` except the object under test.
 
 Geometry (stance foot at the origin, (x, z) plane, angles counter-clockwise from +x, every leg
 angle is the hip -> foot direction, ``e(t) = (cos t, sin t)``, ``n(t) = (-sin t, cos t)``)::
@@ -56,7 +56,7 @@ is the change of linear momentum m_h dH + m dr_s + m dr_w.
 Tolerances (all stated per check): closed form vs Pinocchio / the generic layers, absolute
 1e-10 for D [kg m^2], C [kg m^2/s], C dq, G, B [N m], post-impact rates [rad/s] and impulses
 [N s] (observed ~1e-13); foot positions 1e-12 m; round-trip angles 1e-12 rad; the
-finite-difference Coriolis matrix of :func:`biped_pin.dynamics.coriolis_matrix` 1e-6
+finite-difference Coriolis matrix of :func:`biped_pin.dynamics.reduced.coriolis_matrix` 1e-6
 (central differences, step 1e-5).
 """
 
@@ -70,10 +70,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from biped_pin.compass_gait import CompassGait, compass_gait_sidecar, compass_gait_urdf, compass_gait_walker
 from biped_pin.errors import DesignError
+from biped_pin.model.compass_gait import CompassGait, compass_gait_sidecar, compass_gait_urdf, compass_gait_walker
+from biped_pin.model.walker import tangent_map
 from biped_pin.output import was_generated, write_text_atomic
-from biped_pin.walker import tangent_map
 
 TOL = 1e-10  # closed form vs Pinocchio / generic layers (see module docstring)
 
@@ -379,7 +379,7 @@ def test_closed_form_impact_matches_kkt(case, stance):
 
 @pytest.mark.parametrize("stance", ["a", "b"])
 def test_generic_dynamics_layer_matches_closed_forms(case, stance):
-    from biped_pin import dynamics
+    from biped_pin.dynamics import reduced as dynamics
     p, walker = case
     sign = 1.0 if stance == "a" else -1.0
     for state in STATES:
@@ -403,7 +403,7 @@ def test_generic_dynamics_layer_matches_closed_forms(case, stance):
 @pytest.mark.parametrize("method", ["pinocchio", "reduced"])
 @pytest.mark.parametrize("stance", ["a", "b"])
 def test_generic_impact_layer_matches_closed_form(case, stance, method):
-    from biped_pin import impact
+    from biped_pin.dynamics import impact
     p, walker = case
     for state in STATES:
         result = impact.impact_map(walker, state[:2], state[2:], stance=stance, method=method)

@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from biped_pin.composition import (
+from biped_pin.errors import BipedPinError
+from biped_pin.mechanism.composition import (
     biped_kinematics,
     crank_angles_for_step_length,
     design_double_support,
@@ -15,9 +16,8 @@ from biped_pin.composition import (
     step_length,
     swing_clearance,
 )
-from biped_pin.design import paper_geometry
-from biped_pin.errors import BipedPinError
-from biped_pin.kinematics import POINT_NAMES, leg_kinematics
+from biped_pin.mechanism.design import paper_geometry
+from biped_pin.mechanism.kinematics import POINT_NAMES, leg_kinematics
 
 PAPER_STEP = 0.49 / 2.0  # [m]: 0.49 m/s at 2 steps/s (paper, Sec. IV-B)
 

@@ -6,15 +6,15 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from biped_pin.dynamics import (
+from biped_pin.dynamics.reduced import (
     constrained_dynamics,
     coriolis_matrix,
     ground_reaction,
     mass_properties,
     reduced_dynamics,
 )
-from biped_pin.model import build_robot_model, closure_residuals
-from biped_pin.walker import paper_walker
+from biped_pin.model.robot import build_robot_model, closure_residuals
+from biped_pin.model.walker import paper_walker
 
 
 @pytest.fixture(scope="module")

@@ -5,14 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from biped_pin.figures import (
+from biped_pin.app.figures import (
     _by_step,
     impact_times,
     plot_ground_reaction,
     plot_joint_trajectories,
     plot_torque_power,
 )
-from biped_pin.simulation import StepSummary, StopReason, Trajectory
+from biped_pin.walking.simulation import StepSummary, StopReason, Trajectory
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

@@ -8,13 +8,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from biped_pin.composition import design_double_support
-from biped_pin.control import ComputedTorque, Passive
-from biped_pin.design import paper_geometry
-from biped_pin.poincare import ReturnMap, find_fixed_point
-from biped_pin.simulation import SimulationOptions, StopReason, simulate
-from biped_pin.virtual_constraint import VirtualConstraint
-from biped_pin.zero_dynamics import zero_dynamics
+from biped_pin.mechanism.composition import design_double_support
+from biped_pin.mechanism.design import paper_geometry
+from biped_pin.stability.poincare import ReturnMap, find_fixed_point
+from biped_pin.stability.zero_dynamics import zero_dynamics
+from biped_pin.walking.control import ComputedTorque, Passive
+from biped_pin.walking.simulation import SimulationOptions, StopReason, simulate
+from biped_pin.walking.virtual_constraint import VirtualConstraint
 
 COMPASS_OPTIONS = SimulationOptions(
     steps=1, min_swing_ahead=0.05, ignore_ground_pass=True, check_contact=False, rtol=1e-12, atol=1e-12
@@ -111,7 +111,7 @@ def test_bad_initial_state_is_a_clear_error(paper_models):
 def test_transverse_eigenvalues_shrink_with_higher_pd_gains(compass_models, invariant_compass_constraint):
     """High-gain PD (no model) approaches the zero dynamics: the dominant eigenvalue tends to
     delta_zero^2 and the transverse ones shrink (measured: 5e-3 -> 4e-9 for Kp 200 -> 3200)."""
-    from biped_pin.control import PDControl
+    from biped_pin.walking.control import PDControl
 
     walker, model = compass_models
     constraint = invariant_compass_constraint

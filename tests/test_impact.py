@@ -6,11 +6,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from biped_pin.composition import design_double_support
-from biped_pin.design import paper_geometry
-from biped_pin.dynamics import stance_contact
-from biped_pin.impact import angular_momentum_change, impact_map, relabel
-from biped_pin.walker import paper_walker
+from biped_pin.dynamics.impact import angular_momentum_change, impact_map, relabel
+from biped_pin.dynamics.reduced import stance_contact
+from biped_pin.mechanism.composition import design_double_support
+from biped_pin.mechanism.design import paper_geometry
+from biped_pin.model.walker import paper_walker
 
 PAPER_STEP = 0.245  # [m]
 
@@ -87,7 +87,7 @@ def test_upstream_constraint_model_impulse_overload_leaves_closure_velocity(walk
         model, data, r.q_full, r.v_before, models, datas, 0.0, pin.ProximalSettings(1e-14, 1e-8, 200)
     )
     pin.computeJointJacobians(model, data, r.q_full)
-    from biped_pin.walker import constraint_rows
+    from biped_pin.model.walker import constraint_rows
 
     jc, _ = constraint_rows(walker, data, None)
     closure_velocity = np.abs(jc @ v_plus).max()

@@ -10,9 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from biped_pin.design import LegGeometry, paper_geometry
 from biped_pin.errors import DesignError, LinkageAssemblyError
-from biped_pin.kinematics import (
+from biped_pin.mechanism.design import LegGeometry, paper_geometry
+from biped_pin.mechanism.kinematics import (
     ANGLE_NAMES,
     POINT_NAMES,
     GrashofClass,

@@ -13,11 +13,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from biped_pin import model as M
-from biped_pin.composition import biped_kinematics
-from biped_pin.design import paper_design
 from biped_pin.errors import ModelFileError, ProjectionError
-from biped_pin.urdf import LEG_Y_OFFSET, write_model_files
+from biped_pin.mechanism.composition import biped_kinematics
+from biped_pin.mechanism.design import paper_design
+from biped_pin.model import robot as M
+from biped_pin.model.urdf import LEG_Y_OFFSET, write_model_files
 
 REPO = Path(__file__).resolve().parent.parent
 CRANK_ANGLES = np.linspace(0.0, 2.0 * math.pi, 360, endpoint=False)

@@ -10,10 +10,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from biped_pin.control import Passive
-from biped_pin.gait import Gait
-from biped_pin.impact import impact_map
-from biped_pin.optimization import (
+from biped_pin.dynamics.impact import impact_map
+from biped_pin.dynamics.tabulated import tabulate
+from biped_pin.model.walker import paper_walker
+from biped_pin.optimization.solve import (
     GaitPoint,
     GaitProblem,
     OptimizationError,
@@ -22,9 +22,9 @@ from biped_pin.optimization import (
     optimize,
     verify,
 )
-from biped_pin.reduced_model import tabulate
-from biped_pin.simulation import SimulationOptions, simulate
-from biped_pin.walker import paper_walker
+from biped_pin.walking.control import Passive
+from biped_pin.walking.gait import Gait
+from biped_pin.walking.simulation import SimulationOptions, simulate
 
 #: Reduced problem: masses fixed, cubic h_d -> 3 variables (2 crank_progress, thetadot^-).
 REDUCED = GaitProblem(fixed_masses=(0.333, 0.2), degree=3, tolerance=1e-5)
@@ -133,8 +133,8 @@ def test_reduced_optimum_satisfies_its_constraints(reduced_run):
     assert (design.masses.femur, design.masses.tibia) == REDUCED.fixed_masses
     assert result.gait.crank_progress == result.point.crank_progress
     # The gait file starts on the surface with the orbit's post-impact angular momentum about the foot.
-    from biped_pin.reduced_model import tabulate
-    from biped_pin.walker import paper_walker
+    from biped_pin.dynamics.tabulated import tabulate
+    from biped_pin.model.walker import paper_walker
 
     model = tabulate(paper_walker(design), samples=64)
     constraint = result.gait.virtual_constraint(design.geometry)

@@ -8,10 +8,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from biped_pin.compass_gait import compass_gait_walker
-from biped_pin.dynamics import angular_momentum_about, ground_reaction, mass_properties, reduced_dynamics
-from biped_pin.reduced_model import tabulate
-from biped_pin.walker import paper_walker
+from biped_pin.dynamics.reduced import angular_momentum_about, ground_reaction, mass_properties, reduced_dynamics
+from biped_pin.dynamics.tabulated import tabulate
+from biped_pin.model.compass_gait import compass_gait_walker
+from biped_pin.model.walker import paper_walker
 
 
 @pytest.fixture(scope="module")
@@ -98,7 +98,7 @@ def test_bad_sample_count_is_rejected(paper):
 def test_mass_groups_rescale_exactly_like_a_rebuilt_model(paper):
     """D, C qd, G and the GRF are linear in the link inertias: rescaling a tabulated group equals
     tabulating nothing new and evaluating the exact route on a walker with scaled inertias."""
-    from biped_pin.reduced_model import scaled_inertias
+    from biped_pin.dynamics.tabulated import scaled_inertias
 
     walker, _ = paper
     groups = {"femur": ("right_hip", "left_hip"), "tibia": ("right_knee", "left_knee")}

@@ -18,11 +18,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from biped_pin import synthesis as syn
-from biped_pin.design import LegGeometry, paper_geometry
 from biped_pin.errors import SynthesisError
-from biped_pin.kinematics import check_assembly, closure_margins
-from biped_pin.synthesis import (
+from biped_pin.mechanism import synthesis as syn
+from biped_pin.mechanism.design import LegGeometry, paper_geometry
+from biped_pin.mechanism.kinematics import check_assembly, closure_margins
+from biped_pin.mechanism.synthesis import (
     PENALTY,
     SynthesisBounds,
     SynthesisResult,
@@ -32,7 +32,7 @@ from biped_pin.synthesis import (
     stride_crank_angle,
     synthesize,
 )
-from biped_pin.target_gait import TargetGait, winter_target
+from biped_pin.mechanism.target_gait import TargetGait, winter_target
 
 LENGTH_TOL = 1e-4  # [m]
 ANGLE_FIT_TOL_DEG = 0.01

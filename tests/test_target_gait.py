@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from biped_pin.errors import TargetGaitError
-from biped_pin.target_gait import (
+from biped_pin.mechanism.target_gait import (
     MIN_SAMPLES,
     TargetGait,
     load_target_csv,

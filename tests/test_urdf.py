@@ -12,10 +12,10 @@ import pinocchio as pin
 import pytest
 import yourdfpy
 
-from biped_pin import urdf
-from biped_pin.composition import double_support
-from biped_pin.design import paper_design
 from biped_pin.errors import OutputExistsError
+from biped_pin.mechanism.composition import double_support
+from biped_pin.mechanism.design import paper_design
+from biped_pin.model import urdf
 from biped_pin.output import was_generated
 
 REPO = Path(__file__).resolve().parent.parent

@@ -18,13 +18,7 @@ import numpy as np
 import pytest
 import umsgpack
 
-from biped_pin.composition import design_double_support
-from biped_pin.design import paper_design
-from biped_pin.errors import OutputExistsError
-from biped_pin.model import build_robot_model, closure_residuals, frame_positions_world
-from biped_pin.output import was_generated
-from biped_pin.simulation import StopReason, Trajectory
-from biped_pin.viewer import (
+from biped_pin.app.viewer import (
     ViewerError,
     _start_server,
     animation_frames,
@@ -33,6 +27,12 @@ from biped_pin.viewer import (
     static_html,
     write_static_html,
 )
+from biped_pin.errors import OutputExistsError
+from biped_pin.mechanism.composition import design_double_support
+from biped_pin.mechanism.design import paper_design
+from biped_pin.model.robot import build_robot_model, closure_residuals, frame_positions_world
+from biped_pin.output import was_generated
+from biped_pin.walking.simulation import StopReason, Trajectory
 
 STEP_TIME = 0.4  # [s]
 
@@ -170,7 +170,7 @@ def test_in_memory_export_is_meshcat_servers_static_page():
     import meshcat.geometry as mg
     from meshcat.animation import Animation
 
-    from biped_pin.viewer import _offline_visualizer
+    from biped_pin.app.viewer import _offline_visualizer
 
     mesh = mg.Mesh(mg.Box([0.1, 0.2, 0.3]), mg.MeshLambertMaterial(color=0x3366CC))  # one uuid for both
     anim = Animation()
@@ -226,7 +226,7 @@ def test_serve_names_a_port_in_use(walk):
 
 
 def test_cli_registers_view_and_animate(tmp_path, monkeypatch):
-    from biped_pin import cli_viz
+    from biped_pin.app.cli import viz as cli_viz
 
     parser = argparse.ArgumentParser(prog="biped-pin")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -271,11 +271,11 @@ def test_empty_scene_page_has_no_robot():
 @pytest.mark.slow
 def test_animate_walks_the_default_gait_end_to_end(tmp_path, capsys):
     """The real pipeline: tabulate, start on the zero-dynamics surface, simulate, write the page."""
-    from biped_pin import cli_viz
-    from biped_pin.gait import default_gait
-    from biped_pin.reduced_model import tabulate
-    from biped_pin.walker import paper_walker
-    from biped_pin.zero_dynamics import zero_dynamics
+    from biped_pin.app.cli import viz as cli_viz
+    from biped_pin.dynamics.tabulated import tabulate
+    from biped_pin.model.walker import paper_walker
+    from biped_pin.stability.zero_dynamics import zero_dynamics
+    from biped_pin.walking.gait import default_gait
 
     design, gait = paper_design(), default_gait()
     if gait.initial_theta_dot is None:  # the start speed is the restricted fixed point's, eq. (5)

@@ -7,15 +7,15 @@ import math
 import numpy as np
 import pytest
 
-from biped_pin.composition import design_double_support
-from biped_pin.design import paper_geometry
-from biped_pin.virtual_constraint import VirtualConstraint, VirtualConstraintError, bezier_constraint
-from biped_pin.zero_dynamics import (
+from biped_pin.mechanism.composition import design_double_support
+from biped_pin.mechanism.design import paper_geometry
+from biped_pin.stability.zero_dynamics import (
     impact_invariance_defect,
     invariant_end_slope,
     invariant_start_slope,
     make_impact_invariant,
 )
+from biped_pin.walking.virtual_constraint import VirtualConstraint, VirtualConstraintError, bezier_constraint
 
 
 @pytest.fixture(scope="module")

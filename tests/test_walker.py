@@ -8,12 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from biped_pin.compass_gait import compass_gait_urdf, compass_gait_walker
-from biped_pin.dynamics import reduced_dynamics
+from biped_pin.dynamics.impact import impact_map
+from biped_pin.dynamics.reduced import reduced_dynamics
 from biped_pin.errors import ModelFileError, ProjectionError, SingularConfigurationError
-from biped_pin.impact import impact_map
-from biped_pin.model import build_robot_model, configuration_jacobian
-from biped_pin.walker import (
+from biped_pin.model.compass_gait import compass_gait_urdf, compass_gait_walker
+from biped_pin.model.robot import build_robot_model, configuration_jacobian
+from biped_pin.model.walker import (
     CoordinateMap,
     build_walker,
     paper_walker,

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from biped_pin.design import paper_design
-from biped_pin.design_io import load_design, save_design
+from biped_pin.io.design_toml import load_design, save_design
+from biped_pin.mechanism.design import paper_design
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -29,7 +29,7 @@ def _as_local(line: str) -> list[str]:
     """The line as an argument list, with the README's venv entry point replaced by this Python."""
     args = shlex.split(line)
     if args[0] == ".venv/bin/biped-pin":
-        args = [sys.executable, "-m", "biped_pin.cli", *args[1:]]
+        args = [sys.executable, "-m", "biped_pin.app.cli.main", *args[1:]]
     return args
 
 

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from biped_pin.composition import design_double_support
-from biped_pin.control import ComputedTorque
-from biped_pin.design import paper_geometry
-from biped_pin.dynamics import angular_momentum_about, reduced_dynamics
-from biped_pin.impact import impact_map
-from biped_pin.simulation import SimulationOptions, simulate
-from biped_pin.virtual_constraint import VirtualConstraint
-from biped_pin.zero_dynamics import zero_dynamics
+from biped_pin.dynamics.impact import impact_map
+from biped_pin.dynamics.reduced import angular_momentum_about, reduced_dynamics
+from biped_pin.mechanism.composition import design_double_support
+from biped_pin.mechanism.design import paper_geometry
+from biped_pin.stability.zero_dynamics import zero_dynamics
+from biped_pin.walking.control import ComputedTorque
+from biped_pin.walking.simulation import SimulationOptions, simulate
+from biped_pin.walking.virtual_constraint import VirtualConstraint
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,1 @@
+"""The ``biped-pin`` command line."""

@@ -1,0 +1,255 @@
+"""The main job's report: Markdown and a self-contained HTML page (figures embedded), from results.
+
+Pure text generation from the ``results.json`` dictionary of
+:meth:`biped_pin.app.main_job.MainJobResult.results` and the figure files; no physics here.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import math
+from pathlib import Path
+
+#: (key in results, label, unit, paper key or None, explanation of a difference)
+_TABLE = [
+    ("walking_rate_mps", "walking rate", "m/s", "walking_rate_mps", "EQ1, imposed"),
+    ("steps_per_s", "step rate", "1/s", "steps_per_s", "EQ1, imposed"),
+    (
+        "delta_zero_sq",
+        "delta_zero^2",
+        "-",
+        "delta_zero_sq",
+        "impact loss of the restricted map; with the paper's masses ours is 0.59",
+    ),
+    (
+        "zeta2_star",
+        "zeta_2*-",
+        "(kg m^2/s)^2/2",
+        "zeta2_star",
+        "sigma^2/2 of the angular momentum about the foot; the paper prints N-m-s, so its number may be sigma",
+    ),
+    (
+        "peak_torque_Nm",
+        "peak actuator torque",
+        "N m",
+        "peak_torque_Nm",
+        "lighter legs than the paper's (the optimum moves the masses) and no motor inertia",
+    ),
+    ("peak_power_W", "peak mechanical power", "W", "peak_power_W", "as above"),
+    ("max_friction_ratio", "max |F_T/F_N|", "-", "friction_coefficient", "IN1 limit 0.65; not active"),
+    (
+        "total_mass_kg",
+        "total mass",
+        "kg",
+        "total_mass_kg",
+        "the optimum's m_m and m_9 are far lighter than the paper's 1.478 and 0.468 kg",
+    ),
+]
+
+
+def _fmt(value: object, digits: int = 4) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            return "-"
+        return f"{value:.{digits}g}"
+    return str(value)
+
+
+def _comparison_rows(results: dict) -> list[list[str]]:
+    paper = results.get("paper", {})
+    rows = []
+    for key, label, unit, paper_key, why in _TABLE:
+        rows.append([label, unit, _fmt(paper.get(paper_key) if paper_key else None), _fmt(results.get(key)), why])
+    return rows
+
+
+def _checks(results: dict) -> list[list[str]]:
+    mu = results["requested"]["mu"]
+    rate = results["requested"]["walking_rate_mps"]
+    eig = results.get("full_order_eigenvalues") or []
+    radius = max((math.hypot(a, b) for a, b in eig), default=math.nan)
+    res = results.get("fixed_point_residual")
+    checks = [
+        ("condition (11): fixed point of the restricted map exists", results["condition_11"]),
+        ("condition (13): delta_zero^2 < 1", results["condition_13"]),
+        ("all full-order eigenvalues inside the unit circle", bool(radius < 1.0)),
+        ("fixed-point residual <= 1e-9", bool(res is not None and res <= 1e-9)),
+        ("walking rate within 1 % of the request", abs(results["walking_rate_mps"] - rate) <= 0.01 * rate),
+        (f"max |F_T/F_N| <= mu = {mu:g} (CG3)", results["max_friction_ratio"] <= mu),
+        ("min normal GRF > 0 (CG2)", results["min_normal_grf_N"] > 0.0),
+    ]
+    return [[text, "pass" if ok else "FAIL"] for text, ok in checks]
+
+
+def _md_table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(h.replace("|", "\\|") for h in header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def _sections(results: dict) -> list[tuple[str, str, list[str], list[list[str]]]]:
+    """(title, text, table header, rows) of the report, shared by Markdown and HTML."""
+    eig = results.get("full_order_eigenvalues") or []
+    eig_text = ", ".join(f"{a:.4g}{b:+.3g}i" if b else f"{a:.4g}" for a, b in eig) or "none"
+    syn = results["synthesis_check"]
+    out = [
+        (
+            "Ours vs the paper",
+            "Every number of ours is computed by this run; the paper's are references.",
+            ["quantity", "unit", "paper", "biped_pin", "why they differ"],
+            _comparison_rows(results),
+        ),
+        (
+            "Constraint checks",
+            "The optimised gait on the full-order closed loop (Pinocchio impacts).",
+            ["check", "result"],
+            _checks(results),
+        ),
+        (
+            "Stability certificate",
+            f"Restricted map: delta_zero^2 = {_fmt(results['delta_zero_sq'])}, zeta_2* = {_fmt(results['zeta2_star'])}, "
+            f"V_zero(theta-) = {_fmt(results['v_zero_minus'])}; the zero-dynamics surface is not impact-invariant "
+            f"(defect {_fmt(results['impact_invariance_defect'])}), so the full-order map decides: fixed point residual "
+            f"{_fmt(results.get('fixed_point_residual'))}, eigenvalues {eig_text}; verdict: "
+            f"**{results['verdict']}**.",
+            [],
+            [],
+        ),
+        (
+            "Optimised variables",
+            f"Cost: integral of u^4 over a step = {_fmt(results['cost_int_u4'])} N^4 m^4 s.",
+            ["variable", "value"],
+            [
+                ["femur mass m_m [kg]", _fmt(results["femur_mass_kg"])],
+                ["tibia mass m_9 [kg]", _fmt(results["tibia_mass_kg"])],
+                ["h_d crank progress", ", ".join(_fmt(v) for v in results["crank_progress"])],
+                ["theta_dot^- [rad/s]", _fmt(results["theta_dot_minus_rad_s"])],
+            ],
+        ),
+        (
+            "Synthesis check",
+            f"The design's own linkage against {syn['target']} with its best crank phase and body pitch: femur "
+            f"{_fmt(syn['femur_rms_deg'])} deg RMS ({_fmt(syn['femur_max_deg'])} max), tibia {_fmt(syn['tibia_rms_deg'])} "
+            "deg RMS (" + _fmt(syn["tibia_max_deg"]) + " max).",
+            [],
+            [],
+        ),
+        (
+            "Beyond the paper: speed range",
+            "The same mechanism (masses fixed at the optimum) with h_d re-optimised for other walking rates at the same "
+            "step length.",
+            [
+                "walking rate [m/s]",
+                "feasible",
+                "stable",
+                "spectral radius",
+                "peak torque [N m]",
+                "peak power [W]",
+                "max |F_T/F_N|",
+                "note",
+            ],
+            [
+                [
+                    _fmt(c["walking_rate"]),
+                    _fmt(c["feasible"]),
+                    _fmt(c["stable"]),
+                    _fmt(c["spectral_radius"]),
+                    _fmt(c["peak_torque"]),
+                    _fmt(c["peak_power"]),
+                    _fmt(c["max_friction_ratio"]),
+                    c["note"],
+                ]
+                for c in results.get("speed_study", [])
+            ],
+        ),
+        (
+            "Beyond the paper: motor and gearhead (footnote 4)",
+            "The optimised gait (same h_d and controller, not re-optimised) with a reflected rotor inertia on the crank "
+            "and the motor's mass at the crank pivot. The crank's velocity jump at impact (per unit theta_dot^-) shrinks "
+            "as the reflected inertia grows.",
+            [
+                "rotor inertia [kg m^2]",
+                "motor mass [kg]",
+                "walks",
+                "verdict",
+                "spectral radius",
+                "rate [m/s]",
+                "peak torque [N m]",
+                "peak power [W]",
+                "max |F_T/F_N|",
+                "crank jump",
+                "note",
+            ],
+            [
+                [
+                    _fmt(c["rotor_inertia"]),
+                    _fmt(c["motor_mass"]),
+                    _fmt(c["walked"]),
+                    c["verdict"],
+                    _fmt(c["spectral_radius"]),
+                    _fmt(c["walking_rate"]),
+                    _fmt(c["peak_torque"]),
+                    _fmt(c["peak_power"]),
+                    _fmt(c["max_friction_ratio"]),
+                    _fmt(c["crank_velocity_jump"]),
+                    c["note"],
+                ]
+                for c in results.get("motor_study", [])
+            ],
+        ),
+    ]
+    return out
+
+
+FIGURES = [
+    ("fig3_synthesis.png", "Fig. 3: the design's linkage vs the target gait"),
+    ("fig4_joint_angles.png", "Fig. 4: joint angles and velocities"),
+    ("fig5_torque_power.png", "Fig. 5: actuator torque and power"),
+    ("fig6_grf.png", "Fig. 6: ground reaction and friction ratio"),
+]
+
+
+def report_markdown(results: dict) -> str:
+    """report.md text (figures referenced by file name)."""
+    parts = [f"# biped_pin report: {results['design']}", ""]
+    for title, text, header, rows in _sections(results):
+        parts += [f"## {title}", "", text, ""]
+        if header:
+            parts += [_md_table(header, rows), ""]
+    parts += ["## Figures", ""]
+    parts += [f"![{caption}]({name})" for name, caption in FIGURES]
+    return "\n".join(parts) + "\n"
+
+
+def report_html(results: dict, figure_dir: Path) -> str:
+    """Self-contained report.html: the same content, figures embedded as base64 PNG."""
+    esc = html.escape
+    body = [f"<h1>biped_pin report: {esc(str(results['design']))}</h1>"]
+    for title, text, header, rows in _sections(results):
+        body.append(f"<h2>{esc(title)}</h2><p>{esc(text).replace('**', '')}</p>")
+        if header:
+            body.append("<table><tr>" + "".join(f"<th>{esc(h)}</th>" for h in header) + "</tr>")
+            body += ["<tr>" + "".join(f"<td>{esc(c)}</td>" for c in row) + "</tr>" for row in rows]
+            body.append("</table>")
+    body.append("<h2>Figures</h2>")
+    for name, caption in FIGURES:
+        path = Path(figure_dir) / name
+        if path.is_file():
+            data = base64.b64encode(path.read_bytes()).decode("ascii")
+            body.append(
+                f'<figure><img alt="{esc(caption)}" src="data:image/png;base64,{data}">'
+                f"<figcaption>{esc(caption)}</figcaption></figure>"
+            )
+    style = (
+        "body{font-family:sans-serif;max-width:1100px;margin:2em auto}table{border-collapse:collapse}"
+        "td,th{border:1px solid #ccc;padding:4px 8px;font-size:90%}img{max-width:100%}"
+    )
+    return (
+        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>biped_pin report</title>"
+        f"<style>{style}</style></head><body>" + "\n".join(body) + "</body></html>\n"
+    )

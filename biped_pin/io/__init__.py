@@ -1,0 +1,1 @@
+"""File formats at the edge: design and gait TOML."""

@@ -1,0 +1,445 @@
+r"""A planar walker as the dynamics and impact layers see it: any URDF, closures, feet and (q_i, q_m).
+
+:class:`Walker` describes a planar robot generically: a ``pin.Model`` of an open tree whose
+revolute joints all turn about the same axis (-y, :mod:`biped_pin.conventions`), its loop
+closures (point coincidences, possibly none), one contact point per leg (a frame), and for
+each choice of stance leg the two reduced coordinates
+
+* ``q_i = sign * (actuated joint angle) + offset`` — the actuated relative angle;
+* ``q_m = (world pitch angle of the stance link frame) + offset`` — the absolute stance angle.
+
+Both are *linear* in the joint coordinates of a planar chain, so their velocity rows ``P``
+(2, nv) are constant and the tangent map :math:`S = \partial q_{full} / \partial (q_i, q_m)`
+and the velocity-product term :math:`\gamma = \dot S \dot q` solve the square systems
+
+.. math:: \begin{bmatrix} J_c \\ P \end{bmatrix} S = \begin{bmatrix} 0 \\ I \end{bmatrix},\qquad
+          \begin{bmatrix} J_c \\ P \end{bmatrix} \gamma = \begin{bmatrix} -\dot J_c v \\ 0 \end{bmatrix}
+
+with :math:`J_c` the in-plane (x, z) rows of the closures and the stance-foot contact. Only the
+position map (``q_i``, ``q_m``) -> ``q`` needs the mechanism's own kinematics (``assemble``);
+without it a Newton projection is used (and raises if it fails).
+
+Built-in walkers: :func:`paper_walker` (the single-DOF biped of :mod:`biped_pin.model.robot`) and
+the compass gait (:mod:`biped_pin.model.compass_gait`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from biped_pin.errors import ModelFileError, ProjectionError, SingularConfigurationError
+from biped_pin.mechanism.design import BipedDesign
+
+FloatArray = NDArray[np.float64]
+
+#: Assembles q (nq,) from (q_i, q_m, stance leg, stance foot (x, z)).
+AssembleFn = Callable[[float, float, str, tuple[float, float]], FloatArray]
+
+
+@dataclass(frozen=True)
+class CoordinateMap:
+    """The reduced coordinates for one stance leg.
+
+    Attributes:
+        stance: Stance leg name.
+        swing: The other leg.
+        actuated_joint: Joint whose angle (times ``q_i_sign``, plus ``q_i_offset``) is q_i.
+        q_i_sign: +1 or -1.
+        q_i_offset: Constant added to the joint angle [rad].
+        stance_link: Link (body frame) whose world pitch (plus ``q_m_offset``) is q_m.
+        q_m_offset: Constant added to the link's pitch [rad].
+    """
+
+    stance: str
+    swing: str
+    actuated_joint: str
+    q_i_sign: float
+    q_i_offset: float
+    stance_link: str
+    q_m_offset: float = 0.0
+
+
+@dataclass(frozen=True)
+class Walker:
+    """A planar walker for the reduced dynamics and impact map.
+
+    Attributes:
+        name: Label.
+        model: Open-tree ``pin.Model`` (planar base x, z, pitch plus the legs).
+        closures: Loop closures as ``CONTACT_3D`` ``pin.RigidConstraintModel`` s (may be empty).
+        foot_frames: Leg -> frame id of its contact point.
+        coordinates: Stance leg -> its :class:`CoordinateMap`.
+        assemble: Analytical position map, or None to use :func:`project_to_coordinates`.
+        reference_q: A configuration near the walking poses (start of the Newton fallback).
+        actuated_joint: Joint driven by the motor.
+        design: The biped design, when the walker comes from one.
+    """
+
+    name: str
+    model: pin.Model
+    closures: tuple[pin.RigidConstraintModel, ...]
+    foot_frames: Mapping[str, int]
+    coordinates: Mapping[str, CoordinateMap]
+    assemble: AssembleFn | None
+    reference_q: FloatArray
+    actuated_joint: str
+    design: BipedDesign | None = None
+    _rows: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    @property
+    def legs(self) -> tuple[str, ...]:
+        """Leg names."""
+        return tuple(self.foot_frames)
+
+    @property
+    def nv(self) -> int:
+        """Velocity dimension of the open tree."""
+        return int(self.model.nv)
+
+    def other(self, leg: str) -> str:
+        """The other leg."""
+        return self.coordinates[leg].swing
+
+    def coordinate_rows(self, stance: str) -> FloatArray:
+        """P (2, nv): rows mapping the tree velocity v to (dq_i, dq_m) for ``stance``."""
+        if stance not in self._rows:
+            self._rows[stance] = _coordinate_rows(self, stance)
+        return self._rows[stance]
+
+    def reduced_coordinates(self, q: FloatArray, stance: str) -> FloatArray:
+        """(q_i, q_m) of configuration ``q`` (nq,) with ``stance`` as the stance leg [rad]."""
+        cmap = self.coordinates[stance]
+        data = self.model.createData()
+        pin.framesForwardKinematics(self.model, data, q)
+        jid = self.model.getJointId(cmap.actuated_joint)
+        joint = self.model.joints[jid]
+        if joint.nq == 1:
+            angle = float(q[joint.idx_q])
+        else:
+            angle = math.atan2(q[joint.idx_q + 1], q[joint.idx_q])
+        q_i = math.remainder(cmap.q_i_sign * angle + cmap.q_i_offset, 2.0 * math.pi)
+        rot = data.oMf[self.model.getFrameId(cmap.stance_link, pin.FrameType.BODY)].rotation
+        q_m = math.remainder(math.atan2(rot[2, 0], rot[0, 0]) + cmap.q_m_offset, 2.0 * math.pi)
+        return np.array([q_i, q_m])
+
+    def configuration(
+        self, q_i: float, q_m: float, stance: str, stance_foot: tuple[float, float] = (0.0, 0.0)
+    ) -> FloatArray:
+        """The tree configuration (nq,) for the stance leg's (q_i, q_m), foot at (x, z) [m]."""
+        if stance not in self.coordinates:
+            raise ValueError(f"stance must be one of {self.legs}, got {stance!r}")
+        if self.assemble is not None:
+            return np.asarray(self.assemble(q_i, q_m, stance, stance_foot), dtype=float)
+        return project_to_coordinates(self, q_i, q_m, stance, stance_foot)
+
+
+def _pitch_row(model: pin.Model, data: pin.Data, frame: int) -> FloatArray:
+    """Row of d(world pitch)/dv: minus the y angular velocity (joints turn about -y)."""
+    jac = pin.getFrameJacobian(model, data, frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    return -jac[4].copy()
+
+
+def _coordinate_rows(walker: Walker, stance: str) -> FloatArray:
+    model = walker.model
+    data = model.createData()
+    pin.computeJointJacobians(model, data, walker.reference_q)
+    pin.updateFramePlacements(model, data)
+    cmap = walker.coordinates[stance]
+    row_i = np.zeros(model.nv)
+    row_i[model.joints[model.getJointId(cmap.actuated_joint)].idx_v] = cmap.q_i_sign
+    row_m = _pitch_row(model, data, model.getFrameId(cmap.stance_link, pin.FrameType.BODY))
+    rows = np.vstack([row_i, row_m])
+    rows.setflags(write=False)
+    return rows
+
+
+def _point_jacobian(model: pin.Model, data: pin.Data, joint: int, placement: pin.SE3) -> FloatArray:
+    """In-plane (x, z) rows (2, nv) of the world velocity of a point fixed on ``joint``."""
+    if joint == 0:
+        return np.zeros((2, model.nv))
+    jac = pin.getFrameJacobian(model, data, joint, placement, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    return jac[[0, 2]]
+
+
+def _point_drift(model: pin.Model, data: pin.Data, joint: int, placement: pin.SE3) -> FloatArray:
+    """In-plane (x, z) classical acceleration of a point for zero joint acceleration: dJ/dt v."""
+    if joint == 0:
+        return np.zeros(2)
+    # World spatial acceleration of the joint; the point's classical acceleration adds omega x v.
+    a = data.oMi[joint].act(data.a[joint])
+    v = data.oMi[joint].act(data.v[joint])
+    p = data.oMi[joint].act(placement.translation)
+    lin_a = a.linear + np.cross(a.angular, p)
+    lin_v = v.linear + np.cross(v.angular, p)
+    acc = lin_a + np.cross(v.angular, lin_v)
+    return acc[[0, 2]]
+
+
+def constraint_rows(
+    walker: Walker, data: pin.Data, stance: str | None, extra_feet: tuple[str, ...] = ()
+) -> tuple[FloatArray, FloatArray]:
+    """In-plane constraint Jacobian and drift of the closures and the given feet.
+
+    Needs ``pin.forwardKinematics(model, data, q, v, 0)`` and ``pin.computeJointJacobians``
+    (or ``computeForwardKinematicsDerivatives``) on ``data`` first.
+
+    Returns:
+        J (2 k, nv) and dJ/dt v (2 k,): closures first (in order), then the stance foot, then
+        ``extra_feet``.
+    """
+    model = walker.model
+    rows, drifts = [], []
+    for cm in walker.closures:
+        rows.append(
+            _point_jacobian(model, data, cm.joint1_id, cm.joint1_placement)
+            - _point_jacobian(model, data, cm.joint2_id, cm.joint2_placement)
+        )
+        drifts.append(
+            _point_drift(model, data, cm.joint1_id, cm.joint1_placement)
+            - _point_drift(model, data, cm.joint2_id, cm.joint2_placement)
+        )
+    feet = ((stance,) if stance is not None else ()) + tuple(extra_feet)
+    for leg in feet:
+        frame = model.frames[walker.foot_frames[leg]]
+        rows.append(_point_jacobian(model, data, frame.parentJoint, frame.placement))
+        drifts.append(_point_drift(model, data, frame.parentJoint, frame.placement))
+    if not rows:
+        return np.zeros((0, model.nv)), np.zeros(0)
+    return np.vstack(rows), np.concatenate(drifts)
+
+
+def tangent_map(
+    walker: Walker, q: FloatArray, qd: FloatArray, stance: str, data: pin.Data | None = None
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    r"""S (nv, 2), the tree velocity v = S qd (nv,) and gamma = dS/dt qd (nv,) at ``q``.
+
+    Raises:
+        SingularConfigurationError: the stacked [J_c; P] is singular (toggle position or a
+            rank-deficient constraint Jacobian), with its condition number.
+    """
+    model = walker.model
+    data = model.createData() if data is None else data
+    rows = walker.coordinate_rows(stance)
+    pin.computeJointJacobians(model, data, q)
+    jc, _ = constraint_rows(walker, data, stance)
+    a_mat = np.vstack([jc, rows])
+    if a_mat.shape[0] != model.nv:
+        raise SingularConfigurationError(
+            f"{walker.name}: {a_mat.shape[0] - 2} in-plane constraint rows + 2 coordinates do not "
+            f"match the {model.nv} tree velocities; the closures, feet and coordinates do not "
+            "describe a two-degree-of-freedom walker"
+        )
+    cond = np.linalg.cond(a_mat)
+    if not cond < 1e10:
+        qr = walker.reduced_coordinates(q, stance)
+        raise SingularConfigurationError(
+            f"{walker.name}: constraint Jacobian is rank deficient at (q_i, q_m) = ({qr[0]:.6g}, {qr[1]:.6g}) "
+            f"rad, stance {stance!r} (condition number {cond:.3g}): a loop is at a toggle position. "
+            "Move away from this configuration or change the link lengths."
+        )
+    rhs = np.zeros((model.nv, 2))
+    rhs[-2:] = np.eye(2)
+    s = np.linalg.solve(a_mat, rhs)
+    v = s @ np.asarray(qd, float)
+    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+    _, drift = constraint_rows(walker, data, stance)
+    gamma = np.linalg.solve(a_mat, np.concatenate([-drift, np.zeros(2)]))
+    return s, v, gamma
+
+
+def project_to_coordinates(
+    walker: Walker,
+    q_i: float,
+    q_m: float,
+    stance: str,
+    stance_foot: tuple[float, float] = (0.0, 0.0),
+    q0: FloatArray | None = None,
+    tol: float = 1e-12,
+    max_iter: int = 60,
+) -> FloatArray:
+    """Newton solve for q with the closures closed, the stance foot at ``stance_foot`` and
+    the reduced coordinates equal to (q_i, q_m). The fallback when no analytical map exists.
+
+    Raises:
+        ProjectionError: no convergence (gives the residual).
+    """
+    model = walker.model
+    data = model.createData()
+    q = np.array(walker.reference_q if q0 is None else q0, dtype=float)
+    rows = walker.coordinate_rows(stance)
+    target = np.array([q_i, q_m], float)
+    foot_id = walker.foot_frames[stance]
+    for iteration in range(max_iter + 1):
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        res = []
+        for cm in walker.closures:
+            p1 = (
+                data.oMi[cm.joint1_id].act(cm.joint1_placement.translation)
+                if cm.joint1_id
+                else cm.joint1_placement.translation
+            )
+            p2 = (
+                data.oMi[cm.joint2_id].act(cm.joint2_placement.translation)
+                if cm.joint2_id
+                else cm.joint2_placement.translation
+            )
+            res.append((p1 - p2)[[0, 2]])
+        foot = data.oMf[foot_id].translation
+        res.append(foot[[0, 2]] - np.asarray(stance_foot, float))
+        coords = walker.reduced_coordinates(q, stance)
+        res.append(
+            np.array(
+                [math.remainder(coords[0] - target[0], 2 * math.pi), math.remainder(coords[1] - target[1], 2 * math.pi)]
+            )
+        )
+        e = np.concatenate(res)
+        if np.max(np.abs(e)) <= tol:
+            return q
+        if iteration == max_iter:
+            break
+        jc, _ = constraint_rows(walker, data, stance)
+        dq = np.linalg.lstsq(np.vstack([jc, rows]), -e, rcond=None)[0]
+        q = pin.integrate(model, q, dq)
+    raise ProjectionError(
+        f"{walker.name}: could not assemble (q_i, q_m) = ({q_i:.6g}, {q_m:.6g}) rad with stance {stance!r}: "
+        f"residual {np.max(np.abs(e)):.3g} after {max_iter} Newton steps. The configuration may not be "
+        "reachable; start from a nearer q0."
+    )
+
+
+def paper_walker(design: BipedDesign | None = None) -> Walker:
+    """The single-DOF biped of :mod:`biped_pin.model.robot` as a :class:`Walker`.
+
+    q_i is the stance leg's body-relative crank angle (the ``crank`` joint for the right leg,
+    ``crank + pi`` for the left), q_m the stance femur's absolute angle.
+    """
+    from biped_pin.model.robot import assemble_configuration, build_robot_model
+    from biped_pin.model.urdf import LEG_CRANK_OFFSET
+
+    robot = build_robot_model(design, kind="biped")
+    return walker_from_robot(robot, assemble_configuration, LEG_CRANK_OFFSET)
+
+
+def walker_from_robot(robot, assemble_configuration, crank_offsets: Mapping[str, float]) -> Walker:
+    """Wraps a biped :class:`biped_pin.model.robot.RobotModel` (from a design or from files)."""
+    right, left = robot.legs
+
+    def assemble(q_i: float, q_m: float, stance: str, foot: tuple[float, float]) -> FloatArray:
+        return assemble_configuration(robot, q_i, q_m, stance=stance, stance_foot=foot)
+
+    coordinates = {
+        leg: CoordinateMap(
+            stance=leg,
+            swing=other,
+            actuated_joint=robot.actuated_joint,
+            q_i_sign=1.0,
+            q_i_offset=float(crank_offsets[leg]),
+            stance_link=f"{leg}_femur",
+        )
+        for leg, other in ((right, left), (left, right))
+    }
+    return Walker(
+        name=robot.model.name or "biped",
+        model=robot.model,
+        closures=tuple(robot.constraint_models),
+        foot_frames=MappingProxyType(dict(robot.foot_frame_ids)),
+        coordinates=MappingProxyType(coordinates),
+        assemble=assemble,
+        reference_q=robot.reference.q,
+        actuated_joint=robot.actuated_joint,
+        design=robot.design,
+    )
+
+
+def build_walker(
+    urdf_xml: str,
+    *,
+    feet: Mapping[str, str],
+    coordinates: Mapping[str, CoordinateMap],
+    reference_q: FloatArray,
+    actuated_joint: str,
+    closures: Sequence[tuple[str, str]] = (),
+    name: str = "walker",
+    assemble: AssembleFn | None = None,
+) -> Walker:
+    """A :class:`Walker` from any planar URDF: the generic entry point of the dynamics layers.
+
+    Args:
+        urdf_xml: URDF text of the open tree (planar base included, joints about -y).
+        feet: Leg -> name of the frame at its contact point.
+        coordinates: Stance leg -> its :class:`CoordinateMap`.
+        reference_q: A configuration (nq,) near the walking poses (Newton's start).
+        actuated_joint: The motor-driven joint.
+        closures: Loop closures as pairs of frame names that must coincide.
+        name: Label.
+        assemble: Analytical (q_i, q_m) -> q map; None uses :func:`project_to_coordinates`.
+
+    Raises:
+        ModelFileError: the URDF does not parse, or a named frame or joint is missing.
+    """
+    try:
+        model = pin.buildModelFromXML(urdf_xml)
+    except (RuntimeError, ValueError) as e:
+        raise ModelFileError(f"{name}: Pinocchio cannot parse the URDF ({e})") from e
+
+    def frame(label: str, frame_name: str) -> pin.Frame:
+        if not model.existFrame(frame_name):
+            names = ", ".join(f.name for f in model.frames if f.type != pin.FrameType.JOINT)
+            raise ModelFileError(f"{name}: {label} frame {frame_name!r} is not in the URDF; frames: {names}")
+        matches = [f for f in model.frames if f.name == frame_name]
+        return next((f for f in matches if f.type == pin.FrameType.BODY), matches[0])
+
+    for joint in [actuated_joint] + [c.actuated_joint for c in coordinates.values()]:
+        if not model.existJointName(joint):
+            raise ModelFileError(f"{name}: joint {joint!r} is not in the URDF; joints: {', '.join(model.names[1:])}")
+    models = []
+    for first, second in closures:
+        f1, f2 = frame("closure", first), frame("closure", second)
+        cm = pin.RigidConstraintModel(
+            pin.ContactType.CONTACT_3D,
+            model,
+            f1.parentJoint,
+            f1.placement,
+            f2.parentJoint,
+            f2.placement,
+            pin.ReferenceFrame.LOCAL,
+        )
+        cm.name = f"{first}={second}"
+        models.append(cm)
+    foot_ids = {}
+    for leg, frame_name in feet.items():
+        frame("foot", frame_name)
+        foot_ids[leg] = next(i for i, f in enumerate(model.frames) if f.name == frame_name)
+    for cmap in coordinates.values():
+        frame("stance link", cmap.stance_link)
+    q_ref = np.array(reference_q, dtype=float)
+    if q_ref.shape != (model.nq,):
+        raise ModelFileError(f"{name}: reference_q must have shape ({model.nq},), got {q_ref.shape}")
+    q_ref.setflags(write=False)
+    return Walker(
+        name=name,
+        model=model,
+        closures=tuple(models),
+        foot_frames=MappingProxyType(foot_ids),
+        coordinates=MappingProxyType(dict(coordinates)),
+        assemble=assemble,
+        reference_q=q_ref,
+        actuated_joint=actuated_joint,
+    )
+
+
+def walker_from_files(urdf_path: str | Path, closures_path: str | Path) -> Walker:
+    """The biped walker from an exported URDF + closures sidecar (``biped-pin export``)."""
+    from biped_pin.model.robot import assemble_configuration, load_robot_model
+    from biped_pin.model.urdf import LEG_CRANK_OFFSET
+
+    return walker_from_robot(load_robot_model(urdf_path, closures_path), assemble_configuration, LEG_CRANK_OFFSET)

@@ -1,0 +1,1 @@
+"""Stability layer: zero dynamics, full-order Poincare map and the gait certificate."""

@@ -1,0 +1,463 @@
+r"""Stability of a gait: zero dynamics, a walking simulation and the full-order fixed point (Sec. III-G, IV-C).
+
+Glue over the pipeline: :func:`analyse_gait` builds the paper walker of a design, its tabulated
+model and the gait's virtual constraint (rejecting a non-monotonic h_d before any simulation),
+evaluates the restricted Poincare map of :mod:`biped_pin.stability.zero_dynamics` (conditions (11) and
+(13)), simulates the requested steps and then looks for the fixed point of the full-order return
+map of :mod:`biped_pin.stability.poincare`, warm-started from the simulation. :func:`analyse_compass_gait`
+does the same for the passive compass gait on a slope (no virtual constraint, no zero
+dynamics). :func:`stability_report` turns either analysis into a JSON-able dict with the
+paper's reference values side by side (references only, never results).
+
+The start of a step is the post-impact state on the zero-dynamics surface
+``y = q_i - h_d(theta) = 0, dy/dt = 0`` at ``theta = theta^+`` (:func:`initial_state`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from biped_pin._common import readonly
+from biped_pin.dynamics.tabulated import ReducedModel, tabulate
+from biped_pin.errors import BipedPinError
+from biped_pin.model.walker import Walker
+from biped_pin.stability.poincare import FixedPoint, PoincareError, ReturnMap, find_fixed_point
+from biped_pin.stability.zero_dynamics import ZeroDynamics, zero_dynamics
+from biped_pin.walking.control import Controller, Passive
+from biped_pin.walking.simulation import SimulationOptions, StepSummary, Trajectory, simulate
+from biped_pin.walking.virtual_constraint import VirtualConstraint
+
+__all__ = [
+    "StabilityError",
+    "NoZeroDynamicsFixedPointError",
+    "OffSurfaceError",
+    "GaitAnalysis",
+    "PAPER_REFERENCE",
+    "COMPASS_GAIT_WARM_START",
+    "initial_state",
+    "check_on_surface",
+    "analyse_gait",
+    "analyse_compass_gait",
+    "stability_report",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Largest |y| [rad] and |dy/dt| [rad/s] of a start state that counts as on the surface.
+SURFACE_TOL: float = 1e-9
+
+#: Tolerance of the full-order fixed point, max |P(z) - z|.
+FIXED_POINT_TOL: float = 1e-10
+
+#: Integrator tolerances of the return map (both relative and absolute).
+RETURN_MAP_TOL: float = 1e-12
+
+#: Output sampling of the warm-up walk and the return map [s]: only events (exact) are used
+#: there, and evaluating torque and GRF at every 2 ms sample costs ~4x the integration.
+MAP_SAMPLE_DT: float = 0.1
+
+#: The paper's reported values (Sec. IV-C) - references to compare with, never results.
+PAPER_REFERENCE: dict[str, float] = {
+    "delta_zero_sq": 0.60,
+    "zeta2_star": 0.76,
+    "walking_rate_mps": 0.49,
+    "steps_per_s": 2.0,
+}
+
+#: Start of the compass gait's warm-up walk: (q_i, q_m, dq_i, dq_m), stance "a".
+COMPASS_GAIT_WARM_START: tuple[float, float, float, float] = (-0.44, -0.5 * math.pi + 0.22, 1.5, -1.1)
+
+#: Steps of the compass gait's warm-up walk before Newton.
+COMPASS_GAIT_WARM_STEPS: int = 30
+
+
+class StabilityError(BipedPinError, ValueError):
+    """A stability analysis cannot be set up (bad start state, no restricted fixed point)."""
+
+
+class NoZeroDynamicsFixedPointError(StabilityError):
+    """The restricted map has no fixed point (condition (11) fails), so there is no start speed.
+
+    Attributes:
+        zero_dynamics: The analysis that failed.
+    """
+
+    def __init__(self, zd: ZeroDynamics) -> None:
+        self.zero_dynamics = zd
+        super().__init__(
+            "the zero dynamics has no fixed point (condition (11) fails: "
+            f"delta_zero^2 = {zd.delta_zero_sq:.4g}, V_zero(theta-) = {zd.v_zero_minus:.4g}, "
+            f"max V_zero = {zd.v_zero_max:.4g}, zeta2* = {zd.zeta2_star:.4g}); "
+            "give the start speed as initial.theta_dot in the gait file or change h_d"
+        )
+
+
+class OffSurfaceError(StabilityError):
+    """An explicit start state is not on the zero-dynamics surface.
+
+    Attributes:
+        field: ``"q_i"`` (y != 0) or ``"qd_i"`` (dy/dt != 0).
+        value: The offending y [rad] or dy/dt [rad/s].
+    """
+
+    def __init__(self, field: str, value: float, message: str) -> None:
+        self.field = field
+        self.value = float(value)
+        super().__init__(f"{field}: {message}")
+
+
+@dataclass(frozen=True)
+class GaitAnalysis:
+    """Everything :func:`stability_report` needs about one gait (SI units).
+
+    Attributes:
+        name: Label of the analysis (gait and design, or the compass gait).
+        walker: The robot.
+        model: Its tabulated single-support model (with the ground slope).
+        constraint: The virtual constraint (None for a passive walker).
+        controller: The controller.
+        stance: Stance leg of the first step and of the return map.
+        options: Simulation options of the walk.
+        zero_dynamics: The restricted analysis (None for a passive walker).
+        initial_state: Start state of the walk (q_i, q_m, dq_i, dq_m) (4,).
+        trajectory: The simulated walk.
+        return_map: The full-order return map (None when not asked for).
+        warm_start: Newton's start z = (q_i, dq_i, dq_m) (3,) (None when not asked for).
+        fixed_point: The fixed point, or None when Newton failed.
+        fixed_point_error: Why Newton failed (None when it did not).
+        orbit: One step simulated from the fixed point (None without a fixed point).
+        slope: Ground slope [rad].
+    """
+
+    name: str
+    walker: Walker
+    model: ReducedModel
+    constraint: VirtualConstraint | None
+    controller: Controller
+    stance: str
+    options: SimulationOptions
+    zero_dynamics: ZeroDynamics | None
+    initial_state: FloatArray
+    trajectory: Trajectory
+    return_map: ReturnMap | None = None
+    warm_start: FloatArray | None = None
+    fixed_point: FixedPoint | None = None
+    fixed_point_error: str | None = None
+    orbit: Trajectory | None = None
+    slope: float = 0.0
+
+    @property
+    def verdict(self) -> str:
+        """ "stable", "unstable" or "no fixed point" (also when Newton failed)."""
+        return "no fixed point" if self.fixed_point is None else self.fixed_point.verdict
+
+    @property
+    def orbit_step(self) -> StepSummary | None:
+        """The step of the fixed-point orbit (None without a completed one)."""
+        if self.orbit is None or not self.orbit.completed or not self.orbit.steps:
+            return None
+        return self.orbit.steps[0]
+
+
+def check_on_surface(constraint: VirtualConstraint, x0: Sequence[float] | np.ndarray) -> FloatArray:
+    """Checks that a start state lies on the zero-dynamics surface y = 0, dy/dt = 0.
+
+    Args:
+        constraint: The virtual constraint h_d.
+        x0: State (q_i, q_m, dq_i, dq_m) (4,) [rad, rad/s].
+
+    Returns:
+        The state as a read-only float array (4,).
+
+    Raises:
+        StabilityError: ``x0`` is not four finite numbers.
+        OffSurfaceError: |y| > 1e-9 rad (field ``q_i``) or |dy/dt| > 1e-9 rad/s (field ``qd_i``).
+    """
+    x = np.asarray(x0, dtype=float)
+    if x.shape != (4,) or not np.all(np.isfinite(x)):
+        raise StabilityError(f"initial state: expected four finite numbers (q_i, q_m, qd_i, qd_m), got {x0!r}")
+    h, dh, _ = constraint.evaluate(float(x[1]))
+    y = math.remainder(float(x[0]) - h, 2.0 * math.pi)
+    dy = float(x[2] - dh * x[3])
+    if abs(y) > SURFACE_TOL:
+        raise OffSurfaceError(
+            "q_i",
+            y,
+            f"the start state is off the surface y = q_i - h_d(q_m) = 0 (y = {y:.3g} rad); "
+            f"use q_i = h_d({x[1]:.6g}) = {h:.10g} rad",
+        )
+    if abs(dy) > SURFACE_TOL:
+        raise OffSurfaceError(
+            "qd_i",
+            dy,
+            f"the start velocity is off the surface dy/dt = qd_i - h_d'(q_m) qd_m = 0 (dy/dt = {dy:.3g} rad/s); "
+            f"use qd_i = h_d'({x[1]:.6g}) qd_m = {dh * x[3]:.10g} rad/s",
+        )
+    return readonly(x)
+
+
+def initial_state(
+    model: ReducedModel,
+    constraint: VirtualConstraint,
+    gait_or_theta_dot: object,
+    stance: str,
+    zd: ZeroDynamics | None = None,
+) -> FloatArray:
+    r"""The post-impact start state on the surface y = 0 at theta^+ (4,).
+
+    :math:`q = (h_d(\theta^+), \theta^+)`, :math:`\dot q = (h_d'(\theta^+), 1)\,\dot\theta` with
+    :math:`\dot\theta` given, or from the restricted fixed point (12):
+    :math:`\dot\theta = \kappa(\theta^+)\,\sigma_2(\theta^+)` (eq. (5)).
+
+    Args:
+        model: The tabulated model (checks ``stance``).
+        constraint: The virtual constraint h_d.
+        gait_or_theta_dot: A :class:`~biped_pin.walking.gait.Gait` (its ``initial_theta_dot``, or the
+            fixed point when that is None), a theta_dot [rad/s], None (the fixed point), or an
+            explicit state (q_i, q_m, dq_i, dq_m), which must be on the surface.
+        stance: Stance leg.
+        zd: The gait's zero dynamics (needed when theta_dot comes from the fixed point).
+
+    Raises:
+        NoZeroDynamicsFixedPointError: the fixed point is needed and condition (11) fails.
+        OffSurfaceError: an explicit state is off the surface (names the field).
+        StabilityError: the stance is unknown, theta_dot is not finite, or ``zd`` is missing.
+    """
+    if stance not in model.tables:
+        raise StabilityError(f"stance: must be one of {tuple(model.tables)}, got {stance!r}")
+    value = getattr(gait_or_theta_dot, "initial_theta_dot", gait_or_theta_dot)
+    if value is not None and np.ndim(value) == 1:
+        return check_on_surface(constraint, value)
+    if value is None:
+        if zd is None:
+            raise StabilityError("initial_state: no theta_dot given and no zero dynamics (zd) to take it from")
+        if not zd.condition_11:
+            raise NoZeroDynamicsFixedPointError(zd)
+        theta_dot = float(zd.kappa[0] * zd.sigma2()[0])
+    else:
+        theta_dot = float(value)  # type: ignore[arg-type]
+    if not math.isfinite(theta_dot):
+        raise StabilityError(f"initial.theta_dot: must be a finite number, got {theta_dot!r}")
+    h, dh, _ = constraint.evaluate(constraint.theta_plus)
+    return readonly([h, constraint.theta_plus, dh * theta_dot, theta_dot])
+
+
+def _section(x: np.ndarray) -> FloatArray:
+    """Section coordinates z = (q_i, dq_i, dq_m) of a post-impact state."""
+    return readonly([x[0], x[2], x[3]])
+
+
+def _fixed_point(return_map: ReturnMap, z0: np.ndarray) -> tuple[FixedPoint | None, str | None, Trajectory | None]:
+    """Newton from z0, then one step on the orbit; (fixed point, error message, orbit)."""
+    try:
+        fp = find_fixed_point(return_map, z0, tol=FIXED_POINT_TOL)
+    except PoincareError as e:
+        return None, str(e), None
+    orbit = simulate(
+        return_map.walker,
+        return_map.model,
+        return_map.constraint,
+        return_map.controller,
+        fp.state,
+        return_map.stance,
+        replace(return_map.options, steps=1),
+    )
+    message = None if fp.converged else f"Newton stopped after {fp.iterations} iterations at residual {fp.residual:.3g}"
+    return fp, message, orbit
+
+
+def analyse_gait(
+    design,
+    gait,
+    steps: int,
+    options: SimulationOptions | None = None,
+    *,
+    fixed_point: bool = True,
+    stance: str = "right",
+    progress: Callable[[int, int], None] | None = None,
+) -> GaitAnalysis:
+    """Zero dynamics, a walk of ``steps`` steps and (optionally) the full-order fixed point.
+
+    Args:
+        design: A :class:`~biped_pin.mechanism.design.BipedDesign`.
+        gait: A :class:`~biped_pin.walking.gait.Gait`.
+        steps: Steps to simulate (>= 1).
+        options: Simulation options (``steps`` is replaced); default :class:`SimulationOptions`.
+        fixed_point: Also solve P(z) = z (Newton from the walk's last post-impact state when the
+            walk completed, else from its start state) with integrator tolerances 1e-12.
+        stance: Stance leg of the first step and of the return map.
+        progress: Passed to :func:`~biped_pin.walking.simulation.simulate` (steps done, requested).
+
+    Raises:
+        VirtualConstraintError: h_d is not strictly monotonic (checked before simulating).
+        NoZeroDynamicsFixedPointError: the gait gives no theta_dot and condition (11) fails.
+    """
+    from biped_pin.model.walker import paper_walker
+
+    opts = replace(options or SimulationOptions(), steps=int(steps))
+    walker = paper_walker(design)
+    model = tabulate(walker)
+    constraint = gait.virtual_constraint(design.geometry)
+    constraint.check_monotonic()
+    zd = zero_dynamics(model, walker, constraint, stance)
+    x0 = initial_state(model, constraint, gait, stance, zd)
+    traj = simulate(walker, model, constraint, gait.controller, x0, stance, opts, progress)
+    analysis = GaitAnalysis(
+        name=f"{gait.name} on {design.name}",
+        walker=walker,
+        model=model,
+        constraint=constraint,
+        controller=gait.controller,
+        stance=stance,
+        options=opts,
+        zero_dynamics=zd,
+        initial_state=x0,
+        trajectory=traj,
+    )
+    if not fixed_point:
+        return analysis
+    return_map = ReturnMap(
+        walker,
+        model,
+        constraint,
+        gait.controller,
+        stance=stance,
+        options=replace(opts, rtol=RETURN_MAP_TOL, atol=RETURN_MAP_TOL, sample_dt=MAP_SAMPLE_DT),
+        q_m_reference=constraint.theta_plus,
+    )
+    warm = traj.post_impact_states[-1] if traj.completed and len(traj.post_impact_states) else x0
+    z0 = _section(warm)
+    fp, error, orbit = _fixed_point(return_map, z0)
+    return replace(analysis, return_map=return_map, warm_start=z0, fixed_point=fp, fixed_point_error=error, orbit=orbit)
+
+
+def analyse_compass_gait(params=None, slope_deg: float = 3.0, z0: Sequence[float] | None = None) -> GaitAnalysis:
+    """The passive compass gait on a slope: warm-up walk, fixed point, eigenvalues.
+
+    Without ``z0``, the walker first walks :data:`COMPASS_GAIT_WARM_STEPS` steps from
+    :data:`COMPASS_GAIT_WARM_START` (stance "a") and Newton starts from the last post-impact
+    state: the warm start selects the stable period-one gait (the map has an unstable one
+    nearby, e.g. Newton from z = (-0.5, 0.7, -1.1) finds it).
+
+    Args:
+        params: :class:`~biped_pin.model.compass_gait.CompassGait` (default parameters if None).
+        slope_deg: Ground slope [deg] (> 0: downhill along +x).
+        z0: Newton's start (q_i, dq_i, dq_m) [rad, rad/s]; skips the warm-up walk's choice.
+
+    Raises:
+        StabilityError: the slope or z0 is not finite.
+    """
+    from biped_pin.model.compass_gait import compass_gait_walker
+
+    if not math.isfinite(slope_deg):
+        raise StabilityError(f"slope_deg: must be a finite number of degrees, got {slope_deg!r}")
+    slope = math.radians(slope_deg)
+    walker = compass_gait_walker(params)
+    model = tabulate(walker).with_slope(slope)
+    controller = Passive()
+    stance = "a"
+    opts = SimulationOptions(
+        steps=COMPASS_GAIT_WARM_STEPS,
+        ignore_ground_pass=True,
+        min_swing_ahead=0.05,
+        check_contact=False,
+        rtol=RETURN_MAP_TOL,
+        atol=RETURN_MAP_TOL,
+        sample_dt=MAP_SAMPLE_DT,
+    )
+    x0 = readonly(COMPASS_GAIT_WARM_START)
+    traj = simulate(walker, model, None, controller, x0, stance, opts)
+    if z0 is None:
+        warm = traj.post_impact_states[-1] if len(traj.post_impact_states) else x0
+        start = _section(warm)
+        q_m_reference = float(warm[1])
+    else:
+        start = readonly(z0)
+        if start.shape != (3,) or not np.all(np.isfinite(start)):
+            raise StabilityError(f"z0: expected three finite numbers (q_i, dq_i, dq_m), got {z0!r}")
+        q_m_reference = float(x0[1])
+    return_map = ReturnMap(walker, model, None, controller, stance, replace(opts, steps=1), q_m_reference)
+    fp, error, orbit = _fixed_point(return_map, start)
+    return GaitAnalysis(
+        name=f"passive {walker.name} on a {slope_deg:g} deg slope",
+        walker=walker,
+        model=model,
+        constraint=None,
+        controller=controller,
+        stance=stance,
+        options=opts,
+        zero_dynamics=None,
+        initial_state=x0,
+        trajectory=traj,
+        return_map=return_map,
+        warm_start=start,
+        fixed_point=fp,
+        fixed_point_error=error,
+        orbit=orbit,
+        slope=slope,
+    )
+
+
+def _num(value: float | None) -> float | None:
+    """A JSON-safe number: None for NaN, infinities and None."""
+    if value is None:
+        return None
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def stability_report(analysis: GaitAnalysis) -> dict:
+    """JSON-able summary of an analysis (None where a quantity does not exist).
+
+    Keys: the zero-dynamics quantities (delta_zero_sq, zeta2_star, v_zero_minus, condition_11,
+    condition_13, impact_invariance_defect, zero_dynamics_step_time_s,
+    zero_dynamics_walking_rate_mps; None for a passive walker), the full-order fixed point
+    (fixed_point, fixed_point_residual, eigenvalues as [re, im] largest first, spectral_radius),
+    the fixed-point orbit's step_time_s, step_length_m, walking_rate_mps, the verdict, and the
+    paper's reference values under "paper" (None for the compass gait).
+    """
+    zd = analysis.zero_dynamics
+    fp = analysis.fixed_point
+    step = analysis.orbit_step
+    traj = analysis.trajectory
+    report: dict = {
+        "name": analysis.name,
+        "slope_rad": analysis.slope,
+        "delta_zero_sq": _num(zd.delta_zero_sq) if zd else None,
+        "zeta2_star": _num(zd.zeta2_star) if zd else None,
+        "v_zero_minus": _num(zd.v_zero_minus) if zd else None,
+        "condition_11": zd.condition_11 if zd else None,
+        "condition_13": zd.condition_13 if zd else None,
+        "impact_invariance_defect": _num(zd.impact_invariance_defect) if zd else None,
+        "zero_dynamics_step_time_s": _num(zd.step_time) if zd else None,
+        "zero_dynamics_walking_rate_mps": _num(zd.walking_rate) if zd else None,
+        "simulation": {
+            "steps_requested": analysis.options.steps,
+            "steps_completed": len(traj.post_impact_states),
+            "reason": traj.reason.name,
+            "reason_text": traj.reason.value,
+            "detail": traj.detail,
+        },
+        "warm_start": None if analysis.warm_start is None else [float(v) for v in analysis.warm_start],
+        "fixed_point": None if fp is None else [float(v) for v in fp.z],
+        "fixed_point_state": None if fp is None else [float(v) for v in fp.state],
+        "fixed_point_residual": None if fp is None else _num(fp.residual),
+        "fixed_point_iterations": None if fp is None else fp.iterations,
+        "fixed_point_error": analysis.fixed_point_error,
+        "eigenvalues": None if fp is None else fp.eigenvalue_pairs(),
+        "spectral_radius": None if fp is None else _num(fp.spectral_radius),
+        "step_time_s": _num(step.duration) if step else None,
+        "step_length_m": _num(step.length) if step else None,
+        "walking_rate_mps": _num(step.speed) if step else None,
+        "verdict": analysis.verdict,
+        # The paper's values describe its biped; a compass gait has nothing to compare with.
+        "paper": dict(PAPER_REFERENCE) if zd is not None else None,
+    }
+    if analysis.orbit is not None and not analysis.orbit.completed:
+        report["orbit_failure"] = f"{analysis.orbit.reason.value} ({analysis.orbit.detail})"
+    return report

@@ -1,0 +1,183 @@
+r"""Full-order Poincare return map of the closed-loop hybrid walker, its fixed point and eigenvalues.
+
+Section: the post-impact states (start of a step). After every impact the new swing foot (the
+old stance foot) is on the ground, so the post-impact state has three free coordinates; here
+``z = (q_i, dq_i, dq_m)`` and q_m follows from the swing-foot height ``R(q_m) w_swing(q_i)``
+being zero (closed form). ``P(z)`` simulates one step and returns the next post-impact ``z``.
+
+The fixed point solves ``P(z) = z`` by Newton's method with a central-difference Jacobian; the
+eigenvalues of that Jacobian at the fixed point decide orbital stability (all inside the unit
+circle: stable). On an impact-invariant zero-dynamics surface under exact computed torque, one
+eigenvalue equals delta_zero^2 and the others are transverse (shrinking with higher gains).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from biped_pin._common import readonly
+from biped_pin.dynamics.tabulated import ReducedModel
+from biped_pin.errors import BipedPinError
+from biped_pin.model.walker import Walker
+from biped_pin.walking.control import Controller
+from biped_pin.walking.simulation import SimulationOptions, StopReason, simulate
+from biped_pin.walking.virtual_constraint import VirtualConstraint
+
+FloatArray = NDArray[np.float64]
+
+
+class PoincareError(BipedPinError, RuntimeError):
+    """The return map cannot be evaluated (the step fails) or Newton did not converge."""
+
+
+def section_q_m(model: ReducedModel, q_i: float, stance: str, near: float) -> float:
+    """q_m putting the swing foot on the ground at crank angle q_i, nearest ``near`` [rad].
+
+    Height of the swing foot: sin(q_m) w_x + cos(q_m) w_z = 0, so q_m = atan2(-w_z, w_x) + k pi.
+    """
+    w = model.tables[stance].evaluate(float(q_i)).swing_foot[0]
+    base = math.atan2(-w[1], w[0])
+    candidates = [base + k * math.pi for k in range(-3, 4)]
+    return min(candidates, key=lambda c: abs(c - near))
+
+
+@dataclass(frozen=True)
+class ReturnMap:
+    """P(z) for one walker, controller and gait (see the module docstring)."""
+
+    walker: Walker
+    model: ReducedModel
+    constraint: VirtualConstraint | None
+    controller: Controller
+    stance: str
+    options: SimulationOptions
+    q_m_reference: float
+
+    def state(self, z: np.ndarray) -> FloatArray:
+        """The post-impact state (q_i, q_m, dq_i, dq_m) of section coordinates z."""
+        q_m = section_q_m(self.model, float(z[0]), self.stance, self.q_m_reference)
+        return np.array([z[0], q_m, z[1], z[2]])
+
+    def __call__(self, z: np.ndarray) -> FloatArray:
+        """The next post-impact z; raises PoincareError when the step fails."""
+        x0 = self.state(np.asarray(z, float))
+        traj = simulate(
+            self.walker, self.model, self.constraint, self.controller, x0, self.stance, replace(self.options, steps=1)
+        )
+        if traj.reason is not StopReason.COMPLETED or len(traj.post_impact_states) == 0:
+            raise PoincareError(
+                f"the step from z = {np.array2string(np.asarray(z), precision=6)} failed: "
+                f"{traj.reason.value} ({traj.detail})"
+            )
+        x = traj.post_impact_states[0]
+        return np.array([x[0], x[2], x[3]])
+
+    def residual(self, z: np.ndarray) -> FloatArray:
+        """P(z) - z with the angle difference wrapped."""
+        p = self(z)
+        r = p - z
+        r[0] = math.remainder(r[0], 2.0 * math.pi)
+        return r
+
+    def jacobian(self, z: np.ndarray, step: float = 1e-6) -> FloatArray:
+        """dP/dz (3, 3) by central differences (``step`` relative to max(1, |z_k|))."""
+        z = np.asarray(z, float)
+        jac = np.zeros((3, 3))
+        for k in range(3):
+            h = step * max(1.0, abs(z[k]))
+            e = np.zeros(3)
+            e[k] = h
+            plus, minus = self(z + e), self(z - e)
+            d = plus - minus
+            d[0] = math.remainder(d[0], 2.0 * math.pi)
+            jac[:, k] = d / (2.0 * h)
+        return jac
+
+
+@dataclass(frozen=True)
+class FixedPoint:
+    """The return map's fixed point and its certificate.
+
+    Attributes:
+        z: Fixed point (q_i, dq_i, dq_m) [rad, rad/s, rad/s].
+        state: Full post-impact state (q_i, q_m, dq_i, dq_m).
+        residual: max |P(z) - z|.
+        jacobian: dP/dz at z (3, 3).
+        eigenvalues: Its eigenvalues (3,), complex.
+        iterations: Newton iterations used.
+        converged: residual <= the tolerance asked.
+    """
+
+    z: FloatArray
+    state: FloatArray
+    residual: float
+    jacobian: FloatArray
+    eigenvalues: np.ndarray
+    iterations: int
+    converged: bool
+
+    @property
+    def spectral_radius(self) -> float:
+        """max |eigenvalue|."""
+        return float(np.max(np.abs(self.eigenvalues)))
+
+    @property
+    def verdict(self) -> str:
+        """ "stable", "unstable" or "no fixed point"."""
+        if not self.converged:
+            return "no fixed point"
+        return "stable" if self.spectral_radius < 1.0 else "unstable"
+
+    def eigenvalue_pairs(self) -> list[list[float]]:
+        """Eigenvalues as [re, im] pairs, largest magnitude first."""
+        order = np.argsort(-np.abs(self.eigenvalues))
+        return [[float(self.eigenvalues[k].real), float(self.eigenvalues[k].imag)] for k in order]
+
+
+def find_fixed_point(
+    return_map: ReturnMap, z0: np.ndarray, tol: float = 1e-10, max_iter: int = 20, fd_step: float = 1e-6
+) -> FixedPoint:
+    """Newton's method on P(z) - z = 0 from z0; the Jacobian's eigenvalues at the solution.
+
+    Raises:
+        PoincareError: a step fails during the iteration (the map is undefined there).
+    """
+    z = np.array(z0, dtype=float)
+    res = return_map.residual(z)
+    k = 0
+    while np.max(np.abs(res)) > tol and k < max_iter:
+        jac = return_map.jacobian(z, fd_step)
+        dz = np.linalg.solve(jac - np.eye(3), -res)
+        # Damped step: halve until the residual decreases (or give up halving).
+        step, current = 1.0, float(np.max(np.abs(res)))
+        last_error = ""
+        while True:
+            trial = z + step * dz
+            try:
+                r_trial = return_map.residual(trial)
+            except PoincareError as e:
+                r_trial, last_error = None, str(e)
+            if r_trial is not None and (float(np.max(np.abs(r_trial))) < current or step < 1e-3):
+                break
+            step *= 0.5
+            if step < 1e-3:
+                if r_trial is None:
+                    raise PoincareError(f"Newton step left the map's domain near z = {z}: {last_error}")
+                break
+        z, res = trial, r_trial
+        k += 1
+    jac = return_map.jacobian(z, fd_step)
+    residual = float(np.max(np.abs(res)))
+    return FixedPoint(
+        z=readonly(z),
+        state=readonly(return_map.state(z)),
+        residual=residual,
+        jacobian=readonly(jac),
+        eigenvalues=np.linalg.eigvals(jac),
+        iterations=k,
+        converged=residual <= tol,
+    )
