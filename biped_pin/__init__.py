@@ -11,6 +11,8 @@ imported on use.
 __version__ = "0.1.0"
 
 from biped_pin.errors import BipedPinError  # noqa: E402
-from biped_pin.mechanism.design import BipedDesign, LegGeometry, LinkMasses, paper_design  # noqa: E402
+from biped_pin.mechanism.design import BipedDesign, paper_design
+from biped_pin.mechanism.geometry import LegGeometry
+from biped_pin.mechanism.inertia import LinkMasses
 
 __all__ = ["__version__", "BipedDesign", "LegGeometry", "LinkMasses", "paper_design", "BipedPinError"]

@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from biped_pin.app.cli.main import TRAJECTORY_COLUMNS, main
+from biped_pin.app.cli.main import main
+from biped_pin.app.cli.walking_commands import TRAJECTORY_COLUMNS
 from biped_pin.mechanism.design import paper_design
 from biped_pin.stability.certificate import (
     NoZeroDynamicsFixedPointError,

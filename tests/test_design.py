@@ -9,7 +9,8 @@ import pytest
 
 from biped_pin.errors import DesignError, DesignFileError, LinkageAssemblyError, OutputExistsError
 from biped_pin.io.design_toml import design_to_toml, load_design, replace_geometry, save_design
-from biped_pin.mechanism.design import BipedDesign, LinkInertial, paper_design, slender_rod_inertials
+from biped_pin.mechanism.design import BipedDesign, paper_design
+from biped_pin.mechanism.inertia import LinkInertial, slender_rod_inertials
 
 PAPER_TOTAL_MASS = 6.275  # [kg], paper Sec. IV-B
 

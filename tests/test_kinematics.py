@@ -11,7 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from biped_pin.errors import DesignError, LinkageAssemblyError
-from biped_pin.mechanism.design import LegGeometry, paper_geometry
+from biped_pin.mechanism.design import paper_geometry
+from biped_pin.mechanism.geometry import LegGeometry
 from biped_pin.mechanism.kinematics import (
     ANGLE_NAMES,
     POINT_NAMES,

@@ -20,7 +20,8 @@ from hypothesis import strategies as st
 
 from biped_pin.errors import SynthesisError
 from biped_pin.mechanism import synthesis as syn
-from biped_pin.mechanism.design import LegGeometry, paper_geometry
+from biped_pin.mechanism.design import paper_geometry
+from biped_pin.mechanism.geometry import LegGeometry
 from biped_pin.mechanism.kinematics import check_assembly, closure_margins
 from biped_pin.mechanism.synthesis import (
     PENALTY,

@@ -278,12 +278,15 @@ def test_animate_walks_the_default_gait_end_to_end(tmp_path, capsys):
     from biped_pin.walking.gait import default_gait
 
     design, gait = paper_design(), default_gait()
+    walk = cli_viz.simulate_gait(design, gait, 1)  # view/animate start where `simulate` starts
+    x0 = np.concatenate([walk.q[0], walk.qd[0]])
     if gait.initial_theta_dot is None:  # the start speed is the restricted fixed point's, eq. (5)
         walker = paper_walker(design)
         model = tabulate(walker)
-        x0 = cli_viz.gait_start_state(design, gait, walker, model)
         zd = zero_dynamics(model, walker, gait.virtual_constraint(design.geometry))
         assert x0[3] == pytest.approx(zd.kappa[0] * zd.sigma2()[0], rel=1e-9)
+    else:
+        assert x0[3] == gait.initial_theta_dot
 
     parser = argparse.ArgumentParser(prog="biped-pin")
     sub = parser.add_subparsers(dest="command", required=True)

@@ -35,15 +35,9 @@ from typing import Any
 from biped_pin import __version__
 from biped_pin._common import read_toml
 from biped_pin.errors import BipedPinError, DesignFileError
-from biped_pin.mechanism.design import (
-    LINK_NAMES,
-    MASS_SYMBOLS,
-    BipedDesign,
-    LegGeometry,
-    LegInertials,
-    LinkInertial,
-    LinkMasses,
-)
+from biped_pin.mechanism.design import BipedDesign
+from biped_pin.mechanism.geometry import LegGeometry
+from biped_pin.mechanism.inertia import LINK_NAMES, MASS_SYMBOLS, LegInertials, LinkInertial, LinkMasses
 from biped_pin.output import stamp, write_text_atomic
 
 FORMAT = "biped_pin.design/1"

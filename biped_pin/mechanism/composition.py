@@ -25,7 +25,7 @@ from scipy.optimize import brentq
 
 from biped_pin._common import readonly
 from biped_pin.errors import BipedPinError
-from biped_pin.mechanism.design import LegGeometry
+from biped_pin.mechanism.geometry import LegGeometry
 from biped_pin.mechanism.kinematics import (
     POINT_NAMES,
     StanceLegKinematics,

@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from biped_pin._common import readonly
 from biped_pin.errors import LinkageAssemblyError, SingularConfigurationError
-from biped_pin.mechanism.design import LegGeometry
+from biped_pin.mechanism.geometry import LegGeometry
 
 FloatArray = NDArray[np.float64]
 

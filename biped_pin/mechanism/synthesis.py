@@ -67,7 +67,7 @@ from scipy.optimize import differential_evolution, least_squares
 from biped_pin._common import readonly
 from biped_pin.conventions import wrap_angle
 from biped_pin.errors import BipedPinError, SynthesisError
-from biped_pin.mechanism.design import LegGeometry
+from biped_pin.mechanism.geometry import LegGeometry
 from biped_pin.mechanism.kinematics import (
     AssemblyReport,
     check_assembly,

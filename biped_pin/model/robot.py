@@ -34,7 +34,8 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from biped_pin.errors import DesignError, ModelFileError, ProjectionError
-from biped_pin.mechanism.design import BipedDesign, LegGeometry, paper_design
+from biped_pin.mechanism.design import BipedDesign, paper_design
+from biped_pin.mechanism.geometry import LegGeometry
 from biped_pin.model.urdf import SIDECAR_FORMAT, Kind, joint_coordinates, model_closures, model_urdf
 
 __all__ = [

@@ -90,7 +90,9 @@ from biped_pin._common import xml_number
 from biped_pin.conventions import JOINT_AXIS, LEG_NAMES, wrap_angle
 from biped_pin.errors import BipedPinError, OutputExistsError
 from biped_pin.mechanism.composition import DoubleSupport, design_double_support
-from biped_pin.mechanism.design import BipedDesign, LegGeometry, LinkInertial, combine_inertials, paper_design
+from biped_pin.mechanism.design import BipedDesign, paper_design
+from biped_pin.mechanism.geometry import LegGeometry
+from biped_pin.mechanism.inertia import LinkInertial, combine_inertials
 from biped_pin.mechanism.kinematics import leg_kinematics, stance_leg_kinematics
 from biped_pin.output import GENERATED_MARKER, StagedDirectory, stamp, was_generated
 

@@ -34,7 +34,7 @@ from biped_pin import __version__
 from biped_pin._common import read_toml
 from biped_pin.errors import BipedPinError
 from biped_pin.mechanism.composition import DoubleSupport, design_double_support
-from biped_pin.mechanism.design import LegGeometry
+from biped_pin.mechanism.geometry import LegGeometry
 from biped_pin.output import stamp, write_text_atomic
 from biped_pin.walking.control import ComputedTorque, Controller, Passive, PDControl
 from biped_pin.walking.virtual_constraint import VirtualConstraint

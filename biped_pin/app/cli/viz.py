@@ -10,33 +10,18 @@ show what was simulated; when the walker stops early they say so on stderr and e
 from __future__ import annotations
 
 import argparse
-import logging
-import math
 import sys
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from biped_pin.errors import BipedPinError
-
-log = logging.getLogger("biped_pin")
+from biped_pin.app.cli._args import AddFn, load_design_or_paper, load_gait_or_default, log, positive_int
 
 #: Steps walked when ``--steps`` is not given.
 DEFAULT_VIEW_STEPS: int = 4
 
-AddFn = Callable[[str, Callable[[argparse.Namespace], int], str, str], argparse.ArgumentParser]
-
-
-def _steps(text: str) -> int:
-    from biped_pin.app.cli.main import _positive_int  # the CLI's own argument type (cli imports this module lazily)
-
-    return _positive_int(text)
-
 
 def _port(text: str) -> int:
-    value = _steps(text)
+    value = positive_int(text)
     if value > 65535:
         raise argparse.ArgumentTypeError(f"a port is at most 65535, got {text!r}")
     return value
@@ -75,61 +60,23 @@ def _common_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--design", help="design TOML (default: the paper's example)")
     p.add_argument("--gait", help="gait TOML (default: the package's paper_gait.toml)")
     p.add_argument(
-        "--steps", type=_steps, default=DEFAULT_VIEW_STEPS, help=f"steps to walk (default {DEFAULT_VIEW_STEPS})"
+        "--steps", type=positive_int, default=DEFAULT_VIEW_STEPS, help=f"steps to walk (default {DEFAULT_VIEW_STEPS})"
     )
 
 
 def _inputs(args: argparse.Namespace) -> tuple[Any, Any]:
-    from biped_pin.io.design_toml import load_design
-    from biped_pin.mechanism.design import paper_design
-    from biped_pin.walking.gait import default_gait, load_gait
-
-    design = paper_design() if args.design is None else load_design(args.design)
-    gait = default_gait() if args.gait is None else load_gait(args.gait)
-    return design, gait
-
-
-def gait_start_state(design: Any, gait: Any, walker: Any, model: Any, stance: str = "right") -> np.ndarray:
-    r"""Post-impact start state (q_i, q_m, dq_i, dq_m) on the surface y = 0 at theta^+.
-
-    :math:`q = (h_d(\theta^+), \theta^+)`, :math:`\dot q = (h_d'(\theta^+), 1)\,\dot\theta` with
-    :math:`\dot\theta` from the gait file, or else from the zero dynamics' fixed point:
-    :math:`\dot\theta = \sigma_2 / (D_{21} h_d' + D_{22})` (paper eq. (5)).
-
-    Raises:
-        BipedPinError: the gait gives no theta_dot and the zero dynamics have no fixed point.
-    """
-    constraint = gait.virtual_constraint(design.geometry)
-    h, dh, _ = constraint.evaluate(constraint.theta_plus)
-    theta_dot = gait.initial_theta_dot
-    if theta_dot is None:
-        from biped_pin.stability.zero_dynamics import zero_dynamics
-
-        zd = zero_dynamics(model, walker, constraint, stance)
-        if not zd.condition_11:
-            raise BipedPinError(
-                f"gait {gait.name!r}: the zero dynamics have no fixed point (condition (11) fails), so there is no "
-                "start speed to take; set [initial] theta_dot in the gait file"
-            )
-        q = np.array([h, constraint.theta_plus])
-        d = model.terms(q, np.zeros(2), stance)[0].mass_matrix
-        theta_dot = float(zd.sigma2()[0] / (d[1, 0] * dh + d[1, 1]))
-    if not math.isfinite(theta_dot):
-        raise BipedPinError(f"gait {gait.name!r}: start speed theta_dot = {theta_dot!r} is not finite")
-    return np.array([h, constraint.theta_plus, dh * theta_dot, theta_dot])
+    return load_design_or_paper(args.design), load_gait_or_default(args.gait)
 
 
 def simulate_gait(design: Any, gait: Any, steps: int) -> Any:
-    """The hybrid simulation of ``steps`` steps of ``gait`` on ``design`` (a Trajectory)."""
-    from biped_pin.dynamics.tabulated import tabulate
-    from biped_pin.model.walker import paper_walker
-    from biped_pin.walking.simulation import SimulationOptions, simulate
+    """The hybrid simulation of ``steps`` steps of ``gait`` on ``design`` (a Trajectory).
 
-    walker = paper_walker(design)
-    model = tabulate(walker)
-    x0 = gait_start_state(design, gait, walker, model)
-    constraint = gait.virtual_constraint(design.geometry)
-    return simulate(walker, model, constraint, gait.controller, x0, "right", SimulationOptions(steps=steps))
+    The same walk as ``biped-pin simulate``: :func:`~biped_pin.stability.certificate.analyse_gait`
+    from the gait's start state (its theta_dot, else the zero dynamics' fixed point).
+    """
+    from biped_pin.stability.certificate import analyse_gait
+
+    return analyse_gait(design, gait, steps, fixed_point=False).trajectory
 
 
 def _walk(args: argparse.Namespace) -> tuple[Any, Any]:

@@ -1,0 +1,107 @@
+"""What every ``biped-pin`` subcommand shares: argument types, default inputs, JSON, progress."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import sys
+from collections.abc import Callable
+
+from biped_pin import paper
+
+#: ``add(name, func, help, example)``: creates a subcommand's parser (see :func:`~biped_pin.app.cli.main.build_parser`).
+AddFn = Callable[[str, Callable[[argparse.Namespace], int], str, str], argparse.ArgumentParser]
+
+
+log = logging.getLogger("biped_pin")
+
+
+#: The paper's step length (0.49 m/s at 2 steps/s) [m]: a reference, used as a default target.
+PAPER_STEP_LENGTH: float = paper.STEP_LENGTH
+
+
+def load_design_or_paper(path: str | None):
+    from biped_pin.io.design_toml import load_design
+    from biped_pin.mechanism.design import paper_design
+
+    return paper_design() if path is None else load_design(path)
+
+
+def json_dump(data: object) -> str:
+    return json.dumps(data, indent=2, sort_keys=False) + "\n"
+
+
+class ProgressBar:
+    """A one-line text progress bar on stderr (only on a terminal, and not with -q)."""
+
+    def __init__(self, label: str, enabled: bool = True, width: int = 30) -> None:
+        self.label, self.width = label, width
+        self.enabled = enabled and sys.stderr.isatty() and log.isEnabledFor(logging.INFO)
+
+    def __call__(self, done: int, total: int) -> None:
+        if not self.enabled or total <= 0:
+            return
+        filled = int(self.width * done / total)
+        sys.stderr.write(f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] {done}/{total}")
+        if done >= total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def finite(text: str) -> float:
+    """argparse type: a finite float."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def number_list(text: str) -> tuple[float, ...]:
+    """argparse type: comma-separated finite numbers."""
+    return tuple(finite(part) for part in text.split(",") if part.strip())
+
+
+def positive(text: str) -> float:
+    """argparse type: a positive finite float."""
+    value = finite(text)
+    if value <= 0.0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return value
+
+
+def jsonable(value: object) -> object:
+    """``value`` with every NaN or infinity replaced by None (strict JSON)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    return value
+
+
+def load_gait_or_default(path: str | None):
+    from biped_pin.walking.gait import default_gait, load_gait
+
+    return default_gait() if path is None else load_gait(path)
+
+
+def floats(values: object) -> list[float]:
+    """A plain list of floats (for JSON) of an array or sequence."""
+    return [float(x) for x in values]  # type: ignore[attr-defined]

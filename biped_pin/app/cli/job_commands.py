@@ -1,0 +1,237 @@
+"""``biped-pin optimize`` and ``biped-pin reproduce``: the gait optimisation and the main job.
+
+Handlers import the library inside the function, so that ``biped-pin --help`` and argument
+errors stay fast (Pinocchio and SciPy load only for the command that runs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from biped_pin.app.cli._args import (
+    AddFn,
+    finite,
+    json_dump,
+    jsonable,
+    load_design_or_paper,
+    log,
+    number_list,
+    positive,
+    positive_int,
+)
+
+
+def _composition_summary(design, step_length: float) -> dict:
+    from biped_pin.mechanism.composition import design_double_support, swing_clearance
+    from biped_pin.mechanism.kinematics import check_assembly
+
+    report = check_assembly(design.geometry)
+    support = design_double_support(design.geometry, step_length)
+    clearance = swing_clearance(design.geometry, support)
+    return {
+        "grashof_class": report.grashof.value,
+        "max_loop_closure_residual_m": report.max_closure_residual,
+        "min_transmission_sin_femur": report.min_transmission_sin_femur,
+        "min_transmission_sin_tibia": report.min_transmission_sin_tibia,
+        "total_mass_kg": design.total_mass(),
+        "step_length_m": support.step_length,
+        "crank_angle_minus_rad": support.crank_angle_minus,
+        "crank_angle_plus_rad": support.crank_angle_plus,
+        "theta_minus_rad": support.theta_minus,
+        "theta_plus_rad": support.theta_plus,
+        "body_pitch_rad": support.body_pitch,
+        "hip_height_m": support.hip_height,
+        "swing_min_clearance_m": clearance.min_interior_height,
+        "swing_max_height_m": float(clearance.height.max()),
+    }
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from biped_pin.app.figures import plot_ground_reaction, plot_joint_trajectories, plot_torque_power
+    from biped_pin.app.main_job import MainJobSettings, run_main_job
+    from biped_pin.app.report import report_html, report_markdown
+    from biped_pin.app.viewer import write_static_html
+    from biped_pin.io.design_toml import save_design
+    from biped_pin.mechanism.target_gait import load_target_csv, winter_target
+    from biped_pin.model.mjcf import write_mjcf
+    from biped_pin.model.urdf import write_model_files
+    from biped_pin.output import StagedDirectory, write_text_atomic
+    from biped_pin.walking.gait import save_gait
+
+    design = load_design_or_paper(args.design)
+    target = winter_target() if args.target is None else load_target_csv(args.target)
+    settings = MainJobSettings(
+        walking_rate=args.rate,
+        steps_per_s=args.steps_per_s,
+        mu=args.mu,
+        max_power=args.max_power,
+        speed_study=tuple(args.speeds),
+        rotor_inertias=tuple(args.rotor_inertias),
+        motor_mass=args.motor_mass,
+    )
+    out = Path(args.out)
+    started = time.perf_counter()
+    with StagedDirectory(out, force=args.force) as stage:
+        composition = _composition_summary(design, settings.walking_rate / settings.steps_per_s)
+        job = run_main_job(
+            design,
+            target,
+            settings,
+            progress=lambda msg: log.info("[%5.0f s] %s", time.perf_counter() - started, msg),
+            studies=not args.no_studies,
+        )
+        optimized = job.optimized_design
+        results = job.results()
+        results["composition"] = composition
+        results["wall_time_s"] = time.perf_counter() - started
+        save_design(optimized, stage.path / "design.toml")
+        write_model_files(optimized, stage.path / "urdf")
+        write_mjcf(optimized, stage.path / "urdf" / f"{optimized.name}.xml")
+        if job.optimization.gait is not None:
+            save_gait(job.optimization.gait, stage.path / "gait.toml")
+        job.synthesis_check.plot(stage.path / "fig3_synthesis.png")
+        walk = job.verification.walk
+        plot_joint_trajectories(walk, stage.path / "fig4_joint_angles.png")
+        plot_torque_power(walk, stage.path / "fig5_torque_power.png")
+        plot_ground_reaction(walk, settings.mu, stage.path / "fig6_grf.png")
+        write_static_html(optimized, walk, stage.path / "animation.html")
+        write_text_atomic(stage.path / "results.json", json_dump(jsonable(results)))
+        write_text_atomic(stage.path / "report.md", report_markdown(results))
+        write_text_atomic(stage.path / "report.html", report_html(results, stage.path))
+    log.info("main job done in %.0f s: verdict %s", time.perf_counter() - started, results["verdict"])
+    print(out / "report.html")
+    return 0
+
+
+def _cmd_optimize(args: argparse.Namespace) -> int:
+    from biped_pin.app.main_job import MainJobSettings, solve_gait
+    from biped_pin.io.design_toml import save_design
+    from biped_pin.optimization.solve import verify
+    from biped_pin.output import StagedDirectory, write_text_atomic
+    from biped_pin.walking.gait import save_gait
+
+    design = load_design_or_paper(args.design)
+    settings = MainJobSettings(
+        walking_rate=args.rate,
+        steps_per_s=args.steps_per_s,
+        mu=args.mu,
+        max_power=args.max_power,
+        degree=args.degree,
+        max_iter=args.max_iter,
+    )
+    log.info(
+        "optimising the gait of %s: %.3g m/s at %.3g steps/s, mu %.3g (min of the integral of u^4)",
+        design.name,
+        args.rate,
+        args.steps_per_s,
+        args.mu,
+    )
+
+    def progress(k: int, info: dict) -> None:
+        log.info(
+            "  iteration %d: cost %.5g, max violation %.3g, %d evaluations, %.0f s",
+            k,
+            info["cost"],
+            info["max_violation"],
+            info["evaluations"],
+            info["elapsed_s"],
+        )
+
+    result = solve_gait(design, settings, progress=progress, starts=args.starts, seed=args.seed)
+    point = result.point.as_dict()
+    log.info("optimum found in %.0f s; verifying on the full-order closed loop", result.wall_time)
+    check = verify(result, steps=3)
+    fp = check.fixed_point
+    summary = {
+        "design": design.name,
+        "request": {
+            "walking_rate_mps": args.rate,
+            "steps_per_s": args.steps_per_s,
+            "mu": args.mu,
+            "max_power_W": args.max_power,
+            "degree": args.degree,
+        },
+        "optimum": point,
+        "optimization": result.summary(),
+        "verification": {
+            "walked_steps": len(check.walk.steps),
+            "walk_reason": check.walk.reason.name,
+            "fixed_point_residual": None if fp is None else fp.residual,
+            "eigenvalues": None if fp is None else fp.eigenvalue_pairs(),
+            "verdict": "no fixed point" if fp is None else fp.verdict,
+            "fixed_point_error": check.fixed_point_error,
+            "delta_zero_sq": check.zero_dynamics.delta_zero_sq,
+            "zeta2_star": check.zero_dynamics.zeta2_star,
+            "shooting_offset": check.shooting_offset,
+        },
+    }
+    out = Path(args.out)
+    with StagedDirectory(out, force=args.force) as stage:
+        save_design(result.design(), stage.path / "design.toml")
+        if result.gait is not None:
+            save_gait(result.gait, stage.path / "gait.toml")
+        write_text_atomic(stage.path / "optimization.json", json_dump(jsonable(summary)))
+    for name in ("design.toml", "gait.toml", "optimization.json"):
+        if (out / name).exists():
+            print(out / name)
+    return 0 if summary["verification"]["verdict"] == "stable" else 1
+
+
+def register(sub: object, add: AddFn) -> None:
+    """Adds ``optimize``, ``reproduce`` to the ``biped-pin`` parser (``add(name, func, help, example)``)."""
+    del sub
+    _add_optimize(add)
+    _add_reproduce(add)
+
+
+def _add_optimize(add: AddFn) -> None:
+    p = add(
+        "optimize",
+        _cmd_optimize,
+        "optimise the gait (min of the integral of u^4, eq. 18) and verify it on the full-order closed loop",
+        "biped-pin optimize --out opt/ --rate 0.49 --steps-per-s 2",
+    )
+    p.add_argument("--out", required=True, help="output folder (design.toml, gait.toml, optimization.json)")
+    p.add_argument("--design", help="design TOML (default: the paper's example)")
+    p.add_argument("--rate", type=positive, default=0.49, help="EQ1 walking rate [m/s]")
+    p.add_argument("--steps-per-s", type=positive, default=2.0, help="EQ1 step rate [1/s]")
+    p.add_argument("--mu", type=positive, default=0.65, help="IN1 friction coefficient")
+    p.add_argument("--max-power", type=positive, default=None, help="IN2 peak mechanical power [W] (default: off)")
+    p.add_argument("--degree", type=positive_int, default=4, help="Bezier degree of h_d")
+    p.add_argument("--max-iter", type=positive_int, default=40, help="SLSQP iterations per start")
+    p.add_argument("--starts", type=positive_int, default=1, help="number of (seeded) starts")
+    p.add_argument("--seed", type=int, default=0, help="seed of the extra starts")
+    p.add_argument("--force", action="store_true", help="replace files biped_pin did not write")
+
+
+def _add_reproduce(add: AddFn) -> None:
+    p = add(
+        "reproduce",
+        _cmd_reproduce,
+        "the main job: synthesis check, gait optimisation, full-order certificate, studies and report",
+        "biped-pin reproduce --out results/",
+    )
+    p.add_argument("--out", required=True, help="output folder (written completely or not at all)")
+    p.add_argument("--design", help="design TOML (default: the paper's example)")
+    p.add_argument("--target", help="target gait CSV for the synthesis check (default: Winter 2009)")
+    p.add_argument("--rate", type=positive, default=0.49, help="EQ1 walking rate [m/s]")
+    p.add_argument("--steps-per-s", type=positive, default=2.0, help="EQ1 step rate [1/s]")
+    p.add_argument("--mu", type=positive, default=0.65, help="IN1 friction coefficient")
+    p.add_argument("--max-power", type=positive, default=None, help="IN2 peak power [W] (default: off)")
+    p.add_argument("--no-studies", action="store_true", help="skip the speed-range and motor studies")
+    p.add_argument(
+        "--speeds",
+        type=number_list,
+        default=(0.45, 0.53),
+        help="walking rates of the speed study [m/s], comma-separated (default 0.45,0.53)",
+    )
+    p.add_argument(
+        "--rotor-inertias",
+        type=number_list,
+        default=(0.0, 0.002, 0.01),
+        help="reflected rotor inertias of the motor study [kg m^2], comma-separated",
+    )
+    p.add_argument("--motor-mass", type=finite, default=0.3, help="motor + gearhead mass of the motor study [kg]")
+    p.add_argument("--force", action="store_true", help="replace files biped_pin did not write")
