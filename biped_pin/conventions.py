@@ -75,16 +75,8 @@ def wrap_angle(angle: np.ndarray | float) -> np.ndarray | float:
     return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
 
 
-def planar_to_3d(point_xy: np.ndarray) -> np.ndarray:
-    """Maps planar points ``(..., 2)`` in the paper's (x, y) to 3-D ``(..., 3)`` in (x, 0, z)."""
-    point_xy = np.asarray(point_xy, dtype=float)
-    out = np.zeros(point_xy.shape[:-1] + (3,))
-    out[..., 0] = point_xy[..., 0]
-    out[..., 2] = point_xy[..., 1]
-    return out
-
-
-def rotation_planar(angle: float) -> np.ndarray:
-    """Planar rotation matrix (2, 2) of a counter-clockwise angle [rad]."""
+def rotate(angle: np.ndarray | float, vector: np.ndarray) -> np.ndarray:
+    """Rotates planar vectors (..., 2) counter-clockwise by ``angle`` (...,) [rad]."""
     c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, -s], [s, c]])
+    x, y = vector[..., 0], vector[..., 1]
+    return np.stack([c * x - s * y, s * x + c * y], axis=-1)

@@ -53,6 +53,10 @@ class TargetGaitError(BipedPinError, ValueError):
     """A target-gait file or array is malformed (names the file and row)."""
 
 
+class GaitFileError(BipedPinError, ValueError):
+    """A gait (or gait file) is malformed (names the file and the field)."""
+
+
 class DesignFileError(BipedPinError, ValueError):
     """A design TOML file is malformed (names the file and key)."""
 

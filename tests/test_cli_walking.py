@@ -20,6 +20,7 @@ from scipy.integrate import solve_ivp
 
 from biped_pin.app.cli.main import main
 from biped_pin.app.cli.walking_commands import TRAJECTORY_COLUMNS
+from biped_pin.io.gait_toml import default_gait, gait_to_toml
 from biped_pin.mechanism.design import paper_design
 from biped_pin.stability.certificate import (
     NoZeroDynamicsFixedPointError,
@@ -29,7 +30,7 @@ from biped_pin.stability.certificate import (
 )
 from biped_pin.stability.zero_dynamics import zero_dynamics
 from biped_pin.walking.control import ComputedTorque
-from biped_pin.walking.gait import Gait, default_gait, gait_to_toml
+from biped_pin.walking.gait import Gait
 
 # Measured once (stability --model compass-gait --slope-deg 3 --passive): the stable gait.
 COMPASS_Z = np.array([-0.54205736, 0.71500964, -1.09238359])

@@ -273,9 +273,9 @@ def test_animate_walks_the_default_gait_end_to_end(tmp_path, capsys):
     """The real pipeline: tabulate, start on the zero-dynamics surface, simulate, write the page."""
     from biped_pin.app.cli import viz as cli_viz
     from biped_pin.dynamics.tabulated import tabulate
+    from biped_pin.io.gait_toml import default_gait
     from biped_pin.model.walker import paper_walker
     from biped_pin.stability.zero_dynamics import zero_dynamics
-    from biped_pin.walking.gait import default_gait
 
     design, gait = paper_design(), default_gait()
     walk = cli_viz.simulate_gait(design, gait, 1)  # view/animate start where `simulate` starts

@@ -12,7 +12,7 @@
    (masses fixed) still walks stably with a re-optimised h_d, and the effect of a motor:
    reflected rotor inertia on the crank and the motor's mass at the crank pivot (footnote 4).
 
-Everything is computed; the paper's numbers appear only in :data:`PAPER` as references.
+Everything is computed; the paper's numbers appear only in :mod:`biped_pin.paper` as references.
 File output is the CLI's job (``biped-pin reproduce``).
 """
 
@@ -25,22 +25,11 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pinocchio as pin
 
+from biped_pin import paper
 from biped_pin.mechanism.design import BipedDesign
 from biped_pin.mechanism.synthesis import SynthesisResult, fit_offsets
 from biped_pin.mechanism.target_gait import TargetGait
 from biped_pin.optimization.solve import GaitProblem, OptimizationResult, Verification, optimize, verify
-
-#: The paper's reported figures (Sec. IV-B): references for the report, never results.
-PAPER: dict[str, float] = {
-    "walking_rate_mps": 0.49,
-    "steps_per_s": 2.0,
-    "delta_zero_sq": 0.60,
-    "zeta2_star": 0.76,
-    "peak_torque_Nm": 3.6,
-    "peak_power_W": 31.5,
-    "friction_coefficient": 0.65,
-    "total_mass_kg": 6.275,
-}
 
 
 @dataclass(frozen=True)
@@ -63,7 +52,7 @@ class MainJobSettings:
 
     walking_rate: float = 0.49
     steps_per_s: float = 2.0
-    mu: float = 0.65
+    mu: float = paper.FRICTION_COEFFICIENT
     max_power: float | None = None
     degree: int = 4
     max_iter: int = 40
@@ -172,7 +161,7 @@ class MainJobResult:
             },
             "speed_study": [vars(c) for c in self.speed_cases],
             "motor_study": [vars(c) for c in self.motor_cases],
-            "paper": dict(PAPER),
+            "paper": paper.reference(),
         }
 
 

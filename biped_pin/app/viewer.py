@@ -232,10 +232,6 @@ def _node(shape: _Shape, swing: bool = False) -> str:
     return f"biped/{group}/{shape.name}"
 
 
-def _groups(robot: RobotModel) -> list[str]:
-    return [g for leg in robot.legs for g in (leg, f"{leg}_swing")]
-
-
 def _load_scene(top: Any, robot: RobotModel, schedule: FrameSchedule | None) -> tuple[Any, list[_Shape]]:
     """Static scene: robot geometry (stance and swing colours), ground, markers, footprints, camera.
 

@@ -32,14 +32,15 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from biped_pin import paper
 from biped_pin._common import readonly
 from biped_pin.dynamics.reduced import angular_momentum_about, mass_properties
-from biped_pin.model.walker import Walker, constraint_rows, tangent_map
+from biped_pin.model.walker import Walker, constraint_rows, mass_matrix, tangent_map
 
 FloatArray = NDArray[np.float64]
 
 #: Friction coefficient used by the paper (Sec. IV-B).
-DEFAULT_MU: float = 0.65
+DEFAULT_MU: float = paper.FRICTION_COEFFICIENT
 
 Method = Literal["pinocchio", "reduced"]
 
@@ -181,8 +182,7 @@ def _reduced_route(
     model = walker.model
     data = model.createData()
     s_e = extended_tangent_map(walker, q_full, stance)
-    mass = pin.crba(model, data, q_full)
-    mass = np.triu(mass) + np.triu(mass, 1).T
+    mass = mass_matrix(model, data, q_full)
     d_e = s_e.T @ mass @ s_e
     pin.computeJointJacobians(model, data, q_full)
     frame = model.frames[walker.foot_frames[new_stance]]

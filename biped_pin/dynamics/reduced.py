@@ -30,7 +30,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from biped_pin._common import readonly
-from biped_pin.model.walker import Walker, constraint_rows, tangent_map
+from biped_pin.model.walker import Walker, constraint_rows, mass_matrix, tangent_map
 
 FloatArray = NDArray[np.float64]
 
@@ -107,8 +107,7 @@ def reduced_dynamics(
     data = model.createData()
     q_full = walker.configuration(float(q[0]), float(q[1]), stance, stance_foot)
     s, v, gamma = tangent_map(walker, q_full, qd, stance, data)
-    mass = pin.crba(model, data, q_full)
-    mass = np.triu(mass) + np.triu(mass, 1).T
+    mass = mass_matrix(model, data, q_full)
     h = pin.nonLinearEffects(model, data, q_full, v)
     g = pin.computeGeneralizedGravity(model, data, q_full)
     e_act = np.zeros(model.nv)

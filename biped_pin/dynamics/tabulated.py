@@ -38,7 +38,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from biped_pin.model.walker import Walker, tangent_map
+from biped_pin.conventions import rotate
+from biped_pin.model.walker import Walker, mass_matrix, tangent_map
 
 FloatArray = NDArray[np.float64]
 
@@ -47,11 +48,6 @@ DEFAULT_SAMPLES: int = 128
 
 # Rows of the coefficient table.
 _D11, _D12, _D22, _B1, _B2, _CX, _CZ, _SX, _SZ, _OX, _OZ = range(11)
-
-
-def _rot(angle: float, v: np.ndarray) -> np.ndarray:
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]])
 
 
 def _perp(v: np.ndarray) -> np.ndarray:
@@ -159,7 +155,7 @@ class ReducedModel:
         c_qd[0] -= 0.5 * float(qd @ dd @ qd)
         g_vec = self.gravity_vector
         w, w1 = t.first_moment[0], t.first_moment[1]
-        grav = -np.array([g_vec @ _rot(q[1], w1), g_vec @ _rot(q[1], _perp(w))])
+        grav = -np.array([g_vec @ rotate(q[1], w1), g_vec @ rotate(q[1], _perp(w))])
         return t, c_qd, grav, t.input_matrix
 
     def acceleration(self, q: np.ndarray, qd: np.ndarray, u: float, stance: str) -> np.ndarray:
@@ -169,7 +165,7 @@ class ReducedModel:
 
     def com(self, q: np.ndarray, stance: str) -> FloatArray:
         """Centre of mass relative to the stance foot, ground frame (2,) [m]."""
-        return _rot(q[1], self.tables[stance].evaluate(float(q[0])).first_moment[0]) / self.total_mass
+        return rotate(q[1], self.tables[stance].evaluate(float(q[0])).first_moment[0]) / self.total_mass
 
     def point_state(self, which: str, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray | None, stance: str) -> tuple:
         """Position, velocity (and acceleration when ``qdd`` is given) of ``"com"``,
@@ -196,12 +192,12 @@ def _point_kinematics(w: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndar
     r"""p = R(q_m) w(q_i) and its time derivatives (J turns by +90 deg, R' = R J)."""
     qm = float(q[1])
     w0, w1, w2 = w[0], w[1], w[2]
-    pos = _rot(qm, w0)
-    vel = _rot(qm, w1 * qd[0] + _perp(w0) * qd[1])
+    pos = rotate(qm, w0)
+    vel = rotate(qm, w1 * qd[0] + _perp(w0) * qd[1])
     if qdd is None:
         return pos, vel
     acc_local = w2 * qd[0] ** 2 + w1 * qdd[0] + 2.0 * _perp(w1) * qd[0] * qd[1] + _perp(w0) * qdd[1] - w0 * qd[1] ** 2
-    return pos, vel, _rot(qm, acc_local)
+    return pos, vel, rotate(qm, acc_local)
 
 
 def _sample_stance(walker: Walker, stance: str, grid: np.ndarray) -> np.ndarray:
@@ -217,8 +213,7 @@ def _sample_stance(walker: Walker, stance: str, grid: np.ndarray) -> np.ndarray:
     for k, q_i in enumerate(grid):
         q = walker.configuration(float(q_i), 0.0, stance, (0.0, 0.0))
         s, _, _ = tangent_map(walker, q, np.zeros(2), stance, data)
-        m = pin.crba(model, data, q)
-        m = np.triu(m) + np.triu(m, 1).T
+        m = mass_matrix(model, data, q)
         d = s.T @ m @ s
         b = s.T @ e_act
         com = pin.centerOfMass(model, data, q)

@@ -34,6 +34,7 @@ from typing import Any
 
 from biped_pin import __version__
 from biped_pin._common import read_toml
+from biped_pin.conventions import GRAVITY
 from biped_pin.errors import BipedPinError, DesignFileError
 from biped_pin.mechanism.design import BipedDesign
 from biped_pin.mechanism.geometry import LegGeometry
@@ -191,7 +192,7 @@ def design_from_dict(data: dict, where: str = "<design>") -> BipedDesign:
             masses=LinkMasses(**mass_kwargs),
             name=name,
             inertials=inertials,
-            gravity=_number(where, "gravity", data.get("gravity", 9.81)),
+            gravity=_number(where, "gravity", data.get("gravity", GRAVITY)),
         )
     except BipedPinError as e:
         raise DesignFileError(f"{where}: {e}") from e

@@ -24,15 +24,10 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq
 
 from biped_pin._common import readonly
+from biped_pin.conventions import rotate
 from biped_pin.errors import BipedPinError
 from biped_pin.mechanism.geometry import LegGeometry
-from biped_pin.mechanism.kinematics import (
-    POINT_NAMES,
-    StanceLegKinematics,
-    leg_kinematics,
-    rotate,
-    stance_leg_kinematics,
-)
+from biped_pin.mechanism.kinematics import POINT_NAMES, StanceLegKinematics, leg_kinematics, stance_leg_kinematics
 
 FloatArray = NDArray[np.float64]
 

@@ -15,7 +15,6 @@ in :mod:`biped_pin.conventions`.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import StrEnum
@@ -25,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from biped_pin._common import readonly
+from biped_pin.conventions import rotate
 from biped_pin.errors import LinkageAssemblyError, SingularConfigurationError
 from biped_pin.mechanism.geometry import LegGeometry
 
@@ -293,13 +293,6 @@ class StanceLegKinematics:
     angles: Mapping[str, FloatArray]
 
 
-def rotate(angle: np.ndarray, vector: np.ndarray) -> np.ndarray:
-    """Rotates planar vectors (..., 2) counter-clockwise by ``angle`` (...,) [rad]."""
-    c, s = np.cos(angle), np.sin(angle)
-    x, y = vector[..., 0], vector[..., 1]
-    return np.stack([c * x - s * y, s * x + c * y], axis=-1)
-
-
 def stance_leg_kinematics(
     geometry: LegGeometry, crank_angle: ArrayLike, femur_angle: ArrayLike, foot_position: ArrayLike = (0.0, 0.0)
 ) -> StanceLegKinematics:
@@ -451,8 +444,3 @@ def closure_margins(geometry: LegGeometry, crank_angle: ArrayLike) -> tuple[Floa
     q = np.asarray(crank_angle, dtype=float)
     _, _, margin_femur, margin_tibia = _solve(geometry, q)
     return margin_femur, margin_tibia
-
-
-def crank_angle_grid(samples: int) -> FloatArray:
-    """``samples`` equally spaced crank angles over one turn, [0, 2 pi) [rad]."""
-    return readonly(np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False))

@@ -40,7 +40,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from biped_pin._common import xml_number
-from biped_pin.conventions import JOINT_AXIS
+from biped_pin.conventions import GRAVITY, JOINT_AXIS
 from biped_pin.errors import DesignError
 from biped_pin.model.walker import CoordinateMap, Walker
 from biped_pin.output import stamp
@@ -94,7 +94,7 @@ class CompassGait:
     b: float = 0.5
     leg_mass: float = 5.0
     hip_mass: float = 10.0
-    gravity: float = 9.81
+    gravity: float = GRAVITY
     name: str = "compass_gait"
 
     def __post_init__(self) -> None:

@@ -52,6 +52,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from biped_pin._common import xml_number
+from biped_pin.conventions import GRAVITY
 from biped_pin.errors import BipedPinError
 from biped_pin.mechanism.design import BipedDesign, paper_design
 from biped_pin.output import stamp, write_text_atomic
@@ -316,7 +317,9 @@ def _geom(visual: dict[str, Any], pose: FloatArray, name: str, collide: bool) ->
     return f'<geom name="{name}" {kind} {_pose_attrs(pose)} rgba="{visual["rgba"]}" {contact}/>'
 
 
-def mjcf_from_model(urdf_text: str, sidecar: Mapping[str, Any], gravity: float = 9.81, name: str | None = None) -> str:
+def mjcf_from_model(
+    urdf_text: str, sidecar: Mapping[str, Any], gravity: float = GRAVITY, name: str | None = None
+) -> str:
     """MJCF text of a generated biped URDF and its closures sidecar (no header stamp).
 
     Args:

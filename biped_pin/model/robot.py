@@ -49,7 +49,6 @@ __all__ = [
     "assemble_leg_configuration",
     "configuration_jacobian",
     "configuration_from_joint_values",
-    "joint_values",
     "stance_contact_model",
     "constraint_residual",
     "constraint_jacobian",
@@ -423,16 +422,6 @@ def configuration_from_joint_values(robot: RobotModel, values: Mapping[str, Arra
             raise ValueError(f"joint {name!r} has nq = {nq}; only 1-DOF joints are supported")
     q.setflags(write=False)
     return q
-
-
-def joint_values(robot: RobotModel, q: ArrayLike) -> dict[str, float]:
-    """Joint name -> value [rad or m] of a configuration (nq,) (inverse of the above)."""
-    q = np.asarray(q, dtype=float)
-    out = {}
-    for name, jid in robot.joint_ids.items():
-        i = robot.idx_q[name]
-        out[name] = float(q[i]) if robot.model.joints[jid].nq == 1 else math.atan2(q[i + 1], q[i])
-    return out
 
 
 def assemble_configuration(

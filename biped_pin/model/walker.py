@@ -33,7 +33,7 @@ from types import MappingProxyType
 
 import numpy as np
 import pinocchio as pin
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from biped_pin.errors import ModelFileError, ProjectionError, SingularConfigurationError
 from biped_pin.mechanism.design import BipedDesign
@@ -139,6 +139,12 @@ class Walker:
         if self.assemble is not None:
             return np.asarray(self.assemble(q_i, q_m, stance, stance_foot), dtype=float)
         return project_to_coordinates(self, q_i, q_m, stance, stance_foot)
+
+
+def mass_matrix(model: pin.Model, data: pin.Data, q_full: ArrayLike) -> FloatArray:
+    """Joint-space mass matrix M(q) (nv, nv), symmetric: ``pin.crba`` fills only its upper triangle."""
+    m = pin.crba(model, data, np.asarray(q_full, dtype=float))
+    return np.triu(m) + np.triu(m, 1).T
 
 
 def _pitch_row(model: pin.Model, data: pin.Data, frame: int) -> FloatArray:

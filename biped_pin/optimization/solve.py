@@ -43,6 +43,7 @@ from numpy.typing import NDArray
 from scipy.integrate import simpson
 from scipy.optimize import minimize
 
+from biped_pin import paper
 from biped_pin._common import readonly
 from biped_pin.dynamics.impact import impact_map
 from biped_pin.dynamics.tabulated import ReducedModel, scaled_inertias, tabulate
@@ -53,7 +54,7 @@ from biped_pin.model.walker import Walker, paper_walker
 from biped_pin.walking.control import ComputedTorque, Controller, PDControl, output
 from biped_pin.walking.gait import Gait
 from biped_pin.walking.simulation import SimulationOptions, StopReason, simulate
-from biped_pin.walking.virtual_constraint import VirtualConstraint
+from biped_pin.walking.virtual_constraint import bernstein, crank_progress_constraint
 
 __all__ = [
     "MASS_GROUPS",
@@ -154,7 +155,7 @@ class GaitProblem:
     walking_rate: float = 0.49
     steps_per_s: float = 2.0
     min_normal_force: float = 0.5
-    mu: float = 0.65
+    mu: float = paper.FRICTION_COEFFICIENT
     max_power: float | None = None
     femur_mass_bounds: tuple[float, float] = (0.2, 4.0)
     tibia_mass_bounds: tuple[float, float] = (0.2, 4.0)
@@ -481,13 +482,6 @@ def _scaled_models(problem: GaitProblem, point: GaitPoint) -> tuple[Walker, Redu
     return scaled_inertias(walker, scales), model.with_mass_scale(femur=f_femur, tibia=f_tibia)
 
 
-def _constraint(ds: DoubleSupport, progress: Sequence[float]) -> VirtualConstraint:
-    """h_d of the double support with interior points at crank-turn fractions ``progress``."""
-    a0 = ds.crank_angle_plus
-    alphas = (a0, *(a0 - math.pi * f for f in progress), a0 - math.pi)
-    return VirtualConstraint(ds.theta_plus, ds.theta_minus, alphas)
-
-
 def _bound_margin(value: float, bounds: tuple[float, float]) -> float:
     return min(value - bounds[0], bounds[1] - value)
 
@@ -553,7 +547,7 @@ def evaluate(problem: GaitProblem, point: GaitPoint | Sequence[float]) -> Evalua
             kind="walking_rate",
         )
     try:
-        constraint = _constraint(ds, point.crank_progress)
+        constraint = crank_progress_constraint(ds, point.crank_progress)
     except BipedPinError as e:
         return failed(f"h_d cannot be built: {e}")
     walker, model = _scaled_models(problem, point)
@@ -639,11 +633,6 @@ def evaluate(problem: GaitProblem, point: GaitPoint | Sequence[float]) -> Evalua
 # -- start point --------------------------------------------------------------------------------
 
 
-def _bernstein(degree: int, s: FloatArray) -> FloatArray:
-    k = np.arange(degree + 1)
-    return np.array([math.comb(degree, j) for j in k]) * s[:, None] ** k * (1.0 - s[:, None]) ** (degree - k)
-
-
 def _fit_progress(progress: Sequence[float], degree: int, gap: float) -> tuple[float, ...]:
     """crank_progress of degree ``degree`` closest (least squares in s) to the Bezier ``progress``.
 
@@ -652,10 +641,10 @@ def _fit_progress(progress: Sequence[float], degree: int, gap: float) -> tuple[f
     """
     ref = np.array([0.0, *progress, 1.0])
     s = np.linspace(0.0, 1.0, 201)
-    target = _bernstein(ref.size - 1, s) @ ref
+    target = bernstein(ref.size - 1, s) @ ref
     if degree < 2:
         return ()
-    basis = _bernstein(degree, s)
+    basis = bernstein(degree, s)
     rhs = target - basis[:, -1]  # c_0 = 0, c_M = 1
     inner, *_ = np.linalg.lstsq(basis[:, 1:-1], rhs, rcond=None)
     out = []
@@ -674,7 +663,7 @@ def _zero_dynamics_theta_dot(
 
     theta_dot = fallback
     try:
-        constraint = _constraint(problem.double_support(), progress)
+        constraint = crank_progress_constraint(problem.double_support(), progress)
         walker, model = _scaled_models(problem, GaitPoint(m_m, m_9, progress, fallback))
         zd = zero_dynamics(model, walker, constraint, walker.other(problem.stance), samples=501)
         if zd.condition_11:
@@ -724,7 +713,7 @@ def _surface_theta_dot(problem: GaitProblem, point: GaitPoint, post_impact_state
     _, model = _scaled_models(problem, point)
     x = np.asarray(post_impact_state, float)
     sigma = model.angular_momentum(x[:2], x[2:], problem.stance)
-    constraint = _constraint(problem.double_support(), point.crank_progress)
+    constraint = crank_progress_constraint(problem.double_support(), point.crank_progress)
     h, dh, _ = constraint.evaluate(constraint.theta_plus)
     d = model.terms(np.array([h, constraint.theta_plus]), np.zeros(2), problem.stance)[0].mass_matrix
     return float(sigma / (d[1, 0] * dh + d[1, 1]))
@@ -1096,7 +1085,7 @@ def verify(result: OptimizationResult, steps: int = 3, tol: float = 1e-10) -> Ve
         raise OptimizationError("verify: the result has no post-impact state (its step failed); nothing to verify")
     walker = paper_walker(result.design())
     model = tabulate(walker, samples=problem.samples)
-    constraint = _constraint(problem.double_support(), result.point.crank_progress)
+    constraint = crank_progress_constraint(problem.double_support(), result.point.crank_progress)
     opts = SimulationOptions(steps=int(steps), mu=problem.mu, check_contact=True, rtol=1e-12, atol=1e-12)
     walk = simulate(walker, model, constraint, problem.controller, x0, problem.stance, opts)
     zd = zero_dynamics(model, walker, constraint, problem.stance)

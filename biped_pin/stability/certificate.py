@@ -22,6 +22,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from biped_pin import paper
 from biped_pin._common import readonly
 from biped_pin.dynamics.tabulated import ReducedModel, tabulate
 from biped_pin.errors import BipedPinError
@@ -37,7 +38,6 @@ __all__ = [
     "NoZeroDynamicsFixedPointError",
     "OffSurfaceError",
     "GaitAnalysis",
-    "PAPER_REFERENCE",
     "COMPASS_GAIT_WARM_START",
     "initial_state",
     "check_on_surface",
@@ -61,13 +61,6 @@ RETURN_MAP_TOL: float = 1e-12
 #: there, and evaluating torque and GRF at every 2 ms sample costs ~4x the integration.
 MAP_SAMPLE_DT: float = 0.1
 
-#: The paper's reported values (Sec. IV-C) - references to compare with, never results.
-PAPER_REFERENCE: dict[str, float] = {
-    "delta_zero_sq": 0.60,
-    "zeta2_star": 0.76,
-    "walking_rate_mps": 0.49,
-    "steps_per_s": 2.0,
-}
 
 #: Start of the compass gait's warm-up walk: (q_i, q_m, dq_i, dq_m), stance "a".
 COMPASS_GAIT_WARM_START: tuple[float, float, float, float] = (-0.44, -0.5 * math.pi + 0.22, 1.5, -1.1)
@@ -456,7 +449,9 @@ def stability_report(analysis: GaitAnalysis) -> dict:
         "walking_rate_mps": _num(step.speed) if step else None,
         "verdict": analysis.verdict,
         # The paper's values describe its biped; a compass gait has nothing to compare with.
-        "paper": dict(PAPER_REFERENCE) if zd is not None else None,
+        "paper": paper.reference("delta_zero_sq", "zeta2_star", "walking_rate_mps", "steps_per_s")
+        if zd is not None
+        else None,
     }
     if analysis.orbit is not None and not analysis.orbit.completed:
         report["orbit_failure"] = f"{analysis.orbit.reason.value} ({analysis.orbit.detail})"

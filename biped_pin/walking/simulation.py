@@ -55,7 +55,6 @@ class StopReason(enum.StrEnum):
     SCUFF = "the swing foot scuffed the ground before touchdown"
     BASE_FALL = "the hip (base) fell below the minimum height"
     NO_TOUCHDOWN = "no touchdown within the maximum step time"
-    CONTROL = "the controller cannot act (singular decoupling)"
 
 
 @dataclass(frozen=True)

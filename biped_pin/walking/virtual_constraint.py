@@ -18,6 +18,7 @@ invariant (:func:`invariant_start_slope`); :func:`impact_invariance_defect` meas
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from math import comb
 
@@ -25,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from biped_pin.errors import BipedPinError
+from biped_pin.mechanism.composition import DoubleSupport
 
 FloatArray = NDArray[np.float64]
 
@@ -115,28 +117,37 @@ class VirtualConstraint:
             )
 
 
+def bernstein(degree: int, s: ArrayLike) -> FloatArray:
+    r"""Bernstein basis :math:`\binom{M}{k} s^k (1-s)^{M-k}`, k = 0..M, at ``s`` (..., M + 1)."""
+    k = np.arange(degree + 1)
+    s = np.asarray(s, dtype=float)[..., None]
+    return np.array([comb(degree, j) for j in k]) * s**k * (1.0 - s) ** (degree - k)
+
+
 def _bezier(alphas: tuple[float, ...], s: float) -> tuple[float, float, float]:
     """Value, d/ds and d2/ds2 of a Bezier polynomial (de Casteljau-free Bernstein sums)."""
     m = len(alphas) - 1
     a = np.asarray(alphas)
-    k = np.arange(m + 1)
-    basis = np.array([comb(m, j) for j in k]) * s**k * (1.0 - s) ** (m - k)
-    h = float(basis @ a)
-    if m >= 1:
-        d1 = m * np.diff(a)
-        kk = np.arange(m)
-        b1 = np.array([comb(m - 1, j) for j in kk]) * s**kk * (1.0 - s) ** (m - 1 - kk)
-        dh = float(b1 @ d1)
-    else:
-        dh = 0.0
-    if m >= 2:
-        d2 = m * (m - 1) * np.diff(a, 2)
-        kk = np.arange(m - 1)
-        b2 = np.array([comb(m - 2, j) for j in kk]) * s**kk * (1.0 - s) ** (m - 2 - kk)
-        ddh = float(b2 @ d2)
-    else:
-        ddh = 0.0
+    h = float(bernstein(m, s) @ a)
+    dh = float(bernstein(m - 1, s) @ (m * np.diff(a))) if m >= 1 else 0.0
+    ddh = float(bernstein(m - 2, s) @ (m * (m - 1) * np.diff(a, 2))) if m >= 2 else 0.0
     return h, dh, ddh
+
+
+def crank_progress_constraint(support: DoubleSupport, crank_progress: Sequence[float]) -> VirtualConstraint:
+    """h_d of a level double support with interior points at fractions of the step's crank turn.
+
+    ``alpha_0 = q_i^+``, ``alpha_k = q_i^+ - pi f_k`` for the interior fractions ``f_k`` in (0, 1),
+    ``alpha_M = q_i^+ - pi`` (a step is pi of clockwise crank rotation); endpoints in theta from
+    the double support.
+
+    Args:
+        support: The double support of the step (theta^+, theta^-, q_i^+).
+        crank_progress: Interior fractions f_1..f_{M-1}, strictly increasing in (0, 1).
+    """
+    a0 = support.crank_angle_plus
+    alphas = (a0, *(a0 - math.pi * f for f in crank_progress), a0 - math.pi)
+    return VirtualConstraint(support.theta_plus, support.theta_minus, alphas)
 
 
 def bezier_constraint(

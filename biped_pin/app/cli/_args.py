@@ -97,7 +97,7 @@ def jsonable(value: object) -> object:
 
 
 def load_gait_or_default(path: str | None):
-    from biped_pin.walking.gait import default_gait, load_gait
+    from biped_pin.io.gait_toml import default_gait, load_gait
 
     return default_gait() if path is None else load_gait(path)
 

@@ -10,6 +10,7 @@ import argparse
 import time
 from pathlib import Path
 
+from biped_pin import paper
 from biped_pin.app.cli._args import (
     AddFn,
     finite,
@@ -54,11 +55,11 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from biped_pin.app.report import report_html, report_markdown
     from biped_pin.app.viewer import write_static_html
     from biped_pin.io.design_toml import save_design
+    from biped_pin.io.gait_toml import save_gait
     from biped_pin.mechanism.target_gait import load_target_csv, winter_target
     from biped_pin.model.mjcf import write_mjcf
     from biped_pin.model.urdf import write_model_files
     from biped_pin.output import StagedDirectory, write_text_atomic
-    from biped_pin.walking.gait import save_gait
 
     design = load_design_or_paper(args.design)
     target = winter_target() if args.target is None else load_target_csv(args.target)
@@ -108,9 +109,9 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 def _cmd_optimize(args: argparse.Namespace) -> int:
     from biped_pin.app.main_job import MainJobSettings, solve_gait
     from biped_pin.io.design_toml import save_design
+    from biped_pin.io.gait_toml import save_gait
     from biped_pin.optimization.solve import verify
     from biped_pin.output import StagedDirectory, write_text_atomic
-    from biped_pin.walking.gait import save_gait
 
     design = load_design_or_paper(args.design)
     settings = MainJobSettings(
@@ -197,7 +198,7 @@ def _add_optimize(add: AddFn) -> None:
     p.add_argument("--design", help="design TOML (default: the paper's example)")
     p.add_argument("--rate", type=positive, default=0.49, help="EQ1 walking rate [m/s]")
     p.add_argument("--steps-per-s", type=positive, default=2.0, help="EQ1 step rate [1/s]")
-    p.add_argument("--mu", type=positive, default=0.65, help="IN1 friction coefficient")
+    p.add_argument("--mu", type=positive, default=paper.FRICTION_COEFFICIENT, help="IN1 friction coefficient")
     p.add_argument("--max-power", type=positive, default=None, help="IN2 peak mechanical power [W] (default: off)")
     p.add_argument("--degree", type=positive_int, default=4, help="Bezier degree of h_d")
     p.add_argument("--max-iter", type=positive_int, default=40, help="SLSQP iterations per start")
@@ -218,7 +219,7 @@ def _add_reproduce(add: AddFn) -> None:
     p.add_argument("--target", help="target gait CSV for the synthesis check (default: Winter 2009)")
     p.add_argument("--rate", type=positive, default=0.49, help="EQ1 walking rate [m/s]")
     p.add_argument("--steps-per-s", type=positive, default=2.0, help="EQ1 step rate [1/s]")
-    p.add_argument("--mu", type=positive, default=0.65, help="IN1 friction coefficient")
+    p.add_argument("--mu", type=positive, default=paper.FRICTION_COEFFICIENT, help="IN1 friction coefficient")
     p.add_argument("--max-power", type=positive, default=None, help="IN2 peak power [W] (default: off)")
     p.add_argument("--no-studies", action="store_true", help="skip the speed-range and motor studies")
     p.add_argument(

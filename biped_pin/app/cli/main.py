@@ -42,6 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
         )
         p.set_defaults(func=func)
         return p
+
     for group in _GROUPS:
         group.register(sub, add)
     return parser

@@ -10,6 +10,7 @@ import argparse
 import math
 import sys
 
+from biped_pin import paper
 from biped_pin.app.cli._args import (
     PAPER_STEP_LENGTH,
     AddFn,
@@ -25,7 +26,6 @@ def _walker(args: argparse.Namespace):
     from biped_pin.model.walker import paper_walker
 
     return paper_walker(load_design_or_paper(args.design))
-
 
 
 def _cmd_dynamics(args: argparse.Namespace) -> int:
@@ -156,6 +156,8 @@ def _add_impact(add: AddFn) -> None:
     p.add_argument(
         "--qd-m", type=finite, help="pre-impact femur velocity [rad/s] (default (theta- - theta+) / step time)"
     )
-    p.add_argument("--mu", type=finite, default=0.65, help="friction coefficient of the validity check")
+    p.add_argument(
+        "--mu", type=finite, default=paper.FRICTION_COEFFICIENT, help="friction coefficient of the validity check"
+    )
     p.add_argument("--method", choices=("pinocchio", "reduced"), default="pinocchio", help="impact route")
     p.add_argument("--json", action="store_true", help="print JSON")

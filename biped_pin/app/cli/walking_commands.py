@@ -12,6 +12,7 @@ import sys
 import time
 from pathlib import Path
 
+from biped_pin import paper
 from biped_pin.app.cli._args import (
     AddFn,
     ProgressBar,
@@ -224,7 +225,9 @@ def _add_simulate(add: AddFn) -> None:
     p.add_argument("--gait", help="gait TOML (default: the package's paper_gait.toml)")
     p.add_argument("--steps", type=positive_int, required=True, help="number of steps to walk")
     p.add_argument("--out", required=True, help="output folder (written completely or not at all)")
-    p.add_argument("--mu", type=positive, default=0.65, help="friction coefficient of CG3 and the impacts")
+    p.add_argument(
+        "--mu", type=positive, default=paper.FRICTION_COEFFICIENT, help="friction coefficient of CG3 and the impacts"
+    )
     p.add_argument("--force", action="store_true", help="replace files biped_pin did not write")
 
 
@@ -243,5 +246,7 @@ def _add_stability(add: AddFn) -> None:
     p.add_argument(
         "--steps", type=positive_int, default=3, help="steps of the walk whose last impact warm-starts Newton"
     )
-    p.add_argument("--mu", type=positive, default=0.65, help="friction coefficient of CG3 and the impacts")
+    p.add_argument(
+        "--mu", type=positive, default=paper.FRICTION_COEFFICIENT, help="friction coefficient of CG3 and the impacts"
+    )
     p.add_argument("--json", action="store_true", help="print JSON")
