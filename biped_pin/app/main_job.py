@@ -23,13 +23,25 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-import pinocchio as pin
 
 from biped_pin import paper
+from biped_pin.dynamics.impact import impact_map
+from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.mechanism.design import BipedDesign
 from biped_pin.mechanism.synthesis import SynthesisResult, fit_offsets
 from biped_pin.mechanism.target_gait import TargetGait
-from biped_pin.optimization.solve import GaitProblem, OptimizationResult, Verification, optimize, verify
+from biped_pin.model.walker import paper_walker, with_motor
+from biped_pin.optimization.solve import (
+    GaitProblem,
+    OptimizationError,
+    OptimizationResult,
+    Verification,
+    optimize,
+    verify,
+)
+from biped_pin.stability.certificate import certify_orbit
+from biped_pin.stability.poincare import ReturnMap
+from biped_pin.walking.simulation import SimulationOptions, simulate
 
 
 @dataclass(frozen=True)
@@ -184,25 +196,10 @@ def _speed_case(result: OptimizationResult, rate: float, settings: MainJobSettin
     return SpeedCase(rate, True, stable, radius, ev.peak_torque, ev.peak_power, ev.max_friction_ratio, note)
 
 
-def _with_motor(walker, rotor_inertia: float, motor_mass: float):
-    """A copy of the walker with armature on the crank and a point mass at the crank pivot O."""
-    model = walker.model.copy()
-    crank = model.getJointId(walker.actuated_joint)
-    model.armature[model.joints[crank].idx_v] = float(rotor_inertia)
-    body = model.getJointId("base_pitch")
-    model.inertias[body] = model.inertias[body] + pin.Inertia(float(motor_mass), np.zeros(3), np.zeros((3, 3)))
-    return replace(walker, model=model)
-
-
 def _motor_case(result: OptimizationResult, rotor_inertia: float, motor_mass: float) -> MotorCase:
-    from biped_pin.dynamics.impact import impact_map
-    from biped_pin.dynamics.tabulated import tabulate
-    from biped_pin.model.walker import paper_walker
-    from biped_pin.stability.poincare import PoincareError, ReturnMap, find_fixed_point
-    from biped_pin.walking.simulation import SimulationOptions, simulate
 
     problem = result.problem
-    walker = _with_motor(paper_walker(result.design()), rotor_inertia, motor_mass)
+    walker = with_motor(paper_walker(result.design()), rotor_inertia, motor_mass)
     model = tabulate(walker, samples=problem.samples)
     constraint = result.gait.virtual_constraint(result.design().geometry)
     x0 = np.asarray(result.post_impact_state, float)
@@ -231,15 +228,16 @@ def _motor_case(result: OptimizationResult, rotor_inertia: float, motor_mass: fl
         model,
         constraint,
         problem.controller,
-        _stance_after(walk),
+        walker.other(walk.stances[-1]),
         replace(opts, steps=1, rtol=1e-12, atol=1e-12, sample_dt=0.1),
         float(last[1]),
     )
-    try:
-        fp = find_fixed_point(pmap, np.array([last[0], last[2], last[3]]))
+    cert = certify_orbit(pmap, np.array([last[0], last[2], last[3]]), walk_orbit=False)
+    if cert.fixed_point is not None:
+        fp = cert.fixed_point
         verdict, radius, note = fp.verdict, fp.spectral_radius, "gait kept, not re-optimised"
-    except PoincareError as e:
-        verdict, radius, note = "no fixed point", math.nan, str(e)
+    else:
+        verdict, radius, note = "no fixed point", math.nan, cert.error
     step = walk.steps[-1]
     return MotorCase(
         rotor_inertia,
@@ -256,13 +254,6 @@ def _motor_case(result: OptimizationResult, rotor_inertia: float, motor_mass: fl
     )
 
 
-def _stance_after(walk) -> str:
-    """Stance leg after the walk's last impact."""
-    legs = ("right", "left")
-    last = walk.stances[-1]
-    return legs[1 - legs.index(last)]
-
-
 def solve_gait(
     design: BipedDesign,
     settings: MainJobSettings,
@@ -276,7 +267,6 @@ def solve_gait(
         OptimizationError: no feasible gait; the message names the best point and the violated
             constraints with their amounts.
     """
-    from biped_pin.optimization.solve import OptimizationError
 
     s = settings
     problem = GaitProblem(

@@ -38,9 +38,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from biped_pin import __version__
 from biped_pin._common import readonly
 from biped_pin.errors import BipedPinError
 from biped_pin.mechanism.design import BipedDesign
+from biped_pin.model.robot import assemble_configuration, build_robot_model
 from biped_pin.output import stamp, write_text_atomic
 
 if TYPE_CHECKING:
@@ -159,7 +161,6 @@ def animation_frames(robot: RobotModel, trajectory: Trajectory, fps: float = DEF
 
 
 def _configurations(robot: RobotModel, schedule: FrameSchedule) -> list[FloatArray]:
-    from biped_pin.model.robot import assemble_configuration
 
     return [
         assemble_configuration(robot, float(q[0]), float(q[1]), stance=stance, stance_foot=(float(x), 0.0))
@@ -445,7 +446,6 @@ def write_static_html(
         ViewerError: The trajectory is empty.
         OutputExistsError: ``path`` exists, was not written by biped_pin and ``force`` is False.
     """
-    from biped_pin.model.robot import build_robot_model
 
     robot = build_robot_model(design)
     html = static_html(robot, trajectory)
@@ -454,7 +454,6 @@ def write_static_html(
 
 
 def _version() -> str:
-    from biped_pin import __version__
 
     return __version__
 
@@ -569,7 +568,6 @@ def serve(
         ViewerError: ``port`` is in use (names it) or the server cannot start.
     """
     mc = _meshcat()
-    from biped_pin.model.robot import build_robot_model
 
     robot = build_robot_model(design)
     schedule = frame_schedule(trajectory, fps)

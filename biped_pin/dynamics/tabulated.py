@@ -227,10 +227,10 @@ def _sample_stance(walker: Walker, stance: str, grid: np.ndarray) -> np.ndarray:
 
 
 def _base_frame(walker: Walker) -> int:
-    """Body frame of the child link of the planar base's pitch joint (or of joint 1's child)."""
+    """Body frame of the child link of the walker's body joint (the planar base's pitch joint)."""
     model = walker.model
     names = list(model.names)
-    jid = model.getJointId("base_pitch") if "base_pitch" in names else 1
+    jid = model.getJointId(walker.body_joint) if walker.body_joint is not None else 1
     for fid, f in enumerate(model.frames):
         if f.type == pin.FrameType.BODY and f.parentJoint == jid and np.allclose(f.placement.translation, 0.0):
             return fid

@@ -42,6 +42,7 @@ from numpy.typing import NDArray
 from biped_pin._common import xml_number
 from biped_pin.conventions import GRAVITY, JOINT_AXIS
 from biped_pin.errors import DesignError
+from biped_pin.model.urdf import SIDECAR_FORMAT, generator_version
 from biped_pin.model.walker import CoordinateMap, Walker
 from biped_pin.output import stamp
 
@@ -198,7 +199,6 @@ def compass_gait_urdf(params: CompassGait | None = None) -> str:
     The first line is the generated-file stamp of :func:`biped_pin.output.stamp` (so there is
     no XML declaration). Numbers are shortest round-trip decimals, the output deterministic.
     """
-    from biped_pin.model.urdf import generator_version
 
     p = params or CompassGait()
     ell = p.leg_length
@@ -276,7 +276,6 @@ def compass_gait_sidecar(params: CompassGait | None = None) -> dict[str, Any]:
     the compass gait is an open tree), ``feet`` (leg -> ``link``, ``point``, ``frame``) and
     ``reference_configuration`` (``stance``, ``stance_foot``, ``q_i``, ``q_m``, ``joints``).
     """
-    from biped_pin.model.urdf import SIDECAR_FORMAT, generator_version
 
     p = params or CompassGait()
     q = _assemble(p, REFERENCE_Q_I, REFERENCE_Q_M, "a", (0.0, 0.0))

@@ -55,6 +55,7 @@ from biped_pin._common import xml_number
 from biped_pin.conventions import GRAVITY
 from biped_pin.errors import BipedPinError
 from biped_pin.mechanism.design import BipedDesign, paper_design
+from biped_pin.model.urdf import biped_closures, biped_urdf, generator_version
 from biped_pin.output import stamp, write_text_atomic
 
 __all__ = ["MjcfError", "biped_mjcf", "mjcf_from_model", "write_mjcf", "MJCF_CLOSURE_TOL", "FOOT_RADIUS"]
@@ -513,7 +514,6 @@ def mjcf_from_model(
 
 
 def _note(robot: str) -> str:
-    from biped_pin.model.urdf import generator_version
 
     return (
         f"biped_pin {generator_version()}, biped_pin.model.mjcf: {robot} with its loop closures for MuJoCo; "
@@ -531,7 +531,6 @@ def biped_mjcf(design: BipedDesign | None = None) -> str:
         MjcfError: MuJoCo would reject the model (a link without positive mass and inertia, or
             loops that do not meet at the reference pose); names the link or closure.
     """
-    from biped_pin.model.urdf import biped_closures, biped_urdf
 
     design = design or paper_design()
     sidecar = biped_closures(design)

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import MappingProxyType
 
@@ -37,6 +37,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from biped_pin.errors import ModelFileError, ProjectionError, SingularConfigurationError
 from biped_pin.mechanism.design import BipedDesign
+from biped_pin.model.robot import RobotModel, assemble_configuration, build_robot_model, load_robot_model
+from biped_pin.model.urdf import BASE_JOINTS, LEG_CRANK_OFFSET
 
 FloatArray = NDArray[np.float64]
 
@@ -81,6 +83,8 @@ class Walker:
         reference_q: A configuration near the walking poses (start of the Newton fallback).
         actuated_joint: Joint driven by the motor.
         design: The biped design, when the walker comes from one.
+        body_joint: Joint whose child link is the body (the planar base's pitch joint), or
+            None for the tree's first joint.
     """
 
     name: str
@@ -92,6 +96,7 @@ class Walker:
     reference_q: FloatArray
     actuated_joint: str
     design: BipedDesign | None = None
+    body_joint: str | None = None
     _rows: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
@@ -145,6 +150,22 @@ def mass_matrix(model: pin.Model, data: pin.Data, q_full: ArrayLike) -> FloatArr
     """Joint-space mass matrix M(q) (nv, nv), symmetric: ``pin.crba`` fills only its upper triangle."""
     m = pin.crba(model, data, np.asarray(q_full, dtype=float))
     return np.triu(m) + np.triu(m, 1).T
+
+
+def with_motor(walker: Walker, rotor_inertia: float, motor_mass: float) -> Walker:
+    """A copy of ``walker`` with a motor: armature on the actuated joint, a point mass on the body.
+
+    Args:
+        walker: The walker (not modified).
+        rotor_inertia: Reflected rotor inertia J N^2 on the actuated joint [kg m^2].
+        motor_mass: Motor + gearhead mass at the origin of the body link (the crank pivot O) [kg].
+    """
+    model = walker.model.copy()
+    actuated = model.getJointId(walker.actuated_joint)
+    model.armature[model.joints[actuated].idx_v] = float(rotor_inertia)
+    body = model.getJointId(walker.body_joint) if walker.body_joint is not None else 1
+    model.inertias[body] = model.inertias[body] + pin.Inertia(float(motor_mass), np.zeros(3), np.zeros((3, 3)))
+    return replace(walker, model=model)
 
 
 def _pitch_row(model: pin.Model, data: pin.Data, frame: int) -> FloatArray:
@@ -328,14 +349,11 @@ def paper_walker(design: BipedDesign | None = None) -> Walker:
     q_i is the stance leg's body-relative crank angle (the ``crank`` joint for the right leg,
     ``crank + pi`` for the left), q_m the stance femur's absolute angle.
     """
-    from biped_pin.model.robot import assemble_configuration, build_robot_model
-    from biped_pin.model.urdf import LEG_CRANK_OFFSET
-
     robot = build_robot_model(design, kind="biped")
-    return walker_from_robot(robot, assemble_configuration, LEG_CRANK_OFFSET)
+    return walker_from_robot(robot)
 
 
-def walker_from_robot(robot, assemble_configuration, crank_offsets: Mapping[str, float]) -> Walker:
+def walker_from_robot(robot: RobotModel) -> Walker:
     """Wraps a biped :class:`biped_pin.model.robot.RobotModel` (from a design or from files)."""
     right, left = robot.legs
 
@@ -348,7 +366,7 @@ def walker_from_robot(robot, assemble_configuration, crank_offsets: Mapping[str,
             swing=other,
             actuated_joint=robot.actuated_joint,
             q_i_sign=1.0,
-            q_i_offset=float(crank_offsets[leg]),
+            q_i_offset=float(LEG_CRANK_OFFSET[leg]),
             stance_link=f"{leg}_femur",
         )
         for leg, other in ((right, left), (left, right))
@@ -363,6 +381,7 @@ def walker_from_robot(robot, assemble_configuration, crank_offsets: Mapping[str,
         reference_q=robot.reference.q,
         actuated_joint=robot.actuated_joint,
         design=robot.design,
+        body_joint=BASE_JOINTS[-1],
     )
 
 
@@ -445,7 +464,4 @@ def build_walker(
 
 def walker_from_files(urdf_path: str | Path, closures_path: str | Path) -> Walker:
     """The biped walker from an exported URDF + closures sidecar (``biped-pin export``)."""
-    from biped_pin.model.robot import assemble_configuration, load_robot_model
-    from biped_pin.model.urdf import LEG_CRANK_OFFSET
-
-    return walker_from_robot(load_robot_model(urdf_path, closures_path), assemble_configuration, LEG_CRANK_OFFSET)
+    return walker_from_robot(load_robot_model(urdf_path, closures_path))

@@ -45,12 +45,17 @@ from scipy.optimize import minimize
 
 from biped_pin import paper
 from biped_pin._common import readonly
+from biped_pin.conventions import LEG_NAMES
 from biped_pin.dynamics.impact import impact_map
 from biped_pin.dynamics.tabulated import ReducedModel, scaled_inertias, tabulate
 from biped_pin.errors import BipedPinError
 from biped_pin.mechanism.composition import DoubleSupport, design_double_support
 from biped_pin.mechanism.design import BipedDesign, paper_design
+from biped_pin.model.urdf import leg_joint_names
 from biped_pin.model.walker import Walker, paper_walker
+from biped_pin.stability.certificate import certify_orbit
+from biped_pin.stability.poincare import ReturnMap
+from biped_pin.stability.zero_dynamics import kappa, zero_dynamics
 from biped_pin.walking.control import ComputedTorque, Controller, PDControl, output
 from biped_pin.walking.gait import Gait
 from biped_pin.walking.simulation import SimulationOptions, StopReason, simulate
@@ -74,7 +79,10 @@ FloatArray = NDArray[np.float64]
 
 #: Mass groups of the optimisation: the joints whose child links are the femur (m_m) and tibia (m_9).
 MASS_GROUPS: Mapping[str, tuple[str, ...]] = MappingProxyType(
-    {"femur": ("right_hip", "left_hip"), "tibia": ("right_knee", "left_knee")}
+    {
+        role: tuple(leg_joint_names(leg)[joint] for leg in LEG_NAMES)
+        for role, joint in (("femur", "hip"), ("tibia", "knee"))
+    }
 )
 
 #: Start of the default optimisation, from a zero-dynamics scan: light legs reach the speed.
@@ -222,7 +230,7 @@ class GaitProblem:
                 f"controller: must be ComputedTorque or PDControl (a passive walker has no h_d), "
                 f"got {type(self.controller).__name__}"
             )
-        if self.stance not in ("right", "left"):
+        if self.stance not in LEG_NAMES:
             raise OptimizationError(f"stance: must be 'right' or 'left', got {self.stance!r}")
         if isinstance(self.samples, bool) or not isinstance(self.samples, int) or self.samples < 16 or self.samples % 2:
             raise OptimizationError(f"samples: must be an even integer >= 16, got {self.samples!r}")
@@ -659,15 +667,13 @@ def _zero_dynamics_theta_dot(
 ) -> float:
     """thetadot^- of the zero-dynamics fixed point (eq. (12)) of a gait, clipped into the bounds;
     ``fallback`` when it has none (condition (11) fails) or cannot be evaluated."""
-    from biped_pin.stability.zero_dynamics import zero_dynamics
-
     theta_dot = fallback
     try:
         constraint = crank_progress_constraint(problem.double_support(), progress)
         walker, model = _scaled_models(problem, GaitPoint(m_m, m_9, progress, fallback))
         zd = zero_dynamics(model, walker, constraint, walker.other(problem.stance), samples=501)
         if zd.condition_11:
-            theta_dot = float(zd.kappa[-1] * zd.sigma2()[-1])
+            theta_dot = zd.theta_dot_minus
     except (BipedPinError, ValueError, RuntimeError, np.linalg.LinAlgError):
         pass
     return float(np.clip(theta_dot, *problem.theta_dot_bounds))
@@ -714,9 +720,7 @@ def _surface_theta_dot(problem: GaitProblem, point: GaitPoint, post_impact_state
     x = np.asarray(post_impact_state, float)
     sigma = model.angular_momentum(x[:2], x[2:], problem.stance)
     constraint = crank_progress_constraint(problem.double_support(), point.crank_progress)
-    h, dh, _ = constraint.evaluate(constraint.theta_plus)
-    d = model.terms(np.array([h, constraint.theta_plus]), np.zeros(2), problem.stance)[0].mass_matrix
-    return float(sigma / (d[1, 0] * dh + d[1, 1]))
+    return kappa(model, constraint, constraint.theta_plus, problem.stance) * float(sigma)
 
 
 class _Objective:
@@ -1076,9 +1080,6 @@ def verify(result: OptimizationResult, steps: int = 3, tol: float = 1e-10) -> Ve
     Raises:
         OptimizationError: the result has no post-impact state (the step failed everywhere).
     """
-    from biped_pin.stability.poincare import PoincareError, ReturnMap, find_fixed_point
-    from biped_pin.stability.zero_dynamics import zero_dynamics
-
     problem = result.problem
     x0 = np.asarray(result.post_impact_state, float)
     if not np.all(np.isfinite(x0)):
@@ -1099,15 +1100,7 @@ def verify(result: OptimizationResult, steps: int = 3, tol: float = 1e-10) -> Ve
         float(x0[1]),
     )
     z0 = np.array([x0[0], x0[2], x0[3]])
-    fp, error, orbit, offset = None, None, None, math.nan
-    try:
-        fp = find_fixed_point(return_map, z0, tol=tol)
-        if not fp.converged:
-            error = f"Newton stopped after {fp.iterations} iterations at residual {fp.residual:.3g}"
-        offset = float(np.max(np.abs(np.asarray(fp.z) - z0)))
-        orbit = simulate(
-            walker, model, constraint, problem.controller, fp.state, problem.stance, replace(opts, steps=1)
-        )
-    except PoincareError as e:
-        error = str(e)
-    return Verification(walk, fp, error, orbit, zd, offset)
+    cert = certify_orbit(return_map, z0, tol=tol, orbit_options=opts)
+    fp = cert.fixed_point
+    offset = float(np.max(np.abs(np.asarray(fp.z) - z0))) if fp is not None else math.nan
+    return Verification(walk, fp, cert.error, cert.orbit, zd, offset)

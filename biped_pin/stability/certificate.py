@@ -26,7 +26,8 @@ from biped_pin import paper
 from biped_pin._common import readonly
 from biped_pin.dynamics.tabulated import ReducedModel, tabulate
 from biped_pin.errors import BipedPinError
-from biped_pin.model.walker import Walker
+from biped_pin.model.compass_gait import compass_gait_walker
+from biped_pin.model.walker import Walker, paper_walker
 from biped_pin.stability.poincare import FixedPoint, PoincareError, ReturnMap, find_fixed_point
 from biped_pin.stability.zero_dynamics import ZeroDynamics, zero_dynamics
 from biped_pin.walking.control import Controller, Passive
@@ -41,6 +42,8 @@ __all__ = [
     "COMPASS_GAIT_WARM_START",
     "initial_state",
     "check_on_surface",
+    "OrbitCertificate",
+    "certify_orbit",
     "analyse_gait",
     "analyse_compass_gait",
     "stability_report",
@@ -231,7 +234,7 @@ def initial_state(
             raise StabilityError("initial_state: no theta_dot given and no zero dynamics (zd) to take it from")
         if not zd.condition_11:
             raise NoZeroDynamicsFixedPointError(zd)
-        theta_dot = float(zd.kappa[0] * zd.sigma2()[0])
+        theta_dot = zd.theta_dot_plus
     else:
         theta_dot = float(value)  # type: ignore[arg-type]
     if not math.isfinite(theta_dot):
@@ -245,23 +248,49 @@ def _section(x: np.ndarray) -> FloatArray:
     return readonly([x[0], x[2], x[3]])
 
 
-def _fixed_point(return_map: ReturnMap, z0: np.ndarray) -> tuple[FixedPoint | None, str | None, Trajectory | None]:
-    """Newton from z0, then one step on the orbit; (fixed point, error message, orbit)."""
+@dataclass(frozen=True)
+class OrbitCertificate:
+    """The full-order fixed point of a return map and one step on its orbit.
+
+    Attributes:
+        fixed_point: Newton's result (None when a step failed during the iteration).
+        error: Why there is no (converged) fixed point, or None.
+        orbit: One step from the fixed point (None without a fixed point or when not asked).
+    """
+
+    fixed_point: FixedPoint | None
+    error: str | None
+    orbit: Trajectory | None
+
+
+def certify_orbit(
+    return_map: ReturnMap,
+    z0: np.ndarray,
+    *,
+    tol: float = FIXED_POINT_TOL,
+    orbit_options: SimulationOptions | None = None,
+    walk_orbit: bool = True,
+) -> OrbitCertificate:
+    """Newton on P(z) = z from ``z0``, then one step on the orbit: the one route of every caller.
+
+    Args:
+        return_map: The full-order return map.
+        z0: Start of Newton, section coordinates (q_i, dq_i, dq_m).
+        tol: Newton's residual tolerance.
+        orbit_options: Options of the orbit step (``steps`` is set to 1); default the map's.
+        walk_orbit: Also simulate the step on the orbit.
+    """
     try:
-        fp = find_fixed_point(return_map, z0, tol=FIXED_POINT_TOL)
+        fp = find_fixed_point(return_map, z0, tol=tol)
     except PoincareError as e:
-        return None, str(e), None
-    orbit = simulate(
-        return_map.walker,
-        return_map.model,
-        return_map.constraint,
-        return_map.controller,
-        fp.state,
-        return_map.stance,
-        replace(return_map.options, steps=1),
-    )
+        return OrbitCertificate(None, str(e), None)
+    orbit = None
+    if walk_orbit:
+        opts = replace(orbit_options or return_map.options, steps=1)
+        rm = return_map
+        orbit = simulate(rm.walker, rm.model, rm.constraint, rm.controller, fp.state, rm.stance, opts)
     message = None if fp.converged else f"Newton stopped after {fp.iterations} iterations at residual {fp.residual:.3g}"
-    return fp, message, orbit
+    return OrbitCertificate(fp, message, orbit)
 
 
 def analyse_gait(
@@ -290,7 +319,6 @@ def analyse_gait(
         VirtualConstraintError: h_d is not strictly monotonic (checked before simulating).
         NoZeroDynamicsFixedPointError: the gait gives no theta_dot and condition (11) fails.
     """
-    from biped_pin.model.walker import paper_walker
 
     opts = replace(options or SimulationOptions(), steps=int(steps))
     walker = paper_walker(design)
@@ -325,7 +353,8 @@ def analyse_gait(
     )
     warm = traj.post_impact_states[-1] if traj.completed and len(traj.post_impact_states) else x0
     z0 = _section(warm)
-    fp, error, orbit = _fixed_point(return_map, z0)
+    cert = certify_orbit(return_map, z0)
+    fp, error, orbit = cert.fixed_point, cert.error, cert.orbit
     return replace(analysis, return_map=return_map, warm_start=z0, fixed_point=fp, fixed_point_error=error, orbit=orbit)
 
 
@@ -345,7 +374,6 @@ def analyse_compass_gait(params=None, slope_deg: float = 3.0, z0: Sequence[float
     Raises:
         StabilityError: the slope or z0 is not finite.
     """
-    from biped_pin.model.compass_gait import compass_gait_walker
 
     if not math.isfinite(slope_deg):
         raise StabilityError(f"slope_deg: must be a finite number of degrees, got {slope_deg!r}")
@@ -375,7 +403,8 @@ def analyse_compass_gait(params=None, slope_deg: float = 3.0, z0: Sequence[float
             raise StabilityError(f"z0: expected three finite numbers (q_i, dq_i, dq_m), got {z0!r}")
         q_m_reference = float(x0[1])
     return_map = ReturnMap(walker, model, None, controller, stance, replace(opts, steps=1), q_m_reference)
-    fp, error, orbit = _fixed_point(return_map, start)
+    cert = certify_orbit(return_map, start)
+    fp, error, orbit = cert.fixed_point, cert.error, cert.orbit
     return GaitAnalysis(
         name=f"passive {walker.name} on a {slope_deg:g} deg slope",
         walker=walker,

@@ -104,6 +104,25 @@ def impact_invariance_defect(walker: Walker, constraint: VirtualConstraint, stan
     return constraint.start_slope - invariant_start_slope(walker, q_minus, constraint.end_slope, stance)
 
 
+def _kappa_and_rate(
+    model: ReducedModel, constraint: VirtualConstraint, theta: float, stance: str
+) -> tuple[float, float]:
+    """kappa(theta) [1/(kg m^2)] and dsigma_2/dt = -dV/dq_m [N m] on the surface at ``theta``."""
+    h, dh, _ = constraint.evaluate(float(theta))
+    sample, _, grav, _ = model.terms(np.array([h, theta]), np.zeros(2), stance)
+    d = sample.mass_matrix
+    return 1.0 / (d[1, 0] * dh + d[1, 1]), -grav[1]
+
+
+def kappa(model: ReducedModel, constraint: VirtualConstraint, theta: float, stance: str) -> float:
+    r"""kappa(theta) = 1 / (D_21 h_d'(theta) + D_22) on the surface y = 0 [1/(kg m^2)] (eqs. (5)-(6)).
+
+    On the surface :math:`\dot\theta = \kappa(\theta)\,\sigma_2`, sigma_2 the angular momentum
+    about the stance foot.
+    """
+    return float(_kappa_and_rate(model, constraint, theta, stance)[0])
+
+
 @dataclass(frozen=True)
 class ZeroDynamics:
     """The restricted (zero-dynamics) analysis of one gait.
@@ -151,6 +170,16 @@ class ZeroDynamics:
         """Conditions (11) and (13) both hold."""
         return self.condition_11 and self.condition_13
 
+    @property
+    def theta_dot_plus(self) -> float:
+        """theta_dot at theta^+ on the restricted fixed point [rad/s] (NaN when there is none)."""
+        return float(self.kappa[0] * self.sigma2()[0]) if self.condition_11 else math.nan
+
+    @property
+    def theta_dot_minus(self) -> float:
+        """theta_dot at theta^- on the restricted fixed point [rad/s] (NaN when there is none)."""
+        return float(self.kappa[-1] * self.sigma2()[-1]) if self.condition_11 else math.nan
+
     def sigma2(self, zeta2_minus: float | None = None) -> FloatArray:
         """sigma_2 along the grid for a step starting from zeta_2^- (default: the fixed point)."""
         z = self.zeta2_star if zeta2_minus is None else zeta2_minus
@@ -171,16 +200,11 @@ def zero_dynamics(
         raise ValueError(f"samples must be >= 11, got {samples}")
     stance = walker.legs[0] if stance is None else stance
     theta = np.linspace(constraint.theta_plus, constraint.theta_minus, samples)
-    kappa = np.empty(samples)
+    kappas = np.empty(samples)
     rate = np.empty(samples)
     for k, th in enumerate(theta):
-        h, dh, _ = constraint.evaluate(float(th))
-        q = np.array([h, th])
-        sample, _, grav, _ = model.terms(q, np.zeros(2), stance)
-        d = sample.mass_matrix
-        kappa[k] = 1.0 / (d[1, 0] * dh + d[1, 1])
-        rate[k] = -grav[1]  # dsigma_2/dt = -dV/dq_m
-    integrand = rate / kappa
+        kappas[k], rate[k] = _kappa_and_rate(model, constraint, th, stance)
+    integrand = rate / kappas
     # V_zero(theta) = -int_{theta+}^{theta} integrand; in t = (theta - theta+) / span (increasing).
     span = constraint.span
     t = (theta - constraint.theta_plus) / span
@@ -202,7 +226,7 @@ def zero_dynamics(
     if cond_11:
         # |theta_dot| = |kappa| sqrt(2 zeta_2); T = int |dtheta| / |theta_dot| (Simpson).
         zeta = delta_sq * zeta_star - v_zero
-        speed = np.abs(kappa) * np.sqrt(2.0 * np.maximum(zeta, 0.0))
+        speed = np.abs(kappas) * np.sqrt(2.0 * np.maximum(zeta, 0.0))
         if np.all(speed > 0.0):
             step_time = float(abs(span) * simpson(1.0 / speed, x=t))
     swing, _ = model.point_state("swing_foot", q_minus, np.zeros(2), None, stance)
@@ -210,7 +234,7 @@ def zero_dynamics(
     defect = impact_invariance_defect(walker, constraint, stance)
     return ZeroDynamics(
         theta=readonly(theta),
-        kappa=readonly(kappa),
+        kappa=readonly(kappas),
         sigma2_rate_over_kappa=readonly(integrand),
         v_zero=readonly(v_zero),
         v_zero_minus=v_minus,
