@@ -1,18 +1,98 @@
 """biped_pin: design, simulate and certify single-DOF linkage-coordinated planar bipeds.
 
-Pipeline (one module per stage): :mod:`~biped_pin.mechanism.target_gait` -> :mod:`~biped_pin.mechanism.kinematics`
--> :mod:`~biped_pin.mechanism.synthesis` -> :mod:`~biped_pin.mechanism.composition` -> :mod:`~biped_pin.model.urdf`
--> :mod:`~biped_pin.model.robot` -> :mod:`~biped_pin.model.walker` -> :mod:`~biped_pin.dynamics.reduced`
--> :mod:`~biped_pin.dynamics.impact`. Conventions (axes, signs, coordinates) are in
-:mod:`~biped_pin.conventions`. ``import biped_pin`` stays light: Pinocchio-based modules are
-imported on use.
+The package is laid out like the pipeline, one subpackage per layer, each importing only
+from the layers before it:
+
+* :mod:`biped_pin.mechanism` — target gait, leg geometry and inertia, kinematics, synthesis,
+  biped composition (double support);
+* :mod:`biped_pin.model` — URDF + closures sidecar, MJCF, the Pinocchio model, walkers;
+* :mod:`biped_pin.dynamics` — reduced dynamics of eq. (1), ground reaction, impact map,
+  the tabulated fast model;
+* :mod:`biped_pin.walking` — virtual constraint, controllers, gaits, hybrid simulation;
+* :mod:`biped_pin.stability` — zero dynamics, Poincare map, the gait certificate;
+* :mod:`biped_pin.optimization` — the u^4 gait optimisation (eq. 18) and its verification;
+* :mod:`biped_pin.io` — design and gait files;
+* :mod:`biped_pin.app` — the main job, report, figures, viewer and the ``biped-pin`` CLI.
+
+Conventions (axes, signs, coordinates) are in :mod:`biped_pin.conventions`, the paper's
+numbers in :mod:`biped_pin.paper`, every exception in :mod:`biped_pin.errors`.
+
+The names below are the public API. They are resolved on first use (PEP 562), so
+``import biped_pin`` stays light: Pinocchio, SciPy and matplotlib load only when needed.
 """
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
 
 __version__ = "0.1.0"
 
-from biped_pin.errors import BipedPinError  # noqa: E402
-from biped_pin.mechanism.design import BipedDesign, paper_design
-from biped_pin.mechanism.geometry import LegGeometry
-from biped_pin.mechanism.inertia import LinkMasses
+#: Public name -> module that defines it.
+_API: dict[str, str] = {
+    # designs and the paper's example
+    "BipedDesign": "biped_pin.mechanism.design",
+    "LegGeometry": "biped_pin.mechanism.geometry",
+    "LinkMasses": "biped_pin.mechanism.inertia",
+    "paper_design": "biped_pin.mechanism.design",
+    "load_design": "biped_pin.io.design_toml",
+    "save_design": "biped_pin.io.design_toml",
+    "replace_geometry": "biped_pin.mechanism.design",
+    # target gaits and synthesis
+    "TargetGait": "biped_pin.mechanism.target_gait",
+    "winter_target": "biped_pin.mechanism.target_gait",
+    "load_target_csv": "biped_pin.mechanism.target_gait",
+    "SynthesisSettings": "biped_pin.mechanism.synthesis",
+    "synthesize": "biped_pin.mechanism.synthesis",
+    "design_double_support": "biped_pin.mechanism.composition",
+    # model export
+    "write_model_files": "biped_pin.model.urdf",
+    "write_mjcf": "biped_pin.model.mjcf",
+    "build_robot_model": "biped_pin.model.robot",
+    "paper_walker": "biped_pin.model.walker",
+    "walker_from_files": "biped_pin.model.walker",
+    # dynamics and impact
+    "reduced_dynamics": "biped_pin.dynamics.reduced",
+    "ground_reaction": "biped_pin.dynamics.reduced",
+    "mass_properties": "biped_pin.dynamics.reduced",
+    "impact_map": "biped_pin.dynamics.impact",
+    "tabulate": "biped_pin.dynamics.tabulated",
+    # gaits and simulation
+    "Gait": "biped_pin.walking.gait",
+    "load_gait": "biped_pin.io.gait_toml",
+    "save_gait": "biped_pin.io.gait_toml",
+    "default_gait": "biped_pin.io.gait_toml",
+    "VirtualConstraint": "biped_pin.walking.virtual_constraint",
+    "ComputedTorque": "biped_pin.walking.control",
+    "PDControl": "biped_pin.walking.control",
+    "Passive": "biped_pin.walking.control",
+    "SimulationOptions": "biped_pin.walking.simulation",
+    "simulate": "biped_pin.walking.simulation",
+    # stability
+    "zero_dynamics": "biped_pin.stability.zero_dynamics",
+    "analyse_gait": "biped_pin.stability.certificate",
+    "stability_report": "biped_pin.stability.certificate",
+    "initial_state": "biped_pin.stability.certificate",
+    # optimisation
+    "GaitProblem": "biped_pin.optimization.solve",
+    "optimize": "biped_pin.optimization.solve",
+    "verify": "biped_pin.optimization.solve",
+    # errors
+    "BipedPinError": "biped_pin.errors",
+}
 
-__all__ = ["__version__", "BipedDesign", "LegGeometry", "LinkMasses", "paper_design", "BipedPinError"]
+__all__ = ["__version__", *_API]
+
+
+def __getattr__(name: str) -> Any:
+    """Imports a public name's module on first use (PEP 562)."""
+    module = _API.get(name)
+    if module is None:
+        raise AttributeError(f"module 'biped_pin' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from biped_pin.errors import DesignError, DesignFileError, LinkageAssemblyError, OutputExistsError
-from biped_pin.io.design_toml import design_to_toml, load_design, replace_geometry, save_design
-from biped_pin.mechanism.design import BipedDesign, paper_design
+from biped_pin.io.design_toml import design_to_toml, load_design, save_design
+from biped_pin.mechanism.design import BipedDesign, paper_design, replace_geometry
 from biped_pin.mechanism.inertia import LinkInertial, slender_rod_inertials
 
 PAPER_TOTAL_MASS = 6.275  # [kg], paper Sec. IV-B

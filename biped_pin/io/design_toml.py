@@ -26,7 +26,6 @@ An override must list all six links. Unknown keys are errors (a typo must not be
 
 from __future__ import annotations
 
-import dataclasses
 import difflib
 import math
 from pathlib import Path
@@ -206,8 +205,3 @@ def load_design(path: str | Path) -> BipedDesign:
             (the message names the file and the key); also when the linkage cannot assemble.
     """
     return design_from_dict(read_toml(path, DesignFileError, "design file"), where=str(path))
-
-
-def replace_geometry(design: BipedDesign, **changes: float) -> BipedDesign:
-    """Copy of ``design`` with geometry fields changed (validated)."""
-    return dataclasses.replace(design, geometry=dataclasses.replace(design.geometry, **changes))

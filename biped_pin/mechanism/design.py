@@ -66,6 +66,11 @@ class BipedDesign:
         return dataclasses.replace(self, **changes)  # type: ignore[arg-type]
 
 
+def replace_geometry(design: BipedDesign, **changes: float) -> BipedDesign:
+    """Copy of ``design`` with geometry fields changed, e.g. ``femur_length=0.25`` [m] (validated)."""
+    return dataclasses.replace(design, geometry=dataclasses.replace(design.geometry, **changes))
+
+
 def paper_geometry() -> LegGeometry:
     """Leg geometry of the paper's example design (Sec. IV-B)."""
     return LegGeometry(**paper.GEOMETRY)
