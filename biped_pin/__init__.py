@@ -74,9 +74,9 @@ _API: dict[str, str] = {
     "stability_report": "biped_pin.stability.certificate",
     "initial_state": "biped_pin.stability.certificate",
     # optimisation
-    "GaitProblem": "biped_pin.optimization.solve",
+    "GaitProblem": "biped_pin.optimization.problem",
     "optimize": "biped_pin.optimization.solve",
-    "verify": "biped_pin.optimization.solve",
+    "verify": "biped_pin.optimization.verify",
     # errors
     "BipedPinError": "biped_pin.errors",
 }

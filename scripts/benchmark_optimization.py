@@ -25,7 +25,9 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from biped_pin.optimization.solve import GaitProblem, optimize, verify  # noqa: E402
+from biped_pin.optimization.problem import GaitProblem  # noqa: E402
+from biped_pin.optimization.solve import optimize  # noqa: E402
+from biped_pin.optimization.verify import verify  # noqa: E402
 
 PAPER = {
     "walking_rate_mps": 0.49,

@@ -13,15 +13,10 @@ import pytest
 from biped_pin.dynamics.impact import impact_map
 from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.model.walker import paper_walker
-from biped_pin.optimization.solve import (
-    GaitPoint,
-    GaitProblem,
-    OptimizationError,
-    default_start,
-    evaluate,
-    optimize,
-    verify,
-)
+from biped_pin.optimization.problem import GaitPoint, GaitProblem, OptimizationError
+from biped_pin.optimization.shooting import default_start, evaluate
+from biped_pin.optimization.solve import optimize
+from biped_pin.optimization.verify import verify
 from biped_pin.walking.control import Passive
 from biped_pin.walking.gait import Gait
 from biped_pin.walking.simulation import SimulationOptions, simulate

@@ -31,14 +31,9 @@ from biped_pin.mechanism.design import BipedDesign
 from biped_pin.mechanism.synthesis import SynthesisResult, fit_offsets
 from biped_pin.mechanism.target_gait import TargetGait
 from biped_pin.model.walker import paper_walker, with_motor
-from biped_pin.optimization.solve import (
-    GaitProblem,
-    OptimizationError,
-    OptimizationResult,
-    Verification,
-    optimize,
-    verify,
-)
+from biped_pin.optimization.problem import GaitProblem, OptimizationError
+from biped_pin.optimization.solve import OptimizationResult, optimize
+from biped_pin.optimization.verify import Verification, verify
 from biped_pin.stability.certificate import certify_orbit
 from biped_pin.stability.poincare import ReturnMap
 from biped_pin.walking.simulation import SimulationOptions, simulate

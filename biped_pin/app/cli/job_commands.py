@@ -110,7 +110,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     from biped_pin.app.main_job import MainJobSettings, solve_gait
     from biped_pin.io.design_toml import save_design
     from biped_pin.io.gait_toml import save_gait
-    from biped_pin.optimization.solve import verify
+    from biped_pin.optimization.verify import verify
     from biped_pin.output import StagedDirectory, write_text_atomic
 
     design = load_design_or_paper(args.design)

@@ -1,0 +1,91 @@
+"""Independent verification of an optimised gait on a freshly built model (full-order fixed point)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from biped_pin.dynamics.tabulated import tabulate
+from biped_pin.model.walker import paper_walker
+from biped_pin.optimization.problem import OptimizationError
+from biped_pin.optimization.solve import OptimizationResult
+from biped_pin.stability.certificate import certify_orbit
+from biped_pin.stability.poincare import ReturnMap
+from biped_pin.stability.zero_dynamics import zero_dynamics
+from biped_pin.walking.simulation import SimulationOptions, simulate
+from biped_pin.walking.virtual_constraint import crank_progress_constraint
+
+FloatArray = NDArray[np.float64]
+
+# -- verification -------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Verification:
+    """Independent checks of an optimised gait on a freshly built model of ``result.design()``.
+
+    The walker and its table are rebuilt from the optimised design (not rescaled), so the
+    mass-scaling route of the optimisation is checked too.
+
+    Attributes:
+        walk: ``steps`` steps from the optimum's post-impact state with the contact checks on
+            (CG2/CG3 at the problem's mu stop the walk).
+        fixed_point: Full-order fixed point of the return map (None when Newton failed).
+        fixed_point_error: Why Newton failed (None otherwise).
+        orbit: One step from the fixed point, contact checks on (None without a fixed point).
+        zero_dynamics: The restricted analysis of the optimised h_d (delta_zero^2, zeta2*).
+        shooting_offset: max |z_fixed - z_optimum| of the post-impact section coordinates
+            (q_i, dq_i, dq_m): how far the scalar one-step shooting is from the full orbit.
+    """
+
+    walk: object
+    fixed_point: object | None
+    fixed_point_error: str | None
+    orbit: object | None
+    zero_dynamics: object
+    shooting_offset: float
+
+    @property
+    def walked(self) -> bool:
+        """All steps of the walk completed."""
+        return bool(self.walk.completed)
+
+    @property
+    def stable(self) -> bool:
+        """The fixed point converged and all eigenvalues are inside the unit circle."""
+        return self.fixed_point is not None and self.fixed_point.verdict == "stable"
+
+
+def verify(result: OptimizationResult, steps: int = 3, tol: float = 1e-10) -> Verification:
+    """Walks ``steps`` steps from the optimum and finds the full-order fixed point (tolerance ``tol``).
+
+    Raises:
+        OptimizationError: the result has no post-impact state (the step failed everywhere).
+    """
+    problem = result.problem
+    x0 = np.asarray(result.post_impact_state, float)
+    if not np.all(np.isfinite(x0)):
+        raise OptimizationError("verify: the result has no post-impact state (its step failed); nothing to verify")
+    walker = paper_walker(result.design())
+    model = tabulate(walker, samples=problem.samples)
+    constraint = crank_progress_constraint(problem.double_support(), result.point.crank_progress)
+    opts = SimulationOptions(steps=int(steps), mu=problem.mu, check_contact=True, rtol=1e-12, atol=1e-12)
+    walk = simulate(walker, model, constraint, problem.controller, x0, problem.stance, opts)
+    zd = zero_dynamics(model, walker, constraint, problem.stance)
+    return_map = ReturnMap(
+        walker,
+        model,
+        constraint,
+        problem.controller,
+        problem.stance,
+        replace(opts, steps=1, sample_dt=0.1),
+        float(x0[1]),
+    )
+    z0 = np.array([x0[0], x0[2], x0[3]])
+    cert = certify_orbit(return_map, z0, tol=tol, orbit_options=opts)
+    fp = cert.fixed_point
+    offset = float(np.max(np.abs(np.asarray(fp.z) - z0))) if fp is not None else math.nan
+    return Verification(walk, fp, cert.error, cert.orbit, zd, offset)
