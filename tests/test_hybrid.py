@@ -10,6 +10,7 @@ import pytest
 
 from biped_pin.mechanism.composition import design_double_support
 from biped_pin.mechanism.design import paper_geometry
+from biped_pin.stability.certificate import initial_state
 from biped_pin.stability.poincare import ReturnMap, find_fixed_point
 from biped_pin.stability.zero_dynamics import zero_dynamics
 from biped_pin.walking.control import ComputedTorque, Passive
@@ -52,11 +53,8 @@ def test_invariant_surface_eigenvalue_is_delta_zero_squared(compass_models, inva
     walker, model = compass_models
     constraint = invariant_compass_constraint
     zd = zero_dynamics(model, walker, constraint, "a")
-    h, dh, _ = constraint.evaluate(constraint.theta_plus)
-    q = np.array([h, constraint.theta_plus])
-    d = model.terms(q, np.zeros(2), "a")[0].mass_matrix
-    theta_dot = zd.sigma2()[0] / (d[1, 0] * dh + d[1, 1])
-    z0 = np.array([h, dh * theta_dot, theta_dot])
+    x0 = initial_state(model, constraint, None, "a", zd)
+    z0 = np.array([x0[0], x0[2], x0[3]])
     transverse = []
     for kp, kd in [(100.0, 20.0), (400.0, 40.0), (1600.0, 80.0)]:
         pmap = ReturnMap(walker, model, constraint, ComputedTorque(kp, kd), "a", COMPASS_OPTIONS, constraint.theta_plus)
@@ -116,10 +114,8 @@ def test_transverse_eigenvalues_shrink_with_higher_pd_gains(compass_models, inva
     walker, model = compass_models
     constraint = invariant_compass_constraint
     zd = zero_dynamics(model, walker, constraint, "a")
-    h, dh, _ = constraint.evaluate(constraint.theta_plus)
-    d = model.terms(np.array([h, constraint.theta_plus]), np.zeros(2), "a")[0].mass_matrix
-    theta_dot = zd.sigma2()[0] / (d[1, 0] * dh + d[1, 1])
-    z0 = np.array([h, dh * theta_dot, theta_dot])
+    x0 = initial_state(model, constraint, None, "a", zd)
+    z0 = np.array([x0[0], x0[2], x0[3]])
     dominant_gap, transverse = [], []
     for kp, kd in [(200.0, 20.0), (3200.0, 80.0)]:
         pmap = ReturnMap(walker, model, constraint, PDControl(kp, kd), "a", COMPASS_OPTIONS, constraint.theta_plus)

@@ -65,12 +65,20 @@ def test_relabeling_matches_the_composition_and_applied_twice_is_identity(walker
 
 
 def test_validity_flags_at_the_design_touchdown(walker, support):
-    r = impact_map(walker, [support.crank_angle_minus, support.theta_minus], (-2 * np.pi, -1.5), "right")
+    """The flags against what they claim: the cone flips at mu = |F_T/F_N| of the impulse, and the
+    old stance foot's velocity is Pinocchio's frame velocity after the impact."""
+    q_minus, qd_minus = [support.crank_angle_minus, support.theta_minus], (-2 * np.pi, -1.5)
+    r = impact_map(walker, q_minus, qd_minus, "right")
     assert r.normal_impulse_positive and r.impulse[1] > 0.0
-    assert r.in_friction_cone == (abs(r.impulse[0]) <= 0.65 * r.impulse[1])
-    assert r.old_stance_lifts_off == (r.old_stance_foot_velocity[1] > 0.0)
-    tight = impact_map(walker, [support.crank_angle_minus, support.theta_minus], (-2 * np.pi, -1.5), "right", mu=0.0)
-    assert not tight.in_friction_cone or tight.impulse[0] == 0.0
+    ratio = abs(r.impulse[0]) / r.impulse[1]
+    assert ratio > 1e-3  # a tangential impulse exists, so the cone can be too narrow
+    assert impact_map(walker, q_minus, qd_minus, "right", mu=1.01 * ratio).in_friction_cone
+    assert not impact_map(walker, q_minus, qd_minus, "right", mu=0.99 * ratio).in_friction_cone
+    data = walker.model.createData()
+    pin.forwardKinematics(walker.model, data, r.q_full, r.v_after)
+    foot = pin.getFrameVelocity(walker.model, data, walker.foot_frames["right"], pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    assert r.old_stance_foot_velocity == pytest.approx(foot.linear[[0, 2]], abs=1e-12)
+    assert r.old_stance_lifts_off and foot.linear[2] > 0.0  # the design's touchdown lifts the old foot
 
 
 def test_upstream_constraint_model_impulse_overload_leaves_closure_velocity(walker, support):

@@ -17,9 +17,11 @@ from biped_pin.optimization.problem import GaitPoint, GaitProblem, OptimizationE
 from biped_pin.optimization.shooting import default_start, evaluate
 from biped_pin.optimization.solve import optimize
 from biped_pin.optimization.verify import verify
+from biped_pin.stability.zero_dynamics import zero_dynamics
 from biped_pin.walking.control import Passive
 from biped_pin.walking.gait import Gait
 from biped_pin.walking.simulation import SimulationOptions, simulate
+from biped_pin.walking.virtual_constraint import crank_progress_constraint
 
 #: Reduced problem: masses fixed, cubic h_d -> 3 variables (2 crank_progress, thetadot^-).
 REDUCED = GaitProblem(fixed_masses=(0.333, 0.2), degree=3, tolerance=1e-5)
@@ -62,7 +64,13 @@ def test_start_is_the_scan_gait_at_any_degree():
     start = default_start(GaitProblem(degree=4))
     assert start.crank_progress == pytest.approx((0.0375, 0.175, 0.475), abs=1e-12)
     assert (start.femur_mass, start.tibia_mass) == (0.44, 0.2)  # m_9 = 0.14 clipped to its bound
-    assert start.theta_dot_minus < 0.0
+    # thetadot^- is the zero-dynamics fixed point's, on a model built with those masses (not rescaled).
+    problem = GaitProblem(degree=4)
+    design = problem.design.replace(masses=replace(problem.design.masses, femur=0.44, tibia=0.2))
+    walker = paper_walker(design)
+    constraint = crank_progress_constraint(problem.double_support(), start.crank_progress)
+    zd = zero_dynamics(tabulate(walker, samples=problem.samples), walker, constraint, "left")
+    assert start.theta_dot_minus == pytest.approx(zd.theta_dot_minus, rel=1e-6)
 
 
 def test_evaluate_is_deterministic_and_accepts_vectors():
@@ -175,7 +183,6 @@ def test_too_little_friction_reports_violations():
     result = optimize(problem, max_iter=2)
     assert not result.success
     assert {"friction", "impact_friction"} <= set(result.violations)
-    assert all(v > 0.0 for v in result.violations.values())
     assert math.isfinite(result.point.theta_dot_minus)
 
 

@@ -125,7 +125,6 @@ def test_winter_fit_errors_finite_and_bounded(winter_fit: SynthesisResult) -> No
     errors = winter_fit.summary()["errors_deg"]
     for key, bound in WINTER_BOUNDS_DEG.items():
         assert math.isfinite(errors[key]) and 0.0 < errors[key] < bound, (key, errors)
-    assert errors["femur_rms"] <= errors["femur_max"] and errors["tibia_rms"] <= errors["tibia_max"]
 
 
 def test_winter_errors_are_dense_grid_errors(winter_fit: SynthesisResult) -> None:

@@ -12,7 +12,9 @@ from biped_pin.dynamics.impact import impact_map
 from biped_pin.dynamics.reduced import angular_momentum_about, reduced_dynamics
 from biped_pin.mechanism.composition import design_double_support
 from biped_pin.mechanism.design import paper_geometry
-from biped_pin.stability.zero_dynamics import zero_dynamics
+from biped_pin.model.walker import tangent_map
+from biped_pin.stability.certificate import initial_state
+from biped_pin.stability.zero_dynamics import kappa, zero_dynamics
 from biped_pin.walking.control import ComputedTorque
 from biped_pin.walking.simulation import SimulationOptions, simulate
 from biped_pin.walking.virtual_constraint import VirtualConstraint
@@ -30,11 +32,21 @@ def paper_gait(paper_models):
 
 
 def _start_state(model, constraint, zd, stance):
-    h, dh, _ = constraint.evaluate(constraint.theta_plus)
-    q = np.array([h, constraint.theta_plus])
-    d = model.terms(q, np.zeros(2), stance)[0].mass_matrix
-    theta_dot = zd.sigma2()[0] / (d[1, 0] * dh + d[1, 1])
-    return np.array([h, constraint.theta_plus, dh * theta_dot, theta_dot])
+    return initial_state(model, constraint, None, stance, zd)
+
+
+def test_kappa_is_one_over_pinocchios_angular_momentum_per_unit_theta_dot(paper_models, paper_gait):
+    """kappa = theta_dot / sigma_2 on the surface; sigma_2 here from Pinocchio's centroidal
+    momentum about the stance foot on the full tree (independent of the tabulated D)."""
+    walker, model = paper_models
+    constraint, zd = paper_gait
+    for theta in np.linspace(constraint.theta_plus, constraint.theta_minus, 5):
+        h, dh, _ = constraint.evaluate(float(theta))
+        q_full = walker.configuration(h, float(theta), "right")
+        _, v_full, _ = tangent_map(walker, q_full, np.array([dh, 1.0]), "right")
+        sigma = angular_momentum_about(walker, q_full, v_full, (0.0, 0.0))
+        assert kappa(model, constraint, float(theta), "right") == pytest.approx(1.0 / sigma, rel=1e-8)
+    assert kappa(model, constraint, constraint.theta_plus, "right") == zd.kappa[0]
 
 
 def test_v_zero_matches_integrating_the_zero_dynamics_ode(paper_models, paper_gait):
@@ -45,10 +57,9 @@ def test_v_zero_matches_integrating_the_zero_dynamics_ode(paper_models, paper_ga
 
     def rhs(_t, x):
         theta, sigma = x
-        h, dh, _ = constraint.evaluate(theta)
-        sample, _, grav, _ = model.terms(np.array([h, theta]), np.zeros(2), "right")
-        d = sample.mass_matrix
-        return [sigma / (d[1, 0] * dh + d[1, 1]), -grav[1]]
+        h, _, _ = constraint.evaluate(theta)
+        _, _, grav, _ = model.terms(np.array([h, theta]), np.zeros(2), "right")
+        return [kappa(model, constraint, theta, "right") * sigma, -grav[1]]
 
     sigma_plus = zd.sigma2()[0]
     end = lambda _t, x: x[0] - constraint.theta_minus  # noqa: E731
