@@ -42,7 +42,7 @@ _API: dict[str, str] = {
     "TargetGait": "biped_pin.mechanism.target_gait",
     "winter_target": "biped_pin.mechanism.target_gait",
     "load_target_csv": "biped_pin.mechanism.target_gait",
-    "SynthesisSettings": "biped_pin.mechanism.synthesis",
+    "SynthesisSettings": "biped_pin.mechanism.synthesis_objectives",
     "synthesize": "biped_pin.mechanism.synthesis",
     "design_double_support": "biped_pin.mechanism.composition",
     # model export

@@ -38,7 +38,7 @@ ALLOWED_UPWARD: frozenset[tuple[str, str]] = frozenset(
     {
         # SynthesisResult.plot(): a frozen result with a lazy .plot() keeps drawing out of the
         # analysis (STYLE.md); matplotlib is imported only when a figure is asked for.
-        ("biped_pin.mechanism.synthesis", "biped_pin.app.figures"),
+        ("biped_pin.mechanism.synthesis_result", "biped_pin.app.figures"),
     }
 )
 

@@ -20,19 +20,19 @@ from hypothesis import strategies as st
 
 from biped_pin.errors import SynthesisError
 from biped_pin.mechanism import synthesis as syn
+from biped_pin.mechanism import synthesis_objectives as objectives
 from biped_pin.mechanism.design import paper_geometry
 from biped_pin.mechanism.geometry import LegGeometry
 from biped_pin.mechanism.kinematics import check_assembly, closure_margins
-from biped_pin.mechanism.synthesis import (
+from biped_pin.mechanism.synthesis import fit_offsets, synthesize
+from biped_pin.mechanism.synthesis_objectives import (
     PENALTY,
     SynthesisBounds,
-    SynthesisResult,
     SynthesisSettings,
-    fit_offsets,
     generated_angles,
     stride_crank_angle,
-    synthesize,
 )
+from biped_pin.mechanism.synthesis_result import SynthesisResult
 from biped_pin.mechanism.target_gait import TargetGait, winter_target
 
 LENGTH_TOL = 1e-4  # [m]
@@ -216,10 +216,10 @@ def test_default_and_fast_winter_synthesis_agree(winter_fit: SynthesisResult) ->
 # ----------------------------------------------------------------------------- buildability
 
 
-def _femur_problem(branch: int) -> syn._FemurProblem:
-    phase, weight = syn._window_nodes("stride", 32)
+def _femur_problem(branch: int) -> objectives.FemurProblem:
+    phase, weight = objectives.window_nodes("stride", 32)
     target = winter_target()
-    return syn._FemurProblem(0.08, branch, phase, weight, target.femur_at(phase), math.cos(math.radians(20.0)))
+    return objectives.FemurProblem(0.08, branch, phase, weight, target.femur_at(phase), math.cos(math.radians(20.0)))
 
 
 def _geometry(r_i: float, r_3: float, r_4: float, femur_branch: int = 1, **tibia: float) -> LegGeometry:

@@ -28,7 +28,8 @@ from biped_pin import paper
 from biped_pin.dynamics.impact import impact_map
 from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.mechanism.design import BipedDesign
-from biped_pin.mechanism.synthesis import SynthesisResult, fit_offsets
+from biped_pin.mechanism.synthesis import fit_offsets
+from biped_pin.mechanism.synthesis_result import SynthesisResult
 from biped_pin.mechanism.target_gait import TargetGait
 from biped_pin.model.walker import paper_walker, with_motor
 from biped_pin.optimization.problem import GaitProblem, OptimizationError

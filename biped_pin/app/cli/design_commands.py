@@ -37,7 +37,8 @@ def _synthesis_outputs(args: argparse.Namespace, out_dir: Path) -> dict[str, Pat
     """Runs synthesis and writes design.toml, synthesis.json and fig3_synthesis.png into out_dir."""
     from biped_pin.io.design_toml import save_design
     from biped_pin.mechanism.design import BipedDesign, paper_masses
-    from biped_pin.mechanism.synthesis import SynthesisSettings, synthesize
+    from biped_pin.mechanism.synthesis import synthesize
+    from biped_pin.mechanism.synthesis_objectives import SynthesisSettings
     from biped_pin.mechanism.target_gait import load_target_csv, winter_target
     from biped_pin.output import write_text_atomic
 
