@@ -66,13 +66,13 @@ _API: dict[str, str] = {
     "ComputedTorque": "biped_pin.walking.control",
     "PDControl": "biped_pin.walking.control",
     "Passive": "biped_pin.walking.control",
-    "SimulationOptions": "biped_pin.walking.simulation",
+    "SimulationOptions": "biped_pin.walking.trajectory",
     "simulate": "biped_pin.walking.simulation",
     # stability
     "zero_dynamics": "biped_pin.stability.zero_dynamics",
     "analyse_gait": "biped_pin.stability.certificate",
     "stability_report": "biped_pin.stability.certificate",
-    "initial_state": "biped_pin.stability.certificate",
+    "initial_state": "biped_pin.stability.start_state",
     # optimisation
     "GaitProblem": "biped_pin.optimization.problem",
     "optimize": "biped_pin.optimization.solve",

@@ -7,6 +7,11 @@ The CLI turns any :class:`BipedPinError` into a one-line message and exit code 1
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # for annotations only: errors import nothing from the pipeline
+    from biped_pin.stability.zero_dynamics import ZeroDynamics
+
 
 class BipedPinError(Exception):
     """Base class of every error raised on purpose by biped_pin."""
@@ -75,3 +80,58 @@ class SynthesisError(BipedPinError, RuntimeError):
 
 class OutputExistsError(BipedPinError, FileExistsError):
     """An output file exists and was not created by biped_pin; pass ``--force`` to replace it."""
+
+
+class OptimizationError(BipedPinError, ValueError):
+    """A gait problem or point is malformed (names the field and the remedy)."""
+
+
+class MjcfError(BipedPinError, ValueError):
+    """The model cannot be written as MJCF that MuJoCo would accept (names the link or closure)."""
+
+
+class ViewerError(BipedPinError, RuntimeError):
+    """The viewer cannot show the walk (empty trajectory, port in use, server failure, ...)."""
+
+
+class StabilityError(BipedPinError, ValueError):
+    """A stability analysis cannot be set up (bad start state, no restricted fixed point)."""
+
+
+class OffSurfaceError(StabilityError):
+    """An explicit start state is not on the zero-dynamics surface.
+
+    Attributes:
+        field: ``"q_i"`` (y != 0) or ``"qd_i"`` (dy/dt != 0).
+        value: The offending y [rad] or dy/dt [rad/s].
+    """
+
+    def __init__(self, field: str, value: float, message: str) -> None:
+        self.field = field
+        self.value = float(value)
+        super().__init__(f"{field}: {message}")
+
+
+class NoZeroDynamicsFixedPointError(StabilityError):
+    """The restricted map has no fixed point (condition (11) fails), so there is no start speed.
+
+    Attributes:
+        zero_dynamics: The analysis that failed.
+    """
+
+    def __init__(self, zd: ZeroDynamics) -> None:
+        self.zero_dynamics = zd
+        super().__init__(
+            "the zero dynamics has no fixed point (condition (11) fails: "
+            f"delta_zero^2 = {zd.delta_zero_sq:.4g}, V_zero(theta-) = {zd.v_zero_minus:.4g}, "
+            f"max V_zero = {zd.v_zero_max:.4g}, zeta2* = {zd.zeta2_star:.4g}); "
+            "give the start speed as initial.theta_dot in the gait file or change h_d"
+        )
+
+
+class PoincareError(BipedPinError, RuntimeError):
+    """The return map cannot be evaluated (the step fails) or Newton did not converge."""
+
+
+class VirtualConstraintError(BipedPinError, ValueError):
+    """A virtual constraint is invalid (degree too low, not monotonic, bad endpoints)."""

@@ -45,7 +45,8 @@ from biped_pin.model.walker import paper_walker  # noqa: E402
 from biped_pin.stability.zero_dynamics import impact_matrix, zero_dynamics  # noqa: E402
 from biped_pin.walking.control import ComputedTorque  # noqa: E402
 from biped_pin.walking.gait import Gait  # noqa: E402
-from biped_pin.walking.simulation import SimulationOptions, simulate  # noqa: E402
+from biped_pin.walking.simulation import simulate  # noqa: E402
+from biped_pin.walking.trajectory import SimulationOptions  # noqa: E402
 
 MU = 0.65
 KP = 2500.0  # [1/s^2]: the top of the explored range; faster correction = less friction

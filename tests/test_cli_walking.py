@@ -20,14 +20,10 @@ from scipy.integrate import solve_ivp
 
 from biped_pin.app.cli.main import main
 from biped_pin.app.cli.walking_commands import TRAJECTORY_COLUMNS
+from biped_pin.errors import NoZeroDynamicsFixedPointError, OffSurfaceError
 from biped_pin.io.gait_toml import default_gait, gait_to_toml
 from biped_pin.mechanism.design import paper_design
-from biped_pin.stability.certificate import (
-    NoZeroDynamicsFixedPointError,
-    OffSurfaceError,
-    check_on_surface,
-    initial_state,
-)
+from biped_pin.stability.start_state import check_on_surface, initial_state
 from biped_pin.stability.zero_dynamics import zero_dynamics
 from biped_pin.walking.control import ComputedTorque
 from biped_pin.walking.gait import Gait

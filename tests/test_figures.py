@@ -12,7 +12,7 @@ from biped_pin.app.figures import (
     plot_joint_trajectories,
     plot_torque_power,
 )
-from biped_pin.walking.simulation import StepSummary, StopReason, Trajectory
+from biped_pin.walking.trajectory import StepSummary, StopReason, Trajectory
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

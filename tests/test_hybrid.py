@@ -10,11 +10,12 @@ import pytest
 
 from biped_pin.mechanism.composition import design_double_support
 from biped_pin.mechanism.design import paper_geometry
-from biped_pin.stability.certificate import initial_state
 from biped_pin.stability.poincare import ReturnMap, find_fixed_point
+from biped_pin.stability.start_state import initial_state
 from biped_pin.stability.zero_dynamics import zero_dynamics
 from biped_pin.walking.control import ComputedTorque, Passive
-from biped_pin.walking.simulation import SimulationOptions, StopReason, simulate
+from biped_pin.walking.simulation import simulate
+from biped_pin.walking.trajectory import SimulationOptions, StopReason
 from biped_pin.walking.virtual_constraint import VirtualConstraint
 
 COMPASS_OPTIONS = SimulationOptions(

@@ -18,10 +18,10 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from biped_pin.dynamics.reduced import reduced_dynamics
-from biped_pin.errors import OutputExistsError
+from biped_pin.errors import MjcfError, OutputExistsError
 from biped_pin.mechanism.design import paper_design
 from biped_pin.mechanism.inertia import LinkInertial
-from biped_pin.model.mjcf import MjcfError, biped_mjcf, mjcf_from_model, write_mjcf
+from biped_pin.model.mjcf import biped_mjcf, mjcf_from_model, write_mjcf
 from biped_pin.model.robot import build_robot_model, configuration_from_joint_values, configuration_jacobian
 from biped_pin.model.urdf import biped_closures, biped_urdf
 from biped_pin.model.walker import paper_walker

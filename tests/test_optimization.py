@@ -12,15 +12,17 @@ import pytest
 
 from biped_pin.dynamics.impact import impact_map
 from biped_pin.dynamics.tabulated import tabulate
+from biped_pin.errors import OptimizationError
 from biped_pin.model.walker import paper_walker
-from biped_pin.optimization.problem import GaitPoint, GaitProblem, OptimizationError
+from biped_pin.optimization.problem import GaitPoint, GaitProblem
 from biped_pin.optimization.shooting import default_start, evaluate
 from biped_pin.optimization.solve import optimize
 from biped_pin.optimization.verify import verify
 from biped_pin.stability.zero_dynamics import zero_dynamics
 from biped_pin.walking.control import Passive
 from biped_pin.walking.gait import Gait
-from biped_pin.walking.simulation import SimulationOptions, simulate
+from biped_pin.walking.simulation import simulate
+from biped_pin.walking.trajectory import SimulationOptions
 from biped_pin.walking.virtual_constraint import crank_progress_constraint
 
 #: Reduced problem: masses fixed, cubic h_d -> 3 variables (2 crank_progress, thetadot^-).

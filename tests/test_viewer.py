@@ -18,21 +18,13 @@ import numpy as np
 import pytest
 import umsgpack
 
-from biped_pin.app.viewer import (
-    ViewerError,
-    _start_server,
-    animation_frames,
-    frame_schedule,
-    serve,
-    static_html,
-    write_static_html,
-)
-from biped_pin.errors import OutputExistsError
+from biped_pin.app.viewer import _start_server, animation_frames, frame_schedule, serve, static_html, write_static_html
+from biped_pin.errors import OutputExistsError, ViewerError
 from biped_pin.mechanism.composition import design_double_support
 from biped_pin.mechanism.design import paper_design
 from biped_pin.model.robot import build_robot_model, closure_residuals, frame_positions_world
 from biped_pin.output import was_generated
-from biped_pin.walking.simulation import StopReason, Trajectory
+from biped_pin.walking.trajectory import StopReason, Trajectory
 
 STEP_TIME = 0.4  # [s]
 

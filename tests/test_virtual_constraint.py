@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from biped_pin.errors import VirtualConstraintError
 from biped_pin.mechanism.composition import design_double_support
 from biped_pin.mechanism.design import paper_geometry
 from biped_pin.stability.zero_dynamics import (
@@ -15,7 +16,7 @@ from biped_pin.stability.zero_dynamics import (
     invariant_start_slope,
     make_impact_invariant,
 )
-from biped_pin.walking.virtual_constraint import VirtualConstraint, VirtualConstraintError, bezier_constraint
+from biped_pin.walking.virtual_constraint import VirtualConstraint, bezier_constraint
 
 
 @pytest.fixture(scope="module")

@@ -13,10 +13,11 @@ from biped_pin.dynamics.reduced import angular_momentum_about, reduced_dynamics
 from biped_pin.mechanism.composition import design_double_support
 from biped_pin.mechanism.design import paper_geometry
 from biped_pin.model.walker import tangent_map
-from biped_pin.stability.certificate import initial_state
+from biped_pin.stability.start_state import initial_state
 from biped_pin.stability.zero_dynamics import kappa, zero_dynamics
 from biped_pin.walking.control import ComputedTorque
-from biped_pin.walking.simulation import SimulationOptions, simulate
+from biped_pin.walking.simulation import simulate
+from biped_pin.walking.trajectory import SimulationOptions
 from biped_pin.walking.virtual_constraint import VirtualConstraint
 
 

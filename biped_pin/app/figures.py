@@ -14,7 +14,7 @@ import numpy as np
 
 if TYPE_CHECKING:  # pragma: no cover
     from biped_pin.mechanism.synthesis_result import SynthesisResult
-    from biped_pin.walking.simulation import Trajectory
+    from biped_pin.walking.trajectory import Trajectory
 
 __all__ = ["plot_synthesis", "plot_joint_trajectories", "plot_torque_power", "plot_ground_reaction"]
 

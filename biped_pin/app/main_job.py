@@ -27,17 +27,19 @@ import numpy as np
 from biped_pin import paper
 from biped_pin.dynamics.impact import impact_map
 from biped_pin.dynamics.tabulated import tabulate
+from biped_pin.errors import OptimizationError
 from biped_pin.mechanism.design import BipedDesign
 from biped_pin.mechanism.synthesis import fit_offsets
 from biped_pin.mechanism.synthesis_result import SynthesisResult
 from biped_pin.mechanism.target_gait import TargetGait
 from biped_pin.model.walker import paper_walker, with_motor
-from biped_pin.optimization.problem import GaitProblem, OptimizationError
+from biped_pin.optimization.problem import GaitProblem
 from biped_pin.optimization.solve import OptimizationResult, optimize
 from biped_pin.optimization.verify import Verification, verify
 from biped_pin.stability.certificate import certify_orbit
 from biped_pin.stability.poincare import ReturnMap
-from biped_pin.walking.simulation import SimulationOptions, simulate
+from biped_pin.walking.simulation import simulate
+from biped_pin.walking.trajectory import SimulationOptions
 
 
 @dataclass(frozen=True)

@@ -40,14 +40,14 @@ from numpy.typing import NDArray
 
 from biped_pin import __version__
 from biped_pin._common import readonly
-from biped_pin.errors import BipedPinError
+from biped_pin.errors import ViewerError
 from biped_pin.mechanism.design import BipedDesign
 from biped_pin.model.robot import assemble_configuration, build_robot_model
 from biped_pin.output import stamp, write_text_atomic
 
 if TYPE_CHECKING:
     from biped_pin.model.robot import RobotModel
-    from biped_pin.walking.simulation import Trajectory
+    from biped_pin.walking.trajectory import Trajectory
 
 __all__ = [
     "ViewerError",
@@ -74,8 +74,6 @@ _SERVER_START_TIMEOUT = 20.0  # [s]
 _CAMERA_TARGET_HEIGHT = 0.22  # [m] roughly the hip
 
 
-class ViewerError(BipedPinError, RuntimeError):
-    """The viewer cannot show the walk (empty trajectory, port in use, server failure, ...)."""
 
 
 def _meshcat() -> Any:

@@ -176,9 +176,14 @@ class ReducedModel:
         w = {"swing_foot": t.swing_foot, "base": t.base}[which]
         return _point_kinematics(w, q, qd, qdd)
 
-    def ground_reaction(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, stance: str) -> FloatArray:
-        """Force of the ground on the stance foot (F_T, F_N), ground frame [N]: M (c'' - g)."""
-        t = self.tables[stance].evaluate(float(q[0]))
+    def ground_reaction(
+        self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, stance: str, sample: Sample | None = None
+    ) -> FloatArray:
+        """Force of the ground on the stance foot (F_T, F_N), ground frame [N]: M (c'' - g).
+
+        ``sample`` is the table at q_i when the caller has it already (e.g. from :meth:`terms`).
+        """
+        t = self.tables[stance].evaluate(float(q[0])) if sample is None else sample
         _, _, first_moment_acc = _point_kinematics(t.first_moment, q, qd, qdd)
         return first_moment_acc - self.total_mass * self.gravity_vector
 

@@ -53,7 +53,7 @@ from numpy.typing import NDArray
 
 from biped_pin._common import xml_number
 from biped_pin.conventions import GRAVITY
-from biped_pin.errors import BipedPinError
+from biped_pin.errors import MjcfError
 from biped_pin.mechanism.design import BipedDesign, paper_design
 from biped_pin.model.urdf import biped_closures, biped_urdf, generator_version
 from biped_pin.output import stamp, write_text_atomic
@@ -79,8 +79,6 @@ EQUALITY_SOLREF: tuple[float, float] = (0.004, 1.0)
 EQUALITY_SOLIMP: tuple[float, float, float] = (0.95, 0.99, 0.001)
 
 
-class MjcfError(BipedPinError, ValueError):
-    """The model cannot be written as MJCF that MuJoCo would accept (names the link or closure)."""
 
 
 # --------------------------------------------------------------------------- URDF reading

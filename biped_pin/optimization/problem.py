@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from biped_pin import paper
 from biped_pin._common import readonly
 from biped_pin.conventions import LEG_NAMES
-from biped_pin.errors import BipedPinError
+from biped_pin.errors import OptimizationError
 from biped_pin.mechanism.composition import DoubleSupport, design_double_support
 from biped_pin.mechanism.design import BipedDesign, paper_design
 from biped_pin.model.urdf import leg_joint_names
@@ -49,8 +49,6 @@ INEQUALITIES: tuple[str, ...] = (
 )
 
 
-class OptimizationError(BipedPinError, ValueError):
-    """A gait problem or point is malformed (names the field and the remedy)."""
 
 
 def _positive(name: str, value: float) -> None:

@@ -15,20 +15,14 @@ from scipy.integrate import simpson
 from biped_pin._common import readonly
 from biped_pin.dynamics.impact import impact_map
 from biped_pin.dynamics.tabulated import ReducedModel, scaled_inertias, tabulate
-from biped_pin.errors import BipedPinError
+from biped_pin.errors import BipedPinError, OptimizationError
 from biped_pin.mechanism.design import BipedDesign
 from biped_pin.model.walker import Walker, paper_walker
-from biped_pin.optimization.problem import (
-    EQUALITIES,
-    INEQUALITIES,
-    MASS_GROUPS,
-    GaitPoint,
-    GaitProblem,
-    OptimizationError,
-)
+from biped_pin.optimization.problem import EQUALITIES, INEQUALITIES, MASS_GROUPS, GaitPoint, GaitProblem
 from biped_pin.stability.zero_dynamics import zero_dynamics
 from biped_pin.walking.control import output
-from biped_pin.walking.simulation import SimulationOptions, StopReason, simulate
+from biped_pin.walking.simulation import simulate
+from biped_pin.walking.trajectory import SimulationOptions, StopReason
 from biped_pin.walking.virtual_constraint import bernstein, crank_progress_constraint
 
 FloatArray = NDArray[np.float64]

@@ -12,9 +12,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 
-from biped_pin.errors import BipedPinError
+from biped_pin.errors import BipedPinError, OptimizationError
 from biped_pin.mechanism.design import BipedDesign
-from biped_pin.optimization.problem import EQUALITIES, INEQUALITIES, GaitPoint, GaitProblem, OptimizationError
+from biped_pin.optimization.problem import EQUALITIES, INEQUALITIES, GaitPoint, GaitProblem
 from biped_pin.optimization.shooting import Evaluation, default_start, evaluate, scaled_models, zero_dynamics_theta_dot
 from biped_pin.stability.zero_dynamics import kappa
 from biped_pin.walking.gait import Gait

@@ -9,13 +9,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from biped_pin.dynamics.tabulated import tabulate
+from biped_pin.errors import OptimizationError
 from biped_pin.model.walker import paper_walker
-from biped_pin.optimization.problem import OptimizationError
 from biped_pin.optimization.solve import OptimizationResult
 from biped_pin.stability.certificate import certify_orbit
 from biped_pin.stability.poincare import ReturnMap
 from biped_pin.stability.zero_dynamics import zero_dynamics
-from biped_pin.walking.simulation import SimulationOptions, simulate
+from biped_pin.walking.simulation import simulate
+from biped_pin.walking.trajectory import SimulationOptions
 from biped_pin.walking.virtual_constraint import crank_progress_constraint
 
 FloatArray = NDArray[np.float64]

@@ -21,17 +21,16 @@ from numpy.typing import NDArray
 
 from biped_pin._common import readonly
 from biped_pin.dynamics.tabulated import ReducedModel
-from biped_pin.errors import BipedPinError
+from biped_pin.errors import PoincareError
 from biped_pin.model.walker import Walker
 from biped_pin.walking.control import Controller
-from biped_pin.walking.simulation import SimulationOptions, StopReason, simulate
+from biped_pin.walking.simulation import simulate
+from biped_pin.walking.trajectory import SimulationOptions, StopReason
 from biped_pin.walking.virtual_constraint import VirtualConstraint
 
 FloatArray = NDArray[np.float64]
 
 
-class PoincareError(BipedPinError, RuntimeError):
-    """The return map cannot be evaluated (the step fails) or Newton did not converge."""
 
 
 def section_q_m(model: ReducedModel, q_i: float, stance: str, near: float) -> float:

@@ -25,14 +25,12 @@ from math import comb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from biped_pin.errors import BipedPinError
+from biped_pin.errors import VirtualConstraintError
 from biped_pin.mechanism.composition import DoubleSupport
 
 FloatArray = NDArray[np.float64]
 
 
-class VirtualConstraintError(BipedPinError, ValueError):
-    """A virtual constraint is invalid (degree too low, not monotonic, bad endpoints)."""
 
 
 @dataclass(frozen=True)

@@ -73,7 +73,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from biped_pin.app.figures import plot_ground_reaction, plot_joint_trajectories, plot_torque_power
     from biped_pin.output import StagedDirectory, write_text_atomic
     from biped_pin.stability.certificate import analyse_gait
-    from biped_pin.walking.simulation import SimulationOptions
+    from biped_pin.walking.trajectory import SimulationOptions
 
     design = load_design_or_paper(args.design)
     gait = load_gait_or_default(args.gait)
@@ -172,7 +172,7 @@ def _cmd_stability(args: argparse.Namespace) -> int:
 
     from biped_pin.stability.certificate import MAP_SAMPLE_DT, analyse_compass_gait, analyse_gait, stability_report
     from biped_pin.walking.control import Passive
-    from biped_pin.walking.simulation import SimulationOptions
+    from biped_pin.walking.trajectory import SimulationOptions
 
     start = time.perf_counter()
     if args.model == "compass-gait":

@@ -1,0 +1,168 @@
+"""One single-support phase integrated to its next event (arming, touchdown, CG1-CG3, scuff, fall).
+
+The state x = (q_i, q_m, dq_i, dq_m) evolves under the tabulated model and the controller; the
+events are terminal zero crossings of :func:`scipy.integrate.solve_ivp`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.integrate import solve_ivp
+
+from biped_pin.dynamics.tabulated import ReducedModel
+from biped_pin.errors import BipedPinError
+from biped_pin.model.walker import Walker
+from biped_pin.walking.control import Controller, control_torque
+from biped_pin.walking.trajectory import SimulationOptions
+from biped_pin.walking.virtual_constraint import VirtualConstraint
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class StepContext:
+    walker: Walker
+    model: ReducedModel
+    constraint: VirtualConstraint | None
+    controller: Controller
+    options: SimulationOptions
+
+
+def evaluate_state(ctx: StepContext, x: np.ndarray, stance: str) -> tuple[float, np.ndarray, np.ndarray]:
+    """(u, qdd, grf) at the state x."""
+    q, qd = x[:2], x[2:]
+    u, qdd, sample = control_torque(ctx.model, ctx.constraint, ctx.controller, q, qd, stance)
+    return u, qdd, ctx.model.ground_reaction(q, qd, qdd, stance, sample)
+
+
+def _progress(ctx: StepContext, theta: float, theta_plus: float, theta_minus: float) -> float:
+    """s of eq. (4); a passive walker has no h_d, so only the swing-ahead test arms touchdown."""
+    if ctx.constraint is None:
+        return 1.0
+    return (theta - theta_plus) / (theta_minus - theta_plus)
+
+
+class Segments:
+    """Dense outputs of consecutive integration phases of one step."""
+
+    def __init__(self) -> None:
+        self.parts: list[tuple[float, float, object]] = []
+
+    def add(self, sol) -> None:
+        self.parts.append((float(sol.t[0]), float(sol.t[-1]), sol.sol))
+
+    def __call__(self, t: np.ndarray) -> np.ndarray:
+        out = np.empty((t.size, 4))
+        for k, tk in enumerate(t):
+            for lo, hi, fn in self.parts:
+                if tk <= hi or (lo, hi, fn) is self.parts[-1]:
+                    out[k] = fn(tk)
+                    break
+        return out
+
+
+def integrate_step(ctx: StepContext, t0: float, x0: np.ndarray, stance: str, theta_plus: float, theta_minus: float):
+    """One single-support phase in two parts: until touchdown is armed, then until touchdown.
+
+    Returns (segments, event name or None, event time, event state, last solver message).
+    """
+    opts = ctx.options
+    direction = math.copysign(1.0, theta_minus - theta_plus)
+    base0 = ctx.model.point_state("base", x0[:2], x0[2:], None, stance)[0][1]
+    min_base = min(opts.min_base_height, 0.5 * base0)
+
+    def rhs(_t: float, x: np.ndarray) -> np.ndarray:
+        try:
+            _, qdd, _ = evaluate_state(ctx, x, stance)
+        except BipedPinError:
+            return np.zeros(4)
+        return np.array([x[2], x[3], qdd[0], qdd[1]])
+
+    def swing(x: np.ndarray) -> np.ndarray:
+        return ctx.model.point_state("swing_foot", x[:2], x[2:], None, stance)[0]
+
+    def arm(_t: float, x: np.ndarray) -> float:
+        # Armed once s >= touchdown_after_s, the swing foot is far enough ahead and above ground.
+        pos = swing(x)
+        return min(
+            _progress(ctx, x[1], theta_plus, theta_minus) - opts.touchdown_after_s,
+            float(pos[0]) - opts.min_swing_ahead,
+            float(pos[1]),
+        )
+
+    def touchdown(_t: float, x: np.ndarray) -> float:
+        return float(swing(x)[1])
+
+    def scuff(_t: float, x: np.ndarray) -> float:
+        return 1.0 if opts.ignore_ground_pass else float(swing(x)[1]) + 1e-9
+
+    def theta_reversal(_t: float, x: np.ndarray) -> float:
+        return direction * float(x[3])  # positive while theta moves towards theta^-
+
+    def normal_force(_t: float, x: np.ndarray) -> float:
+        if not opts.check_contact:
+            return 1.0
+        try:
+            return float(evaluate_state(ctx, x, stance)[2][1])
+        except BipedPinError:
+            return -1.0
+
+    def friction(_t: float, x: np.ndarray) -> float:
+        if not opts.check_contact:
+            return 1.0
+        try:
+            grf = evaluate_state(ctx, x, stance)[2]
+        except BipedPinError:
+            return -1.0
+        return float(opts.mu * grf[1] - abs(grf[0]))
+
+    def base_fall(_t: float, x: np.ndarray) -> float:
+        return float(ctx.model.point_state("base", x[:2], x[2:], None, stance)[0][1]) - min_base
+
+    common = {"theta": theta_reversal, "normal": normal_force, "friction": friction, "base": base_fall}
+    phases = [{"armed": arm, "scuff": scuff, **common}, {"touchdown": touchdown, **common}]
+    segments = Segments()
+    t_start, x_start, t_final = t0, np.array(x0, float), t0 + opts.max_step_time
+    message = ""
+    # A limit already broken at the start never crosses zero: report it at once.
+    for name in ("theta", "normal", "friction", "base"):
+        if common[name](t0, x_start) < 0.0:
+            return segments, name, t0, x_start, "violated at the start of the step"
+    for events in phases:
+        funcs = []
+        for name, fn in events.items():
+            wrapped = (lambda f: lambda t, x: f(t, x))(fn)
+            wrapped.terminal = True
+            wrapped.direction = 1.0 if name == "armed" else -1.0
+            funcs.append(wrapped)
+        if arm(t_start, x_start) >= 0.0 and "armed" in events:
+            continue  # already armed (e.g. a start state past the arming point)
+        sol = solve_ivp(
+            rhs,
+            (t_start, t_final),
+            x_start,
+            method=opts.method,
+            rtol=opts.rtol,
+            atol=opts.atol,
+            events=funcs,
+            dense_output=True,
+        )
+        message = sol.message
+        if sol.sol is not None:
+            segments.add(sol)
+        hit = None
+        for name, t_ev, x_ev in zip(events, sol.t_events, sol.y_events, strict=True):
+            if len(t_ev):
+                hit = (name, float(t_ev[0]), np.array(x_ev[0]))
+                break
+        if hit is None:
+            return segments, None, float(sol.t[-1]), np.array(sol.y[:, -1]), message
+        name, t_ev, x_ev = hit
+        if name != "armed":
+            return segments, name, t_ev, x_ev, message
+        t_start, x_start = t_ev, x_ev
+    return segments, None, t_start, x_start, message

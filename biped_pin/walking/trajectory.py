@@ -1,0 +1,176 @@
+"""What a walk gives and how it is set up: stop reasons, options, per-step summaries, the trajectory."""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from biped_pin._common import readonly
+from biped_pin.dynamics.impact import DEFAULT_MU
+from biped_pin.errors import BipedPinError
+from biped_pin.walking.control import output
+from biped_pin.walking.virtual_constraint import VirtualConstraint
+
+FloatArray = NDArray[np.float64]
+
+
+class StopReason(enum.StrEnum):
+    """Why a simulation ended."""
+
+    COMPLETED = "completed the requested steps"
+    THETA_NOT_MONOTONIC = "CG1: theta stopped being monotonic (theta_dot = 0)"
+    NORMAL_FORCE = "CG2: normal ground reaction reached zero (the stance foot would lift off)"
+    FRICTION = "CG3: |F_T / F_N| exceeded mu (the stance foot would slip)"
+    INVALID_IMPACT = "invalid impact (normal impulse, friction cone or lift-off of the old stance foot)"
+    SCUFF = "the swing foot scuffed the ground before touchdown"
+    BASE_FALL = "the hip (base) fell below the minimum height"
+    NO_TOUCHDOWN = "no touchdown within the maximum step time"
+
+
+@dataclass(frozen=True)
+class SimulationOptions:
+    """Settings of :func:`simulate`.
+
+    Attributes:
+        steps: Number of steps to simulate (>= 1).
+        mu: Friction coefficient of the CG3 and impact checks.
+        max_step_time: Longest step before NO_TOUCHDOWN [s].
+        touchdown_after_s: Touchdown is armed once s >= this.
+        min_swing_ahead: ... and the swing foot is this far ahead of the stance foot [m].
+        ignore_ground_pass: Do not stop when the swing foot passes below the ground before
+            touchdown is armed (compass-gait convention); off by default.
+        min_base_height: BASE_FALL below this height of the base origin [m].
+        check_contact: Stop on CG2/CG3 (off for a passive analysis that only wants the map).
+        rtol: Integrator relative tolerance.
+        atol: Integrator absolute tolerance.
+        method: ``scipy.integrate.solve_ivp`` method (e.g. "DOP853", "Radau").
+        sample_dt: Output sampling interval [s] (events are added exactly).
+    """
+
+    steps: int = 3
+    mu: float = DEFAULT_MU
+    max_step_time: float = 2.0
+    touchdown_after_s: float = 0.5
+    min_swing_ahead: float = 0.0
+    ignore_ground_pass: bool = False
+    min_base_height: float = 0.05
+    check_contact: bool = True
+    rtol: float = 1e-10
+    atol: float = 1e-11
+    method: str = "DOP853"
+    sample_dt: float = 0.002
+
+    def __post_init__(self) -> None:
+        if int(self.steps) < 1:
+            raise BipedPinError(f"options.steps: must be >= 1, got {self.steps!r}")
+        for name in ("mu", "max_step_time", "rtol", "atol", "sample_dt"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise BipedPinError(f"options.{name}: must be a positive number, got {value!r}")
+
+
+@dataclass(frozen=True)
+class StepSummary:
+    """One completed (or the last, partial) step.
+
+    Attributes:
+        index: Step number from 0.
+        stance: Stance leg.
+        duration: [s].
+        length: Stance foot to swing foot at touchdown, along the ground [m] (NaN if none).
+        speed: length / duration [m/s].
+        peak_torque: max |u| [N m].
+        peak_power: max |u qd_i| [W].
+        max_friction_ratio: max |F_T / F_N|.
+        min_normal_force: min F_N [N].
+        cost_u4: integral of u^4 dt over the step [N^4 m^4 s].
+        impulse: Touchdown impulse (f_T, f_N) [N s] (NaN if none).
+    """
+
+    index: int
+    stance: str
+    duration: float
+    length: float
+    speed: float
+    peak_torque: float
+    peak_power: float
+    max_friction_ratio: float
+    min_normal_force: float
+    cost_u4: float
+    impulse: tuple[float, float]
+
+    def as_dict(self) -> dict:
+        """JSON-able dict (SI units in the key names)."""
+        return {
+            "index": self.index,
+            "stance": self.stance,
+            "duration_s": self.duration,
+            "length_m": self.length,
+            "speed_mps": self.speed,
+            "peak_torque_Nm": self.peak_torque,
+            "peak_power_W": self.peak_power,
+            "max_friction_ratio": self.max_friction_ratio,
+            "min_normal_grf_N": self.min_normal_force,
+            "cost_int_u4": self.cost_u4,
+            "impulse_Ns": list(self.impulse),
+        }
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A hybrid simulation's result (sampled every ``sample_dt`` plus every event).
+
+    Attributes:
+        t: Time (n,) [s].
+        q: (q_i, q_m) of the stance leg of the moment (n, 2) [rad].
+        qd: (dq_i, dq_m) (n, 2) [rad/s].
+        u: Motor torque (n,) [N m].
+        power: u * dq_i (n,) [W].
+        grf: Ground reaction (F_T, F_N) at the stance foot, ground frame (n, 2) [N].
+        step: Step index of each sample (n,).
+        stance_foot_x: Ground-frame x of the stance foot of each sample (n,) [m].
+        steps: Per-step summaries.
+        reason: Why it stopped.
+        detail: Human-readable detail of the stop (time, state).
+        post_impact_states: Post-impact states x+ after each touchdown, new labels (k, 4).
+        pre_impact_states: Pre-impact states x- at each touchdown (k, 4).
+        stances: Stance leg of each step.
+    """
+
+    t: FloatArray
+    q: FloatArray
+    qd: FloatArray
+    u: FloatArray
+    power: FloatArray
+    grf: FloatArray
+    step: NDArray[np.int64]
+    stance_foot_x: FloatArray
+    steps: tuple[StepSummary, ...]
+    reason: StopReason
+    detail: str
+    post_impact_states: FloatArray
+    pre_impact_states: FloatArray
+    stances: tuple[str, ...] = field(default=())
+
+    @property
+    def completed(self) -> bool:
+        """True when all requested steps were walked."""
+        return self.reason is StopReason.COMPLETED
+
+    def summary(self) -> dict:
+        """JSON-able per-step summary and totals."""
+        return {
+            "reason": self.reason.name,
+            "reason_text": self.reason.value,
+            "detail": self.detail,
+            "steps": [s.as_dict() for s in self.steps],
+        }
+
+
+def output_error(constraint: VirtualConstraint, trajectory: Trajectory) -> FloatArray:
+    """y = q_i - h_d(theta) along a trajectory (n,) [rad]."""
+    return readonly([output(constraint, q, qd)[0] for q, qd in zip(trajectory.q, trajectory.qd, strict=True)])
