@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 import umsgpack
 
-from biped_pin.app.viewer import _start_server, animation_frames, frame_schedule, serve, static_html, write_static_html
+from biped_pin.app.frames import animation_frames, frame_schedule
+from biped_pin.app.viewer import _start_server, serve, static_html, write_static_html
 from biped_pin.errors import OutputExistsError, ViewerError
 from biped_pin.mechanism.composition import design_double_support
 from biped_pin.mechanism.design import paper_design
