@@ -22,8 +22,8 @@ from biped_pin.optimization.problem import EQUALITIES, INEQUALITIES, MASS_GROUPS
 from biped_pin.stability.zero_dynamics import zero_dynamics
 from biped_pin.walking.control import output
 from biped_pin.walking.simulation import simulate
-from biped_pin.walking.trajectory import SimulationOptions, StopReason
-from biped_pin.walking.virtual_constraint import bernstein, crank_progress_constraint
+from biped_pin.walking.trajectory import SimulationOptions, StopReason, Trajectory
+from biped_pin.walking.virtual_constraint import VirtualConstraint, bernstein, crank_progress_constraint
 
 FloatArray = NDArray[np.float64]
 
@@ -177,6 +177,101 @@ def _bound_margin(value: float, bounds: tuple[float, float]) -> float:
 # -- evaluation ---------------------------------------------------------------------------------
 
 
+_NAN4 = readonly(np.full(4, math.nan))
+
+
+def _variable_margins(problem: GaitProblem, point: GaitPoint) -> dict[str, float]:
+    """Every margin NaN (not measured) except those of the variables themselves (bounds, h_d)."""
+    steps = (0.0, *point.crank_progress, 1.0)
+    monotonicity = min(b - a for a, b in zip(steps, steps[1:], strict=False)) - problem.min_progress_gap
+    margins: dict[str, float] = dict.fromkeys(INEQUALITIES, math.nan)  # NaN: not measured
+    margins["monotonicity"] = monotonicity
+    margins["femur_mass"] = _bound_margin(point.femur_mass, problem.femur_mass_bounds)
+    margins["tibia_mass"] = _bound_margin(point.tibia_mass, problem.tibia_mass_bounds)
+    margins["theta_dot"] = _bound_margin(point.theta_dot_minus, problem.theta_dot_bounds)
+    return margins
+
+
+def _failed(
+    point: GaitPoint,
+    margins: dict[str, float],
+    reason: str,
+    pre: FloatArray = _NAN4,
+    post: FloatArray = _NAN4,
+    impulse: tuple[float, float] = (math.nan, math.nan),
+    kind: str = "step",
+) -> Evaluation:
+    """The Evaluation of a point whose step could not be completed (NaN cost, margins so far)."""
+    return Evaluation(
+        point=point,
+        cost=math.nan,
+        residuals=MappingProxyType(dict.fromkeys(EQUALITIES, math.nan)),
+        margins=MappingProxyType(margins),
+        step_time=math.nan,
+        step_length=math.nan,
+        speed=math.nan,
+        peak_torque=math.nan,
+        peak_power=math.nan,
+        min_normal_force=math.nan,
+        max_friction_ratio=math.nan,
+        min_clearance=math.nan,
+        impulse=impulse,
+        pre_impact_state=pre,
+        post_impact_state=post,
+        next_pre_impact_state=_NAN4,
+        output_error=(math.nan, math.nan),
+        theta_minus_error=math.nan,
+        failure=reason,
+        failure_constraint=kind,
+    )
+
+
+def _step_options(problem: GaitProblem) -> SimulationOptions:
+    """One step, contact checks off: every limit is a continuous margin, not a stop."""
+    return SimulationOptions(
+        steps=1,
+        mu=_NO_FRICTION_LIMIT,  # the impacts' friction is a margin here, not a stop
+        max_step_time=max(4.0 * problem.step_time, 1.0),
+        check_contact=False,
+        rtol=problem.rtol,
+        atol=problem.atol,
+        sample_dt=problem.sample_dt,
+    )
+
+
+def _step_measures(
+    problem: GaitProblem,
+    constraint: VirtualConstraint,
+    model: ReducedModel,
+    traj: Trajectory,
+    stance: str,
+    margins: dict[str, float],
+) -> tuple[float, float, float, float, float]:
+    """Cost, min F_N, max |F_T/F_N|, peak power and min clearance of a step; fills their margins."""
+    t, u, grf = np.asarray(traj.t), np.asarray(traj.u), np.asarray(traj.grf)
+    cost = float(simpson(u**4, x=t))
+    normal = grf[:, 1]
+    min_normal = float(normal.min())
+    ratio = np.abs(grf[:, 0]) / np.where(normal > 0.0, normal, math.nan)
+    max_ratio = float(np.nanmax(ratio)) if np.all(normal > 0.0) else math.inf
+    peak_power = float(np.max(np.abs(traj.power)))
+    s = constraint.s(traj.q[:, 1])
+    window = (s >= problem.clearance_window[0]) & (s <= problem.clearance_window[1])
+    heights = [
+        float(model.point_state("swing_foot", q, qd, None, stance)[0][1])
+        for q, qd in zip(traj.q[window], traj.qd[window], strict=True)
+    ]
+    min_clear = min(heights) if heights else math.inf
+    margins["normal_force"] = min_normal - problem.min_normal_force
+    if math.isfinite(max_ratio):
+        margins["friction"] = problem.mu - max_ratio
+    else:  # F_N <= 0 somewhere: the cone form (mu F_N - |F_T|) / (M g), negative, stays finite
+        margins["friction"] = float(np.min(problem.mu * normal - np.abs(grf[:, 0]))) / problem.scales()["normal_force"]
+    margins["power"] = math.inf if problem.max_power is None else problem.max_power - peak_power
+    margins["clearance"] = min_clear - problem.min_clearance
+    return cost, min_normal, max_ratio, peak_power, min_clear
+
+
 def evaluate(problem: GaitProblem, point: GaitPoint | Sequence[float]) -> Evaluation:
     """One-step shooting evaluation of ``point`` (a GaitPoint or a decision vector).
 
@@ -193,38 +288,10 @@ def evaluate(problem: GaitProblem, point: GaitPoint | Sequence[float]) -> Evalua
         raise OptimizationError(
             f"crank_progress: degree {problem.degree} needs {problem.degree - 1} values, got {point.crank_progress}"
         )
-    steps = (0.0, *point.crank_progress, 1.0)
-    monotonicity = min(b - a for a, b in zip(steps, steps[1:], strict=False)) - problem.min_progress_gap
-    margins: dict[str, float] = dict.fromkeys(INEQUALITIES, math.nan)  # NaN: not measured
-    margins["monotonicity"] = monotonicity
-    margins["femur_mass"] = _bound_margin(point.femur_mass, problem.femur_mass_bounds)
-    margins["tibia_mass"] = _bound_margin(point.tibia_mass, problem.tibia_mass_bounds)
-    margins["theta_dot"] = _bound_margin(point.theta_dot_minus, problem.theta_dot_bounds)
-    nan4 = readonly(np.full(4, math.nan))
+    margins = _variable_margins(problem, point)
 
-    def failed(reason: str, pre=nan4, post=nan4, impulse=(math.nan, math.nan), kind: str = "step") -> Evaluation:
-        return Evaluation(
-            point=point,
-            cost=math.nan,
-            residuals=MappingProxyType(dict.fromkeys(EQUALITIES, math.nan)),
-            margins=MappingProxyType(margins),
-            step_time=math.nan,
-            step_length=math.nan,
-            speed=math.nan,
-            peak_torque=math.nan,
-            peak_power=math.nan,
-            min_normal_force=math.nan,
-            max_friction_ratio=math.nan,
-            min_clearance=math.nan,
-            impulse=impulse,
-            pre_impact_state=pre,
-            post_impact_state=post,
-            next_pre_impact_state=nan4,
-            output_error=(math.nan, math.nan),
-            theta_minus_error=math.nan,
-            failure=reason,
-            failure_constraint=kind,
-        )
+    def failed(reason: str, pre=_NAN4, post=_NAN4, impulse=(math.nan, math.nan), kind: str = "step") -> Evaluation:
+        return _failed(point, margins, reason, pre, post, impulse, kind)
 
     try:
         ds = problem.double_support()
@@ -252,17 +319,8 @@ def evaluate(problem: GaitProblem, point: GaitPoint | Sequence[float]) -> Evalua
     margins["impact_friction"] = problem.mu * impulse[1] - abs(impulse[0])
     margins["impact_lift_off"] = float(imp.old_stance_foot_velocity[1])
     post = readonly(np.concatenate([imp.q_after, imp.qd_after]))
-    options = SimulationOptions(
-        steps=1,
-        mu=_NO_FRICTION_LIMIT,  # the impacts' friction is a margin here, not a stop
-        max_step_time=max(4.0 * problem.step_time, 1.0),
-        check_contact=False,
-        rtol=problem.rtol,
-        atol=problem.atol,
-        sample_dt=problem.sample_dt,
-    )
     try:
-        traj = simulate(walker, model, constraint, problem.controller, post, imp.stance_after, options)
+        traj = simulate(walker, model, constraint, problem.controller, post, imp.stance_after, _step_options(problem))
     except BipedPinError as e:
         return failed(f"the step could not be simulated: {e}", pre, post, impulse)
     # The next impact is checked at the orbit's x^- (margins above): a touchdown counts even when
@@ -271,29 +329,11 @@ def evaluate(problem: GaitProblem, point: GaitPoint | Sequence[float]) -> Evalua
         return failed(f"the step failed: {traj.reason.value} ({traj.detail})", pre, post, impulse)
     summary = traj.steps[0]
     nxt = readonly(traj.pre_impact_states[0])
-    t, u, grf = np.asarray(traj.t), np.asarray(traj.u), np.asarray(traj.grf)
-    if not (np.all(np.isfinite(u)) and np.all(np.isfinite(grf))):
+    if not (np.all(np.isfinite(traj.u)) and np.all(np.isfinite(traj.grf))):
         return failed("the controller could not act along the step (singular decoupling)", pre, post, impulse)
-    cost = float(simpson(u**4, x=t))
-    normal = grf[:, 1]
-    min_normal = float(normal.min())
-    ratio = np.abs(grf[:, 0]) / np.where(normal > 0.0, normal, math.nan)
-    max_ratio = float(np.nanmax(ratio)) if np.all(normal > 0.0) else math.inf
-    peak_power = float(np.max(np.abs(traj.power)))
-    s = constraint.s(traj.q[:, 1])
-    window = (s >= problem.clearance_window[0]) & (s <= problem.clearance_window[1])
-    heights = [
-        float(model.point_state("swing_foot", q, qd, None, imp.stance_after)[0][1])
-        for q, qd in zip(traj.q[window], traj.qd[window], strict=True)
-    ]
-    min_clear = min(heights) if heights else math.inf
-    margins["normal_force"] = min_normal - problem.min_normal_force
-    if math.isfinite(max_ratio):
-        margins["friction"] = problem.mu - max_ratio
-    else:  # F_N <= 0 somewhere: the cone form (mu F_N - |F_T|) / (M g), negative, stays finite
-        margins["friction"] = float(np.min(problem.mu * normal - np.abs(grf[:, 0]))) / problem.scales()["normal_force"]
-    margins["power"] = math.inf if problem.max_power is None else problem.max_power - peak_power
-    margins["clearance"] = min_clear - problem.min_clearance
+    cost, min_normal, max_ratio, peak_power, min_clear = _step_measures(
+        problem, constraint, model, traj, imp.stance_after, margins
+    )
     y, yd, _, _ = output(constraint, nxt[:2], nxt[2:])
     residuals = {"step_time": summary.duration - problem.step_time, "periodicity": float(nxt[3]) - td}
     return Evaluation(

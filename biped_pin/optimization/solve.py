@@ -224,6 +224,75 @@ def _random_start(problem: GaitProblem, base: GaitPoint, rng: np.random.Generato
     return replace(moved, theta_dot_minus=theta_dot)
 
 
+def _first_point(problem: GaitProblem, x0: GaitPoint | Sequence[float] | None) -> GaitPoint:
+    """The first start: ``x0`` (a point or a decision vector) or :func:`default_start`."""
+    if x0 is None:
+        first = default_start(problem)
+    else:
+        first = x0 if isinstance(x0, GaitPoint) else GaitPoint.from_vector(problem, x0)
+    if len(first.crank_progress) != problem.degree - 1:
+        raise OptimizationError(
+            f"x0: degree {problem.degree} needs {problem.degree - 1} crank_progress values, got {first.crank_progress}"
+        )
+    return first
+
+
+def _scaled_objective(problem: GaitProblem, first: GaitPoint) -> tuple[_Objective, Evaluation]:
+    """The objective with its cost scaled at the first start, and that start's evaluation."""
+    first_eval = evaluate(problem, first)
+    cost_scale = first_eval.cost if math.isfinite(first_eval.cost) and first_eval.cost > 0.0 else 1.0
+    objective = _Objective(problem, cost_scale)
+    z_first = np.clip(objective.z(first.vector(problem)), 0.0, 1.0)
+    objective.cache[z_first.tobytes()] = first_eval
+    objective.evaluations = 1
+    if first_eval.failure is None:
+        # SLSQP's first step is steepest descent with a unit Hessian: scale J so that it moves at
+        # most ~_FIRST_STEP of each variable's range (else it jumps across the box).
+        slope = float(np.max(np.abs(objective.gradients(z_first)[0])))
+        objective.cost_scale *= max(1.0, slope / _FIRST_STEP)
+        objective.grads.clear()
+    return objective, first_eval
+
+
+def _slsqp(objective: _Objective, z0: np.ndarray, max_iter: int, callback: Callable[[np.ndarray], None]) -> str:
+    """One SLSQP run from ``z0`` in the unit box; its message (the evaluations stay cached)."""
+    constraints = [
+        {"type": "eq", "fun": lambda z: objective.values(z)[1], "jac": lambda z: objective.gradients(z)[1]},
+        {"type": "ineq", "fun": lambda z: objective.values(z)[2], "jac": lambda z: objective.gradients(z)[2]},
+    ]
+    try:
+        sol = minimize(
+            lambda z: objective.values(z)[0],
+            z0,
+            jac=lambda z: objective.gradients(z)[0],
+            method="SLSQP",
+            bounds=[(0.0, 1.0)] * z0.size,
+            constraints=constraints,
+            callback=callback,
+            options={"maxiter": int(max_iter), "ftol": objective.problem.tolerance},
+        )
+    except (ValueError, np.linalg.LinAlgError) as e:  # SLSQP gave up on non-finite data
+        return f"SLSQP stopped: {e}"
+    objective.evaluation(np.clip(sol.x, 0.0, 1.0))
+    return f"{sol.message} ({sol.nit} iterations)"
+
+
+def _gait_of(problem: GaitProblem, best: Evaluation) -> Gait | None:
+    """The gait file of the optimum: its h_d, the controller and the surface theta_dot (None if none)."""
+    if not np.all(np.isfinite(best.post_impact_state)):
+        return None
+    try:
+        return Gait(
+            "optimized",
+            problem.step_length,
+            best.point.crank_progress,
+            problem.controller,
+            _surface_theta_dot(problem, best.point, best.post_impact_state),
+        )
+    except BipedPinError:
+        return None
+
+
 def optimize(
     problem: GaitProblem,
     x0: GaitPoint | Sequence[float] | None = None,
@@ -259,28 +328,9 @@ def optimize(
     if starts < 1 or max_iter < 1:
         raise OptimizationError(f"starts and max_iter must be >= 1, got starts={starts}, max_iter={max_iter}")
     t_begin = time.perf_counter()
-    first = (
-        default_start(problem)
-        if x0 is None
-        else (x0 if isinstance(x0, GaitPoint) else GaitPoint.from_vector(problem, x0))
-    )
-    if len(first.crank_progress) != problem.degree - 1:
-        raise OptimizationError(
-            f"x0: degree {problem.degree} needs {problem.degree - 1} crank_progress values, got {first.crank_progress}"
-        )
+    first = _first_point(problem, x0)
     rng = np.random.default_rng(seed)
-    first_eval = evaluate(problem, first)
-    cost_scale = first_eval.cost if math.isfinite(first_eval.cost) and first_eval.cost > 0.0 else 1.0
-    objective = _Objective(problem, cost_scale)
-    z_first = np.clip(objective.z(first.vector(problem)), 0.0, 1.0)
-    objective.cache[z_first.tobytes()] = first_eval
-    objective.evaluations = 1
-    if first_eval.failure is None:
-        # SLSQP's first step is steepest descent with a unit Hessian: scale J so that it moves at
-        # most ~_FIRST_STEP of each variable's range (else it jumps across the box).
-        slope = float(np.max(np.abs(objective.gradients(z_first)[0])))
-        objective.cost_scale *= max(1.0, slope / _FIRST_STEP)
-        objective.grads.clear()
+    objective, first_eval = _scaled_objective(problem, first)
     messages, history = [], []
     total_iter = 0
     for j in range(starts):
@@ -310,40 +360,11 @@ def optimize(
         if first_eval.failure_constraint == "walking_rate":
             messages.append(f"start {j}: not run ({first_eval.failure})")
             break
-        constraints = [
-            {"type": "eq", "fun": lambda z: objective.values(z)[1], "jac": lambda z: objective.gradients(z)[1]},
-            {"type": "ineq", "fun": lambda z: objective.values(z)[2], "jac": lambda z: objective.gradients(z)[2]},
-        ]
-        try:
-            sol = minimize(
-                lambda z: objective.values(z)[0],
-                z0,
-                jac=lambda z: objective.gradients(z)[0],
-                method="SLSQP",
-                bounds=[(0.0, 1.0)] * z0.size,
-                constraints=constraints,
-                callback=callback,
-                options={"maxiter": int(max_iter), "ftol": problem.tolerance},
-            )
-            messages.append(f"start {j}: {sol.message} ({sol.nit} iterations)")
-            objective.evaluation(np.clip(sol.x, 0.0, 1.0))
-        except (ValueError, np.linalg.LinAlgError) as e:  # SLSQP gave up on non-finite data
-            messages.append(f"start {j}: SLSQP stopped: {e}")
+        messages.append(f"start {j}: " + _slsqp(objective, z0, max_iter, callback))
         total_iter += counter["k"]
     best = objective.best()
     violations = best.violations(problem)
-    gait = None
-    if np.all(np.isfinite(best.post_impact_state)):
-        try:
-            gait = Gait(
-                "optimized",
-                problem.step_length,
-                best.point.crank_progress,
-                problem.controller,
-                _surface_theta_dot(problem, best.point, best.post_impact_state),
-            )
-        except BipedPinError:
-            gait = None
+    gait = _gait_of(problem, best)
     return OptimizationResult(
         problem=problem,
         point=best.point,
