@@ -7,6 +7,7 @@ events are terminal zero crossings of :func:`scipy.integrate.solve_ivp`.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -71,9 +72,6 @@ def integrate_step(ctx: StepContext, t0: float, x0: np.ndarray, stance: str, the
     Returns (segments, event name or None, event time, event state, last solver message).
     """
     opts = ctx.options
-    direction = math.copysign(1.0, theta_minus - theta_plus)
-    base0 = ctx.model.point_state("base", x0[:2], x0[2:], None, stance)[0][1]
-    min_base = min(opts.min_base_height, 0.5 * base0)
 
     def rhs(_t: float, x: np.ndarray) -> np.ndarray:
         try:
@@ -81,6 +79,59 @@ def integrate_step(ctx: StepContext, t0: float, x0: np.ndarray, stance: str, the
         except BipedPinError:
             return np.zeros(4)
         return np.array([x[2], x[3], qdd[0], qdd[1]])
+
+    arm, common, phases = _event_functions(ctx, x0, stance, theta_plus, theta_minus)
+    segments = Segments()
+    t_start, x_start, t_final = t0, np.array(x0, float), t0 + opts.max_step_time
+    message = ""
+    # A limit already broken at the start never crosses zero: report it at once.
+    for name in ("theta", "normal", "friction", "base"):
+        if common[name](t0, x_start) < 0.0:
+            return segments, name, t0, x_start, "violated at the start of the step"
+    for events in phases:
+        funcs = []
+        for name, fn in events.items():
+            wrapped = (lambda f: lambda t, x: f(t, x))(fn)
+            wrapped.terminal = True
+            wrapped.direction = 1.0 if name == "armed" else -1.0
+            funcs.append(wrapped)
+        if arm(t_start, x_start) >= 0.0 and "armed" in events:
+            continue  # already armed (e.g. a start state past the arming point)
+        sol = solve_ivp(
+            rhs,
+            (t_start, t_final),
+            x_start,
+            method=opts.method,
+            rtol=opts.rtol,
+            atol=opts.atol,
+            events=funcs,
+            dense_output=True,
+        )
+        message = sol.message
+        if sol.sol is not None:
+            segments.add(sol)
+        hit = None
+        for name, t_ev, x_ev in zip(events, sol.t_events, sol.y_events, strict=True):
+            if len(t_ev):
+                hit = (name, float(t_ev[0]), np.array(x_ev[0]))
+                break
+        if hit is None:
+            return segments, None, float(sol.t[-1]), np.array(sol.y[:, -1]), message
+        name, t_ev, x_ev = hit
+        if name != "armed":
+            return segments, name, t_ev, x_ev, message
+        t_start, x_start = t_ev, x_ev
+    return segments, None, t_start, x_start, message
+
+
+def _event_functions(
+    ctx: StepContext, x0: np.ndarray, stance: str, theta_plus: float, theta_minus: float
+) -> tuple[Callable, dict[str, Callable], list[dict[str, Callable]]]:
+    """The arming test, the limits checked all step, and the events of the two phases of a step."""
+    opts = ctx.options
+    direction = math.copysign(1.0, theta_minus - theta_plus)
+    base0 = ctx.model.point_state("base", x0[:2], x0[2:], None, stance)[0][1]
+    min_base = min(opts.min_base_height, 0.5 * base0)
 
     def swing(x: np.ndarray) -> np.ndarray:
         return ctx.model.point_state("swing_foot", x[:2], x[2:], None, stance)[0]
@@ -125,44 +176,4 @@ def integrate_step(ctx: StepContext, t0: float, x0: np.ndarray, stance: str, the
 
     common = {"theta": theta_reversal, "normal": normal_force, "friction": friction, "base": base_fall}
     phases = [{"armed": arm, "scuff": scuff, **common}, {"touchdown": touchdown, **common}]
-    segments = Segments()
-    t_start, x_start, t_final = t0, np.array(x0, float), t0 + opts.max_step_time
-    message = ""
-    # A limit already broken at the start never crosses zero: report it at once.
-    for name in ("theta", "normal", "friction", "base"):
-        if common[name](t0, x_start) < 0.0:
-            return segments, name, t0, x_start, "violated at the start of the step"
-    for events in phases:
-        funcs = []
-        for name, fn in events.items():
-            wrapped = (lambda f: lambda t, x: f(t, x))(fn)
-            wrapped.terminal = True
-            wrapped.direction = 1.0 if name == "armed" else -1.0
-            funcs.append(wrapped)
-        if arm(t_start, x_start) >= 0.0 and "armed" in events:
-            continue  # already armed (e.g. a start state past the arming point)
-        sol = solve_ivp(
-            rhs,
-            (t_start, t_final),
-            x_start,
-            method=opts.method,
-            rtol=opts.rtol,
-            atol=opts.atol,
-            events=funcs,
-            dense_output=True,
-        )
-        message = sol.message
-        if sol.sol is not None:
-            segments.add(sol)
-        hit = None
-        for name, t_ev, x_ev in zip(events, sol.t_events, sol.y_events, strict=True):
-            if len(t_ev):
-                hit = (name, float(t_ev[0]), np.array(x_ev[0]))
-                break
-        if hit is None:
-            return segments, None, float(sol.t[-1]), np.array(sol.y[:, -1]), message
-        name, t_ev, x_ev = hit
-        if name != "armed":
-            return segments, name, t_ev, x_ev, message
-        t_start, x_start = t_ev, x_ev
-    return segments, None, t_start, x_start, message
+    return arm, common, phases

@@ -36,7 +36,7 @@ from biped_pin.dynamics.tabulated import ReducedModel
 from biped_pin.errors import BipedPinError
 from biped_pin.model.walker import Walker
 from biped_pin.walking.control import Controller, Passive
-from biped_pin.walking.events import StepContext, evaluate_state, integrate_step
+from biped_pin.walking.events import Segments, StepContext, evaluate_state, integrate_step
 from biped_pin.walking.trajectory import SimulationOptions, StepSummary, StopReason, Trajectory
 from biped_pin.walking.virtual_constraint import VirtualConstraint
 
@@ -94,15 +94,11 @@ def simulate(
     for k in range(int(opts.steps)):
         stances.append(stance)
         segments, event, t_end, x_end, message = integrate_step(ctx, t0, x, stance, theta_plus, theta_minus)
-        grid = np.arange(t0, t_end, opts.sample_dt)
-        samples = np.vstack([segments(grid), x_end[None, :]]) if grid.size and segments.parts else x_end[None, :]
-        times = np.append(grid, t_end)
+        times, samples, step_u, grf = _sampled(ctx, segments, t0, t_end, x_end, stance)
         ts.append(times)
         xs.append(samples)
         steps_idx.append(np.full(times.size, k))
         feet.append(np.full(times.size, foot_x))
-        step_u = np.array([_safe_u(ctx, s, stance) for s in samples])
-        grf = np.array([_safe_grf(ctx, s, stance) for s in samples])
         impulse = (math.nan, math.nan)
         length = math.nan
         if event == "touchdown":
@@ -136,6 +132,23 @@ def simulate(
         else:
             detail = f"step {k} at t = {t_end:.4f} s, state {np.array2string(x_end, precision=4)}"
         break
+    return _trajectory(ctx, ts, xs, steps_idx, feet, summaries, reason, detail, post, pre, stances)
+
+
+def _sampled(
+    ctx: StepContext, segments: Segments, t0: float, t_end: float, x_end: np.ndarray, stance: str
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """A step's output samples every ``sample_dt`` plus its end: times, states, torque, GRF."""
+    grid = np.arange(t0, t_end, ctx.options.sample_dt)
+    samples = np.vstack([segments(grid), x_end[None, :]]) if grid.size and segments.parts else x_end[None, :]
+    times = np.append(grid, t_end)
+    step_u = np.array([_safe_u(ctx, s, stance) for s in samples])
+    grf = np.array([_safe_grf(ctx, s, stance) for s in samples])
+    return times, samples, step_u, grf
+
+
+def _trajectory(ctx, ts, xs, steps_idx, feet, summaries, reason, detail, post, pre, stances) -> Trajectory:
+    """The frozen trajectory of the samples and summaries of every step walked."""
     t = np.concatenate(ts)
     states = np.vstack(xs)
     u = np.array([_safe_u(ctx, s, st) for s, st in zip(states, _stance_per_sample(steps_idx, stances), strict=True)])
