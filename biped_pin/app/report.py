@@ -92,12 +92,77 @@ def _md_table(header: list[str], rows: list[list[str]]) -> str:
     return "\n".join(lines)
 
 
-def _sections(results: dict) -> list[tuple[str, str, list[str], list[list[str]]]]:
-    """(title, text, table header, rows) of the report, shared by Markdown and HTML."""
+Section = tuple[str, str, list[str], list[list[str]]]
+
+_SPEED_COLUMNS = (
+    ("walking rate [m/s]", "walking_rate"),
+    ("feasible", "feasible"),
+    ("stable", "stable"),
+    ("spectral radius", "spectral_radius"),
+    ("peak torque [N m]", "peak_torque"),
+    ("peak power [W]", "peak_power"),
+    ("max |F_T/F_N|", "max_friction_ratio"),
+    ("note", "note"),
+)
+
+_MOTOR_COLUMNS = (
+    ("rotor inertia [kg m^2]", "rotor_inertia"),
+    ("motor mass [kg]", "motor_mass"),
+    ("walks", "walked"),
+    ("verdict", "verdict"),
+    ("spectral radius", "spectral_radius"),
+    ("rate [m/s]", "walking_rate"),
+    ("peak torque [N m]", "peak_torque"),
+    ("peak power [W]", "peak_power"),
+    ("max |F_T/F_N|", "max_friction_ratio"),
+    ("crank jump", "crank_velocity_jump"),
+    ("note", "note"),
+)
+
+
+def _study_table(cases: list[dict], columns: tuple[tuple[str, str], ...]) -> tuple[list[str], list[list[str]]]:
+    """Header and rows of a study: text columns (note, verdict) as they are, numbers formatted."""
+    text = {"note", "verdict"}
+    rows = [[c[key] if key in text else _fmt(c[key]) for _, key in columns] for c in cases]
+    return [title for title, _ in columns], rows
+
+
+def _certificate_text(results: dict) -> str:
     eig = results.get("full_order_eigenvalues") or []
     eig_text = ", ".join(f"{a:.4g}{b:+.3g}i" if b else f"{a:.4g}" for a, b in eig) or "none"
+    return (
+        f"Restricted map: delta_zero^2 = {_fmt(results['delta_zero_sq'])}, zeta_2* = {_fmt(results['zeta2_star'])}, "
+        f"V_zero(theta-) = {_fmt(results['v_zero_minus'])}; the zero-dynamics surface is not impact-invariant "
+        f"(defect {_fmt(results['impact_invariance_defect'])}), so the full-order map decides: fixed point residual "
+        f"{_fmt(results.get('fixed_point_residual'))}, eigenvalues {eig_text}; verdict: "
+        f"**{results['verdict']}**."
+    )
+
+
+def _sections(results: dict) -> list[Section]:
+    """(title, text, table header, rows) of the report, shared by Markdown and HTML."""
     syn = results["synthesis_check"]
-    out = [
+    variables = [
+        ["femur mass m_m [kg]", _fmt(results["femur_mass_kg"])],
+        ["tibia mass m_9 [kg]", _fmt(results["tibia_mass_kg"])],
+        ["h_d crank progress", ", ".join(_fmt(v) for v in results["crank_progress"])],
+        ["theta_dot^- [rad/s]", _fmt(results["theta_dot_minus_rad_s"])],
+    ]
+    synthesis_text = (
+        f"The design's own linkage against {syn['target']} with its best crank phase and body pitch: femur "
+        f"{_fmt(syn['femur_rms_deg'])} deg RMS ({_fmt(syn['femur_max_deg'])} max), tibia {_fmt(syn['tibia_rms_deg'])} "
+        "deg RMS (" + _fmt(syn["tibia_max_deg"]) + " max)."
+    )
+    speed_text = (
+        "The same mechanism (masses fixed at the optimum) with h_d re-optimised for other walking rates at the same "
+        "step length."
+    )
+    motor_text = (
+        "The optimised gait (same h_d and controller, not re-optimised) with a reflected rotor inertia on the crank "
+        "and the motor's mass at the crank pivot. The crank's velocity jump at impact (per unit theta_dot^-) shrinks "
+        "as the reflected inertia grows."
+    )
+    return [
         (
             "Ours vs the paper",
             "Every number of ours is computed by this run; the paper's are references.",
@@ -110,100 +175,21 @@ def _sections(results: dict) -> list[tuple[str, str, list[str], list[list[str]]]
             ["check", "result"],
             _checks(results),
         ),
-        (
-            "Stability certificate",
-            f"Restricted map: delta_zero^2 = {_fmt(results['delta_zero_sq'])}, zeta_2* = {_fmt(results['zeta2_star'])}, "
-            f"V_zero(theta-) = {_fmt(results['v_zero_minus'])}; the zero-dynamics surface is not impact-invariant "
-            f"(defect {_fmt(results['impact_invariance_defect'])}), so the full-order map decides: fixed point residual "
-            f"{_fmt(results.get('fixed_point_residual'))}, eigenvalues {eig_text}; verdict: "
-            f"**{results['verdict']}**.",
-            [],
-            [],
-        ),
+        ("Stability certificate", _certificate_text(results), [], []),
         (
             "Optimised variables",
             f"Cost: integral of u^4 over a step = {_fmt(results['cost_int_u4'])} N^4 m^4 s.",
             ["variable", "value"],
-            [
-                ["femur mass m_m [kg]", _fmt(results["femur_mass_kg"])],
-                ["tibia mass m_9 [kg]", _fmt(results["tibia_mass_kg"])],
-                ["h_d crank progress", ", ".join(_fmt(v) for v in results["crank_progress"])],
-                ["theta_dot^- [rad/s]", _fmt(results["theta_dot_minus_rad_s"])],
-            ],
+            variables,
         ),
-        (
-            "Synthesis check",
-            f"The design's own linkage against {syn['target']} with its best crank phase and body pitch: femur "
-            f"{_fmt(syn['femur_rms_deg'])} deg RMS ({_fmt(syn['femur_max_deg'])} max), tibia {_fmt(syn['tibia_rms_deg'])} "
-            "deg RMS (" + _fmt(syn["tibia_max_deg"]) + " max).",
-            [],
-            [],
-        ),
-        (
-            "Beyond the paper: speed range",
-            "The same mechanism (masses fixed at the optimum) with h_d re-optimised for other walking rates at the same "
-            "step length.",
-            [
-                "walking rate [m/s]",
-                "feasible",
-                "stable",
-                "spectral radius",
-                "peak torque [N m]",
-                "peak power [W]",
-                "max |F_T/F_N|",
-                "note",
-            ],
-            [
-                [
-                    _fmt(c["walking_rate"]),
-                    _fmt(c["feasible"]),
-                    _fmt(c["stable"]),
-                    _fmt(c["spectral_radius"]),
-                    _fmt(c["peak_torque"]),
-                    _fmt(c["peak_power"]),
-                    _fmt(c["max_friction_ratio"]),
-                    c["note"],
-                ]
-                for c in results.get("speed_study", [])
-            ],
-        ),
+        ("Synthesis check", synthesis_text, [], []),
+        ("Beyond the paper: speed range", speed_text, *_study_table(results.get("speed_study", []), _SPEED_COLUMNS)),
         (
             "Beyond the paper: motor and gearhead (footnote 4)",
-            "The optimised gait (same h_d and controller, not re-optimised) with a reflected rotor inertia on the crank "
-            "and the motor's mass at the crank pivot. The crank's velocity jump at impact (per unit theta_dot^-) shrinks "
-            "as the reflected inertia grows.",
-            [
-                "rotor inertia [kg m^2]",
-                "motor mass [kg]",
-                "walks",
-                "verdict",
-                "spectral radius",
-                "rate [m/s]",
-                "peak torque [N m]",
-                "peak power [W]",
-                "max |F_T/F_N|",
-                "crank jump",
-                "note",
-            ],
-            [
-                [
-                    _fmt(c["rotor_inertia"]),
-                    _fmt(c["motor_mass"]),
-                    _fmt(c["walked"]),
-                    c["verdict"],
-                    _fmt(c["spectral_radius"]),
-                    _fmt(c["walking_rate"]),
-                    _fmt(c["peak_torque"]),
-                    _fmt(c["peak_power"]),
-                    _fmt(c["max_friction_ratio"]),
-                    _fmt(c["crank_velocity_jump"]),
-                    c["note"],
-                ]
-                for c in results.get("motor_study", [])
-            ],
+            motor_text,
+            *_study_table(results.get("motor_study", []), _MOTOR_COLUMNS),
         ),
     ]
-    return out
 
 
 FIGURES = [
