@@ -149,38 +149,37 @@ def _solve(g: LegGeometry, q: np.ndarray) -> tuple[dict, dict, np.ndarray, np.nd
 def _raise_if_open(
     g: LegGeometry, q: np.ndarray, points: dict, margin_femur: np.ndarray, margin_tibia: np.ndarray
 ) -> None:
-    bad = ~(margin_femur >= 0.0)
-    if np.any(bad):
-        k = np.flatnonzero(bad.ravel())[0]
-        dist = float(np.linalg.norm((points["C"] - points["B"]).reshape(-1, 2)[k]))
-        raise LinkageAssemblyError(
+    loops = (
+        (
             "femur",
-            float(q.ravel()[k]),
+            margin_femur,
+            ("C", "B"),
             {
                 "r_3 (femur_coupler_length)": g.femur_coupler_length,
                 "r_4 (femur_lever_length)": g.femur_lever_length,
-                "|C - B|": dist,
-                "r_i (crank_length)": g.crank_length,
-                "r_b (body_length)": g.body_length,
             },
-            _femur_loop_hint(g),
-        )
-    bad = ~(margin_tibia >= 0.0)
-    if np.any(bad):
-        k = np.flatnonzero(bad.ravel())[0]
-        dist = float(np.linalg.norm((points["K"] - points["E"]).reshape(-1, 2)[k]))
-        raise LinkageAssemblyError(
+            {"r_i (crank_length)": g.crank_length, "r_b (body_length)": g.body_length},
+            _femur_loop_hint,
+        ),
+        (
             "tibia",
-            float(q.ravel()[k]),
+            margin_tibia,
+            ("K", "E"),
             {
                 "r_6 (tibia_coupler_length)": g.tibia_coupler_length,
                 "r_7 (tibia_lever_length)": g.tibia_lever_length,
-                "|K - E|": dist,
-                "r_5 (crank_arm_length)": g.crank_arm_length,
-                "r_m (femur_length)": g.femur_length,
             },
-            _tibia_loop_hint(g),
-        )
+            {"r_5 (crank_arm_length)": g.crank_arm_length, "r_m (femur_length)": g.femur_length},
+            _tibia_loop_hint,
+        ),
+    )
+    for loop, margin, (a, b), sides, drivers, hint in loops:
+        bad = ~(margin >= 0.0)
+        if np.any(bad):
+            k = np.flatnonzero(bad.ravel())[0]
+            dist = float(np.linalg.norm((points[a] - points[b]).reshape(-1, 2)[k]))
+            lengths = {**sides, f"|{a} - {b}|": dist, **drivers}
+            raise LinkageAssemblyError(loop, float(q.ravel()[k]), lengths, hint(g))
 
 
 def leg_kinematics(geometry: LegGeometry, crank_angle: ArrayLike) -> LegKinematics:
