@@ -187,6 +187,8 @@ def _parse_urdf(urdf_text: str) -> tuple[dict[str, _UrdfLink], dict[str, _UrdfJo
                     "rgba": rgba or "0.7 0.7 0.7 1",
                 }
             )
+        if inertial is not None and inertial["mass"] == 0.0 and not np.any(inertial["inertia"]):
+            inertial = None  # biped_pin's explicit massless links (mass 0, inertia 0)
         links[name] = _UrdfLink(name, inertial, tuple(visuals))
     joints: dict[str, _UrdfJoint] = {}
     for el in root.findall("joint"):
@@ -223,7 +225,7 @@ def _check_inertial(link: _UrdfLink) -> tuple[float, FloatArray, FloatArray]:
         "and planar moment of inertia (BipedDesign.masses or .inertials)"
     )
     if link.inertial is None:
-        raise MjcfError(f"link {link.name!r} moves but has no <inertial>. {fix}")
+        raise MjcfError(f"link {link.name!r} moves but has no <inertial> (or a zero one). {fix}")
     mass, tensor = link.inertial["mass"], link.inertial["inertia"]
     if not (math.isfinite(mass) and mass > 0.0):
         raise MjcfError(f"link {link.name!r}: mass {mass!r} kg is not positive. {fix}")

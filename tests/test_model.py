@@ -149,9 +149,12 @@ def test_vectorised_assembly_matches_scalar(biped):
     many = M.assemble_configuration(biped, q_i, q_m, stance="left")
     tangents = M.configuration_jacobian(biped, q_i, q_m, stance="left")
     assert tangents.shape == (3, biped.nv, 2)
+    # Vectorised and scalar numpy calls may take different SIMD kernels (a few ulps apart): 1e-13.
     for k in range(3):
-        assert np.array_equal(many[k], M.assemble_configuration(biped, q_i[k], q_m[k], stance="left"))
-        assert np.array_equal(tangents[k], M.configuration_jacobian(biped, q_i[k], q_m[k], stance="left"))
+        single_q = M.assemble_configuration(biped, q_i[k], q_m[k], stance="left")
+        single_s = M.configuration_jacobian(biped, q_i[k], q_m[k], stance="left")
+        assert np.abs(many[k] - single_q).max() <= 1e-13
+        assert np.abs(tangents[k] - single_s).max() <= 1e-13
 
 
 def test_leg_tangent_map(leg):
@@ -172,7 +175,8 @@ def test_reference_configuration(committed, biped):
     assert ref.step_length == pytest.approx(0.245, abs=1e-12)
     q = M.assemble_configuration(biped, ref.q_i, ref.q_m)
     assert np.abs(pin.difference(biped.model, q, ref.q)).max() <= 1e-12
-    assert np.array_equal(committed.reference.q, ref.q)
+    # The committed sidecar may come from another CPU (numpy SIMD kernels differ by ulps): 1e-12.
+    assert np.abs(pin.difference(biped.model, committed.reference.q, ref.q)).max() <= 1e-12
     feet = M.frame_positions_world(biped, ref.q, ["right_foot", "left_foot"])
     assert abs(feet["right_foot"][0]) < 1e-12 and abs(feet["right_foot"][2]) < 1e-12
     assert abs(feet["left_foot"][2]) < 1e-12 and feet["left_foot"][0] > 0.0

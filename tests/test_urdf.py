@@ -5,6 +5,10 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
+import re
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +25,32 @@ from biped_pin.output import was_generated
 REPO = Path(__file__).resolve().parent.parent
 COMMITTED = REPO / "urdf"
 REGENERATE = "regenerate with `python scripts/export_example_urdf.py` and commit urdf/"
+SCRIPT = REPO / "scripts" / "export_example_urdf.py"
+
+#: Numbers in a committed file may differ from the generator's on another CPU: numpy's SIMD
+#: kernels (sin, cos, ...) differ by a few ulps (~1e-16 relative), which the Newton solves of the
+#: reference configuration keep at that level. Allowed: |a - b| <= NUMBER_TOL * max(1, |a|).
+NUMBER_TOL = 1e-12
+_NUMBER = re.compile(r"-?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?")
+
+
+def assert_same_file_text(committed: str, generated: str, label: str) -> None:
+    """Same text with every number replaced by a placeholder, and the numbers within NUMBER_TOL.
+
+    The first line (the generated-file stamp with its content hash) is left out: the hash covers
+    the digits; the stamp's validity is checked with ``was_generated`` instead.
+    """
+    a_body, b_body = committed.split("\n", 1)[1], generated.split("\n", 1)[1]
+    a_skeleton, b_skeleton = _NUMBER.sub("#", a_body), _NUMBER.sub("#", b_body)
+    assert a_skeleton == b_skeleton, f"{label}: the structure differs from what biped_pin generates; {REGENERATE}"
+    a_nums = np.array([float(x) for x in _NUMBER.findall(a_body)])
+    b_nums = np.array([float(x) for x in _NUMBER.findall(b_body)])
+    worst = np.abs(a_nums - b_nums) / np.maximum(1.0, np.abs(a_nums))
+    k = int(np.argmax(worst)) if worst.size else 0
+    assert worst.size == 0 or worst[k] <= NUMBER_TOL, (
+        f"{label}: number {a_nums[k]!r} differs from the generator's {b_nums[k]!r} by more than "
+        f"{NUMBER_TOL:g} (relative); {REGENERATE}"
+    )
 
 
 @pytest.fixture(scope="module")
@@ -32,15 +62,13 @@ def test_committed_files_match_the_generator(texts):
     for role, (fname, text) in texts.items():
         path = COMMITTED / fname
         assert path.exists(), f"urdf/{fname} ({role}) is missing; {REGENERATE}"
-        assert path.read_bytes() == text.encode("utf-8"), (
-            f"urdf/{fname} differs from what biped_pin generates; {REGENERATE}"
-        )
+        assert_same_file_text(path.read_text(encoding="utf-8"), text, f"urdf/{fname}")
         assert was_generated(path), f"urdf/{fname} lacks a valid generated-file stamp; {REGENERATE}"
 
 
 @pytest.mark.parametrize("fname", ["paper_biped.urdf", "paper_biped_leg.urdf"])
 def test_urdf_loads_in_yourdfpy(fname):
-    # The massless links (base, cut-point frames, feet) have no <inertial>; yourdfpy accepts that.
+    # The massless links (base, cut-point frames, feet) carry an explicit zero <inertial>.
     robot = yourdfpy.URDF.load(str(COMMITTED / fname), build_scene_graph=True, load_meshes=True)
     assert robot.validate(), f"yourdfpy rejects {fname}"
     assert robot.scene is not None and len(robot.scene.geometry) > 0, f"{fname}: no visual geometry in the scene"
@@ -181,11 +209,34 @@ def test_write_model_files_refuses_foreign_files(tmp_path):
 
 
 def test_export_script_smoke(tmp_path, texts):
-    import subprocess
-    import sys
-
-    script = REPO / "scripts" / "export_example_urdf.py"
-    done = subprocess.run([sys.executable, str(script), "--out", str(tmp_path)], capture_output=True, text=True)
+    # Same code, same machine, same numpy dispatch: the script's output is this process's, bit for bit.
+    done = subprocess.run([sys.executable, str(SCRIPT), "--out", str(tmp_path)], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     for fname, text in texts.values():
         assert (tmp_path / fname).read_text(encoding="utf-8") == text
+
+
+def test_the_comparison_catches_a_changed_number_and_a_changed_structure(texts):
+    _, text = texts["closures"]
+    with pytest.raises(AssertionError, match="differs from the generator"):
+        assert_same_file_text(text.replace("0.248", "0.2480000001", 1), text, "edited")
+    with pytest.raises(AssertionError, match="structure differs"):
+        assert_same_file_text(text.replace('"crank"', '"motor"', 1), text, "edited")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("disabled", ["X86_V4", "X86_V3"])
+def test_committed_files_match_the_generator_under_other_simd_kernels(tmp_path, disabled):
+    # numpy dispatches sin, cos, ... to per-CPU SIMD kernels; disabling a group switches kernels on a CPU
+    # that has it (on one that lacks it numpy only warns, and the run is the default one).
+    env = {**os.environ, "NPY_DISABLE_CPU_FEATURES": disabled}
+    probe = f"from numpy._core._multiarray_umath import __cpu_features__ as f; print(f.get({disabled!r}, False))"
+    active = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, check=True)
+    assert active.stdout.strip() == "False", f"NPY_DISABLE_CPU_FEATURES={disabled} did not take effect"
+    done = subprocess.run(
+        [sys.executable, str(SCRIPT), "--out", str(tmp_path)], env=env, capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+    for fname in sorted(p.name for p in COMMITTED.iterdir()):
+        generated = (tmp_path / fname).read_text(encoding="utf-8")
+        assert_same_file_text((COMMITTED / fname).read_text(encoding="utf-8"), generated, f"urdf/{fname} ({disabled})")
