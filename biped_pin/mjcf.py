@@ -33,9 +33,14 @@ checks that (and the inertias MuJoCo would reject) before writing anything, rais
 :class:`MjcfError`. ``<actuator>``: a ``motor`` on ``crank`` with the URDF's effort limit.
 
 Not in the file: the stance-foot contact. To pin a foot, add e.g.
-``<connect body1="right_tibia" anchor="0.248 0 0"/>`` (``body2`` omitted = the world).
-MuJoCo's equality constraints are soft (``solref``/``solimp``); the defaults written here suit
-the default time step, and a stiffer setting needs a smaller step (see tests/test_mjcf.py).
+``<connect body1="right_tibia" anchor="0.248 0 0"/>`` (``body2`` omitted = the world; a
+``<connect>`` is a constraint, not a setting: Pinocchio's MJCF reader would read it too).
+
+Simulation settings (``<option>`` and ``<default><equality>``): MuJoCo's equality constraints
+are soft (``solref``/``solimp``); the file ships :data:`SIM_TIMESTEP`, :data:`SIM_INTEGRATOR`,
+:data:`EQUALITY_SOLREF` and :data:`EQUALITY_SOLIMP`, which keep this mechanism's loops rigid
+(tests/test_mjcf.py simulates the exported file unmodified). A larger step needs a softer
+solref (time constant >= 2 steps) and gives visibly wrong motion for this light crank.
 """
 
 from __future__ import annotations
@@ -70,11 +75,20 @@ MIN_INERTIA: float = 1e-12
 #: Radius of the collision sphere at each foot [m] (the URDF's foot sphere).
 FOOT_RADIUS: float = 0.012
 
+#: Simulation settings written into the file, chosen for this mechanism: its light crank
+#: (~1e-4 kg m^2) against ~6 kg of legs makes soft loops visibly wrong (MuJoCo's default 2 ms
+#: step with solref 0.004 put pinned passive motion 15 % off in the crank angle after 0.15 s).
+#: RK4 at 0.1 ms with equality time constant 2 steps and impedance 0.9999 keeps the loops closed
+#: to ~1e-9 m and pinned passive motion within 2e-6 rad of biped_pin's reduced dynamics
+#: (tests/test_mjcf.py). Semi-implicit ``implicitfast`` is first order: ~1e-3 rad at this step.
+SIM_TIMESTEP: float = 1e-4
+SIM_INTEGRATOR: str = "RK4"
+SIM_SOLVER: dict[str, str] = {"solver": "Newton", "tolerance": "1e-12", "iterations": "200"}
+
 #: Equality-constraint softness written into the file (time constant [s], damping ratio) and
-#: impedance (d0, dwidth, width): stiff enough that loops close to ~1e-5 m at MuJoCo's
-#: default 2 ms step, soft enough to stay stable there (time constant >= 2 steps).
-EQUALITY_SOLREF: tuple[float, float] = (0.004, 1.0)
-EQUALITY_SOLIMP: tuple[float, float, float] = (0.95, 0.99, 0.001)
+#: impedance (d0, dwidth, width); the time constant is 2 time steps (the stability limit).
+EQUALITY_SOLREF: tuple[float, float] = (2.0 * SIM_TIMESTEP, 1.0)
+EQUALITY_SOLIMP: tuple[float, float, float] = (0.9999, 0.9999, 0.001)
 
 
 class MjcfError(BipedPinError, ValueError):
@@ -470,10 +484,15 @@ def mjcf_from_model(urdf_text: str, sidecar: Mapping[str, Any], gravity: float =
         "  <!-- Planar single-DOF biped: qpos = 0 is the assembled reference pose (level double support, right "
         "foot at the\n       origin); joint angles are counter-clockwise in x-z (axis 0 -1 0). Units: m, kg, s, rad. "
         "The loops are\n       closed by the <connect> constraints; pin a stance foot with e.g. "
-        f'<connect body1="right_tibia" anchor="{foot_point}"/>. -->'
+        f'<connect body1="right_tibia" anchor="{foot_point}"/>.\n       The timestep, RK4 and the equality '
+        "solref/solimp keep the loops rigid; see biped_pin.mjcf before changing them. -->"
     )
     out.append('  <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>')
-    out.append(f'  <option gravity="0 0 {xml_number(-gravity)}"/>')
+    solver = " ".join(f'{k}="{v}"' for k, v in SIM_SOLVER.items())
+    out.append(
+        f'  <option timestep="{xml_number(SIM_TIMESTEP)}" integrator="{SIM_INTEGRATOR}" {solver} '
+        f'gravity="0 0 {xml_number(-gravity)}"/>'
+    )
     solref = " ".join(xml_number(v) for v in EQUALITY_SOLREF)
     solimp = " ".join(xml_number(v) for v in EQUALITY_SOLIMP)
     out.append(f'  <default>\n    <equality solref="{solref}" solimp="{solimp}"/>\n  </default>')

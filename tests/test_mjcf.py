@@ -20,7 +20,15 @@ from scipy.integrate import solve_ivp
 from biped_pin.design import LinkInertial, paper_design
 from biped_pin.dynamics import reduced_dynamics
 from biped_pin.errors import OutputExistsError
-from biped_pin.mjcf import MjcfError, biped_mjcf, mjcf_from_model, write_mjcf
+from biped_pin.mjcf import (
+    EQUALITY_SOLIMP,
+    EQUALITY_SOLREF,
+    SIM_TIMESTEP,
+    MjcfError,
+    biped_mjcf,
+    mjcf_from_model,
+    write_mjcf,
+)
 from biped_pin.model import build_robot_model, configuration_from_joint_values, configuration_jacobian
 from biped_pin.output import was_generated
 from biped_pin.urdf import biped_closures, biped_urdf
@@ -100,19 +108,26 @@ def test_reference_pose_is_assembled_and_kinematics_match_the_urdf(robot, mjcf_t
             )
 
 
-def _pinned_model(mujoco, mjcf_text: str, dt: float):
-    """The MJCF with the right foot pinned to the world, no contacts, stiff equality, RK4."""
+def _pinned_model(mujoco, mjcf_text: str):
+    """The exported MJCF as shipped (timestep, integrator, solver, solref/solimp untouched), plus the
+    user's one addition the file's comment describes: a <connect> pinning the right foot to the world.
+    Contacts are switched off at run time (the reduced dynamics has no swing-foot contact)."""
     root = ET.fromstring(mjcf_text)
-    option = root.find("option")
-    option.attrib.update(timestep=repr(dt), integrator="RK4", solver="Newton", tolerance="1e-12", iterations="200")
-    ET.SubElement(option, "flag", {"contact": "disable"})
     foot = next(s for s in root.iter("site") if s.get("name") == "right_foot")
     ET.SubElement(
         root.find("equality"), "connect", {"name": "stance", "body1": "right_tibia", "anchor": foot.get("pos")}
     )
-    defaults = root.find("default").find("equality")
-    defaults.attrib.update(solref=f"{2 * dt!r} 1", solimp="0.9999 0.9999 0.001")
-    return mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"))
+    m = mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"))
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    return m
+
+
+def test_the_shipped_simulation_settings_are_the_tested_ones(mjcf_text):
+    mujoco = _mujoco()
+    m = mujoco.MjModel.from_xml_string(mjcf_text)
+    assert m.opt.timestep == SIM_TIMESTEP and m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+    np.testing.assert_array_equal(m.eq_solref[:, 0], EQUALITY_SOLREF[0])
+    np.testing.assert_array_equal(m.eq_solimp[:, 0], EQUALITY_SOLIMP[0])
 
 
 @pytest.mark.slow
@@ -123,6 +138,9 @@ def test_passive_motion_matches_biped_pin_reduced_dynamics(robot, mjcf_text):
     (-0.8, -0.4) rad/s; 0.25 s of free motion, in which q_i moves ~0.67 rad and q_m ~0.43 rad.
     MuJoCo's qpos maps to (q_i, q_m) by q_i = reference q_i + crank qpos (right stance) and
     q_m = the right femur body's world pitch.
+
+    The MJCF is the exported file as shipped: its timestep (SIM_TIMESTEP = 1e-4 s), RK4, Newton
+    solver and equality solref/solimp are not overridden (only the stance pin is added).
 
     Tolerance 2e-5 rad, and why: MuJoCo's equality constraints are soft (a spring-damper with
     time constant solref[0], here 2 time steps, and impedance solimp = 0.9999), so the loops and
@@ -135,10 +153,11 @@ def test_passive_motion_matches_biped_pin_reduced_dynamics(robot, mjcf_text):
     (a wrong inertia, axis or anchor) shows up at 1e-3..1e-1 rad.
     """
     mujoco = _mujoco()
-    dt, duration, tol = 1e-4, 0.25, 2e-5
+    duration, tol, gap_tol = 0.25, 2e-5, 1e-8  # measured: 1.7e-6 rad (q_i), loop gap 6e-10 m
     qd0 = np.array([-0.8, -0.4])
     ref = robot.reference
-    m = _pinned_model(mujoco, mjcf_text, dt)
+    m = _pinned_model(mujoco, mjcf_text)
+    dt = m.opt.timestep
     d = mujoco.MjData(m)
     v = configuration_jacobian(robot, ref.q_i, ref.q_m) @ qd0
     for name, iv in robot.idx_v.items():
@@ -174,7 +193,7 @@ def test_passive_motion_matches_biped_pin_reduced_dynamics(robot, mjcf_text):
         f"MuJoCo vs reduced dynamics: max |error| (q_i, q_m) = {error.max(axis=0)} rad > {tol:g}, worst at "
         f"t = {times[k]:.4f} s (MuJoCo {mj_q[k]}, biped_pin {expected[k]})"
     )
-    assert worst_gap < 1e-5, f"MuJoCo opened a loop by {worst_gap:.3g} m"
+    assert worst_gap < gap_tol, f"MuJoCo opened a loop by {worst_gap:.3g} m (> {gap_tol:g} m)"
 
 
 def test_pinocchio_mjcf_reader_loads_the_closed_chains(tmp_path, robot):
