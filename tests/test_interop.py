@@ -14,6 +14,7 @@ changes its total mass by at most 13 * MUJOCO_BOUND_MASS and a mass-matrix entry
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 from pathlib import Path
@@ -31,9 +32,9 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JointIndex
 
 from biped_pin import model as M
-from biped_pin.design import paper_design
+from biped_pin.design import LinkInertial, paper_design
 from biped_pin.dynamics import reduced_dynamics
-from biped_pin.urdf import MUJOCO_BOUND_INERTIA, MUJOCO_BOUND_MASS
+from biped_pin.urdf import MUJOCO_BOUND_INERTIA, MUJOCO_BOUND_MASS, UrdfExportError, biped_urdf, write_model_files
 from biped_pin.walker import paper_walker
 
 REPO = Path(__file__).resolve().parent.parent
@@ -342,3 +343,27 @@ def test_without_the_transmission_drake_has_no_actuator(tmp_path):
     folder = _broken_copy(tmp_path, r"  <transmission.*?</transmission>\n")
     plant, _ = _drake("biped", folder)
     assert plant.num_actuators() == 0
+
+
+# --------------------------------------------------------------------------- bad input
+
+
+@pytest.mark.parametrize(
+    ("mass", "inertia", "message"),
+    [
+        (5e-10, 1e-6, r"'right_tibia': mass 5e-10 kg is not above MuJoCo's bound 1e-09 kg"),
+        (0.1, 0.0, r"'right_tibia': I_yy = 0 kg m\^2 is not above MuJoCo's bound 1e-12 kg m\^2"),
+    ],
+)
+def test_a_link_mujoco_would_change_is_refused_before_anything_is_written(tmp_path, mass, inertia, message):
+    design = paper_design()
+    parts = design.leg_inertials()
+    bad = design.replace(inertials=dataclasses.replace(parts, tibia=LinkInertial(mass, parts.tibia.com, inertia)))
+    with pytest.raises(UrdfExportError, match=message):
+        write_model_files(bad, tmp_path / "out")
+    assert not (tmp_path / "out").exists(), "nothing may be written"
+    # Why: MuJoCo's URDF import would silently lift that link to its bounds (a different robot).
+    model = mujoco.MjModel.from_xml_string(biped_urdf(bad))
+    body = model.body("right_tibia").id
+    lifted = model.body_mass[body] != mass or model.body_inertia[body][1] != inertia
+    assert lifted, "MuJoCo kept the link as designed; the bound check would be pointless"
