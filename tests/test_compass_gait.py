@@ -344,7 +344,8 @@ def test_stance_b_has_the_same_reduced_dynamics(case):
         for key in ("D", "C", "Cqd", "G"):
             err = np.max(np.abs(a[key] - b[key]))
             assert err < TOL, f"{key} differs between stances by {err:.3g} at {_label(p, state, 'a/b')}"
-        assert np.array_equal(a["B"], -b["B"]), _label(p, state, "a/b")
+        # Two stances are two computations (different tangent maps): 1e-14, not bit for bit.
+        assert np.abs(a["B"] + b["B"]).max() <= 1e-14, _label(p, state, "a/b")
 
 
 def test_closed_form_is_skew_consistent():

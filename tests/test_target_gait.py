@@ -65,6 +65,7 @@ def test_winter_ranges_are_human_like() -> None:
 def test_winter_file_loads_through_the_user_loader() -> None:
     from_file = load_target_csv(WINTER_CSV)
     packaged = winter_target()
+    # Bit for bit on purpose: the same text through the same parser (determinism, not two computations).
     np.testing.assert_array_equal(from_file.phase, packaged.phase)
     np.testing.assert_array_equal(from_file.femur, packaged.femur)
     np.testing.assert_array_equal(from_file.tibia, packaged.tibia)
