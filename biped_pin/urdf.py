@@ -844,6 +844,8 @@ def write_model_files(
     Raises:
         OutputExistsError: A target exists, was not created by biped_pin and ``force`` is False
             (checked before anything is written).
+        UrdfExportError: A link is too light for MuJoCo's bounds (see :func:`model_file_texts`;
+            nothing is written).
     """
     texts = model_file_texts(design, step_length)
     out = Path(out_dir)
