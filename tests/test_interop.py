@@ -148,13 +148,30 @@ def test_pybullet_loads_silently_with_the_design_mass_and_pinocchios_mass_matrix
 def test_pybullet_sees_the_foot_collision_spheres():
     client, body = _pybullet_load(_paths("biped")[0])
     try:
-        names = {pybullet.getJointInfo(body, k, physicsClientId=client)[12].decode(): k for k in range(22)}
+        n = pybullet.getNumJoints(body, physicsClientId=client)
+        names = {pybullet.getJointInfo(body, k, physicsClientId=client)[12].decode(): k for k in range(n)}
         for leg in ("right", "left"):
             shapes = pybullet.getCollisionShapeData(body, names[f"{leg}_foot"], physicsClientId=client)
             assert len(shapes) == 1 and shapes[0][2] == pybullet.GEOM_SPHERE, f"{leg} foot: {shapes}"
             assert shapes[0][3][0] == pytest.approx(0.012, abs=1e-15), "foot sphere radius"
     finally:
         pybullet.disconnect(client)
+
+
+def test_pybullet_needs_the_inertia_from_file_flag():
+    # Why the README asks for URDF_USE_INERTIA_FROM_FILE: without it PyBullet recomputes the inertia
+    # tensors from the collision shapes and its mass matrix is no longer the design's.
+    robot, q, pin_mass = _pinocchio("biped")
+    values = M.joint_values(robot, q)
+    client = pybullet.connect(pybullet.DIRECT)
+    try:
+        body = pybullet.loadURDF(str(_paths("biped")[0]), useFixedBase=True, physicsClientId=client)
+        infos = [pybullet.getJointInfo(body, k, physicsClientId=client) for k in range(pybullet.getNumJoints(body))]
+        movable = [i[1].decode() for i in infos if i[2] != pybullet.JOINT_FIXED]
+        bullet_mass = np.array(pybullet.calculateMassMatrix(body, [values[n] for n in movable], physicsClientId=client))
+    finally:
+        pybullet.disconnect(client)
+    assert np.abs(_reorder(robot, movable, bullet_mass) - pin_mass).max() > 1e-3
 
 
 # --------------------------------------------------------------------------- Drake
