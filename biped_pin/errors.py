@@ -135,3 +135,7 @@ class PoincareError(BipedPinError, RuntimeError):
 
 class VirtualConstraintError(BipedPinError, ValueError):
     """A virtual constraint is invalid (degree too low, not monotonic, bad endpoints)."""
+
+
+class UrdfExportError(BipedPinError, ValueError):
+    """The URDF would be rejected or silently changed by a consumer (names the link and the bound)."""
