@@ -125,3 +125,17 @@ class StagedDirectory:
         for source, target in zip(files, targets, strict=True):
             target.parent.mkdir(parents=True, exist_ok=True)
             os.replace(source, target)
+
+
+def generator_version() -> str:
+    """Version string written into generated files (``biped_pin.__version__``, else the metadata)."""
+    import importlib
+    import importlib.metadata
+
+    version = getattr(importlib.import_module("biped_pin"), "__version__", None)
+    if version is None:
+        try:
+            version = importlib.metadata.version("biped_pin")
+        except importlib.metadata.PackageNotFoundError:
+            version = "unknown"
+    return str(version)

@@ -36,7 +36,8 @@ from biped_pin.errors import UrdfExportError
 from biped_pin.mechanism.design import paper_design
 from biped_pin.mechanism.inertia import LinkInertial
 from biped_pin.model import robot as M
-from biped_pin.model.urdf import MUJOCO_BOUND_INERTIA, MUJOCO_BOUND_MASS, biped_urdf, write_model_files
+from biped_pin.model.urdf import biped_urdf, write_model_files
+from biped_pin.model.urdf_tree import MUJOCO_BOUND_INERTIA, MUJOCO_BOUND_MASS
 from biped_pin.model.walker import paper_walker
 
 REPO = Path(__file__).resolve().parent.parent

@@ -17,7 +17,8 @@ from biped_pin.errors import ModelFileError, ProjectionError
 from biped_pin.mechanism.composition import biped_kinematics
 from biped_pin.mechanism.design import paper_design
 from biped_pin.model import robot as M
-from biped_pin.model.urdf import LEG_Y_OFFSET, write_model_files
+from biped_pin.model.urdf import write_model_files
+from biped_pin.model.urdf_tree import LEG_Y_OFFSET
 
 REPO = Path(__file__).resolve().parent.parent
 CRANK_ANGLES = np.linspace(0.0, 2.0 * math.pi, 360, endpoint=False)

@@ -19,6 +19,7 @@ import yourdfpy
 from biped_pin.errors import OutputExistsError
 from biped_pin.mechanism.composition import double_support
 from biped_pin.mechanism.design import paper_design
+from biped_pin.model import sidecar as sidecar_module
 from biped_pin.model import urdf
 from biped_pin.output import was_generated
 
@@ -128,7 +129,7 @@ def test_inertias_are_physical_and_planar_moment_is_kept():
 
 def test_sidecar_contents(texts):
     sidecar = json.loads(texts["closures"][1])
-    assert sidecar["format"] == urdf.SIDECAR_FORMAT
+    assert sidecar["format"] == sidecar_module.SIDECAR_FORMAT
     assert sidecar["actuated_joint"] == "crank"
     assert [c["name"] for c in sidecar["closures"]] == [
         "right_femur_closure",
@@ -138,7 +139,7 @@ def test_sidecar_contents(texts):
     ]
     assert set(sidecar["feet"]) == {"right", "left"}
     ref = sidecar["reference_configuration"]
-    assert ref["step_length"] == pytest.approx(urdf.DEFAULT_STEP_LENGTH, abs=1e-12)
+    assert ref["step_length"] == pytest.approx(sidecar_module.DEFAULT_STEP_LENGTH, abs=1e-12)
     assert ref["step_length_rule"] == "requested"
     assert ref["stance"] == "right"
     leg = json.loads(texts["leg_closures"][1])
@@ -169,7 +170,7 @@ def test_reference_configuration_stands_on_the_ground(texts):
 def test_fallback_step_length_for_a_short_design():
     design = paper_design()
     small = design.replace(geometry=dataclasses.replace(design.geometry, crank_length=0.016), name="small")
-    support, note = urdf.reference_double_support(small.geometry)
+    support, note = sidecar_module.reference_double_support(small.geometry)
     grid = np.linspace(0.0, 2.0 * math.pi, 360, endpoint=False)
     coarse = [double_support(small.geometry, float(x)) for x in grid]
     best = max((c for c in coarse if c.is_upright), key=lambda c: c.step_length)
@@ -177,7 +178,7 @@ def test_fallback_step_length_for_a_short_design():
     reach = max(c.step_length for c in (double_support(small.geometry, float(x)) for x in fine) if c.is_upright)
     assert note.startswith("90%"), note
     assert support.step_length == pytest.approx(0.9 * reach, rel=1e-3), "fallback is 90 % of the largest upright step"
-    sidecar = urdf.biped_closures(small)
+    sidecar = sidecar_module.biped_closures(small)
     assert sidecar["reference_configuration"]["step_length"] == pytest.approx(support.step_length)
 
 

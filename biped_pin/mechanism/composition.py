@@ -144,6 +144,13 @@ def double_support(geometry: LegGeometry, crank_angle_minus: float) -> DoubleSup
     )
 
 
+def upright_step_lengths(geometry: LegGeometry, samples: int = 720) -> FloatArray:
+    """Step lengths [m] of the upright level double supports (hip and crank pivot above the
+    ground) at ``samples`` crank angles over one turn (:func:`double_support` at each)."""
+    supports = (double_support(geometry, q) for q in np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False))
+    return readonly([d.step_length for d in supports if d.hip_height > 0.0 and d.crank_height > 0.0])
+
+
 def step_length(geometry: LegGeometry, crank_angle_minus: ArrayLike) -> FloatArray:
     """Foot-to-foot distance |P(q_i + pi) - P(q_i)| [m], vectorised over q_i^-."""
     q = np.asarray(crank_angle_minus, float)

@@ -42,9 +42,9 @@ from numpy.typing import NDArray
 from biped_pin._common import xml_number
 from biped_pin.conventions import GRAVITY, JOINT_AXIS
 from biped_pin.errors import DesignError
-from biped_pin.model.urdf import SIDECAR_FORMAT, generator_version
+from biped_pin.model.sidecar import SIDECAR_FORMAT
 from biped_pin.model.walker import CoordinateMap, Walker
-from biped_pin.output import stamp
+from biped_pin.output import generator_version, stamp
 
 __all__ = [
     "CompassGait",
@@ -269,7 +269,7 @@ def compass_gait_urdf(params: CompassGait | None = None) -> str:
 
 
 def compass_gait_sidecar(params: CompassGait | None = None) -> dict[str, Any]:
-    """JSON-ready sidecar of :func:`compass_gait_urdf` (format of :data:`biped_pin.model.urdf.SIDECAR_FORMAT`).
+    """JSON-ready sidecar of :func:`compass_gait_urdf` (format of :data:`biped_pin.model.sidecar.SIDECAR_FORMAT`).
 
     Keys: ``format``, ``generator``, ``robot``, ``kind`` ("compass_gait"), ``urdf``,
     ``parameters`` (the :class:`CompassGait` fields), ``actuated_joint``, ``closures`` (empty:

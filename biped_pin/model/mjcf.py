@@ -60,8 +60,9 @@ from biped_pin._common import xml_number
 from biped_pin.conventions import GRAVITY
 from biped_pin.errors import MjcfError
 from biped_pin.mechanism.design import BipedDesign, paper_design
-from biped_pin.model.urdf import biped_closures, biped_urdf, generator_version
-from biped_pin.output import stamp, write_text_atomic
+from biped_pin.model.sidecar import biped_closures
+from biped_pin.model.urdf import biped_urdf
+from biped_pin.output import generator_version, stamp, write_text_atomic
 
 __all__ = ["MjcfError", "biped_mjcf", "mjcf_from_model", "write_mjcf", "MJCF_CLOSURE_TOL", "FOOT_RADIUS"]
 
@@ -339,7 +340,7 @@ def mjcf_from_model(
 
     Args:
         urdf_text: The open-tree URDF (:func:`biped_pin.model.urdf.biped_urdf`).
-        sidecar: Its closures sidecar (:func:`biped_pin.model.urdf.biped_closures`); its reference
+        sidecar: Its closures sidecar (:func:`biped_pin.model.sidecar.biped_closures`); its reference
             configuration becomes MJCF qpos = 0.
         gravity: Gravitational acceleration [m/s^2].
         name: Model name (default: the sidecar's robot).

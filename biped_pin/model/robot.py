@@ -36,7 +36,9 @@ from numpy.typing import ArrayLike, NDArray
 from biped_pin.errors import DesignError, ModelFileError, ProjectionError
 from biped_pin.mechanism.design import BipedDesign, paper_design
 from biped_pin.mechanism.geometry import LegGeometry
-from biped_pin.model.urdf import SIDECAR_FORMAT, Kind, joint_coordinates, model_closures, model_urdf
+from biped_pin.mechanism.joint_map import Kind, joint_coordinates
+from biped_pin.model.sidecar import SIDECAR_FORMAT, model_closures
+from biped_pin.model.urdf import model_urdf
 
 __all__ = [
     "RobotModel",

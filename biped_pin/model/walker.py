@@ -37,8 +37,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from biped_pin.errors import ModelFileError, ProjectionError, SingularConfigurationError
 from biped_pin.mechanism.design import BipedDesign
+from biped_pin.mechanism.joint_map import BASE_JOINTS, LEG_CRANK_OFFSET
 from biped_pin.model.robot import RobotModel, assemble_configuration, build_robot_model, load_robot_model
-from biped_pin.model.urdf import BASE_JOINTS, LEG_CRANK_OFFSET
 
 FloatArray = NDArray[np.float64]
 

@@ -19,7 +19,7 @@ from biped_pin.conventions import LEG_NAMES
 from biped_pin.errors import OptimizationError
 from biped_pin.mechanism.composition import DoubleSupport, design_double_support
 from biped_pin.mechanism.design import BipedDesign, paper_design
-from biped_pin.model.urdf import leg_joint_names
+from biped_pin.mechanism.joint_map import leg_joint_names
 from biped_pin.walking.control import ComputedTorque, Controller, PDControl
 
 FloatArray = NDArray[np.float64]
