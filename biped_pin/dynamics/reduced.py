@@ -30,6 +30,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from biped_pin._common import readonly
+from biped_pin.model.constraints import foot_contact
 from biped_pin.model.walker import Walker, constraint_rows, mass_matrix, tangent_map
 
 FloatArray = NDArray[np.float64]
@@ -199,13 +200,8 @@ def stance_contact(walker: Walker, q_full: FloatArray, stance: str) -> pin.Rigid
     model = walker.model
     data = model.createData()
     pin.framesForwardKinematics(model, data, q_full)
-    frame = model.frames[walker.foot_frames[stance]]
-    world = pin.SE3(np.eye(3), data.oMf[walker.foot_frames[stance]].translation.copy())
-    cm = pin.RigidConstraintModel(
-        pin.ContactType.CONTACT_3D, model, frame.parentJoint, frame.placement, 0, world, pin.ReferenceFrame.LOCAL
-    )
-    cm.name = f"{stance}_foot_contact"
-    return cm
+    foot = walker.foot_frames[stance]
+    return foot_contact(model, foot, data.oMf[foot].translation, f"{stance}_foot_contact")
 
 
 @dataclass(frozen=True)

@@ -37,6 +37,7 @@ from biped_pin.errors import DesignError, ModelFileError, ProjectionError
 from biped_pin.mechanism.design import BipedDesign, paper_design
 from biped_pin.mechanism.geometry import LegGeometry
 from biped_pin.mechanism.joint_map import Kind, joint_coordinates
+from biped_pin.model import constraints
 from biped_pin.model.sidecar import SIDECAR_FORMAT, model_closures
 from biped_pin.model.urdf import model_urdf
 
@@ -504,14 +505,8 @@ def stance_contact_model(
     """
     if leg not in robot.feet:
         raise ValueError(f"leg must be one of {robot.legs}, got {leg!r}")
-    frame = robot.model.frames[robot.foot_frame_ids[leg]]
-    y = _frame_y(robot, leg)
-    world = pin.SE3(np.eye(3), np.array([float(foot_position[0]), y, float(foot_position[1])]))
-    cm = pin.RigidConstraintModel(
-        pin.ContactType.CONTACT_3D, robot.model, frame.parentJoint, frame.placement, 0, world, pin.ReferenceFrame.LOCAL
-    )
-    cm.name = f"{leg}_foot_contact"
-    return cm
+    world = np.array([float(foot_position[0]), _frame_y(robot, leg), float(foot_position[1])])
+    return constraints.foot_contact(robot.model, robot.foot_frame_ids[leg], world, f"{leg}_foot_contact")
 
 
 def _frame_y(robot: RobotModel, leg: str) -> float:
@@ -521,10 +516,6 @@ def _frame_y(robot: RobotModel, leg: str) -> float:
     return float(data.oMf[robot.foot_frame_ids[leg]].translation[1])
 
 
-def _point_world(data: pin.Data, joint: int, placement: pin.SE3) -> FloatArray:
-    return data.oMi[joint].act(placement.translation) if joint > 0 else placement.translation.copy()
-
-
 def constraint_residual(
     robot: RobotModel, q: ArrayLike, constraint_models: Sequence[pin.RigidConstraintModel] | None = None
 ) -> FloatArray:
@@ -532,35 +523,7 @@ def constraint_residual(
     models = robot.constraint_models if constraint_models is None else constraint_models
     data = robot.model.createData()
     pin.forwardKinematics(robot.model, data, np.asarray(q, float))
-    return _residual(data, models)
-
-
-def _residual(data: pin.Data, models: Sequence[pin.RigidConstraintModel]) -> FloatArray:
-    parts = [
-        _point_world(data, cm.joint1_id, cm.joint1_placement) - _point_world(data, cm.joint2_id, cm.joint2_placement)
-        for cm in models
-    ]
-    return np.concatenate(parts) if parts else np.zeros(0)
-
-
-def _jacobian(robot: RobotModel, data: pin.Data, models: Sequence[pin.RigidConstraintModel]) -> FloatArray:
-    """World-aligned Jacobian (3 k, nv) of the residual; needs computeJointJacobians first."""
-    rows = []
-    for cm in models:
-        j = np.zeros((3, robot.nv))
-        for joint, placement, sign in (
-            (cm.joint1_id, cm.joint1_placement, 1.0),
-            (cm.joint2_id, cm.joint2_placement, -1.0),
-        ):
-            if joint > 0:
-                j += (
-                    sign
-                    * pin.getFrameJacobian(robot.model, data, joint, placement, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[
-                        :3
-                    ]
-                )
-        rows.append(j)
-    return np.vstack(rows) if rows else np.zeros((0, robot.nv))
+    return constraints.residual(data, models)
 
 
 def constraint_jacobian(
@@ -573,7 +536,7 @@ def constraint_jacobian(
     models = robot.constraint_models if constraint_models is None else constraint_models
     data = robot.model.createData()
     pin.computeJointJacobians(robot.model, data, np.asarray(q, float))
-    return _jacobian(robot, data, models)
+    return constraints.jacobian(robot.model, data, models)
 
 
 def project_configuration(
@@ -620,7 +583,7 @@ def project_configuration(
         return float(np.max(np.linalg.norm(e.reshape(-1, 3), axis=1))) if e.size else 0.0
 
     pin.computeJointJacobians(model, data, q)
-    e = _residual(data, models)
+    e = constraints.residual(data, models)
     iterations = 0
     while not worst(e) <= tol:  # also stops on NaN
         if iterations >= max_iter:
@@ -631,12 +594,12 @@ def project_configuration(
                 "(or at all); start from assemble_configuration, or raise max_iter/tol."
             )
         iterations += 1
-        dq = np.linalg.lstsq(_jacobian(robot, data, models), -e, rcond=rcond)[0]
+        dq = np.linalg.lstsq(constraints.jacobian(model, data, models), -e, rcond=rcond)[0]
         step, current = 1.0, np.linalg.norm(e)
         while True:
             q_new = pin.integrate(model, q, step * dq)
             pin.computeJointJacobians(model, data, q_new)
-            e_new = _residual(data, models)
+            e_new = constraints.residual(data, models)
             if np.linalg.norm(e_new) < current or step < 1e-6 or not np.all(np.isfinite(e_new)):
                 break
             step *= 0.5

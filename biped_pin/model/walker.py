@@ -38,6 +38,8 @@ from numpy.typing import ArrayLike, NDArray
 from biped_pin.errors import ModelFileError, ProjectionError, SingularConfigurationError
 from biped_pin.mechanism.design import BipedDesign
 from biped_pin.mechanism.joint_map import BASE_JOINTS, LEG_CRANK_OFFSET
+from biped_pin.model import constraints
+from biped_pin.model.constraints import IN_PLANE
 from biped_pin.model.robot import RobotModel, assemble_configuration, build_robot_model, load_robot_model
 
 FloatArray = NDArray[np.float64]
@@ -190,24 +192,12 @@ def _coordinate_rows(walker: Walker, stance: str) -> FloatArray:
 
 def _point_jacobian(model: pin.Model, data: pin.Data, joint: int, placement: pin.SE3) -> FloatArray:
     """In-plane (x, z) rows (2, nv) of the world velocity of a point fixed on ``joint``."""
-    if joint == 0:
-        return np.zeros((2, model.nv))
-    jac = pin.getFrameJacobian(model, data, joint, placement, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-    return jac[[0, 2]]
+    return constraints.point_jacobian(model, data, joint, placement)[IN_PLANE]
 
 
 def _point_drift(model: pin.Model, data: pin.Data, joint: int, placement: pin.SE3) -> FloatArray:
     """In-plane (x, z) classical acceleration of a point for zero joint acceleration: dJ/dt v."""
-    if joint == 0:
-        return np.zeros(2)
-    # World spatial acceleration of the joint; the point's classical acceleration adds omega x v.
-    a = data.oMi[joint].act(data.a[joint])
-    v = data.oMi[joint].act(data.v[joint])
-    p = data.oMi[joint].act(placement.translation)
-    lin_a = a.linear + np.cross(a.angular, p)
-    lin_v = v.linear + np.cross(v.angular, p)
-    acc = lin_a + np.cross(v.angular, lin_v)
-    return acc[[0, 2]]
+    return constraints.point_drift(data, joint, placement)[IN_PLANE]
 
 
 def constraint_rows(
@@ -307,19 +297,7 @@ def project_to_coordinates(
     for iteration in range(max_iter + 1):
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
-        res = []
-        for cm in walker.closures:
-            p1 = (
-                data.oMi[cm.joint1_id].act(cm.joint1_placement.translation)
-                if cm.joint1_id
-                else cm.joint1_placement.translation
-            )
-            p2 = (
-                data.oMi[cm.joint2_id].act(cm.joint2_placement.translation)
-                if cm.joint2_id
-                else cm.joint2_placement.translation
-            )
-            res.append((p1 - p2)[[0, 2]])
+        res = [constraints.residual(data, [cm])[IN_PLANE] for cm in walker.closures]
         foot = data.oMf[foot_id].translation
         res.append(foot[[0, 2]] - np.asarray(stance_foot, float))
         coords = walker.reduced_coordinates(q, stance)
