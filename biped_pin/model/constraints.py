@@ -77,12 +77,19 @@ def drift(data: pin.Data, models: Sequence[pin.RigidConstraintModel]) -> FloatAr
     return np.concatenate(parts) if parts else np.zeros(0)
 
 
+def coincidence(
+    model: pin.Model, joint1: int, placement1: pin.SE3, joint2: int, placement2: pin.SE3, name: str
+) -> pin.RigidConstraintModel:
+    """``CONTACT_3D``: the point ``placement1`` on ``joint1`` coincides with ``placement2`` on ``joint2``."""
+    cm = pin.RigidConstraintModel(
+        pin.ContactType.CONTACT_3D, model, joint1, placement1, joint2, placement2, pin.ReferenceFrame.LOCAL
+    )
+    cm.name = name
+    return cm
+
+
 def foot_contact(model: pin.Model, foot_frame: int, world_point: FloatArray, name: str) -> pin.RigidConstraintModel:
     """``CONTACT_3D`` pinning the foot frame's origin to ``world_point`` (3,) [m] (LOCAL frame)."""
     frame = model.frames[foot_frame]
     world = pin.SE3(np.eye(3), np.asarray(world_point, dtype=float).copy())
-    cm = pin.RigidConstraintModel(
-        pin.ContactType.CONTACT_3D, model, frame.parentJoint, frame.placement, 0, world, pin.ReferenceFrame.LOCAL
-    )
-    cm.name = name
-    return cm
+    return coincidence(model, frame.parentJoint, frame.placement, 0, world, name)

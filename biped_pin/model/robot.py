@@ -248,6 +248,82 @@ def _named_frame(
     return int(fid)
 
 
+def _parse_urdf(urdf_text: str, urdf_where: str) -> tuple[pin.Model, pin.GeometryModel]:
+    try:
+        model = pin.buildModelFromXML(urdf_text)
+        visual = pin.buildGeomFromUrdfString(model, urdf_text, pin.GeometryType.VISUAL)
+    except (RuntimeError, ValueError) as e:
+        raise ModelFileError(f"{urdf_where}: Pinocchio cannot parse the URDF ({e}). {_REGENERATE}") from e
+    return model, visual
+
+
+def _closures(
+    model: pin.Model, sidecar: Mapping[str, Any], where: str, urdf_where: str
+) -> tuple[list[Closure], list[pin.RigidConstraintModel]]:
+    """The sidecar's closures and their ``CONTACT_3D`` constraint models (frames checked)."""
+    closures, models = [], []
+    for k, c in enumerate(_require(sidecar, "closures", where)):
+        w = f"{where}, closures[{k}]"
+        fields = {n: _require(c, n, w) for n in ("name", "loop", "leg", "link1", "frame1", "link2", "frame2")}
+        closure = Closure(
+            point1=_point(_require(c, "point1", w), "point1", w),
+            point2=_point(_require(c, "point2", w), "point2", w),
+            **fields,
+        )
+        link1 = _body_frame(model, closure.link1, "link1", w, urdf_where)
+        link2 = _body_frame(model, closure.link2, "link2", w, urdf_where)
+        f1 = model.frames[_named_frame(model, closure.frame1, link1, closure.point1, "frame1", w, urdf_where)]
+        f2 = model.frames[_named_frame(model, closure.frame2, link2, closure.point2, "frame2", w, urdf_where)]
+        closures.append(closure)
+        models.append(
+            constraints.coincidence(model, f1.parentJoint, f1.placement, f2.parentJoint, f2.placement, closure.name)
+        )
+    return closures, models
+
+
+def _feet(model: pin.Model, sidecar: Mapping[str, Any], where: str, urdf_where: str) -> tuple[dict, dict]:
+    """The sidecar's feet and their frame ids (checked against the URDF)."""
+    feet, foot_ids = {}, {}
+    for leg, f in _require(sidecar, "feet", where).items():
+        w = f"{where}, feet[{leg!r}]"
+        foot = Foot(leg, _require(f, "link", w), _point(_require(f, "point", w), "point", w), _require(f, "frame", w))
+        link = _body_frame(model, foot.link, "foot", w, urdf_where)
+        foot_ids[leg] = _named_frame(model, foot.frame, link, foot.point, "foot", w, urdf_where)
+        feet[leg] = foot
+    return feet, foot_ids
+
+
+def _check_named_joints(
+    joint_ids: Mapping[str, int], actuated: str, cmap: Mapping[str, Any], where: str, urdf_where: str
+) -> None:
+    named = [actuated, *_require(cmap, "base", where), _require(cmap, "crank", where)]
+    for leg_map in _require(cmap, "legs", where).values():
+        named += [v for k, v in leg_map.items() if k not in ("crank_offset", "y_offset")]
+    for name in named:
+        if name not in joint_ids:
+            raise _fail(f"joint {name!r} does not exist in the URDF {urdf_where}", where, _REGENERATE)
+
+
+def _reference(
+    model: pin.Model, joint_ids: Mapping[str, int], idx_q: Mapping[str, int], sidecar: Mapping[str, Any], where: str
+) -> ReferenceConfiguration:
+    """The sidecar's reference configuration (every URDF joint given, no other)."""
+    ref = _require(sidecar, "reference_configuration", where)
+    joints = {str(k): float(v) for k, v in _require(ref, "joints", f"{where}, reference_configuration").items()}
+    missing = sorted(set(joint_ids) - set(joints))
+    unknown = sorted(set(joints) - set(joint_ids))
+    if missing or unknown:
+        raise _fail(f"reference_configuration.joints: missing {missing}, not in the URDF {unknown}", where, _REGENERATE)
+    return ReferenceConfiguration(
+        q_i=float(_require(ref, "q_i", where)),
+        q_m=float(_require(ref, "q_m", where)),
+        step_length=float(_require(ref, "step_length", where)),
+        step_length_rule=str(ref.get("step_length_rule", "")),
+        joints=MappingProxyType(joints),
+        q=_q_of_joint_values(model, joint_ids, idx_q, joints),
+    )
+
+
 def _robot_from_texts(
     urdf_text: str,
     sidecar: Mapping[str, Any],
@@ -263,11 +339,7 @@ def _robot_from_texts(
             where,
             "Regenerate the files with this version of biped_pin",
         )
-    try:
-        model = pin.buildModelFromXML(urdf_text)
-        visual = pin.buildGeomFromUrdfString(model, urdf_text, pin.GeometryType.VISUAL)
-    except (RuntimeError, ValueError) as e:
-        raise ModelFileError(f"{urdf_where}: Pinocchio cannot parse the URDF ({e}). {_REGENERATE}") from e
+    model, visual = _parse_urdf(urdf_text, urdf_where)
     kind = _require(sidecar, "kind", where)
     if kind not in ("biped", "leg"):
         raise _fail(f"kind must be 'biped' or 'leg', got {kind!r}", where, _REGENERATE)
@@ -275,88 +347,33 @@ def _robot_from_texts(
         geometry = LegGeometry(**_require(sidecar, "geometry", where))
     except (TypeError, DesignError) as e:
         raise _fail(f"invalid geometry ({e})", where, _REGENERATE) from e
-
-    closures, constraints = [], []
-    for k, c in enumerate(_require(sidecar, "closures", where)):
-        w = f"{where}, closures[{k}]"
-        fields = {n: _require(c, n, w) for n in ("name", "loop", "leg", "link1", "frame1", "link2", "frame2")}
-        closure = Closure(
-            point1=_point(_require(c, "point1", w), "point1", w),
-            point2=_point(_require(c, "point2", w), "point2", w),
-            **fields,
-        )
-        link1 = _body_frame(model, closure.link1, "link1", w, urdf_where)
-        link2 = _body_frame(model, closure.link2, "link2", w, urdf_where)
-        f1 = model.frames[_named_frame(model, closure.frame1, link1, closure.point1, "frame1", w, urdf_where)]
-        f2 = model.frames[_named_frame(model, closure.frame2, link2, closure.point2, "frame2", w, urdf_where)]
-        cm = pin.RigidConstraintModel(
-            pin.ContactType.CONTACT_3D,
-            model,
-            f1.parentJoint,
-            f1.placement,
-            f2.parentJoint,
-            f2.placement,
-            pin.ReferenceFrame.LOCAL,
-        )
-        cm.name = closure.name
-        closures.append(closure)
-        constraints.append(cm)
-
-    feet, foot_ids = {}, {}
-    for leg, f in _require(sidecar, "feet", where).items():
-        w = f"{where}, feet[{leg!r}]"
-        foot = Foot(leg, _require(f, "link", w), _point(_require(f, "point", w), "point", w), _require(f, "frame", w))
-        link = _body_frame(model, foot.link, "foot", w, urdf_where)
-        foot_ids[leg] = _named_frame(model, foot.frame, link, foot.point, "foot", w, urdf_where)
-        feet[leg] = foot
-
+    closures, constraint_models = _closures(model, sidecar, where, urdf_where)
+    feet, foot_ids = _feet(model, sidecar, where, urdf_where)
     joint_ids = {name: jid for jid, name in enumerate(model.names) if jid > 0}
+    idx_q = {n: int(model.joints[j].idx_q) for n, j in joint_ids.items()}
     actuated = _require(sidecar, "actuated_joint", where)
     cmap = _require(sidecar, "configuration_map", where)
-    named = [actuated, *_require(cmap, "base", where), _require(cmap, "crank", where)]
-    for leg_map in _require(cmap, "legs", where).values():
-        named += [v for k, v in leg_map.items() if k not in ("crank_offset", "y_offset")]
-    for name in named:
-        if name not in joint_ids:
-            raise _fail(f"joint {name!r} does not exist in the URDF {urdf_where}", where, _REGENERATE)
-    robot_args = dict(
+    _check_named_joints(joint_ids, actuated, cmap, where, urdf_where)
+    robot = RobotModel(
         model=model,
         visual_model=visual,
         kind=kind,
         geometry=geometry,
         closures=tuple(closures),
-        constraint_models=tuple(constraints),
+        constraint_models=tuple(constraint_models),
         feet=MappingProxyType(feet),
         foot_frame_ids=MappingProxyType(foot_ids),
         joint_ids=MappingProxyType(joint_ids),
-        idx_q=MappingProxyType({n: int(model.joints[j].idx_q) for n, j in joint_ids.items()}),
+        idx_q=MappingProxyType(idx_q),
         idx_v=MappingProxyType({n: int(model.joints[j].idx_v) for n, j in joint_ids.items()}),
         actuated_joint=actuated,
         configuration_map=MappingProxyType(dict(cmap)),
+        reference=_reference(model, joint_ids, idx_q, sidecar, where),
         design=design,
         urdf_path=urdf_path,
         closures_path=closures_path,
     )
-
-    ref = _require(sidecar, "reference_configuration", where)
-    joints = {str(k): float(v) for k, v in _require(ref, "joints", f"{where}, reference_configuration").items()}
-    missing = sorted(set(joint_ids) - set(joints))
-    unknown = sorted(set(joints) - set(joint_ids))
-    if missing or unknown:
-        raise _fail(f"reference_configuration.joints: missing {missing}, not in the URDF {unknown}", where, _REGENERATE)
-    placeholder = ReferenceConfiguration(0.0, 0.0, 0.0, "", MappingProxyType(joints), np.zeros(0))
-    robot = RobotModel(reference=placeholder, **robot_args)  # type: ignore[arg-type]
-    q_ref = configuration_from_joint_values(robot, joints)
-    reference = ReferenceConfiguration(
-        q_i=float(_require(ref, "q_i", where)),
-        q_m=float(_require(ref, "q_m", where)),
-        step_length=float(_require(ref, "step_length", where)),
-        step_length_rule=str(ref.get("step_length_rule", "")),
-        joints=MappingProxyType(joints),
-        q=q_ref,
-    )
-    robot = RobotModel(reference=reference, **robot_args)  # type: ignore[arg-type]
-    residuals = closure_residuals(robot, q_ref)
+    residuals = closure_residuals(robot, robot.reference.q)
     worst = max(residuals, key=residuals.__getitem__)
     if residuals[worst] > REFERENCE_CLOSURE_TOL:
         raise ModelFileError(
@@ -412,11 +429,17 @@ def configuration_from_joint_values(robot: RobotModel, values: Mapping[str, Arra
 
     Continuous joints get (cos, sin); joints not in ``values`` keep their neutral value.
     """
+    return _q_of_joint_values(robot.model, robot.joint_ids, robot.idx_q, values)
+
+
+def _q_of_joint_values(
+    model: pin.Model, joint_ids: Mapping[str, int], idx_q: Mapping[str, int], values: Mapping[str, ArrayLike]
+) -> FloatArray:
     shape = np.broadcast_shapes(*(np.shape(v) for v in values.values())) if values else ()
-    q = np.broadcast_to(np.asarray(pin.neutral(robot.model), float), shape + (robot.nq,)).copy()
+    q = np.broadcast_to(np.asarray(pin.neutral(model), float), shape + (model.nq,)).copy()
     for name, value in values.items():
-        i = robot.idx_q[name]
-        nq = robot.model.joints[robot.joint_ids[name]].nq
+        i = idx_q[name]
+        nq = model.joints[joint_ids[name]].nq
         value = np.asarray(value, float)
         if nq == 1:
             q[..., i] = value
