@@ -94,8 +94,6 @@ EQUALITY_SOLREF: tuple[float, float] = (2.0 * SIM_TIMESTEP, 1.0)
 EQUALITY_SOLIMP: tuple[float, float, float] = (0.9999, 0.9999, 0.001)
 
 
-
-
 # --------------------------------------------------------------------------- URDF reading
 
 
@@ -333,23 +331,17 @@ def _geom(visual: dict[str, Any], pose: FloatArray, name: str, collide: bool) ->
     return f'<geom name="{name}" {kind} {_pose_attrs(pose)} rgba="{visual["rgba"]}" {contact}/>'
 
 
-def mjcf_from_model(
-    urdf_text: str, sidecar: Mapping[str, Any], gravity: float = GRAVITY, name: str | None = None
-) -> str:
-    """MJCF text of a generated biped URDF and its closures sidecar (no header stamp).
+@dataclass
+class _Bodies:
+    """The MJCF bodies of the tree: lines inside each body, children, and which body carries a link."""
 
-    Args:
-        urdf_text: The open-tree URDF (:func:`biped_pin.model.urdf.biped_urdf`).
-        sidecar: Its closures sidecar (:func:`biped_pin.model.sidecar.biped_closures`); its reference
-            configuration becomes MJCF qpos = 0.
-        gravity: Gravitational acceleration [m/s^2].
-        name: Model name (default: the sidecar's robot).
+    root: str
+    lines: dict[str, list[str]]
+    children: dict[str, list[str]]
+    owner: dict[str, str]
 
-    Raises:
-        MjcfError: A moving link has no positive mass or a non-physical inertia, a loop
-            closure does not meet at the reference pose, or the URDF and sidecar disagree.
-    """
-    links, joints = _parse_urdf(urdf_text)
+
+def _sidecar_fields(sidecar: Mapping[str, Any], name: str | None) -> tuple[list[str], dict, list, dict, str]:
     try:
         base_names = list(sidecar["configuration_map"]["base"])
         reference = {str(k): float(v) for k, v in sidecar["reference_configuration"]["joints"].items()}
@@ -358,7 +350,11 @@ def mjcf_from_model(
         robot = str(name or sidecar["robot"])
     except (KeyError, TypeError, ValueError) as e:
         raise MjcfError(f"closures sidecar: missing or malformed key ({e}); regenerate it with the URDF") from e
-    by_name = {j.name: j for j in joints.values()}
+    return base_names, reference, closures, feet, robot
+
+
+def _root_link(links: Mapping[str, _UrdfLink], joints: Mapping[str, _UrdfJoint], reference: Mapping[str, float]) -> str:
+    """The URDF's one root link (checks every moving joint has a reference value and a known type)."""
     roots = [n for n in links if n not in joints]
     if len(roots) != 1:
         raise MjcfError(f"URDF: expected one root link, found {roots}")
@@ -367,9 +363,14 @@ def mjcf_from_model(
             raise MjcfError(f"closures sidecar: no reference value for joint {joint.name!r}; regenerate it")
         if joint.kind not in ("fixed", "revolute", "continuous", "prismatic"):
             raise MjcfError(f"URDF: joint {joint.name!r} has unsupported type {joint.kind!r}")
+    return roots[0]
 
-    # World poses of every link at the reference configuration.
-    world: dict[str, FloatArray] = {roots[0]: np.eye(4)}
+
+def _world_poses(
+    links: Mapping[str, _UrdfLink], joints: Mapping[str, _UrdfJoint], reference: Mapping[str, float], root: str
+) -> dict[str, FloatArray]:
+    """World pose (4, 4) of every link at the reference configuration."""
+    world: dict[str, FloatArray] = {root: np.eye(4)}
 
     def place(link: str) -> FloatArray:
         if link not in world:
@@ -379,73 +380,108 @@ def mjcf_from_model(
 
     for link in links:
         place(link)
+    return world
 
-    # The root body: child of the last base joint (the base chain collapses into it).
-    missing = [b for b in base_names if b not in by_name]
-    if missing:
-        raise MjcfError(f"closures sidecar: base joint(s) {missing} are not in the URDF; regenerate them together")
-    root_link = by_name[base_names[-1]].child if base_names else roots[0]
-    bodies: dict[str, list[str]] = {}  # body link -> lines inside it (joints, inertial, geoms, sites)
-    children: dict[str, list[str]] = {}
-    owner: dict[str, str] = {}  # link -> MJCF body that carries it
 
-    def moving_body(link: str) -> None:
-        mass, moments, rotation = _check_inertial(links[link])
-        lines = bodies.setdefault(link, [])
-        lines.append(
-            f'<inertial pos="{_nums(links[link].inertial["com"])}"'  # type: ignore[index]
-            + (f' quat="{_nums(_quat(rotation))}"' if not np.allclose(rotation, np.eye(3), atol=0.0) else "")
-            + f' mass="{xml_number(mass)}" diaginertia="{_nums(moments)}"/>'
-        )
-        owner[link] = link
+def _inertial_line(link: _UrdfLink) -> str:
+    mass, moments, rotation = _check_inertial(link)
+    return (
+        f'<inertial pos="{_nums(link.inertial["com"])}"'  # type: ignore[index]
+        + (f' quat="{_nums(_quat(rotation))}"' if not np.allclose(rotation, np.eye(3), atol=0.0) else "")
+        + f' mass="{xml_number(mass)}" diaginertia="{_nums(moments)}"/>'
+    )
 
+
+def _base_joint_lines(
+    by_name: Mapping[str, _UrdfJoint], base_names: list[str], world: Mapping[str, FloatArray], root_link: str
+) -> list[str]:
+    """The planar base's joints, expressed in the root body (the base chain collapses into it)."""
     root_pose = world[root_link]
-    bodies[root_link] = []
+    lines = []
     for b in base_names:
         j = by_name[b]
         joint_world = world[j.parent] @ j.origin
         axis_local = root_pose[:3, :3].T @ (joint_world[:3, :3] @ j.axis)
         pos_local = root_pose[:3, :3].T @ (joint_world[:3, 3] - root_pose[:3, 3])
         if j.kind == "prismatic":  # a slide's position is irrelevant
-            line = f'<joint name="{j.name}" type="slide" pos="0 0 0" axis="{_nums(axis_local)}"/>'
+            lines.append(f'<joint name="{j.name}" type="slide" pos="0 0 0" axis="{_nums(axis_local)}"/>')
         else:
-            line = f'<joint name="{j.name}" type="hinge" pos="{_nums(pos_local)}" axis="{_nums(axis_local)}"/>'
-        bodies[root_link].append(line)
-    moving_body(root_link)
+            lines.append(f'<joint name="{j.name}" type="hinge" pos="{_nums(pos_local)}" axis="{_nums(axis_local)}"/>')
+    return lines
+
+
+def _moving_bodies(
+    links: Mapping[str, _UrdfLink],
+    joints: Mapping[str, _UrdfJoint],
+    world: Mapping[str, FloatArray],
+    base_names: list[str],
+    root: str,
+) -> _Bodies:
+    """One MJCF body per moving link (the root body carries the base joints), in URDF order."""
+    by_name = {j.name: j for j in joints.values()}
+    missing = [b for b in base_names if b not in by_name]
+    if missing:
+        raise MjcfError(f"closures sidecar: base joint(s) {missing} are not in the URDF; regenerate them together")
+    root_link = by_name[base_names[-1]].child if base_names else root
+    bodies = _Bodies(root_link, {root_link: _base_joint_lines(by_name, base_names, world, root_link)}, {}, {})
+    bodies.lines[root_link].append(_inertial_line(links[root_link]))
+    bodies.owner[root_link] = root_link
     for link in links:  # URDF order: parents before children
-        if link in (roots[0], root_link) or link not in joints:
+        if link in (root, root_link) or link not in joints:
             continue
         j = joints[link]
-        if j.name in base_names:
+        if j.name in base_names or j.kind == "fixed":
             continue
-        if j.kind == "fixed":
-            continue
-        if j.parent not in owner:
+        if j.parent not in bodies.owner:
             raise MjcfError(f"URDF: joint {j.name!r} hangs from {j.parent!r}, which is not a body of the model")
-        moving_body(link)
         kind = "slide" if j.kind == "prismatic" else "hinge"
-        bodies[link].insert(0, f'<joint name="{j.name}" type="{kind}" pos="0 0 0" axis="{_nums(j.axis)}"/>')
-        children.setdefault(j.parent, []).append(link)
+        joint_line = f'<joint name="{j.name}" type="{kind}" pos="0 0 0" axis="{_nums(j.axis)}"/>'
+        bodies.lines[link] = [joint_line, _inertial_line(links[link])]
+        bodies.owner[link] = link
+        bodies.children.setdefault(j.parent, []).append(link)
+    return bodies
+
+
+def _add_sites_and_geoms(
+    links: Mapping[str, _UrdfLink], joints: Mapping[str, _UrdfJoint], bodies: _Bodies, feet: Mapping[str, Any]
+) -> None:
+    """Fixed children become sites (frames) with their visuals; the foot spheres collide."""
     foot_links = {f["frame"] for f in feet.values()} if all("frame" in f for f in feet.values()) else set()
-    for link in links:  # fixed children: sites (frames) and their visuals
+    for link in links:
         if link not in joints or joints[link].kind != "fixed":
             continue
         j = joints[link]
-        parent = owner.get(j.parent)
+        parent = bodies.owner.get(j.parent)
         if parent is None:
             raise MjcfError(f"URDF: fixed joint {j.name!r} hangs from {j.parent!r}, which is not a body")
         if links[link].inertial is not None:
             raise MjcfError(f"URDF: link {link!r} has mass but a fixed joint; merge its inertial into {parent!r}")
         rel = j.origin  # the frame's pose in its parent body
-        bodies[parent].append(f'<site name="{link}" {_pose_attrs(rel)} size="0.004"/>')
-        owner[link] = parent
+        bodies.lines[parent].append(f'<site name="{link}" {_pose_attrs(rel)} size="0.004"/>')
+        bodies.owner[link] = parent
         for k, v in enumerate(links[link].visuals):
-            bodies[parent].append(_geom(v, rel @ v["pose"], f"{link}_geom_{k}", collide=link in foot_links))
-    for link in list(bodies):
+            bodies.lines[parent].append(_geom(v, rel @ v["pose"], f"{link}_geom_{k}", collide=link in foot_links))
+    for link in list(bodies.lines):
         for k, v in enumerate(links[link].visuals):
-            bodies[link].append(_geom(v, v["pose"], f"{link}_geom_{k}", collide=False))
+            bodies.lines[link].append(_geom(v, v["pose"], f"{link}_geom_{k}", collide=False))
 
-    # Loop closures must meet at the reference pose (MuJoCo infers body2's point from qpos = 0).
+
+def _check_closure_frames(c: Mapping[str, Any], joints: Mapping[str, _UrdfJoint]) -> None:
+    for side in ("1", "2"):  # the sidecar's point must be the URDF's named frame
+        frame = joints.get(str(c.get("frame" + side)))
+        point = np.asarray(c["point" + side], float)
+        if frame is None or frame.parent != c["link" + side] or not np.allclose(frame.origin[:3, 3], point, atol=1e-12):
+            raise MjcfError(
+                f"closure {c['name']!r}: point{side} {point.tolist()} on {c['link' + side]!r} is not the URDF "
+                f"frame {c.get('frame' + side)!r}; the URDF and sidecar come from different designs, regenerate "
+                "them together"
+            )
+
+
+def _connects(
+    closures: list, joints: Mapping[str, _UrdfJoint], world: Mapping[str, FloatArray], bodies: _Bodies
+) -> list[str]:
+    """One ``<connect>`` per closure; each must meet at the reference pose (MuJoCo infers body2's point)."""
     connects = []
     for c in closures:
         try:
@@ -455,19 +491,7 @@ def mjcf_from_model(
             raise MjcfError(
                 f"closures sidecar: closure {c.get('name', '?')!r} names a link the URDF lacks ({e})"
             ) from e
-        for side in ("1", "2"):  # the sidecar's point must be the URDF's named frame
-            frame = joints.get(str(c.get("frame" + side)))
-            point = np.asarray(c["point" + side], float)
-            if (
-                frame is None
-                or frame.parent != c["link" + side]
-                or not np.allclose(frame.origin[:3, 3], point, atol=1e-12)
-            ):
-                raise MjcfError(
-                    f"closure {c['name']!r}: point{side} {point.tolist()} on {c['link' + side]!r} is not the URDF "
-                    f"frame {c.get('frame' + side)!r}; the URDF and sidecar come from different designs, regenerate "
-                    "them together"
-                )
+        _check_closure_frames(c, joints)
         gap = float(np.linalg.norm(p1[:3] - p2[:3]))
         if not gap <= MJCF_CLOSURE_TOL:
             raise MjcfError(
@@ -476,11 +500,15 @@ def mjcf_from_model(
                 "assembled qpos = 0; the URDF and sidecar come from different designs, regenerate them together"
             )
         for link in (c["link1"], c["link2"]):
-            if link not in bodies:
+            if link not in bodies.lines:
                 raise MjcfError(f"closure {c['name']!r}: link {link!r} is not a moving body of the model")
         anchor = _nums(np.asarray(c["point1"], float))
         connects.append(f'<connect name="{c["name"]}" body1="{c["link1"]}" body2="{c["link2"]}" anchor="{anchor}"/>')
+    return connects
 
+
+def _preamble(robot: str, feet: Mapping[str, Any], gravity: float) -> list[str]:
+    """``<mujoco>`` opening, the explanation, compiler, options, equality defaults, floor and light."""
     foot_point = _nums(np.asarray(feet.get("right", {}).get("point", (0.0, 0.0, 0.0)), float))
     out = [f'<mujoco model="{robot}">']
     out.append(
@@ -505,19 +533,55 @@ def mjcf_from_model(
         'rgba="0.85 0.85 0.8 1" contype="0" conaffinity="1"/>'
     )
     out.append('    <light name="sun" pos="0 -2 3" dir="0 0.5 -1" directional="true"/>')
+    return out
 
+
+def _emit_bodies(
+    out: list[str],
+    bodies: _Bodies,
+    joints: Mapping[str, _UrdfJoint],
+    world: Mapping[str, FloatArray],
+    reference: Mapping[str, float],
+) -> None:
     def emit(link: str, indent: str) -> None:
-        if link == root_link:
+        if link == bodies.root:
             rel = world[link]
         else:  # relative pose at the reference, computed directly (exact zeros stay zeros)
             rel = joints[link].origin @ _joint_motion(joints[link], reference[joints[link].name])
         out.append(f'{indent}<body name="{link}" {_pose_attrs(rel)}>')
-        out.extend(f"{indent}  {line}" for line in bodies[link])
-        for child in children.get(link, []):
+        out.extend(f"{indent}  {line}" for line in bodies.lines[link])
+        for child in bodies.children.get(link, []):
             emit(child, indent + "  ")
         out.append(f"{indent}</body>")
 
-    emit(root_link, "    ")
+    emit(bodies.root, "    ")
+
+
+def mjcf_from_model(
+    urdf_text: str, sidecar: Mapping[str, Any], gravity: float = GRAVITY, name: str | None = None
+) -> str:
+    """MJCF text of a generated biped URDF and its closures sidecar (no header stamp).
+
+    Args:
+        urdf_text: The open-tree URDF (:func:`biped_pin.model.urdf.biped_urdf`).
+        sidecar: Its closures sidecar (:func:`biped_pin.model.sidecar.biped_closures`); its reference
+            configuration becomes MJCF qpos = 0.
+        gravity: Gravitational acceleration [m/s^2].
+        name: Model name (default: the sidecar's robot).
+
+    Raises:
+        MjcfError: A moving link has no positive mass or a non-physical inertia, a loop
+            closure does not meet at the reference pose, or the URDF and sidecar disagree.
+    """
+    links, joints = _parse_urdf(urdf_text)
+    base_names, reference, closures, feet, robot = _sidecar_fields(sidecar, name)
+    root = _root_link(links, joints, reference)
+    world = _world_poses(links, joints, reference, root)
+    bodies = _moving_bodies(links, joints, world, base_names, root)
+    _add_sites_and_geoms(links, joints, bodies, feet)
+    connects = _connects(closures, joints, world, bodies)
+    out = _preamble(robot, feet, gravity)
+    _emit_bodies(out, bodies, joints, world, reference)
     out.append("  </worldbody>")
     out.append("  <equality>")
     out.extend(f"    {c}" for c in connects)
