@@ -17,7 +17,7 @@ from biped_pin.conventions import JOINT_AXIS
 from biped_pin.errors import UrdfExportError
 from biped_pin.mechanism.design import BipedDesign
 from biped_pin.mechanism.geometry import LegGeometry
-from biped_pin.mechanism.inertia import LinkInertial, combine_inertials
+from biped_pin.mechanism.inertia import LegInertials, LinkInertial, combine_inertials
 from biped_pin.mechanism.joint_map import (
     Kind,
     leg_joint_names,
@@ -159,16 +159,11 @@ def _check_link_bounds(link: Link) -> None:
             )
 
 
-def mechanism_tree(design: BipedDesign, kind: Kind) -> Tree:
-    if kind not in ("biped", "leg"):
-        raise ValueError(f"kind must be 'biped' or 'leg', got {kind!r}")
+def _base_and_body(design: BipedDesign, kind: Kind, inertials: LegInertials) -> tuple[list[Link], list[Joint]]:
+    """The planar base chain (biped only) and the body, which carries 2 m_b in a biped."""
     g = design.geometry
-    inertials = design.leg_inertials()
-    legs = legs_of(kind)
-    zero = np.zeros(2)
     links: list[Link] = []
     joints: list[Joint] = []
-
     body_inertial = combine_inertials([inertials.body, inertials.body]) if kind == "biped" else inertials.body
     body_visual = Visual(
         "box",
@@ -202,7 +197,13 @@ def mechanism_tree(design: BipedDesign, kind: Kind) -> Tree:
             ),
         ]
     links.append(Link("body", body_inertial, (body_visual,)))
+    return links, joints
 
+
+def _crank(g: LegGeometry, kind: Kind, inertials: LegInertials) -> tuple[Link, Joint]:
+    """The one rigid driving body (both cranks pi apart in a biped) and its motor joint."""
+    legs = legs_of(kind)
+    zero = np.zeros(2)
     crank_parts = [inertials.crank] + ([_rotated_pi(inertials.crank)] if kind == "biped" else [])
     shaft_y = [LEG_Y_OFFSET[leg] for leg in legs] + [0.0]
     shaft_len = max(shaft_y) - min(shaft_y)
@@ -219,108 +220,126 @@ def mechanism_tree(design: BipedDesign, kind: Kind) -> Tree:
         c, e = _crank_points(g, leg)
         y = LEG_Y_OFFSET[leg]
         crank_visuals += [_bar(zero, c, y, "crank"), _bar(zero, e, y, "crank"), _bar(c, e, y, "crank")]
-    links.append(Link("crank", combine_inertials(crank_parts), tuple(crank_visuals)))
-    joints.append(
-        Joint(
-            "crank",
-            "continuous",
-            "body",
-            "crank",
-            (0.0, 0.0, 0.0),
-            JOINT_AXIS,
-            {"effort": CRANK_EFFORT_LIMIT, "velocity": CRANK_VELOCITY_LIMIT},
-        )
+    link = Link("crank", combine_inertials(crank_parts), tuple(crank_visuals))
+    joint = Joint(
+        "crank",
+        "continuous",
+        "body",
+        "crank",
+        (0.0, 0.0, 0.0),
+        JOINT_AXIS,
+        {"effort": CRANK_EFFORT_LIMIT, "velocity": CRANK_VELOCITY_LIMIT},
     )
+    return link, joint
 
+
+def _leg_closures(leg: str, d_coupler, d_femur, f_coupler, f_tibia) -> list[dict[str, Any]]:
+    """The leg's two loop cuts: D (femur loop) and F (tibia loop), each side's link, point and frame."""
+    return [
+        {
+            "name": f"{leg}_femur_closure",
+            "loop": "femur",
+            "leg": leg,
+            "point": "D",
+            "link1": f"{leg}_femur_coupler",
+            "point1": list(_p3(d_coupler)),
+            "frame1": f"{leg}_femur_coupler_D",
+            "link2": f"{leg}_femur",
+            "point2": list(_p3(d_femur)),
+            "frame2": f"{leg}_femur_D",
+        },
+        {
+            "name": f"{leg}_tibia_closure",
+            "loop": "tibia",
+            "leg": leg,
+            "point": "F",
+            "link1": f"{leg}_tibia_coupler",
+            "point1": list(_p3(f_coupler)),
+            "frame1": f"{leg}_tibia_coupler_F",
+            "link2": f"{leg}_tibia",
+            "point2": list(_p3(f_tibia)),
+            "frame2": f"{leg}_tibia_F",
+        },
+    ]
+
+
+def _leg(
+    g: LegGeometry, leg: str, inertials: LegInertials
+) -> tuple[list[Link], list[Joint], list[dict[str, Any]], dict[str, Any]]:
+    """One leg: its four links and joints, the frames at both sides of each cut, the foot; its closures."""
+    zero = np.zeros(2)
     passive_revolute = {"lower": -math.pi, "upper": math.pi, "effort": 0.0, "velocity": PASSIVE_VELOCITY_LIMIT}
     passive_continuous = {"effort": 0.0, "velocity": PASSIVE_VELOCITY_LIMIT}
+    y = LEG_Y_OFFSET[leg]
+    c, e = _crank_points(g, leg)
+    names = leg_joint_names(leg)
+    d_coupler = np.array([g.femur_coupler_length, 0.0])
+    d_femur = np.array([g.femur_lever_length, 0.0])
+    knee = np.array([g.femur_length, 0.0])
+    f_coupler = np.array([g.tibia_coupler_length, 0.0])
+    f_tibia = np.array([-g.tibia_lever_length, 0.0])
+    foot = np.array([g.tibia_length, 0.0])
+    links = [
+        Link(f"{leg}_femur_coupler", inertials.femur_coupler, (_bar(zero, d_coupler, 0.0, leg),)),
+        Link(f"{leg}_femur", inertials.femur, (_bar(zero, knee, 0.0, leg),)),
+        Link(f"{leg}_tibia_coupler", inertials.tibia_coupler, (_bar(zero, f_coupler, 0.0, leg),)),
+        Link(f"{leg}_tibia", inertials.tibia, (_bar(f_tibia, foot, 0.0, leg),)),
+    ]
+    hip = _p3((g.body_length, 0.0), y)
+    joints = [
+        Joint(names["hip"], "revolute", "body", f"{leg}_femur", hip, JOINT_AXIS, passive_revolute),
+        Joint(names["knee"], "revolute", f"{leg}_femur", f"{leg}_tibia", _p3(knee), JOINT_AXIS, passive_revolute),
+        Joint(
+            names["femur_coupler"],
+            "continuous",
+            "crank",
+            f"{leg}_femur_coupler",
+            _p3(c, y),
+            JOINT_AXIS,
+            passive_continuous,
+        ),
+        Joint(
+            names["tibia_coupler"],
+            "continuous",
+            "crank",
+            f"{leg}_tibia_coupler",
+            _p3(e, y),
+            JOINT_AXIS,
+            passive_continuous,
+        ),
+    ]
+    marks = [
+        (f"{leg}_femur_coupler_D", f"{leg}_femur_coupler", d_coupler),
+        (f"{leg}_femur_D", f"{leg}_femur", d_femur),
+        (f"{leg}_tibia_coupler_F", f"{leg}_tibia_coupler", f_coupler),
+        (f"{leg}_tibia_F", f"{leg}_tibia", f_tibia),
+    ]
+    for frame, parent, point in marks:
+        links.append(Link(frame))
+        joints.append(Joint(f"{frame}_joint", "fixed", parent, frame, _p3(point)))
+    foot_sphere = Visual("sphere", (FOOT_SPHERE_RADIUS,), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), "foot")
+    links.append(Link(f"{leg}_foot", None, (foot_sphere,), (foot_sphere,)))
+    joints.append(Joint(f"{leg}_foot_joint", "fixed", f"{leg}_tibia", f"{leg}_foot", _p3(foot)))
+    closures = _leg_closures(leg, d_coupler, d_femur, f_coupler, f_tibia)
+    return links, joints, closures, {"link": f"{leg}_tibia", "point": list(_p3(foot)), "frame": f"{leg}_foot"}
+
+
+def mechanism_tree(design: BipedDesign, kind: Kind) -> Tree:
+    """The open tree of ``design``: base (biped), body, crank, then each leg with its cuts and foot."""
+    if kind not in ("biped", "leg"):
+        raise ValueError(f"kind must be 'biped' or 'leg', got {kind!r}")
+    inertials = design.leg_inertials()
+    links, joints = _base_and_body(design, kind, inertials)
+    crank_link, crank_joint = _crank(design.geometry, kind, inertials)
+    links.append(crank_link)
+    joints.append(crank_joint)
     closures: list[dict[str, Any]] = []
     feet: dict[str, dict[str, Any]] = {}
-    for leg in legs:
-        y = LEG_Y_OFFSET[leg]
-        c, e = _crank_points(g, leg)
-        names = leg_joint_names(leg)
-        d_coupler = np.array([g.femur_coupler_length, 0.0])
-        d_femur = np.array([g.femur_lever_length, 0.0])
-        knee = np.array([g.femur_length, 0.0])
-        f_coupler = np.array([g.tibia_coupler_length, 0.0])
-        f_tibia = np.array([-g.tibia_lever_length, 0.0])
-        foot = np.array([g.tibia_length, 0.0])
-        links += [
-            Link(f"{leg}_femur_coupler", inertials.femur_coupler, (_bar(zero, d_coupler, 0.0, leg),)),
-            Link(f"{leg}_femur", inertials.femur, (_bar(zero, knee, 0.0, leg),)),
-            Link(f"{leg}_tibia_coupler", inertials.tibia_coupler, (_bar(zero, f_coupler, 0.0, leg),)),
-            Link(f"{leg}_tibia", inertials.tibia, (_bar(f_tibia, foot, 0.0, leg),)),
-        ]
-        joints += [
-            Joint(
-                names["hip"],
-                "revolute",
-                "body",
-                f"{leg}_femur",
-                _p3((g.body_length, 0.0), y),
-                JOINT_AXIS,
-                passive_revolute,
-            ),
-            Joint(names["knee"], "revolute", f"{leg}_femur", f"{leg}_tibia", _p3(knee), JOINT_AXIS, passive_revolute),
-            Joint(
-                names["femur_coupler"],
-                "continuous",
-                "crank",
-                f"{leg}_femur_coupler",
-                _p3(c, y),
-                JOINT_AXIS,
-                passive_continuous,
-            ),
-            Joint(
-                names["tibia_coupler"],
-                "continuous",
-                "crank",
-                f"{leg}_tibia_coupler",
-                _p3(e, y),
-                JOINT_AXIS,
-                passive_continuous,
-            ),
-        ]
-        marks = [
-            (f"{leg}_femur_coupler_D", f"{leg}_femur_coupler", d_coupler),
-            (f"{leg}_femur_D", f"{leg}_femur", d_femur),
-            (f"{leg}_tibia_coupler_F", f"{leg}_tibia_coupler", f_coupler),
-            (f"{leg}_tibia_F", f"{leg}_tibia", f_tibia),
-        ]
-        for frame, parent, point in marks:
-            links.append(Link(frame))
-            joints.append(Joint(f"{frame}_joint", "fixed", parent, frame, _p3(point)))
-        foot_sphere = Visual("sphere", (FOOT_SPHERE_RADIUS,), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), "foot")
-        links.append(Link(f"{leg}_foot", None, (foot_sphere,), (foot_sphere,)))
-        joints.append(Joint(f"{leg}_foot_joint", "fixed", f"{leg}_tibia", f"{leg}_foot", _p3(foot)))
-        closures += [
-            {
-                "name": f"{leg}_femur_closure",
-                "loop": "femur",
-                "leg": leg,
-                "point": "D",
-                "link1": f"{leg}_femur_coupler",
-                "point1": list(_p3(d_coupler)),
-                "frame1": f"{leg}_femur_coupler_D",
-                "link2": f"{leg}_femur",
-                "point2": list(_p3(d_femur)),
-                "frame2": f"{leg}_femur_D",
-            },
-            {
-                "name": f"{leg}_tibia_closure",
-                "loop": "tibia",
-                "leg": leg,
-                "point": "F",
-                "link1": f"{leg}_tibia_coupler",
-                "point1": list(_p3(f_coupler)),
-                "frame1": f"{leg}_tibia_coupler_F",
-                "link2": f"{leg}_tibia",
-                "point2": list(_p3(f_tibia)),
-                "frame2": f"{leg}_tibia_F",
-            },
-        ]
-        feet[leg] = {"link": f"{leg}_tibia", "point": list(_p3(foot)), "frame": f"{leg}_foot"}
+    for leg in legs_of(kind):
+        leg_links, leg_joints, leg_closures, feet[leg] = _leg(design.geometry, leg, inertials)
+        links += leg_links
+        joints += leg_joints
+        closures += leg_closures
     robot = design.name if kind == "biped" else f"{design.name}_leg"
     return Tree(robot, kind, tuple(links), tuple(joints), tuple(closures), feet)
 
