@@ -45,9 +45,7 @@ solref (time constant >= 2 steps) and gives visibly wrong motion for this light 
 
 from __future__ import annotations
 
-import math
 import os
-import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -62,6 +60,17 @@ from biped_pin.errors import MjcfError
 from biped_pin.mechanism.design import BipedDesign, paper_design
 from biped_pin.model.sidecar import biped_closures
 from biped_pin.model.urdf import biped_urdf
+from biped_pin.model.urdf_reader import (
+    UrdfJoint,
+    UrdfLink,
+    check_inertial,
+    geom_element,
+    joint_motion,
+    nums,
+    parse_urdf,
+    pose_attrs,
+    quaternion,
+)
 from biped_pin.output import generator_version, stamp, write_text_atomic
 
 __all__ = ["MjcfError", "biped_mjcf", "mjcf_from_model", "write_mjcf", "MJCF_CLOSURE_TOL", "FOOT_RADIUS"]
@@ -71,9 +80,6 @@ FloatArray = NDArray[np.float64]
 #: Largest gap [m] between the two sides of a loop closure at the reference pose.
 MJCF_CLOSURE_TOL: float = 1e-9
 
-#: Smallest principal moment of inertia accepted for a moving body [kg m^2] (MuJoCo's mjMINVAL
-#: is 1e-15; anything near it makes the simulation stiff, so biped_pin asks for more).
-MIN_INERTIA: float = 1e-12
 
 #: Radius of the collision sphere at each foot [m] (the URDF's foot sphere).
 FOOT_RADIUS: float = 0.012
@@ -92,243 +98,6 @@ SIM_SOLVER: dict[str, str] = {"solver": "Newton", "tolerance": "1e-12", "iterati
 #: impedance (d0, dwidth, width); the time constant is 2 time steps (the stability limit).
 EQUALITY_SOLREF: tuple[float, float] = (2.0 * SIM_TIMESTEP, 1.0)
 EQUALITY_SOLIMP: tuple[float, float, float] = (0.9999, 0.9999, 0.001)
-
-
-# --------------------------------------------------------------------------- URDF reading
-
-
-@dataclass(frozen=True)
-class _UrdfJoint:
-    name: str
-    kind: str
-    parent: str
-    child: str
-    origin: FloatArray  # (4, 4) parent link -> joint frame
-    axis: FloatArray  # (3,) in the joint (= child) frame
-    effort: float | None
-
-
-@dataclass(frozen=True)
-class _UrdfLink:
-    name: str
-    inertial: dict[str, Any] | None  # mass, com (3,), rotation (3, 3), inertia (3, 3)
-    visuals: tuple[dict[str, Any], ...]  # shape, size, pose (4, 4), rgba
-
-
-def _floats(text: str | None, n: int, what: str) -> FloatArray:
-    try:
-        values = np.array([float(x) for x in (text or "").split()], dtype=float)
-    except ValueError as e:
-        raise MjcfError(f"URDF: {what} must be {n} numbers, got {text!r}") from e
-    if values.shape != (n,) or not np.all(np.isfinite(values)):
-        raise MjcfError(f"URDF: {what} must be {n} finite numbers, got {text!r}")
-    return values
-
-
-def _rpy_matrix(rpy: FloatArray) -> FloatArray:
-    """URDF roll-pitch-yaw (fixed axes x, y, z) -> rotation matrix."""
-    r, p, y = rpy
-    rx = np.array([[1, 0, 0], [0, math.cos(r), -math.sin(r)], [0, math.sin(r), math.cos(r)]])
-    ry = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
-    rz = np.array([[math.cos(y), -math.sin(y), 0], [math.sin(y), math.cos(y), 0], [0, 0, 1]])
-    return rz @ ry @ rx
-
-
-def _axis_rotation(axis: FloatArray, angle: float) -> FloatArray:
-    """Rotation by ``angle`` [rad] about the unit vector ``axis`` (Rodrigues)."""
-    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
-
-
-def _pose(element: ET.Element | None, what: str) -> FloatArray:
-    t = np.eye(4)
-    if element is not None:
-        t[:3, 3] = _floats(element.get("xyz", "0 0 0"), 3, f"{what} origin xyz")
-        t[:3, :3] = _rpy_matrix(_floats(element.get("rpy", "0 0 0"), 3, f"{what} origin rpy"))
-    return t
-
-
-def _parse_urdf(urdf_text: str) -> tuple[dict[str, _UrdfLink], dict[str, _UrdfJoint]]:
-    try:
-        root = ET.fromstring(urdf_text)
-    except ET.ParseError as e:
-        raise MjcfError(f"URDF: not valid XML ({e}); regenerate it with biped_pin.model.urdf") from e
-    colours = {
-        m.get("name"): m.find("color").get("rgba")  # type: ignore[union-attr]
-        for m in root.findall("material")
-        if m.find("color") is not None
-    }
-    links: dict[str, _UrdfLink] = {}
-    for el in root.findall("link"):
-        name = el.get("name", "")
-        inertial = None
-        if (ie := el.find("inertial")) is not None:
-            pose = _pose(ie.find("origin"), f"link {name!r} inertial")
-            i = ie.find("inertia")
-            mass_el = ie.find("mass")
-            if i is None or mass_el is None:
-                raise MjcfError(f"URDF: link {name!r} has an <inertial> without <mass> or <inertia>")
-            keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
-            vals = {k: float(i.get(k, "0")) for k in keys}
-            tensor = np.array(
-                [
-                    [vals["ixx"], vals["ixy"], vals["ixz"]],
-                    [vals["ixy"], vals["iyy"], vals["iyz"]],
-                    [vals["ixz"], vals["iyz"], vals["izz"]],
-                ]
-            )
-            inertial = {
-                "mass": float(mass_el.get("value", "nan")),
-                "com": pose[:3, 3],
-                "rotation": pose[:3, :3],
-                "inertia": tensor,
-            }
-        visuals = []
-        for v in el.findall("visual"):
-            geom = v.find("geometry")
-            shape = geom[0] if geom is not None and len(geom) else None
-            if shape is None:
-                continue
-            mat = v.find("material")
-            rgba = colours.get(mat.get("name")) if mat is not None else None
-            visuals.append(
-                {
-                    "name": v.get("name", ""),
-                    "shape": shape.tag,
-                    "attrs": dict(shape.attrib),
-                    "pose": _pose(v.find("origin"), f"link {name!r} visual"),
-                    "rgba": rgba or "0.7 0.7 0.7 1",
-                }
-            )
-        if inertial is not None and inertial["mass"] == 0.0 and not np.any(inertial["inertia"]):
-            inertial = None  # biped_pin's explicit massless links (mass 0, inertia 0)
-        links[name] = _UrdfLink(name, inertial, tuple(visuals))
-    joints: dict[str, _UrdfJoint] = {}
-    for el in root.findall("joint"):
-        name = el.get("name", "")
-        parent, child = el.find("parent"), el.find("child")
-        if parent is None or child is None:
-            raise MjcfError(f"URDF: joint {name!r} needs <parent> and <child>")
-        axis_el = el.find("axis")
-        axis = _floats(axis_el.get("xyz") if axis_el is not None else "1 0 0", 3, f"joint {name!r} axis")
-        norm = float(np.linalg.norm(axis))
-        if el.get("type") != "fixed" and not norm > 0.0:
-            raise MjcfError(f"URDF: joint {name!r} has a zero axis")
-        limit = el.find("limit")
-        effort = float(limit.get("effort")) if limit is not None and limit.get("effort") is not None else None
-        joints[child.get("link", "")] = _UrdfJoint(
-            name,
-            el.get("type", ""),
-            parent.get("link", ""),
-            child.get("link", ""),
-            _pose(el.find("origin"), f"joint {name!r}"),
-            axis / norm if norm > 0.0 else axis,
-            effort,
-        )
-    return links, joints
-
-
-# --------------------------------------------------------------------------- checks
-
-
-def _check_inertial(link: _UrdfLink) -> tuple[float, FloatArray, FloatArray]:
-    """(mass, principal moments (3,), rotation of the principal axes) of a moving body."""
-    fix = (
-        "MuJoCo rejects moving bodies without positive mass and inertia; give the link a positive mass "
-        "and planar moment of inertia (BipedDesign.masses or .inertials)"
-    )
-    if link.inertial is None:
-        raise MjcfError(f"link {link.name!r} moves but has no <inertial> (or a zero one). {fix}")
-    mass, tensor = link.inertial["mass"], link.inertial["inertia"]
-    if not (math.isfinite(mass) and mass > 0.0):
-        raise MjcfError(f"link {link.name!r}: mass {mass!r} kg is not positive. {fix}")
-    off_diagonal = tensor - np.diag(np.diag(tensor))
-    if np.any(off_diagonal != 0.0):
-        moments, axes = np.linalg.eigh(tensor)
-    else:
-        moments, axes = np.diag(tensor).copy(), np.eye(3)
-    if not np.all(np.isfinite(moments)) or np.min(moments) <= MIN_INERTIA:
-        names = ("I_xx", "I_yy", "I_zz")
-        worst = names[int(np.argmin(moments))] if np.all(np.isfinite(moments)) else "a moment"
-        raise MjcfError(
-            f"link {link.name!r}: {worst} = {float(np.min(moments)):.3g} kg m^2 is not a physical inertia "
-            f"(MuJoCo needs every principal moment > {MIN_INERTIA:g}; a point mass has I_yy = 0). {fix}"
-        )
-    a, b, c = np.sort(moments)
-    if a + b < c * (1.0 - 1e-12):
-        raise MjcfError(
-            f"link {link.name!r}: principal moments {moments.tolist()} kg m^2 violate the triangle inequality "
-            f"A + B >= C, which no rigid body can. {fix}"
-        )
-    rotation = link.inertial["rotation"] @ axes
-    if np.linalg.det(rotation) < 0.0:
-        rotation[:, 0] *= -1.0
-    return float(mass), moments, rotation
-
-
-# --------------------------------------------------------------------------- conversion
-
-
-def _quat(rotation: FloatArray) -> FloatArray:
-    """Unit quaternion (w, x, y, z) of a rotation matrix, w >= 0 (Shepperd's method, no lost digits)."""
-    r = rotation
-    trace = r[0, 0] + r[1, 1] + r[2, 2]
-    if trace > 0.0:
-        s = 2.0 * math.sqrt(1.0 + trace)
-        q = np.array([s / 4.0, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s])
-    elif r[0, 0] >= r[1, 1] and r[0, 0] >= r[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2])
-        q = np.array([(r[2, 1] - r[1, 2]) / s, s / 4.0, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s])
-    elif r[1, 1] >= r[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2])
-        q = np.array([(r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s, s / 4.0, (r[1, 2] + r[2, 1]) / s])
-    else:
-        s = 2.0 * math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1])
-        q = np.array([(r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, s / 4.0])
-    q = q / np.linalg.norm(q)
-    return -q if q[0] < 0.0 else q
-
-
-def _clean(values: FloatArray, scale: float = 1.0) -> list[float]:
-    """Rounds away round-off noise (|v| < 1e-15 scale -> 0) so the text is stable."""
-    return [0.0 if abs(v) < 1e-15 * scale else float(v) for v in values]
-
-
-def _nums(values: FloatArray, scale: float = 1.0) -> str:
-    return " ".join(xml_number(v) for v in _clean(np.asarray(values, float), scale))
-
-
-def _pose_attrs(t: FloatArray) -> str:
-    """``pos`` (and ``quat`` unless identity) of a relative pose."""
-    out = f'pos="{_nums(t[:3, 3])}"'
-    q = _quat(t[:3, :3])
-    if not np.allclose(q, (1.0, 0.0, 0.0, 0.0), rtol=0.0, atol=1e-15):
-        out += f' quat="{_nums(q)}"'
-    return out
-
-
-def _joint_motion(joint: _UrdfJoint, value: float) -> FloatArray:
-    t = np.eye(4)
-    if joint.kind == "prismatic":
-        t[:3, 3] = joint.axis * value
-    elif joint.kind in ("revolute", "continuous"):
-        t[:3, :3] = _axis_rotation(joint.axis, value)
-    return t
-
-
-def _geom(visual: dict[str, Any], pose: FloatArray, name: str, collide: bool) -> str:
-    a = visual["attrs"]
-    if visual["shape"] == "box":
-        size = 0.5 * _floats(a.get("size"), 3, f"box of {name}")
-        kind = f'type="box" size="{_nums(size)}"'
-    elif visual["shape"] == "cylinder":
-        kind = f'type="cylinder" size="{xml_number(float(a["radius"]))} {xml_number(0.5 * float(a["length"]))}"'
-    elif visual["shape"] == "sphere":
-        kind = f'type="sphere" size="{xml_number(float(a["radius"]))}"'
-    else:
-        raise MjcfError(f"URDF: visual {name!r} has an unsupported shape <{visual['shape']}> (box, cylinder, sphere)")
-    contact = 'contype="1" conaffinity="0" condim="3"' if collide else 'contype="0" conaffinity="0"'
-    return f'<geom name="{name}" {kind} {_pose_attrs(pose)} rgba="{visual["rgba"]}" {contact}/>'
 
 
 @dataclass
@@ -353,7 +122,7 @@ def _sidecar_fields(sidecar: Mapping[str, Any], name: str | None) -> tuple[list[
     return base_names, reference, closures, feet, robot
 
 
-def _root_link(links: Mapping[str, _UrdfLink], joints: Mapping[str, _UrdfJoint], reference: Mapping[str, float]) -> str:
+def _root_link(links: Mapping[str, UrdfLink], joints: Mapping[str, UrdfJoint], reference: Mapping[str, float]) -> str:
     """The URDF's one root link (checks every moving joint has a reference value and a known type)."""
     roots = [n for n in links if n not in joints]
     if len(roots) != 1:
@@ -367,7 +136,7 @@ def _root_link(links: Mapping[str, _UrdfLink], joints: Mapping[str, _UrdfJoint],
 
 
 def _world_poses(
-    links: Mapping[str, _UrdfLink], joints: Mapping[str, _UrdfJoint], reference: Mapping[str, float], root: str
+    links: Mapping[str, UrdfLink], joints: Mapping[str, UrdfJoint], reference: Mapping[str, float], root: str
 ) -> dict[str, FloatArray]:
     """World pose (4, 4) of every link at the reference configuration."""
     world: dict[str, FloatArray] = {root: np.eye(4)}
@@ -375,7 +144,7 @@ def _world_poses(
     def place(link: str) -> FloatArray:
         if link not in world:
             j = joints[link]
-            world[link] = place(j.parent) @ j.origin @ _joint_motion(j, reference.get(j.name, 0.0))
+            world[link] = place(j.parent) @ j.origin @ joint_motion(j, reference.get(j.name, 0.0))
         return world[link]
 
     for link in links:
@@ -383,17 +152,17 @@ def _world_poses(
     return world
 
 
-def _inertial_line(link: _UrdfLink) -> str:
-    mass, moments, rotation = _check_inertial(link)
+def _inertial_line(link: UrdfLink) -> str:
+    mass, moments, rotation = check_inertial(link)
     return (
-        f'<inertial pos="{_nums(link.inertial["com"])}"'  # type: ignore[index]
-        + (f' quat="{_nums(_quat(rotation))}"' if not np.allclose(rotation, np.eye(3), atol=0.0) else "")
-        + f' mass="{xml_number(mass)}" diaginertia="{_nums(moments)}"/>'
+        f'<inertial pos="{nums(link.inertial["com"])}"'  # type: ignore[index]
+        + (f' quat="{nums(quaternion(rotation))}"' if not np.allclose(rotation, np.eye(3), atol=0.0) else "")
+        + f' mass="{xml_number(mass)}" diaginertia="{nums(moments)}"/>'
     )
 
 
 def _base_joint_lines(
-    by_name: Mapping[str, _UrdfJoint], base_names: list[str], world: Mapping[str, FloatArray], root_link: str
+    by_name: Mapping[str, UrdfJoint], base_names: list[str], world: Mapping[str, FloatArray], root_link: str
 ) -> list[str]:
     """The planar base's joints, expressed in the root body (the base chain collapses into it)."""
     root_pose = world[root_link]
@@ -404,15 +173,15 @@ def _base_joint_lines(
         axis_local = root_pose[:3, :3].T @ (joint_world[:3, :3] @ j.axis)
         pos_local = root_pose[:3, :3].T @ (joint_world[:3, 3] - root_pose[:3, 3])
         if j.kind == "prismatic":  # a slide's position is irrelevant
-            lines.append(f'<joint name="{j.name}" type="slide" pos="0 0 0" axis="{_nums(axis_local)}"/>')
+            lines.append(f'<joint name="{j.name}" type="slide" pos="0 0 0" axis="{nums(axis_local)}"/>')
         else:
-            lines.append(f'<joint name="{j.name}" type="hinge" pos="{_nums(pos_local)}" axis="{_nums(axis_local)}"/>')
+            lines.append(f'<joint name="{j.name}" type="hinge" pos="{nums(pos_local)}" axis="{nums(axis_local)}"/>')
     return lines
 
 
 def _moving_bodies(
-    links: Mapping[str, _UrdfLink],
-    joints: Mapping[str, _UrdfJoint],
+    links: Mapping[str, UrdfLink],
+    joints: Mapping[str, UrdfJoint],
     world: Mapping[str, FloatArray],
     base_names: list[str],
     root: str,
@@ -435,7 +204,7 @@ def _moving_bodies(
         if j.parent not in bodies.owner:
             raise MjcfError(f"URDF: joint {j.name!r} hangs from {j.parent!r}, which is not a body of the model")
         kind = "slide" if j.kind == "prismatic" else "hinge"
-        joint_line = f'<joint name="{j.name}" type="{kind}" pos="0 0 0" axis="{_nums(j.axis)}"/>'
+        joint_line = f'<joint name="{j.name}" type="{kind}" pos="0 0 0" axis="{nums(j.axis)}"/>'
         bodies.lines[link] = [joint_line, _inertial_line(links[link])]
         bodies.owner[link] = link
         bodies.children.setdefault(j.parent, []).append(link)
@@ -443,7 +212,7 @@ def _moving_bodies(
 
 
 def _add_sites_and_geoms(
-    links: Mapping[str, _UrdfLink], joints: Mapping[str, _UrdfJoint], bodies: _Bodies, feet: Mapping[str, Any]
+    links: Mapping[str, UrdfLink], joints: Mapping[str, UrdfJoint], bodies: _Bodies, feet: Mapping[str, Any]
 ) -> None:
     """Fixed children become sites (frames) with their visuals; the foot spheres collide."""
     foot_links = {f["frame"] for f in feet.values()} if all("frame" in f for f in feet.values()) else set()
@@ -457,16 +226,18 @@ def _add_sites_and_geoms(
         if links[link].inertial is not None:
             raise MjcfError(f"URDF: link {link!r} has mass but a fixed joint; merge its inertial into {parent!r}")
         rel = j.origin  # the frame's pose in its parent body
-        bodies.lines[parent].append(f'<site name="{link}" {_pose_attrs(rel)} size="0.004"/>')
+        bodies.lines[parent].append(f'<site name="{link}" {pose_attrs(rel)} size="0.004"/>')
         bodies.owner[link] = parent
         for k, v in enumerate(links[link].visuals):
-            bodies.lines[parent].append(_geom(v, rel @ v["pose"], f"{link}_geom_{k}", collide=link in foot_links))
+            bodies.lines[parent].append(
+                geom_element(v, rel @ v["pose"], f"{link}_geom_{k}", collide=link in foot_links)
+            )
     for link in list(bodies.lines):
         for k, v in enumerate(links[link].visuals):
-            bodies.lines[link].append(_geom(v, v["pose"], f"{link}_geom_{k}", collide=False))
+            bodies.lines[link].append(geom_element(v, v["pose"], f"{link}_geom_{k}", collide=False))
 
 
-def _check_closure_frames(c: Mapping[str, Any], joints: Mapping[str, _UrdfJoint]) -> None:
+def _check_closure_frames(c: Mapping[str, Any], joints: Mapping[str, UrdfJoint]) -> None:
     for side in ("1", "2"):  # the sidecar's point must be the URDF's named frame
         frame = joints.get(str(c.get("frame" + side)))
         point = np.asarray(c["point" + side], float)
@@ -479,7 +250,7 @@ def _check_closure_frames(c: Mapping[str, Any], joints: Mapping[str, _UrdfJoint]
 
 
 def _connects(
-    closures: list, joints: Mapping[str, _UrdfJoint], world: Mapping[str, FloatArray], bodies: _Bodies
+    closures: list, joints: Mapping[str, UrdfJoint], world: Mapping[str, FloatArray], bodies: _Bodies
 ) -> list[str]:
     """One ``<connect>`` per closure; each must meet at the reference pose (MuJoCo infers body2's point)."""
     connects = []
@@ -502,14 +273,14 @@ def _connects(
         for link in (c["link1"], c["link2"]):
             if link not in bodies.lines:
                 raise MjcfError(f"closure {c['name']!r}: link {link!r} is not a moving body of the model")
-        anchor = _nums(np.asarray(c["point1"], float))
+        anchor = nums(np.asarray(c["point1"], float))
         connects.append(f'<connect name="{c["name"]}" body1="{c["link1"]}" body2="{c["link2"]}" anchor="{anchor}"/>')
     return connects
 
 
 def _preamble(robot: str, feet: Mapping[str, Any], gravity: float) -> list[str]:
     """``<mujoco>`` opening, the explanation, compiler, options, equality defaults, floor and light."""
-    foot_point = _nums(np.asarray(feet.get("right", {}).get("point", (0.0, 0.0, 0.0)), float))
+    foot_point = nums(np.asarray(feet.get("right", {}).get("point", (0.0, 0.0, 0.0)), float))
     out = [f'<mujoco model="{robot}">']
     out.append(
         "  <!-- Planar single-DOF biped: qpos = 0 is the assembled reference pose (level double support, right "
@@ -539,7 +310,7 @@ def _preamble(robot: str, feet: Mapping[str, Any], gravity: float) -> list[str]:
 def _emit_bodies(
     out: list[str],
     bodies: _Bodies,
-    joints: Mapping[str, _UrdfJoint],
+    joints: Mapping[str, UrdfJoint],
     world: Mapping[str, FloatArray],
     reference: Mapping[str, float],
 ) -> None:
@@ -547,8 +318,8 @@ def _emit_bodies(
         if link == bodies.root:
             rel = world[link]
         else:  # relative pose at the reference, computed directly (exact zeros stay zeros)
-            rel = joints[link].origin @ _joint_motion(joints[link], reference[joints[link].name])
-        out.append(f'{indent}<body name="{link}" {_pose_attrs(rel)}>')
+            rel = joints[link].origin @ joint_motion(joints[link], reference[joints[link].name])
+        out.append(f'{indent}<body name="{link}" {pose_attrs(rel)}>')
         out.extend(f"{indent}  {line}" for line in bodies.lines[link])
         for child in bodies.children.get(link, []):
             emit(child, indent + "  ")
@@ -573,7 +344,7 @@ def mjcf_from_model(
         MjcfError: A moving link has no positive mass or a non-physical inertia, a loop
             closure does not meet at the reference pose, or the URDF and sidecar disagree.
     """
-    links, joints = _parse_urdf(urdf_text)
+    links, joints = parse_urdf(urdf_text)
     base_names, reference, closures, feet, robot = _sidecar_fields(sidecar, name)
     root = _root_link(links, joints, reference)
     world = _world_poses(links, joints, reference, root)
