@@ -48,7 +48,7 @@ _API: dict[str, str] = {
     # model export
     "write_model_files": "biped_pin.model.urdf",
     "write_mjcf": "biped_pin.model.mjcf",
-    "build_robot_model": "biped_pin.model.robot",
+    "build_robot_model": "biped_pin.model.robot_build",
     "paper_walker": "biped_pin.model.walker",
     "walker_from_files": "biped_pin.model.walker",
     # dynamics and impact

@@ -13,7 +13,8 @@ from biped_pin.dynamics.reduced import (
     mass_properties,
     reduced_dynamics,
 )
-from biped_pin.model.robot import build_robot_model, closure_residuals
+from biped_pin.model.robot import closure_residuals
+from biped_pin.model.robot_build import build_robot_model
 from biped_pin.model.walker import paper_walker
 
 

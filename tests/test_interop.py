@@ -36,6 +36,7 @@ from biped_pin.errors import UrdfExportError
 from biped_pin.mechanism.design import paper_design
 from biped_pin.mechanism.inertia import LinkInertial
 from biped_pin.model import robot as M
+from biped_pin.model import robot_build
 from biped_pin.model.urdf import biped_urdf, write_model_files
 from biped_pin.model.urdf_tree import MUJOCO_BOUND_INERTIA, MUJOCO_BOUND_MASS
 from biped_pin.model.walker import paper_walker
@@ -70,7 +71,7 @@ def _moving_mass(kind: str) -> float:
 
 def _pinocchio(kind: str, folder: Path = COMMITTED) -> tuple[M.RobotModel, np.ndarray, np.ndarray]:
     """The model, its sidecar's reference configuration and Pinocchio's mass matrix there."""
-    robot = M.load_robot_model(*_paths(kind, folder))
+    robot = robot_build.load_robot_model(*_paths(kind, folder))
     q = robot.reference.q
     mass = pin.crba(robot.model, robot.model.createData(), q)
     return robot, q, np.triu(mass) + np.triu(mass, 1).T
@@ -243,7 +244,7 @@ def test_drake_constrained_dynamics_reproduce_biped_pin_dynamics(q, qd):
     # y rows vanish, every axis is along y): [M J^T; J 0] [vdot; -lambda] = [tau_g - C v; -Jdot v].
     walker = paper_walker()
     dyn = reduced_dynamics(walker, q, qd, "right")
-    robot = M.load_robot_model(*_paths("biped"))
+    robot = robot_build.load_robot_model(*_paths("biped"))
     sidecar = json.loads(_paths("biped")[1].read_text(encoding="utf-8"))
     plant, context = _drake("biped")
     values = M.joint_values(robot, dyn.q_full)

@@ -22,7 +22,8 @@ from biped_pin.errors import MjcfError, OutputExistsError
 from biped_pin.mechanism.design import paper_design
 from biped_pin.mechanism.inertia import LinkInertial
 from biped_pin.model.mjcf import EQUALITY_SOLIMP, EQUALITY_SOLREF, SIM_TIMESTEP, biped_mjcf, mjcf_from_model, write_mjcf
-from biped_pin.model.robot import build_robot_model, configuration_from_joint_values, configuration_jacobian
+from biped_pin.model.robot import configuration_from_joint_values, configuration_jacobian
+from biped_pin.model.robot_build import build_robot_model
 from biped_pin.model.sidecar import biped_closures
 from biped_pin.model.urdf import biped_urdf
 from biped_pin.model.walker import paper_walker

@@ -16,7 +16,9 @@ import pytest
 from biped_pin.errors import ModelFileError, ProjectionError
 from biped_pin.mechanism.composition import biped_kinematics
 from biped_pin.mechanism.design import paper_design
+from biped_pin.model import constraints as C
 from biped_pin.model import robot as M
+from biped_pin.model import robot_build
 from biped_pin.model.urdf import write_model_files
 from biped_pin.model.urdf_tree import LEG_Y_OFFSET
 
@@ -27,30 +29,30 @@ FEMUR_ANGLES = (-1.9, -1.5, -1.1)
 
 @pytest.fixture(scope="module")
 def committed() -> M.RobotModel:
-    return M.load_robot_model(REPO / "urdf" / "paper_biped.urdf", REPO / "urdf" / "paper_biped.closures.json")
+    return robot_build.load_robot_model(REPO / "urdf" / "paper_biped.urdf", REPO / "urdf" / "paper_biped.closures.json")
 
 
 @pytest.fixture(scope="module")
 def fresh(tmp_path_factory) -> M.RobotModel:
     out = tmp_path_factory.mktemp("model")
     paths = write_model_files(paper_design(), out)
-    return M.load_robot_model(paths["urdf"], paths["closures"])
+    return robot_build.load_robot_model(paths["urdf"], paths["closures"])
 
 
 @pytest.fixture(scope="module")
 def biped() -> M.RobotModel:
-    return M.build_robot_model()
+    return robot_build.build_robot_model()
 
 
 @pytest.fixture(scope="module")
 def leg() -> M.RobotModel:
-    return M.build_robot_model(kind="leg")
+    return robot_build.build_robot_model(kind="leg")
 
 
 def _with_stance(robot: M.RobotModel, stance: str, q_i: float, q_m: float) -> list[pin.RigidConstraintModel]:
     q = M.assemble_configuration(robot, q_i, q_m, stance=stance)
     foot = M.frame_positions_world(robot, q, [f"{stance}_foot"])[f"{stance}_foot"]
-    return [*robot.constraint_models, M.stance_contact_model(robot, stance, (foot[0], foot[2]))]
+    return [*robot.constraint_models, C.stance_contact_model(robot, stance, (foot[0], foot[2]))]
 
 
 @pytest.mark.parametrize("source", ["committed", "fresh"])
@@ -127,7 +129,7 @@ def test_tangent_map_spans_constraint_null_space(biped, stance):
                 cm.calc(biped.model, data, cd)
             jac = pin.getConstraintsJacobian(biped.model, data, models, datas)
             assert np.abs(jac @ s).max() <= 1e-9, f"J S != 0 at {where}"
-            assert np.abs(M.constraint_jacobian(biped, q, constraints) @ s).max() <= 1e-9, f"world J S at {where}"
+            assert np.abs(C.constraint_jacobian(biped, q, constraints) @ s).max() <= 1e-9, f"world J S at {where}"
             assert np.linalg.matrix_rank(s) == 2
             assert np.linalg.matrix_rank(jac, tol=1e-9) == biped.nv - 2, f"mobility must be 2 at {where}"
 
@@ -164,7 +166,7 @@ def test_leg_tangent_map(leg):
         q = M.assemble_leg_configuration(leg, float(q_i))
         s = M.configuration_jacobian(leg, float(q_i))
         assert s.shape == (leg.nv, 1)
-        assert np.abs(M.constraint_jacobian(leg, q) @ s).max() <= 1e-9, f"J S at q_i={q_i}"
+        assert np.abs(C.constraint_jacobian(leg, q) @ s).max() <= 1e-9, f"J S at q_i={q_i}"
         fd = pin.difference(
             leg.model, M.assemble_leg_configuration(leg, q_i - h), M.assemble_leg_configuration(leg, q_i + h)
         )
@@ -207,7 +209,7 @@ def test_sidecar_naming_a_missing_link_is_rejected(tmp_path):
         s["closures"][1]["link2"] = "right_shin"
 
     with pytest.raises(ModelFileError, match=r"right_shin.*paper_biped\.urdf.*[Rr]egenerate"):
-        M.load_robot_model(*_write_sidecar(tmp_path, edit))
+        robot_build.load_robot_model(*_write_sidecar(tmp_path, edit))
 
 
 @pytest.mark.parametrize(
@@ -222,7 +224,7 @@ def test_sidecar_naming_missing_frames_is_rejected(tmp_path, key, value):
             s["closures"][0][key] = value
 
     with pytest.raises(ModelFileError, match="does not exist"):
-        M.load_robot_model(*_write_sidecar(tmp_path, edit))
+        robot_build.load_robot_model(*_write_sidecar(tmp_path, edit))
 
 
 def test_sidecar_whose_reference_does_not_close_is_rejected(tmp_path):
@@ -230,7 +232,7 @@ def test_sidecar_whose_reference_does_not_close_is_rejected(tmp_path):
         s["reference_configuration"]["joints"]["left_hip"] += 0.01
 
     with pytest.raises(ModelFileError, match=r"left_(femur|tibia)_closure"):
-        M.load_robot_model(*_write_sidecar(tmp_path, edit))
+        robot_build.load_robot_model(*_write_sidecar(tmp_path, edit))
 
 
 def test_projection_converges_from_a_perturbed_configuration(biped):
@@ -239,22 +241,22 @@ def test_projection_converges_from_a_perturbed_configuration(biped):
         q = M.assemble_configuration(biped, q_i, q_m)
         q0 = pin.integrate(biped.model, q, 0.05 * rng.standard_normal(biped.nv))
         assert max(M.closure_residuals(biped, q0).values()) > 1e-3
-        projected = M.project_configuration(biped, q0)
+        projected = C.project_configuration(biped, q0)
         assert max(M.closure_residuals(biped, projected).values()) <= 1e-10, f"closures after projection at q_i={q_i}"
         constraints = _with_stance(biped, "right", q_i, q_m)
-        projected = M.project_configuration(biped, q0, constraints)
-        assert np.abs(M.constraint_residual(biped, projected, constraints)).max() <= 1e-10
+        projected = C.project_configuration(biped, q0, constraints)
+        assert np.abs(C.constraint_residual(biped, projected, constraints)).max() <= 1e-10
 
 
 def test_projection_reports_failure(biped):
     q = M.assemble_configuration(biped, 0.3, -1.5)
     q0 = pin.integrate(biped.model, q, np.full(biped.nv, 0.02))
     with pytest.raises(ProjectionError, match="residual"):
-        M.project_configuration(biped, q0, max_iter=0)
+        C.project_configuration(biped, q0, max_iter=0)
     unreachable = [
         *biped.constraint_models,
-        M.stance_contact_model(biped, "right", (0.0, 0.0)),
-        M.stance_contact_model(biped, "left", (2.0, 0.0)),
+        C.stance_contact_model(biped, "right", (0.0, 0.0)),
+        C.stance_contact_model(biped, "left", (2.0, 0.0)),
     ]
     with pytest.raises(ProjectionError, match="did not converge"):
-        M.project_configuration(biped, q0, unreachable)
+        C.project_configuration(biped, q0, unreachable)

@@ -23,7 +23,8 @@ from biped_pin.app.viewer import _start_server, serve, static_html, write_static
 from biped_pin.errors import OutputExistsError, ViewerError
 from biped_pin.mechanism.composition import design_double_support
 from biped_pin.mechanism.design import paper_design
-from biped_pin.model.robot import build_robot_model, closure_residuals, frame_positions_world
+from biped_pin.model.robot import closure_residuals, frame_positions_world
+from biped_pin.model.robot_build import build_robot_model
 from biped_pin.output import was_generated
 from biped_pin.walking.trajectory import StopReason, Trajectory
 

@@ -12,7 +12,8 @@ from biped_pin.dynamics.impact import impact_map
 from biped_pin.dynamics.reduced import reduced_dynamics
 from biped_pin.errors import ModelFileError, ProjectionError, SingularConfigurationError
 from biped_pin.model.compass_gait import compass_gait_urdf, compass_gait_walker
-from biped_pin.model.robot import build_robot_model, configuration_jacobian
+from biped_pin.model.robot import configuration_jacobian
+from biped_pin.model.robot_build import build_robot_model
 from biped_pin.model.walker import (
     CoordinateMap,
     build_walker,

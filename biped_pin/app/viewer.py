@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 from biped_pin import __version__
 from biped_pin.errors import ViewerError
 from biped_pin.mechanism.design import BipedDesign
-from biped_pin.model.robot import build_robot_model
+from biped_pin.model.robot_build import build_robot_model
 from biped_pin.output import stamp, write_text_atomic
 
 if TYPE_CHECKING:

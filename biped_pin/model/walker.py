@@ -40,7 +40,8 @@ from biped_pin.mechanism.design import BipedDesign
 from biped_pin.mechanism.joint_map import BASE_JOINTS, LEG_CRANK_OFFSET
 from biped_pin.model import constraints
 from biped_pin.model.constraints import IN_PLANE
-from biped_pin.model.robot import RobotModel, assemble_configuration, build_robot_model, load_robot_model
+from biped_pin.model.robot import RobotModel, assemble_configuration
+from biped_pin.model.robot_build import build_robot_model, load_robot_model
 
 FloatArray = NDArray[np.float64]
 
