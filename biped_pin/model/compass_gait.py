@@ -43,6 +43,7 @@ from biped_pin._common import xml_number
 from biped_pin.conventions import GRAVITY, JOINT_AXIS
 from biped_pin.errors import DesignError
 from biped_pin.model.sidecar import SIDECAR_FORMAT
+from biped_pin.model.urdf_tree import planar_base_joints
 from biped_pin.model.walker import CoordinateMap, Walker
 from biped_pin.output import generator_version, stamp
 
@@ -70,7 +71,6 @@ REFERENCE_Q_M: float = -0.5 * math.pi - 0.2
 #: Nominal limits of the hip motor [N m], [rad/s], and of the passive base joints [m/s, rad/s].
 HIP_EFFORT_LIMIT: float = 100.0
 HIP_VELOCITY_LIMIT: float = 100.0
-PASSIVE_VELOCITY_LIMIT: float = 100.0
 
 #: Relative tolerance of the check ``a + b == leg_length``.
 LENGTH_SUM_RTOL: float = 1e-9
@@ -202,9 +202,9 @@ def compass_gait_urdf(params: CompassGait | None = None) -> str:
 
     p = params or CompassGait()
     ell = p.leg_length
-    far = {"lower": -1000.0, "upper": 1000.0, "effort": 0.0, "velocity": PASSIVE_VELOCITY_LIMIT}
     turn = {"lower": -math.pi, "upper": math.pi}
     inertials = _leg_inertials(p)
+    base = [_joint_xml(j.name, j.kind, j.parent, j.child, j.xyz, j.axis, j.limit) for j in planar_base_joints("leg_a")]
     out = [
         "<!-- Compass-gait biped: point masses m_h at the hip and m on each leg at b from the hip.\n"
         "     base_x, base_z: world (x, z) of the hip; base_pitch: world angle of leg_a (hip -> foot,\n"
@@ -215,27 +215,11 @@ def compass_gait_urdf(params: CompassGait | None = None) -> str:
         '  <material name="leg_b">\n    <color rgba="0.10 0.45 0.85 1"/>\n  </material>\n',
         '  <material name="hip">\n    <color rgba="0.15 0.15 0.15 1"/>\n  </material>\n',
         '  <link name="base"/>\n',
-        _joint_xml("base_x", "prismatic", "base", "base_x_link", (0.0, 0.0, 0.0), (1.0, 0.0, 0.0), far),
+        base[0],
         '  <link name="base_x_link"/>\n',
-        _joint_xml(
-            "base_z",
-            "prismatic",
-            "base_x_link",
-            "base_z_link",
-            (0.0, 0.0, 0.0),
-            (0.0, 0.0, 1.0),
-            {"lower": -10.0, "upper": 10.0, "effort": 0.0, "velocity": PASSIVE_VELOCITY_LIMIT},
-        ),
+        base[1],
         '  <link name="base_z_link"/>\n',
-        _joint_xml(
-            "base_pitch",
-            "revolute",
-            "base_z_link",
-            "leg_a",
-            (0.0, 0.0, 0.0),
-            JOINT_AXIS,
-            {**turn, "effort": 0.0, "velocity": PASSIVE_VELOCITY_LIMIT},
-        ),
+        base[2],
         '  <link name="leg_a">\n',
         _inertial_xml(*inertials["leg_a"]),
         _leg_visual_xml(p, "a"),

@@ -19,6 +19,7 @@ from biped_pin.mechanism.design import BipedDesign
 from biped_pin.mechanism.geometry import LegGeometry
 from biped_pin.mechanism.inertia import LegInertials, LinkInertial, combine_inertials
 from biped_pin.mechanism.joint_map import (
+    BASE_JOINTS,
     Kind,
     leg_joint_names,
     legs_of,
@@ -159,6 +160,34 @@ def _check_link_bounds(link: Link) -> None:
             )
 
 
+def planar_base_joints(body: str) -> list[Joint]:
+    """The planar base: world x and z slides and the pitch hinge of ``body`` (links base, base_x_link,
+    base_z_link), shared by every generated planar walker."""
+    far = {"lower": -1000.0, "upper": 1000.0, "effort": 0.0, "velocity": PASSIVE_VELOCITY_LIMIT}
+    x, z, pitch = BASE_JOINTS
+    return [
+        Joint(x, "prismatic", "base", "base_x_link", (0.0, 0.0, 0.0), (1.0, 0.0, 0.0), far),
+        Joint(
+            z,
+            "prismatic",
+            "base_x_link",
+            "base_z_link",
+            (0.0, 0.0, 0.0),
+            (0.0, 0.0, 1.0),
+            {"lower": -10.0, "upper": 10.0, "effort": 0.0, "velocity": PASSIVE_VELOCITY_LIMIT},
+        ),
+        Joint(
+            pitch,
+            "revolute",
+            "base_z_link",
+            body,
+            (0.0, 0.0, 0.0),
+            JOINT_AXIS,
+            {"lower": -math.pi, "upper": math.pi, "effort": 0.0, "velocity": PASSIVE_VELOCITY_LIMIT},
+        ),
+    ]
+
+
 def _base_and_body(design: BipedDesign, kind: Kind, inertials: LegInertials) -> tuple[list[Link], list[Joint]]:
     """The planar base chain (biped only) and the body, which carries 2 m_b in a biped."""
     g = design.geometry
@@ -174,28 +203,7 @@ def _base_and_body(design: BipedDesign, kind: Kind, inertials: LegInertials) -> 
     )
     if kind == "biped":
         links += [Link("base"), Link("base_x_link"), Link("base_z_link")]
-        far = {"lower": -1000.0, "upper": 1000.0, "effort": 0.0, "velocity": PASSIVE_VELOCITY_LIMIT}
-        joints += [
-            Joint("base_x", "prismatic", "base", "base_x_link", (0.0, 0.0, 0.0), (1.0, 0.0, 0.0), far),
-            Joint(
-                "base_z",
-                "prismatic",
-                "base_x_link",
-                "base_z_link",
-                (0.0, 0.0, 0.0),
-                (0.0, 0.0, 1.0),
-                {"lower": -10.0, "upper": 10.0, "effort": 0.0, "velocity": PASSIVE_VELOCITY_LIMIT},
-            ),
-            Joint(
-                "base_pitch",
-                "revolute",
-                "base_z_link",
-                "body",
-                (0.0, 0.0, 0.0),
-                JOINT_AXIS,
-                {"lower": -math.pi, "upper": math.pi, "effort": 0.0, "velocity": PASSIVE_VELOCITY_LIMIT},
-            ),
-        ]
+        joints += planar_base_joints("body")
     links.append(Link("body", body_inertial, (body_visual,)))
     return links, joints
 
