@@ -101,7 +101,7 @@ def test_static_ground_reaction_carries_the_weight(walker):
 
     def com(t: float) -> np.ndarray:
         """CoM along q(t) = q + qdd t^2 / 2 (at rest: the CoM acceleration at t = 0 is exact)."""
-        return mass_properties(walker, walker.configuration(*(dyn.q + 0.5 * t**2 * qdd), "right")).com
+        return mass_properties(walker, walker.configuration(*(dyn.q + 0.5 * t**2 * qdd), "right")).com_world
 
     com_acc = (com(h) - 2 * com(0.0) + com(-h)) / h**2
     assert grf.normal == pytest.approx(props.total_mass * (9.81 + com_acc[1]), rel=1e-4)

@@ -42,7 +42,8 @@ def test_tabulated_terms_match_the_exact_route(paper):
         grf_exact = ground_reaction(walker, exact, u)
         grf = model.ground_reaction(q, qd, qdd, stance)
         assert grf == pytest.approx([grf_exact.tangential, grf_exact.normal], rel=1e-10, abs=1e-9), where
-        assert model.com(q, stance) == pytest.approx(mass_properties(walker, exact.q_full).com, abs=1e-12)
+        com_world = mass_properties(walker, exact.q_full).com_world
+        assert model.com_from_foot(q, stance) == pytest.approx(com_world, abs=1e-12)
 
 
 def test_sigma2_is_the_angular_momentum_about_the_stance_foot(paper):

@@ -257,13 +257,13 @@ class MassProperties:
 
     Attributes:
         total_mass: [kg].
-        com: Centre of mass (x, z) in the world [m].
+        com_world: Centre of mass (x, z) in the world [m].
         kinetic_energy: [J] (at the given velocity).
         potential_energy: [J] (zero at z = 0).
     """
 
     total_mass: float
-    com: FloatArray
+    com_world: FloatArray
     kinetic_energy: float
     potential_energy: float
 
@@ -284,7 +284,7 @@ def mass_properties(walker: Walker, q_full: ArrayLike, v_full: ArrayLike | None 
     potential = pin.computePotentialEnergy(model, data, q_full)
     return MassProperties(
         total_mass=float(data.mass[0]),
-        com=readonly(com[[0, 2]]),
+        com_world=readonly(com[[0, 2]]),
         kinetic_energy=float(kinetic),
         potential_energy=float(potential),
     )

@@ -9,7 +9,7 @@ shape, so for any planar walker whose q_m is an absolute angle and q_i a relativ
 
 D, B and the first moment of mass ``M w_com`` are *linear in the link inertias* (uniform rods:
 inertia proportional to mass at a fixed centre of mass), so a mass group's contribution can
-be tabulated once and rescaled freely (:meth:`ReducedModel.with_mass_scale`), which the gait
+be tabulated once and rescaled freely (:meth:`TabulatedModel.with_mass_scale`), which the gait
 optimisation uses for the femur and tibia masses.
 
 :func:`tabulate` samples ``D``, ``B``, the centre of mass ``w_com``, the swing foot
@@ -33,6 +33,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -90,8 +91,24 @@ class StanceTable:
         return Sample(d, dd, np.array([v0[_B1], v0[_B2]]), pts(_CX, _CZ), pts(_SX, _SZ), pts(_OX, _OZ))
 
 
+class Terms(NamedTuple):
+    """The terms of eq. (1) at one state (unpacks as ``sample, coriolis, gravity, input_matrix``).
+
+    Attributes:
+        sample: The table at q_i (``mass_matrix`` D (2, 2), its rates, first moment, points).
+        coriolis: C(q, qd) qd (2,) [N m].
+        gravity: G(q) (2,) [N m].
+        input_matrix: B (2,) [-].
+    """
+
+    sample: Sample
+    coriolis: FloatArray
+    gravity: FloatArray
+    input_matrix: FloatArray
+
+
 @dataclass(frozen=True)
-class ReducedModel:
+class TabulatedModel:
     """Tabulated single-support dynamics of a walker (see the module docstring).
 
     Attributes:
@@ -117,11 +134,11 @@ class ReducedModel:
         """g_vec in the ground frame (x along the ground, z normal) [m/s^2]."""
         return np.array([self.gravity * math.sin(self.slope), -self.gravity * math.cos(self.slope)])
 
-    def with_slope(self, slope: float) -> ReducedModel:
+    def with_slope(self, slope: float) -> TabulatedModel:
         """The same walker on a ground of slope ``slope`` [rad]."""
         return replace(self, slope=float(slope))
 
-    def with_mass_scale(self, **factors: float) -> ReducedModel:
+    def with_mass_scale(self, **factors: float) -> TabulatedModel:
         """The model with each named mass group's inertias multiplied by its factor (exact: linear).
 
         Raises:
@@ -147,8 +164,8 @@ class ReducedModel:
         return replace(self, tables=new_tables, total_mass=total, groups=groups, group_mass=group_mass)
 
     # -- dynamics ---------------------------------------------------------------------------
-    def terms(self, q: np.ndarray, qd: np.ndarray, stance: str) -> tuple[Sample, np.ndarray, np.ndarray, np.ndarray]:
-        """(sample, C qd, G, B) at the state (q, qd) [SI]."""
+    def terms(self, q: np.ndarray, qd: np.ndarray, stance: str) -> Terms:
+        """The terms of eq. (1) at the state (q, qd): the table sample (D, ...), C qd, G, B [SI]."""
         t = self.tables[stance].evaluate(float(q[0]))
         dd = t.mass_matrix_rate
         c_qd = qd[0] * (dd @ qd)
@@ -156,14 +173,14 @@ class ReducedModel:
         g_vec = self.gravity_vector
         w, w1 = t.first_moment[0], t.first_moment[1]
         grav = -np.array([g_vec @ rotate(q[1], w1), g_vec @ rotate(q[1], _perp(w))])
-        return t, c_qd, grav, t.input_matrix
+        return Terms(t, c_qd, grav, t.input_matrix)
 
     def acceleration(self, q: np.ndarray, qd: np.ndarray, u: float, stance: str) -> np.ndarray:
         """qdd (2,) of eq. (1) for motor torque ``u`` [N m]."""
         t, c_qd, grav, b = self.terms(q, qd, stance)
         return np.linalg.solve(t.mass_matrix, b * u - c_qd - grav)
 
-    def com(self, q: np.ndarray, stance: str) -> FloatArray:
+    def com_from_foot(self, q: np.ndarray, stance: str) -> FloatArray:
         """Centre of mass relative to the stance foot, ground frame (2,) [m]."""
         return rotate(q[1], self.tables[stance].evaluate(float(q[0])).first_moment[0]) / self.total_mass
 
@@ -267,15 +284,15 @@ def tabulate(
     samples: int = DEFAULT_SAMPLES,
     slope: float = 0.0,
     mass_groups: Mapping[str, tuple[str, ...]] | None = None,
-) -> ReducedModel:
-    """Builds the :class:`ReducedModel` of ``walker`` from ``samples`` exact evaluations per stance.
+) -> TabulatedModel:
+    """Builds the :class:`TabulatedModel` of ``walker`` from ``samples`` exact evaluations per stance.
 
     Args:
         walker: The robot.
         samples: q_i samples per stance leg (even, >= 16).
         slope: Ground slope [rad].
         mass_groups: Optional name -> joints whose child-link inertias form a group that
-            :meth:`ReducedModel.with_mass_scale` can rescale (e.g. ``{"femur": ("right_hip",
+            :meth:`TabulatedModel.with_mass_scale` can rescale (e.g. ``{"femur": ("right_hip",
             "left_hip")}``); each group costs one more tabulation.
 
     Raises:
@@ -299,7 +316,7 @@ def tabulate(
     data = walker.model.createData()
     pin.computeTotalMass(walker.model, data)
     gravity = float(np.linalg.norm(walker.model.gravity.linear))
-    return ReducedModel(walker.name, float(data.mass[0]), gravity, float(slope), tables, samples, groups, group_mass)
+    return TabulatedModel(walker.name, float(data.mass[0]), gravity, float(slope), tables, samples, groups, group_mass)
 
 
 def scaled_inertias(walker: Walker, scales: Mapping[str, float]) -> Walker:
@@ -330,4 +347,4 @@ def readonly_complex(a: np.ndarray) -> np.ndarray:
     return out
 
 
-__all__ = ["ReducedModel", "StanceTable", "Sample", "tabulate"]
+__all__ = ["TabulatedModel", "StanceTable", "Sample", "tabulate"]

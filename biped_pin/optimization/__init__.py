@@ -20,7 +20,7 @@ is a continuous margin, up to the next touchdown ``x^-'``. EQ2 is the scalar res
 exp(-k_d T / 2) of the post-impact transient) is reported, and :func:`~biped_pin.optimization.verify.verify` confirms
 the result on the full-order Poincare map (:mod:`biped_pin.stability.poincare`).
 
-Masses enter through :meth:`ReducedModel.with_mass_scale` (exact: D, C, G and the first moment
+Masses enter through :meth:`TabulatedModel.with_mass_scale` (exact: D, C, G and the first moment
 are linear in the link inertias) and :func:`~biped_pin.dynamics.tabulated.scaled_inertias` for the
 impact. The model of a design is tabulated once (a small memo keyed by the design).
 

@@ -14,7 +14,7 @@ from scipy.integrate import simpson
 
 from biped_pin._common import readonly
 from biped_pin.dynamics.impact import impact_map
-from biped_pin.dynamics.tabulated import ReducedModel, scaled_inertias, tabulate
+from biped_pin.dynamics.tabulated import TabulatedModel, scaled_inertias, tabulate
 from biped_pin.errors import BipedPinError, OptimizationError
 from biped_pin.mechanism.design import BipedDesign
 from biped_pin.model.walker import Walker, paper_walker
@@ -155,13 +155,13 @@ _NO_FRICTION_LIMIT: float = 1e6
 
 
 @functools.lru_cache(maxsize=4)
-def _base_models(design: BipedDesign, samples: int) -> tuple[Walker, ReducedModel]:
+def _base_models(design: BipedDesign, samples: int) -> tuple[Walker, TabulatedModel]:
     """The walker of ``design`` and its model with the femur/tibia groups (tabulated once)."""
     walker = paper_walker(design)
     return walker, tabulate(walker, samples=samples, mass_groups=dict(MASS_GROUPS))
 
 
-def scaled_models(problem: GaitProblem, point: GaitPoint) -> tuple[Walker, ReducedModel]:
+def scaled_models(problem: GaitProblem, point: GaitPoint) -> tuple[Walker, TabulatedModel]:
     """The walker and model with m_m and m_9 of ``point`` (exact rescaling of the groups)."""
     walker, model = _base_models(problem.design, problem.samples)
     f_femur = point.femur_mass / problem.design.masses.femur
@@ -242,7 +242,7 @@ def _step_options(problem: GaitProblem) -> SimulationOptions:
 def _step_measures(
     problem: GaitProblem,
     constraint: VirtualConstraint,
-    model: ReducedModel,
+    model: TabulatedModel,
     traj: Trajectory,
     stance: str,
     margins: dict[str, float],

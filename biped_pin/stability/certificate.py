@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from biped_pin import paper
 from biped_pin._common import readonly
-from biped_pin.dynamics.tabulated import ReducedModel, tabulate
+from biped_pin.dynamics.tabulated import TabulatedModel, tabulate
 from biped_pin.errors import (
     PoincareError,
     StabilityError,
@@ -95,7 +95,7 @@ class GaitAnalysis:
 
     name: str
     walker: Walker
-    model: ReducedModel
+    model: TabulatedModel
     constraint: VirtualConstraint | None
     controller: Controller
     stance: str

@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from biped_pin._common import readonly
-from biped_pin.dynamics.tabulated import ReducedModel
+from biped_pin.dynamics.tabulated import TabulatedModel
 from biped_pin.errors import PoincareError
 from biped_pin.model.walker import Walker
 from biped_pin.walking.control import Controller
@@ -33,7 +33,7 @@ FloatArray = NDArray[np.float64]
 
 
 
-def section_q_m(model: ReducedModel, q_i: float, stance: str, near: float) -> float:
+def section_q_m(model: TabulatedModel, q_i: float, stance: str, near: float) -> float:
     """q_m putting the swing foot on the ground at crank angle q_i, nearest ``near`` [rad].
 
     Height of the swing foot: sin(q_m) w_x + cos(q_m) w_z = 0, so q_m = atan2(-w_z, w_x) + k pi.
@@ -49,7 +49,7 @@ class ReturnMap:
     """P(z) for one walker, controller and gait (see the module docstring)."""
 
     walker: Walker
-    model: ReducedModel
+    model: TabulatedModel
     constraint: VirtualConstraint | None
     controller: Controller
     stance: str

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from biped_pin._common import readonly
-from biped_pin.dynamics.tabulated import ReducedModel
+from biped_pin.dynamics.tabulated import TabulatedModel
 from biped_pin.errors import NoZeroDynamicsFixedPointError, OffSurfaceError, StabilityError
 from biped_pin.stability.zero_dynamics import ZeroDynamics
 from biped_pin.walking.virtual_constraint import VirtualConstraint
@@ -63,7 +63,7 @@ def check_on_surface(constraint: VirtualConstraint, x0: Sequence[float] | np.nda
 
 
 def initial_state(
-    model: ReducedModel,
+    model: TabulatedModel,
     constraint: VirtualConstraint,
     gait_or_theta_dot: object,
     stance: str,

@@ -30,7 +30,7 @@ from scipy.integrate import cumulative_simpson, simpson
 
 from biped_pin._common import readonly
 from biped_pin.dynamics.impact import impact_map
-from biped_pin.dynamics.tabulated import ReducedModel
+from biped_pin.dynamics.tabulated import TabulatedModel
 from biped_pin.errors import BipedPinError
 from biped_pin.model.walker import Walker
 from biped_pin.walking.virtual_constraint import VirtualConstraint
@@ -105,7 +105,7 @@ def impact_invariance_defect(walker: Walker, constraint: VirtualConstraint, stan
 
 
 def _kappa_and_rate(
-    model: ReducedModel, constraint: VirtualConstraint, theta: float, stance: str
+    model: TabulatedModel, constraint: VirtualConstraint, theta: float, stance: str
 ) -> tuple[float, float]:
     """kappa(theta) [1/(kg m^2)] and dsigma_2/dt = -dV/dq_m [N m] on the surface at ``theta``."""
     h, dh, _ = constraint.evaluate(float(theta))
@@ -114,7 +114,7 @@ def _kappa_and_rate(
     return 1.0 / (d[1, 0] * dh + d[1, 1]), -grav[1]
 
 
-def kappa(model: ReducedModel, constraint: VirtualConstraint, theta: float, stance: str) -> float:
+def kappa(model: TabulatedModel, constraint: VirtualConstraint, theta: float, stance: str) -> float:
     r"""kappa(theta) = 1 / (D_21 h_d'(theta) + D_22) on the surface y = 0 [1/(kg m^2)] (eqs. (5)-(6)).
 
     On the surface :math:`\dot\theta = \kappa(\theta)\,\sigma_2`, sigma_2 the angular momentum
@@ -189,7 +189,7 @@ class ZeroDynamics:
 
 
 def zero_dynamics(
-    model: ReducedModel, walker: Walker, constraint: VirtualConstraint, stance: str | None = None, samples: int = 2001
+    model: TabulatedModel, walker: Walker, constraint: VirtualConstraint, stance: str | None = None, samples: int = 2001
 ) -> ZeroDynamics:
     """kappa, V_zero (cumulative Simpson on ``samples`` points), delta_zero, (11)-(13), step time.
 

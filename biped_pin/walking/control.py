@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from biped_pin.dynamics.tabulated import ReducedModel, Sample
+from biped_pin.dynamics.tabulated import Sample, TabulatedModel
 from biped_pin.errors import BipedPinError
 from biped_pin.walking.virtual_constraint import VirtualConstraint
 
@@ -77,7 +77,7 @@ def output(constraint: VirtualConstraint, q: np.ndarray, qd: np.ndarray) -> tupl
 
 
 def control_torque(
-    model: ReducedModel,
+    model: TabulatedModel,
     constraint: VirtualConstraint | None,
     controller: Controller,
     q: np.ndarray,

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from biped_pin.dynamics.tabulated import ReducedModel
+from biped_pin.dynamics.tabulated import TabulatedModel
 from biped_pin.errors import BipedPinError
 from biped_pin.model.walker import Walker
 from biped_pin.walking.control import Controller, control_torque
@@ -27,7 +27,7 @@ FloatArray = NDArray[np.float64]
 @dataclass(frozen=True)
 class StepContext:
     walker: Walker
-    model: ReducedModel
+    model: TabulatedModel
     constraint: VirtualConstraint | None
     controller: Controller
     options: SimulationOptions

@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 
 from biped_pin._common import readonly
 from biped_pin.dynamics.impact import impact_map
-from biped_pin.dynamics.tabulated import ReducedModel
+from biped_pin.dynamics.tabulated import TabulatedModel
 from biped_pin.errors import BipedPinError
 from biped_pin.model.walker import Walker
 from biped_pin.walking.control import Controller, Passive
@@ -54,7 +54,7 @@ _EVENT_REASON = {
 
 def simulate(
     walker: Walker,
-    model: ReducedModel,
+    model: TabulatedModel,
     constraint: VirtualConstraint | None,
     controller: Controller,
     x0: np.ndarray,

@@ -46,7 +46,7 @@ def _cmd_dynamics(args: argparse.Namespace) -> int:
         "qdd_zero_input": floats(dyn.acceleration(0.0)),
         "grf_zero_input_N": {"tangential": grf.tangential, "normal": grf.normal},
         "total_mass_kg": props.total_mass,
-        "com_m": floats(props.com),
+        "com_m": floats(props.com_world),
         "kinetic_energy_J": props.kinetic_energy,
         "potential_energy_J": props.potential_energy,
     }
@@ -61,7 +61,7 @@ def _cmd_dynamics(args: argparse.Namespace) -> int:
         print(f"G    = [{dyn.gravity[0]:.6g}, {dyn.gravity[1]:.6g}]  [N m]")
         print(f"B    = [{dyn.input_matrix[0]:.6g}, {dyn.input_matrix[1]:.6g}]")
         print(f"GRF (u = 0): F_T = {grf.tangential:.6g} N, F_N = {grf.normal:.6g} N")
-        print(f"total mass {props.total_mass:.6g} kg, CoM ({props.com[0]:.6g}, {props.com[1]:.6g}) m")
+        print(f"total mass {props.total_mass:.6g} kg, CoM ({props.com_world[0]:.6g}, {props.com_world[1]:.6g}) m")
     return 0
 
 
