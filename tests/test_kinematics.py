@@ -11,18 +11,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from biped_pin.errors import DesignError, LinkageAssemblyError
+from biped_pin.mechanism.assembly import GrashofClass, check_assembly, grashof_class, loop_closure_residuals
 from biped_pin.mechanism.design import paper_geometry
 from biped_pin.mechanism.geometry import LegGeometry
-from biped_pin.mechanism.kinematics import (
-    ANGLE_NAMES,
-    POINT_NAMES,
-    GrashofClass,
-    check_assembly,
-    grashof_class,
-    leg_kinematics,
-    loop_closure_residuals,
-    stance_leg_kinematics,
-)
+from biped_pin.mechanism.kinematics import ANGLE_NAMES, POINT_NAMES, leg_kinematics, stance_leg_kinematics
 
 FD_STEP = 1e-6  # central differences: truncation ~h^2 * |third derivative| ~ 1e-12, rounding ~1e-10
 FD_TOL = 1e-8  # [m/rad] and [-]

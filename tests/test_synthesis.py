@@ -21,9 +21,9 @@ from hypothesis import strategies as st
 from biped_pin.errors import SynthesisError
 from biped_pin.mechanism import synthesis as syn
 from biped_pin.mechanism import synthesis_objectives as objectives
+from biped_pin.mechanism.assembly import check_assembly, closure_margins
 from biped_pin.mechanism.design import paper_geometry
 from biped_pin.mechanism.geometry import LegGeometry
-from biped_pin.mechanism.kinematics import check_assembly, closure_margins
 from biped_pin.mechanism.synthesis import fit_offsets, synthesize
 from biped_pin.mechanism.synthesis_objectives import (
     PENALTY,

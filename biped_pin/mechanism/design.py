@@ -18,9 +18,9 @@ from dataclasses import dataclass, field
 from biped_pin import paper
 from biped_pin.conventions import GRAVITY
 from biped_pin.errors import DesignError
+from biped_pin.mechanism.assembly import check_assembly
 from biped_pin.mechanism.geometry import LegGeometry
 from biped_pin.mechanism.inertia import LINK_NAMES, LegInertials, LinkMasses, slender_rod_inertials
-from biped_pin.mechanism.kinematics import check_assembly
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from enum import StrEnum
 from types import MappingProxyType
 
 import numpy as np
@@ -41,7 +40,7 @@ ANGLE_NAMES: tuple[str, ...] = ("crank", "crank_arm", "femur_coupler", "femur", 
 SINGULAR_SIN_TOL: float = 1e-9
 
 
-def _unit(angle: np.ndarray) -> np.ndarray:
+def unit(angle: np.ndarray) -> np.ndarray:
     return np.stack([np.cos(angle), np.sin(angle)], axis=-1)
 
 
@@ -118,20 +117,20 @@ def _tibia_loop_hint(g: LegGeometry) -> str:
     )
 
 
-def _solve(g: LegGeometry, q: np.ndarray) -> tuple[dict, dict, np.ndarray, np.ndarray]:
+def solve_loops(g: LegGeometry, q: np.ndarray) -> tuple[dict, dict, np.ndarray, np.ndarray]:
     """Positions and angles; returns also the two loops' closure margins (h^2)."""
     shape = q.shape
     origin = np.zeros(shape + (2,))
     hip = np.broadcast_to(np.array([g.body_length, 0.0]), shape + (2,))
     crank_arm_angle = q + g.alpha_mech
-    c = g.crank_length * _unit(q)
-    e = g.crank_arm_length * _unit(crank_arm_angle)
+    c = g.crank_length * unit(q)
+    e = g.crank_arm_length * unit(crank_arm_angle)
     d, margin_femur = circle_intersection(hip, g.femur_lever_length, c, g.femur_coupler_length, g.femur_branch)
     femur_angle = np.arctan2(d[..., 1] - hip[..., 1], d[..., 0] - hip[..., 0])
-    knee = hip + g.femur_length * _unit(femur_angle)
+    knee = hip + g.femur_length * unit(femur_angle)
     f, margin_tibia = circle_intersection(knee, g.tibia_lever_length, e, g.tibia_coupler_length, g.tibia_branch)
     tibia_angle = np.arctan2(knee[..., 1] - f[..., 1], knee[..., 0] - f[..., 0])
-    foot = knee + g.tibia_length * _unit(tibia_angle)
+    foot = knee + g.tibia_length * unit(tibia_angle)
     femur_coupler_angle = np.arctan2(d[..., 1] - c[..., 1], d[..., 0] - c[..., 0])
     tibia_coupler_angle = np.arctan2(f[..., 1] - e[..., 1], f[..., 0] - e[..., 0])
     points = {"O": origin, "B": np.array(hip), "C": c, "D": d, "E": e, "F": f, "K": knee, "P": foot}
@@ -205,7 +204,7 @@ def leg_kinematics(geometry: LegGeometry, crank_angle: ArrayLike) -> LegKinemati
     q = np.asarray(crank_angle, dtype=float)
     if not np.all(np.isfinite(q)):
         raise ValueError(f"crank angle must be finite, got {crank_angle!r}")
-    points, angles, margin_femur, margin_tibia = _solve(g, q)
+    points, angles, margin_femur, margin_tibia = solve_loops(g, q)
     _raise_if_open(g, q, points, margin_femur, margin_tibia)
 
     # Femur loop: r_4 e'(th_m) dth_m - r_3 e'(th_3) dth_3 = dC/dq.
@@ -332,114 +331,3 @@ def stance_leg_kinematics(
         point_jacobians=MappingProxyType(jacobians),
         angles=MappingProxyType(angles),
     )
-
-
-class GrashofClass(StrEnum):
-    """Grashof type of the femur four-bar (ground O-B, crank O-C, coupler C-D, rocker B-D)."""
-
-    CRANK_ROCKER = "crank-rocker"
-    DOUBLE_CRANK = "double-crank"
-    ROCKER_CRANK = "rocker-crank"
-    DOUBLE_ROCKER = "double-rocker"
-    CHANGE_POINT = "change-point"
-    TRIPLE_ROCKER = "triple-rocker (non-Grashof)"
-
-
-def grashof_class(geometry: LegGeometry, rel_tol: float = 1e-12) -> GrashofClass:
-    """Grashof classification of the femur four-bar (ground r_b, input r_i, coupler r_3, output r_4).
-
-    Grashof: s + l <= p + q (s shortest, l longest). The input link fully rotates iff the
-    linkage is Grashof and the input or the ground is the shortest link.
-    """
-    g = geometry
-    links = {
-        "ground": g.body_length,
-        "input": g.crank_length,
-        "coupler": g.femur_coupler_length,
-        "output": g.femur_lever_length,
-    }
-    values = sorted(links.values())
-    s, p, q, longest = values
-    scale = max(values)
-    if abs((s + longest) - (p + q)) <= rel_tol * scale:
-        return GrashofClass.CHANGE_POINT
-    if s + longest > p + q:
-        return GrashofClass.TRIPLE_ROCKER
-    shortest = min(links, key=links.__getitem__)
-    return {
-        "input": GrashofClass.CRANK_ROCKER,
-        "ground": GrashofClass.DOUBLE_CRANK,
-        "output": GrashofClass.ROCKER_CRANK,
-        "coupler": GrashofClass.DOUBLE_ROCKER,
-    }[shortest]
-
-
-@dataclass(frozen=True)
-class AssemblyReport:
-    """Result of :func:`check_assembly` over a full crank turn.
-
-    Attributes:
-        grashof: Grashof class of the femur four-bar.
-        min_transmission_sin_femur: min |sin| of the angle between r_3 and r_4 [-].
-        min_transmission_sin_tibia: min |sin| of the angle between r_6 and r_7 [-].
-        max_closure_residual: Largest loop-closure error over the turn [m].
-        samples: Number of crank angles checked.
-    """
-
-    grashof: GrashofClass
-    min_transmission_sin_femur: float
-    min_transmission_sin_tibia: float
-    max_closure_residual: float
-    samples: int
-
-
-def loop_closure_residuals(geometry: LegGeometry, leg: LegKinematics) -> tuple[FloatArray, FloatArray]:
-    """Residuals [m] of loops (14) and (16): |O->B->D - O->C->D| and |O->E->F->K - O->B->K|.
-
-    Computed from the link vectors rebuilt from the angles, independently of how D and F were
-    solved.
-    """
-    g = geometry
-    a = leg.angles
-    r_b = np.array([g.body_length, 0.0])
-    lhs14 = r_b + g.femur_lever_length * _unit(a["femur"])
-    rhs14 = g.crank_length * _unit(a["crank"]) + g.femur_coupler_length * _unit(a["femur_coupler"])
-    lhs16 = (
-        g.crank_arm_length * _unit(a["crank_arm"])
-        + g.tibia_coupler_length * _unit(a["tibia_coupler"])
-        + g.tibia_lever_length * _unit(a["tibia"])
-    )
-    rhs16 = r_b + g.femur_length * _unit(a["femur"])
-    return np.linalg.norm(lhs14 - rhs14, axis=-1), np.linalg.norm(lhs16 - rhs16, axis=-1)
-
-
-def check_assembly(geometry: LegGeometry, samples: int = 720) -> AssemblyReport:
-    """Checks that both loops assemble over the whole crank turn, on one branch.
-
-    Raises:
-        LinkageAssemblyError: A loop opens at some crank angle (names loop, lengths and angle).
-        SingularConfigurationError: A loop passes through a toggle position.
-    """
-    q = np.linspace(0.0, 2.0 * np.pi, samples, endpoint=False)
-    leg = leg_kinematics(geometry, q)
-    g = geometry
-    sin_f = np.abs(np.sin(leg.angles["femur_coupler"] - leg.angles["femur"]))
-    sin_t = np.abs(np.sin(leg.angles["tibia"] - leg.angles["tibia_coupler"]))
-    r14, r16 = loop_closure_residuals(g, leg)
-    return AssemblyReport(
-        grashof=grashof_class(g),
-        min_transmission_sin_femur=float(sin_f.min()),
-        min_transmission_sin_tibia=float(sin_t.min()),
-        max_closure_residual=float(max(r14.max(), r16.max())),
-        samples=samples,
-    )
-
-
-def closure_margins(geometry: LegGeometry, crank_angle: ArrayLike) -> tuple[FloatArray, FloatArray]:
-    """Half-chord squares h^2 [m^2] of the two loops; negative where a loop cannot close.
-
-    A cheap feasibility test for synthesis: no exception, just the margins.
-    """
-    q = np.asarray(crank_angle, dtype=float)
-    _, _, margin_femur, margin_tibia = _solve(geometry, q)
-    return margin_femur, margin_tibia

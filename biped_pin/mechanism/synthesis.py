@@ -40,8 +40,8 @@ the population, seeded through a :class:`numpy.random.Generator`), followed by a
 loops close at every crank angle of a full turn (the crank fully rotates) with a transmission
 angle of at least ``min_transmission_deg`` (no toggle); for the femur four-bar this is exact and
 closed-form (|C - B| sweeps ``[|r_b - r_i|, r_b + r_i]``), for the tibia loop it is checked on a
-crank-angle grid, and the result is confirmed with :func:`biped_pin.mechanism.kinematics.closure_margins`
-on a dense grid and :func:`biped_pin.mechanism.kinematics.check_assembly`. Unbuildable candidates get the
+crank-angle grid, and the result is confirmed with :func:`biped_pin.mechanism.assembly.closure_margins`
+on a dense grid and :func:`biped_pin.mechanism.assembly.check_assembly`. Unbuildable candidates get the
 cost ``PENALTY + violation`` (finite, larger than any buildable cost, and decreasing towards the
 buildable set), never NaN.
 
@@ -66,12 +66,8 @@ from scipy.optimize import differential_evolution, least_squares
 from biped_pin._common import readonly
 from biped_pin.conventions import wrap_angle
 from biped_pin.errors import BipedPinError, SynthesisError
+from biped_pin.mechanism.assembly import AssemblyReport, check_assembly, closure_margins
 from biped_pin.mechanism.geometry import LegGeometry
-from biped_pin.mechanism.kinematics import (
-    AssemblyReport,
-    check_assembly,
-    closure_margins,
-)
 from biped_pin.mechanism.synthesis_objectives import (
     PENALTY,
     TWO_PI,

@@ -10,10 +10,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from biped_pin.mechanism.assembly import AssemblyReport
 from biped_pin.mechanism.geometry import LegGeometry
-from biped_pin.mechanism.kinematics import (
-    AssemblyReport,
-)
 from biped_pin.mechanism.synthesis_objectives import SynthesisSettings, Window
 from biped_pin.mechanism.target_gait import TargetGait
 
@@ -83,7 +81,7 @@ class SynthesisResult:
         tibia_max_deg: Largest |tibia-angle error| over the window [deg].
         target: The target gait fitted.
         curves: Generated and target angles over the whole stride.
-        assembly: :func:`biped_pin.mechanism.kinematics.check_assembly` of the geometry.
+        assembly: :func:`biped_pin.mechanism.assembly.check_assembly` of the geometry.
         stages: Optimiser statistics of the femur and the tibia stage.
         wall_time_s: Wall-clock time of the synthesis [s].
         settings: The settings used.

@@ -25,8 +25,8 @@ from biped_pin.app.cli._args import (
 
 
 def _composition_summary(design, step_length: float) -> dict:
+    from biped_pin.mechanism.assembly import check_assembly
     from biped_pin.mechanism.composition import design_double_support, swing_clearance
-    from biped_pin.mechanism.kinematics import check_assembly
 
     report = check_assembly(design.geometry)
     support = design_double_support(design.geometry, step_length)
