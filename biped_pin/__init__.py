@@ -49,8 +49,8 @@ _API: dict[str, str] = {
     "write_model_files": "biped_pin.model.urdf",
     "write_mjcf": "biped_pin.model.mjcf",
     "build_robot_model": "biped_pin.model.robot_build",
-    "paper_walker": "biped_pin.model.walker",
-    "walker_from_files": "biped_pin.model.walker",
+    "paper_walker": "biped_pin.model.walker_build",
+    "walker_from_files": "biped_pin.model.walker_build",
     # dynamics and impact
     "reduced_dynamics": "biped_pin.dynamics.reduced",
     "ground_reaction": "biped_pin.dynamics.reduced",

@@ -41,7 +41,7 @@ from biped_pin.dynamics.tabulated import tabulate  # noqa: E402
 from biped_pin.errors import BipedPinError  # noqa: E402
 from biped_pin.io.gait_toml import default_gait  # noqa: E402
 from biped_pin.mechanism.design import paper_design  # noqa: E402
-from biped_pin.model.walker import paper_walker  # noqa: E402
+from biped_pin.model.walker_build import paper_walker  # noqa: E402
 from biped_pin.stability.zero_dynamics import impact_matrix, zero_dynamics  # noqa: E402
 from biped_pin.walking.control import ComputedTorque  # noqa: E402
 from biped_pin.walking.gait import Gait  # noqa: E402

@@ -9,7 +9,7 @@ import pytest
 
 from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.model.compass_gait import compass_gait_walker
-from biped_pin.model.walker import paper_walker
+from biped_pin.model.walker_build import paper_walker
 from biped_pin.stability.zero_dynamics import invariant_start_slope
 from biped_pin.walking.virtual_constraint import VirtualConstraint
 

@@ -13,7 +13,7 @@ from biped_pin.app.cli.main import build_parser, main
 from biped_pin.dynamics.reduced import reduced_dynamics
 from biped_pin.io.design_toml import design_to_toml
 from biped_pin.mechanism.design import paper_design
-from biped_pin.model.walker import paper_walker
+from biped_pin.model.walker_build import paper_walker
 
 SUBCOMMANDS = ["export", "synth", "dynamics", "impact", "simulate", "stability", "reproduce", "view", "animate"]
 

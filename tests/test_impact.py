@@ -10,7 +10,7 @@ from biped_pin.dynamics.impact import angular_momentum_change, impact_map, relab
 from biped_pin.dynamics.reduced import stance_contact
 from biped_pin.mechanism.composition import design_double_support
 from biped_pin.mechanism.design import paper_geometry
-from biped_pin.model.walker import paper_walker
+from biped_pin.model.walker_build import paper_walker
 
 PAPER_STEP = 0.245  # [m]
 

@@ -39,7 +39,7 @@ from biped_pin.model import robot as M
 from biped_pin.model import robot_build
 from biped_pin.model.urdf import biped_urdf, write_model_files
 from biped_pin.model.urdf_tree import MUJOCO_BOUND_INERTIA, MUJOCO_BOUND_MASS
-from biped_pin.model.walker import paper_walker
+from biped_pin.model.walker_build import paper_walker
 
 REPO = Path(__file__).resolve().parent.parent
 COMMITTED = REPO / "urdf"

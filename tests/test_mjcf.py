@@ -26,7 +26,7 @@ from biped_pin.model.robot import configuration_from_joint_values, configuration
 from biped_pin.model.robot_build import build_robot_model
 from biped_pin.model.sidecar import biped_closures
 from biped_pin.model.urdf import biped_urdf
-from biped_pin.model.walker import paper_walker
+from biped_pin.model.walker_build import paper_walker
 from biped_pin.output import was_generated
 
 

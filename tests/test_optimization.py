@@ -13,7 +13,7 @@ import pytest
 from biped_pin.dynamics.impact import impact_map
 from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.errors import OptimizationError
-from biped_pin.model.walker import paper_walker
+from biped_pin.model.walker_build import paper_walker
 from biped_pin.optimization.problem import GaitPoint, GaitProblem
 from biped_pin.optimization.shooting import default_start, evaluate
 from biped_pin.optimization.solve import optimize
@@ -139,7 +139,7 @@ def test_reduced_optimum_satisfies_its_constraints(reduced_run):
     assert result.gait.crank_progress == result.point.crank_progress
     # The gait file starts on the surface with the orbit's post-impact angular momentum about the foot.
     from biped_pin.dynamics.tabulated import tabulate
-    from biped_pin.model.walker import paper_walker
+    from biped_pin.model.walker_build import paper_walker
 
     model = tabulate(paper_walker(design), samples=64)
     constraint = result.gait.virtual_constraint(design.geometry)

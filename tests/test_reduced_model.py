@@ -11,7 +11,7 @@ import pytest
 from biped_pin.dynamics.reduced import angular_momentum_about, ground_reaction, mass_properties, reduced_dynamics
 from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.model.compass_gait import compass_gait_walker
-from biped_pin.model.walker import paper_walker
+from biped_pin.model.walker_build import paper_walker
 
 
 @pytest.fixture(scope="module")

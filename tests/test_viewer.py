@@ -268,7 +268,7 @@ def test_animate_walks_the_default_gait_end_to_end(tmp_path, capsys):
     from biped_pin.app.cli import viz as cli_viz
     from biped_pin.dynamics.tabulated import tabulate
     from biped_pin.io.gait_toml import default_gait
-    from biped_pin.model.walker import paper_walker
+    from biped_pin.model.walker_build import paper_walker
     from biped_pin.stability.zero_dynamics import zero_dynamics
 
     design, gait = paper_design(), default_gait()

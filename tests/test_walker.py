@@ -14,14 +14,8 @@ from biped_pin.errors import ModelFileError, ProjectionError, SingularConfigurat
 from biped_pin.model.compass_gait import compass_gait_urdf, compass_gait_walker
 from biped_pin.model.robot import configuration_jacobian
 from biped_pin.model.robot_build import build_robot_model
-from biped_pin.model.walker import (
-    CoordinateMap,
-    build_walker,
-    paper_walker,
-    project_to_coordinates,
-    tangent_map,
-    walker_from_files,
-)
+from biped_pin.model.walker import CoordinateMap, project_to_coordinates, tangent_map
+from biped_pin.model.walker_build import build_walker, paper_walker, walker_from_files
 
 URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
 

@@ -32,7 +32,8 @@ from biped_pin.mechanism.design import BipedDesign
 from biped_pin.mechanism.synthesis import fit_offsets
 from biped_pin.mechanism.synthesis_result import SynthesisResult
 from biped_pin.mechanism.target_gait import TargetGait
-from biped_pin.model.walker import paper_walker, with_motor
+from biped_pin.model.walker import with_motor
+from biped_pin.model.walker_build import paper_walker
 from biped_pin.optimization.problem import GaitProblem
 from biped_pin.optimization.solve import OptimizationResult, optimize
 from biped_pin.optimization.verify import Verification, verify

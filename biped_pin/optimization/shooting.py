@@ -17,7 +17,8 @@ from biped_pin.dynamics.impact import impact_map
 from biped_pin.dynamics.tabulated import TabulatedModel, scaled_inertias, tabulate
 from biped_pin.errors import BipedPinError, OptimizationError
 from biped_pin.mechanism.design import BipedDesign
-from biped_pin.model.walker import Walker, paper_walker
+from biped_pin.model.walker import Walker
+from biped_pin.model.walker_build import paper_walker
 from biped_pin.optimization.problem import EQUALITIES, INEQUALITIES, MASS_GROUPS, GaitPoint, GaitProblem
 from biped_pin.stability.zero_dynamics import zero_dynamics
 from biped_pin.walking.control import output

@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 
 from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.errors import OptimizationError
-from biped_pin.model.walker import paper_walker
+from biped_pin.model.walker_build import paper_walker
 from biped_pin.optimization.solve import OptimizationResult
 from biped_pin.stability.certificate import certify_orbit
 from biped_pin.stability.poincare import ReturnMap

@@ -31,7 +31,8 @@ from biped_pin.errors import (
     StabilityError,
 )
 from biped_pin.model.compass_gait import compass_gait_walker
-from biped_pin.model.walker import Walker, paper_walker
+from biped_pin.model.walker import Walker
+from biped_pin.model.walker_build import paper_walker
 from biped_pin.stability.poincare import FixedPoint, ReturnMap, find_fixed_point
 from biped_pin.stability.start_state import initial_state
 from biped_pin.stability.zero_dynamics import ZeroDynamics, zero_dynamics

@@ -23,7 +23,7 @@ from biped_pin.app.cli._args import (
 
 
 def _walker(args: argparse.Namespace):
-    from biped_pin.model.walker import paper_walker
+    from biped_pin.model.walker_build import paper_walker
 
     return paper_walker(load_design_or_paper(args.design))
 
