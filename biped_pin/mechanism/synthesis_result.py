@@ -157,6 +157,8 @@ class SynthesisResult:
 
     def plot(self, path: str | Path) -> Path:
         """Writes a Fig. 3-style PNG of generated vs target angles (see :mod:`biped_pin.app.figures`)."""
+        # Lazy on purpose: drawing lives in the app layer and matplotlib loads only for a figure
+        # (the one allowed upward import, listed in tests/test_imports.py).
         from biped_pin.app.figures import plot_synthesis
 
         return plot_synthesis(self, path)
