@@ -124,6 +124,24 @@ def _save(fig: Any, path: str | Path, dpi: int) -> Path:
     return out
 
 
+def _two_panels(height: float) -> tuple[Any, Any, Any]:
+    """A 7-inch-wide figure of two stacked panels sharing the time axis."""
+    fig = _new_figure(7.0, height)
+    top = fig.add_subplot(2, 1, 1)
+    return fig, top, fig.add_subplot(2, 1, 2, sharex=top)
+
+
+def _finish(fig, top, bottom, traj: Trajectory, what: str, path: str | Path, dpi: int, *, legends: bool) -> Path:
+    """Time label, title, step marks (and legends) of a two-panel walk figure; writes it."""
+    bottom.set_xlabel("time [s]")
+    top.set_title(_title(traj, what), fontsize=9)
+    _mark_steps([top, bottom], traj)
+    if legends:
+        top.legend(fontsize=8, loc="best")
+        bottom.legend(fontsize=8, loc="best")
+    return _save(fig, path, dpi)
+
+
 def plot_joint_trajectories(traj: Trajectory, path: str | Path, *, dpi: int = 150) -> Path:
     """Fig. 4 of the paper: q_i and q_m against time (top), their velocities (bottom).
 
@@ -138,21 +156,14 @@ def plot_joint_trajectories(traj: Trajectory, path: str | Path, *, dpi: int = 15
     Returns:
         The path written.
     """
-    fig = _new_figure(7.0, 5.6)
-    top = fig.add_subplot(2, 1, 1)
-    bottom = fig.add_subplot(2, 1, 2, sharex=top)
+    fig, top, bottom = _two_panels(5.6)
     _plot(top, traj, traj.q[:, 0], color="C0", label="$q_i$ (crank, body-relative)")
     _plot(top, traj, traj.q[:, 1], color="C1", label="$q_m$ (stance femur, absolute)")
     _plot(bottom, traj, traj.qd[:, 0], color="C0", label=r"$\dot q_i$")
     _plot(bottom, traj, traj.qd[:, 1], color="C1", label=r"$\dot q_m$")
     top.set_ylabel("angle [rad]")
     bottom.set_ylabel("angular velocity [rad/s]")
-    bottom.set_xlabel("time [s]")
-    top.set_title(_title(traj, "joint angles"), fontsize=9)
-    _mark_steps([top, bottom], traj)
-    top.legend(fontsize=8, loc="best")
-    bottom.legend(fontsize=8, loc="best")
-    return _save(fig, path, dpi)
+    return _finish(fig, top, bottom, traj, "joint angles", path, dpi, legends=True)
 
 
 def plot_torque_power(traj: Trajectory, path: str | Path, *, dpi: int = 150) -> Path:
@@ -166,18 +177,13 @@ def plot_torque_power(traj: Trajectory, path: str | Path, *, dpi: int = 150) -> 
     Returns:
         The path written.
     """
-    fig = _new_figure(7.0, 5.0)
-    top = fig.add_subplot(2, 1, 1)
-    bottom = fig.add_subplot(2, 1, 2, sharex=top)
+    fig, top, bottom = _two_panels(5.0)
     _plot(top, traj, traj.u, color="C2")
     top.axhline(0.0, color="0.3", linewidth=0.6)
     _plot(bottom, traj, np.abs(traj.power), color="C4")
     top.set_ylabel("motor torque u [N m]")
     bottom.set_ylabel(r"power $|u\,\dot q_i|$ [W]")
-    bottom.set_xlabel("time [s]")
-    top.set_title(_title(traj, "motor torque and power"), fontsize=9)
-    _mark_steps([top, bottom], traj)
-    return _save(fig, path, dpi)
+    return _finish(fig, top, bottom, traj, "motor torque and power", path, dpi, legends=False)
 
 
 def plot_ground_reaction(traj: Trajectory, mu: float, path: str | Path, *, dpi: int = 150) -> Path:
@@ -192,9 +198,7 @@ def plot_ground_reaction(traj: Trajectory, mu: float, path: str | Path, *, dpi: 
     Returns:
         The path written.
     """
-    fig = _new_figure(7.0, 5.0)
-    top = fig.add_subplot(2, 1, 1)
-    bottom = fig.add_subplot(2, 1, 2, sharex=top)
+    fig, top, bottom = _two_panels(5.0)
     f_t, f_n = traj.grf[:, 0], traj.grf[:, 1]
     _plot(top, traj, f_n, color="C0", label="$F_N$ (normal)")
     _plot(top, traj, f_t, color="C1", label="$F_T$ (tangential)")
@@ -205,11 +209,6 @@ def plot_ground_reaction(traj: Trajectory, mu: float, path: str | Path, *, dpi: 
     bottom.axhline(mu, color="C3", linestyle="--", linewidth=1.0, label=f"$\\mu$ = {mu:g}")
     top.set_ylabel("ground reaction [N]")
     bottom.set_ylabel("friction ratio [-]")
-    bottom.set_xlabel("time [s]")
     peak = float(np.nanmax(ratio)) if np.any(np.isfinite(ratio)) else 0.0
     bottom.set_ylim(0.0, max(1.15 * mu, min(1.05 * peak, 3.0 * mu)))  # a spike as F_N -> 0 is clipped
-    top.set_title(_title(traj, "ground reaction at the stance foot"), fontsize=9)
-    _mark_steps([top, bottom], traj)
-    top.legend(fontsize=8, loc="best")
-    bottom.legend(fontsize=8, loc="best")
-    return _save(fig, path, dpi)
+    return _finish(fig, top, bottom, traj, "ground reaction at the stance foot", path, dpi, legends=True)
