@@ -187,6 +187,15 @@ def register(sub: object, add: AddFn) -> None:
     _add_reproduce(add)
 
 
+def _gait_request_arguments(p: argparse.ArgumentParser) -> None:
+    """EQ1 (walking rate, step rate; the paper's by default), IN1 (mu) and IN2 (peak power) of eq. (18)."""
+    ref = paper.REFERENCE
+    p.add_argument("--rate", type=positive, default=ref["walking_rate_mps"], help="EQ1 walking rate [m/s]")
+    p.add_argument("--steps-per-s", type=positive, default=ref["steps_per_s"], help="EQ1 step rate [1/s]")
+    p.add_argument("--mu", type=positive, default=paper.FRICTION_COEFFICIENT, help="IN1 friction coefficient")
+    p.add_argument("--max-power", type=positive, default=None, help="IN2 peak mechanical power [W] (default: off)")
+
+
 def _add_optimize(add: AddFn) -> None:
     p = add(
         "optimize",
@@ -196,10 +205,7 @@ def _add_optimize(add: AddFn) -> None:
     )
     p.add_argument("--out", required=True, help="output folder (design.toml, gait.toml, optimization.json)")
     p.add_argument("--design", help="design TOML (default: the paper's example)")
-    p.add_argument("--rate", type=positive, default=0.49, help="EQ1 walking rate [m/s]")
-    p.add_argument("--steps-per-s", type=positive, default=2.0, help="EQ1 step rate [1/s]")
-    p.add_argument("--mu", type=positive, default=paper.FRICTION_COEFFICIENT, help="IN1 friction coefficient")
-    p.add_argument("--max-power", type=positive, default=None, help="IN2 peak mechanical power [W] (default: off)")
+    _gait_request_arguments(p)
     p.add_argument("--degree", type=positive_int, default=4, help="Bezier degree of h_d")
     p.add_argument("--max-iter", type=positive_int, default=40, help="SLSQP iterations per start")
     p.add_argument("--starts", type=positive_int, default=1, help="number of (seeded) starts")
@@ -217,10 +223,7 @@ def _add_reproduce(add: AddFn) -> None:
     p.add_argument("--out", required=True, help="output folder (written completely or not at all)")
     p.add_argument("--design", help="design TOML (default: the paper's example)")
     p.add_argument("--target", help="target gait CSV for the synthesis check (default: Winter 2009)")
-    p.add_argument("--rate", type=positive, default=0.49, help="EQ1 walking rate [m/s]")
-    p.add_argument("--steps-per-s", type=positive, default=2.0, help="EQ1 step rate [1/s]")
-    p.add_argument("--mu", type=positive, default=paper.FRICTION_COEFFICIENT, help="IN1 friction coefficient")
-    p.add_argument("--max-power", type=positive, default=None, help="IN2 peak power [W] (default: off)")
+    _gait_request_arguments(p)
     p.add_argument("--no-studies", action="store_true", help="skip the speed-range and motor studies")
     p.add_argument(
         "--speeds",
