@@ -61,8 +61,8 @@ class MainJobSettings:
         motor_mass: Motor + gearhead mass at the crank pivot in the motor study [kg].
     """
 
-    walking_rate: float = 0.49
-    steps_per_s: float = 2.0
+    walking_rate: float = paper.REFERENCE["walking_rate_mps"]
+    steps_per_s: float = paper.REFERENCE["steps_per_s"]
     mu: float = paper.FRICTION_COEFFICIENT
     max_power: float | None = None
     degree: int = 4

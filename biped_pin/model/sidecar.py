@@ -11,6 +11,7 @@ import hashlib
 import json
 from typing import Any
 
+from biped_pin import paper
 from biped_pin.errors import BipedPinError
 from biped_pin.mechanism.composition import DoubleSupport, design_double_support, upright_step_lengths
 from biped_pin.mechanism.design import BipedDesign, paper_design
@@ -31,7 +32,7 @@ from biped_pin.output import GENERATED_MARKER, generator_version
 SIDECAR_FORMAT: str = "biped_pin.closures/1"
 
 #: Step length of the reference double support [m]: the paper's 0.49 m/s at 2 steps/s.
-DEFAULT_STEP_LENGTH: float = 0.245
+DEFAULT_STEP_LENGTH: float = paper.STEP_LENGTH
 
 #: Fraction of the largest upright level step used when DEFAULT_STEP_LENGTH is out of reach.
 FALLBACK_STEP_FRACTION: float = 0.9

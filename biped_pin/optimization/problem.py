@@ -101,8 +101,8 @@ class GaitProblem:
     """
 
     design: BipedDesign = field(default_factory=paper_design)
-    walking_rate: float = 0.49
-    steps_per_s: float = 2.0
+    walking_rate: float = paper.REFERENCE["walking_rate_mps"]
+    steps_per_s: float = paper.REFERENCE["steps_per_s"]
     min_normal_force: float = 0.5
     mu: float = paper.FRICTION_COEFFICIENT
     max_power: float | None = None
