@@ -71,7 +71,7 @@ class Setup:
 
     def run(self, gait: Gait, steps: int, mu: float = MU, samples: int = 401):
         vc = gait.virtual_constraint(self.geometry)
-        z = zero_dynamics(self.model, self.walker, vc, samples=samples)
+        z = zero_dynamics(self.walker, self.model, vc, samples=samples)
         if not (z.stable and math.isfinite(z.step_time)):
             return vc, z, None
         x0 = self.start_state(vc, z, gait.initial_theta_dot)

@@ -305,7 +305,7 @@ def test_help_of_the_walking_subcommands(capsys):
 def paper_gait_setup(paper_models):
     walker, model = paper_models
     constraint = default_gait().virtual_constraint(paper_design().geometry)
-    return walker, model, constraint, zero_dynamics(model, walker, constraint, "right")
+    return walker, model, constraint, zero_dynamics(walker, model, constraint, "right")
 
 
 def test_initial_state_is_on_the_surface_with_the_fixed_point_momentum(paper_gait_setup):

@@ -53,7 +53,7 @@ def test_invariant_surface_eigenvalue_is_delta_zero_squared(compass_models, inva
     transverse ones shrink as the gains grow (tolerance 1e-6 on the zero-dynamics eigenvalue)."""
     walker, model = compass_models
     constraint = invariant_compass_constraint
-    zd = zero_dynamics(model, walker, constraint, "a")
+    zd = zero_dynamics(walker, model, constraint, "a")
     x0 = initial_state(model, constraint, None, "a", zd)
     z0 = np.array([x0[0], x0[2], x0[3]])
     transverse = []
@@ -114,7 +114,7 @@ def test_transverse_eigenvalues_shrink_with_higher_pd_gains(compass_models, inva
 
     walker, model = compass_models
     constraint = invariant_compass_constraint
-    zd = zero_dynamics(model, walker, constraint, "a")
+    zd = zero_dynamics(walker, model, constraint, "a")
     x0 = initial_state(model, constraint, None, "a", zd)
     z0 = np.array([x0[0], x0[2], x0[3]])
     dominant_gap, transverse = [], []

@@ -71,7 +71,7 @@ def test_start_is_the_scan_gait_at_any_degree():
     design = problem.design.replace(masses=replace(problem.design.masses, femur=0.44, tibia=0.2))
     walker = paper_walker(design)
     constraint = crank_progress_constraint(problem.double_support(), start.crank_progress)
-    zd = zero_dynamics(tabulate(walker, samples=problem.samples), walker, constraint, "left")
+    zd = zero_dynamics(walker, tabulate(walker, samples=problem.samples), constraint, "left")
     assert start.theta_dot_minus == pytest.approx(zd.theta_dot_minus, rel=1e-6)
 
 

@@ -277,7 +277,7 @@ def test_animate_walks_the_default_gait_end_to_end(tmp_path, capsys):
     if gait.initial_theta_dot is None:  # the start speed is the restricted fixed point's, eq. (5)
         walker = paper_walker(design)
         model = tabulate(walker)
-        zd = zero_dynamics(model, walker, gait.virtual_constraint(design.geometry))
+        zd = zero_dynamics(walker, model, gait.virtual_constraint(design.geometry))
         assert x0[3] == pytest.approx(zd.kappa[0] * zd.sigma2()[0], rel=1e-9)
     else:
         assert x0[3] == gait.initial_theta_dot

@@ -29,7 +29,7 @@ def paper_gait(paper_models):
     constraint = VirtualConstraint(
         ds.theta_plus, ds.theta_minus, (a0, a0 - 0.1 * math.pi, a0 - 0.66 * math.pi, a0 - math.pi)
     )
-    return constraint, zero_dynamics(model, walker, constraint, "right")
+    return constraint, zero_dynamics(walker, model, constraint, "right")
 
 
 def _start_state(model, constraint, zd, stance):
@@ -116,7 +116,7 @@ def test_invariant_surface_every_step_matches_the_prediction(compass_models, inv
     """Impact-invariant surface + exact controller: every step is the zero-dynamics step."""
     walker, model = compass_models
     constraint = invariant_compass_constraint
-    zd = zero_dynamics(model, walker, constraint, "a")
+    zd = zero_dynamics(walker, model, constraint, "a")
     assert abs(zd.impact_invariance_defect) <= 1e-9
     x0 = _start_state(model, constraint, zd, "a")
     opts = SimulationOptions(

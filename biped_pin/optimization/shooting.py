@@ -392,7 +392,7 @@ def zero_dynamics_theta_dot(
     try:
         constraint = crank_progress_constraint(problem.double_support(), progress)
         walker, model = scaled_models(problem, GaitPoint(m_m, m_9, progress, fallback))
-        zd = zero_dynamics(model, walker, constraint, walker.other(problem.stance), samples=501)
+        zd = zero_dynamics(walker, model, constraint, walker.other(problem.stance), samples=501)
         if zd.condition_11:
             theta_dot = zd.theta_dot_minus
     except (BipedPinError, ValueError, RuntimeError, np.linalg.LinAlgError):

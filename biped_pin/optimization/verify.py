@@ -75,7 +75,7 @@ def verify(result: OptimizationResult, steps: int = 3, tol: float = 1e-10) -> Ve
     constraint = crank_progress_constraint(problem.double_support(), result.point.crank_progress)
     opts = SimulationOptions(steps=int(steps), mu=problem.mu, check_contact=True, rtol=1e-12, atol=1e-12)
     walk = simulate(walker, model, constraint, problem.controller, x0, problem.stance, opts)
-    zd = zero_dynamics(model, walker, constraint, problem.stance)
+    zd = zero_dynamics(walker, model, constraint, problem.stance)
     return_map = ReturnMap(
         walker,
         model,

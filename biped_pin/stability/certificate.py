@@ -206,7 +206,7 @@ def analyse_gait(
     model = tabulate(walker)
     constraint = gait.virtual_constraint(design.geometry)
     constraint.check_monotonic()
-    zd = zero_dynamics(model, walker, constraint, stance)
+    zd = zero_dynamics(walker, model, constraint, stance)
     x0 = initial_state(model, constraint, gait, stance, zd)
     traj = simulate(walker, model, constraint, gait.controller, x0, stance, opts, progress)
     analysis = GaitAnalysis(

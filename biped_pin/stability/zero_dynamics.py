@@ -189,7 +189,7 @@ class ZeroDynamics:
 
 
 def zero_dynamics(
-    model: TabulatedModel, walker: Walker, constraint: VirtualConstraint, stance: str | None = None, samples: int = 2001
+    walker: Walker, model: TabulatedModel, constraint: VirtualConstraint, stance: str | None = None, samples: int = 2001
 ) -> ZeroDynamics:
     """kappa, V_zero (cumulative Simpson on ``samples`` points), delta_zero, (11)-(13), step time.
 
