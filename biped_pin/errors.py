@@ -139,3 +139,11 @@ class VirtualConstraintError(BipedPinError, ValueError):
 
 class UrdfExportError(BipedPinError, ValueError):
     """The URDF would be rejected or silently changed by a consumer (names the link and the bound)."""
+
+
+class SweepSpecError(BipedPinError, ValueError):
+    """A sweep spec (SPEC.toml) is malformed: unknown parameter, empty or inverted range, too many points."""
+
+
+class SchedulerError(BipedPinError, RuntimeError):
+    """The Dask scheduler of a sweep cannot be reached or started (names the address and the remedy)."""

@@ -30,6 +30,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("biped_pin.stability",),
     ("biped_pin.optimization",),
     ("biped_pin.io",),
+    ("biped_pin.studies",),
     ("biped_pin.app",),
 )
 

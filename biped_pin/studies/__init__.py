@@ -1,0 +1,10 @@
+"""Studies: sweeps of many independent "optimise a gait, certify it" points.
+
+* :mod:`~biped_pin.studies.spec` — the SPEC.toml format: named parameters as grids, lists or
+  seeded random samples, and the points they make (with their warm-start parents);
+* :mod:`~biped_pin.studies.gait_point` — the real point: optimise the gait warm-started from a
+  neighbour, certify it on the full-order map, one row of results;
+* :mod:`~biped_pin.studies.table` — the row columns, the journal and the atomic CSV;
+* :mod:`~biped_pin.studies.engine` — serial, local processes or a Dask cluster; timeouts,
+  dead workers, resume.
+"""

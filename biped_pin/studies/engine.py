@@ -1,0 +1,355 @@
+"""Runs a sweep: serial, on local processes or on a Dask cluster; timeouts, dead workers, resume.
+
+:func:`run_sweep` computes every point of a :class:`~biped_pin.studies.spec.SweepSpec` with a
+*point function* ``point_fn(params, base, warm, check) -> dict`` (the real one is
+:func:`biped_pin.studies.gait_point.gait_point`; tests and benchmarks plug in cheap ones). A
+point is submitted once its warm-start parent (:mod:`~biped_pin.studies.schedule`) has
+finished. Fault tolerance:
+
+* a point that raises, or runs past ``point_timeout``, is a row with its reason. The timeout is
+  hard (``SIGALRM``) where the point runs in a process's main thread (serial, local processes)
+  and cooperative on Dask workers (``check()`` raises; the real point calls it every SLSQP
+  iteration); a point the executor has not returned within twice the timeout plus 30 s is
+  recorded as timed out and abandoned;
+* a local worker process that dies breaks the pool: the pool is rebuilt and its points rerun
+  (up to :data:`MAX_ATTEMPTS` times); Dask reruns a dead worker's task itself;
+* the rows go to a journal as they finish: running the same spec into the same folder again
+  skips every recorded point.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import json
+import multiprocessing
+import os
+import signal
+import socket
+import threading
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+from biped_pin.errors import SchedulerError, SweepSpecError
+from biped_pin.output import write_text_atomic
+from biped_pin.studies.schedule import warm_start_parents
+from biped_pin.studies.spec import SweepSpec
+from biped_pin.studies.table import FAILED_STATUSES, append_row, empty_outcome, read_rows, write_csv
+
+#: Attempts of a point whose worker process died before it is recorded as "worker died".
+MAX_ATTEMPTS = 3
+
+#: Seconds between two rewrites of the CSV while points finish.
+CSV_INTERVAL = 1.0
+
+PointFn = Callable[[Mapping[str, float], Mapping[str, object], "tuple[float, ...] | None", Callable[[], None]], dict]
+
+
+class PointTimeout(Exception):
+    """A point ran past its time limit."""
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """Outcome of :func:`run_sweep`.
+
+    Attributes:
+        rows: Every row, by point index.
+        csv_path: The CSV written.
+        computed: Points computed by this run (the others were resumed from the journal).
+        wall_time: [s].
+    """
+
+    rows: Mapping[int, Mapping[str, object]]
+    csv_path: Path
+    computed: int
+    wall_time: float
+
+
+def run_point(point_fn: PointFn, index: int, params: dict, base: dict, warm, timeout: float | None) -> dict:
+    """Computes one point and returns its row; never raises (what failed is the row's reason)."""
+    t0 = time.perf_counter()
+    deadline = None if timeout is None else time.monotonic() + timeout
+
+    def check() -> None:
+        if deadline is not None and time.monotonic() > deadline:
+            raise PointTimeout
+
+    hard = timeout is not None and threading.current_thread() is threading.main_thread()
+    if hard:
+
+        def on_alarm(_signum, _frame):
+            raise PointTimeout
+
+        previous = signal.signal(signal.SIGALRM, on_alarm)
+        signal.setitimer(signal.ITIMER_REAL, timeout)
+    try:
+        row = dict(point_fn(params, base, warm, check))
+    except PointTimeout:
+        row = empty_outcome("timeout", f"ran past --point-timeout {timeout:g} s")
+    except Exception as e:  # noqa: BLE001 - a point's failure is data, not a crashed sweep
+        text = " ".join(str(e).split())[:300]
+        row = empty_outcome("failed", f"{type(e).__name__}: {text}")
+    finally:
+        if hard:
+            signal.setitimer(signal.ITIMER_REAL, 0.0)
+            signal.signal(signal.SIGALRM, previous)
+    row.update({"point": index, **params})
+    row.update(elapsed_s=time.perf_counter() - t0, worker=f"{socket.gethostname()}:{os.getpid()}")
+    return row
+
+
+class _SerialExecutor:
+    capacity = 1
+
+    def submit(self, *args) -> cf.Future:
+        future: cf.Future = cf.Future()
+        future.set_result(run_point(*args))
+        return future
+
+    def wait(self, futures, timeout: float):
+        return set(futures)
+
+    def rebuild(self) -> None:  # pragma: no cover - nothing can break
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+class _ProcessExecutor:
+    def __init__(self, workers: int) -> None:
+        self.capacity = workers
+        self._pool = self._new()
+
+    def _new(self) -> cf.ProcessPoolExecutor:
+        return cf.ProcessPoolExecutor(self.capacity, mp_context=multiprocessing.get_context("spawn"))
+
+    def submit(self, *args) -> cf.Future:
+        return self._pool.submit(run_point, *args)
+
+    def wait(self, futures, timeout: float):
+        return cf.wait(futures, timeout=timeout, return_when=cf.FIRST_COMPLETED).done
+
+    def rebuild(self) -> None:
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        self._pool = self._new()
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=False, cancel_futures=True)
+
+
+class _DaskExecutor:
+    def __init__(self, scheduler: str | None, workers: int | None) -> None:
+        try:
+            import distributed
+        except ImportError as e:  # pragma: no cover - depends on the install
+            raise SchedulerError("Dask is not installed: pip install 'biped_pin[cluster]'") from e
+        self._distributed = distributed
+        self._cluster = None
+        try:
+            if scheduler is None:
+                self._cluster = distributed.LocalCluster(
+                    n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+                )
+                scheduler = self._cluster.scheduler_address
+            self.client = distributed.Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError, ValueError) as e:
+            self.close()
+            raise SchedulerError(
+                f"cannot reach the Dask scheduler at {scheduler}: {' '.join(str(e).split())[:200]}; "
+                "start it (dask scheduler) or check --scheduler tcp://HOST:PORT"
+            ) from e
+        self.capacity = max(1, sum(self.client.nthreads().values()))
+
+    def submit(self, *args):
+        return self.client.submit(run_point, *args, pure=False)
+
+    def wait(self, futures, timeout: float):
+        try:
+            return self._distributed.wait(list(futures), timeout=timeout, return_when="FIRST_COMPLETED").done
+        except (TimeoutError, self._distributed.TimeoutError):
+            return set()
+
+    def rebuild(self) -> None:  # pragma: no cover - Dask reschedules by itself
+        pass
+
+    def close(self) -> None:
+        if getattr(self, "client", None) is not None:
+            self.client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+
+
+def check_scheduler_address(address: str) -> None:
+    """Raises SchedulerError unless ``address`` is ``tcp://HOST:PORT`` and accepts connections."""
+    if not address.startswith("tcp://") or ":" not in address[6:]:
+        raise SchedulerError(f"--scheduler {address!r}: expected tcp://HOST:PORT")
+    host, _, port = address[6:].rpartition(":")
+    try:
+        with socket.create_connection((host, int(port)), timeout=3.0):
+            pass
+    except (OSError, ValueError) as e:
+        raise SchedulerError(
+            f"cannot reach the Dask scheduler at {address} ({e}); start one with `dask scheduler` or fix the address"
+        ) from e
+
+
+def _executor(mode: str, workers: int | None, scheduler: str | None):
+    if mode == "serial":
+        return _SerialExecutor()
+    if mode == "processes":
+        return _ProcessExecutor(workers or os.cpu_count() or 1)
+    if mode == "dask":
+        if scheduler is not None:
+            check_scheduler_address(scheduler)
+        return _DaskExecutor(scheduler, workers or os.cpu_count() or 1)
+    raise SweepSpecError(f"executor {mode!r}: use serial, processes or dask")
+
+
+def _prepare_folder(spec: SweepSpec, out: Path) -> dict[int, dict]:
+    """Checks that ``out`` is new or holds this spec's sweep; returns the rows already done."""
+    meta_path = out / "sweep.json"
+    meta = {"name": spec.name, "fingerprint": spec.fingerprint(), "points": spec.size(), "source": spec.source}
+    if meta_path.exists():
+        old = json.loads(meta_path.read_text(encoding="utf-8"))
+        if old.get("fingerprint") != meta["fingerprint"]:
+            raise SweepSpecError(
+                f"{out} holds the rows of another sweep ({old.get('source')}); choose another --out to start this one"
+            )
+        return read_rows(out / "rows.jsonl")
+    out.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(meta_path, json.dumps(meta, indent=2) + "\n", force=True)
+    return {}
+
+
+def _warm(index: int, parents, rows) -> tuple[tuple[float, ...] | None, str]:
+    """Warm start of ``index``: its nearest solved ancestor's solution (parents are done)."""
+    p = parents[index]
+    while p is not None:
+        solution = rows[p].get("solution")
+        if solution:
+            return tuple(json.loads(solution)), str(p)
+        p = parents[p]
+    return None, ""
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out: str | Path,
+    point_fn: PointFn,
+    executor: str = "processes",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    point_timeout: float | None = None,
+    progress: Callable[[int, int, int, float], None] | None = None,
+) -> SweepResult:
+    """Computes the points of ``spec`` not yet in ``out`` and writes the rows (see the module docstring).
+
+    Args:
+        spec: The sweep.
+        out: Output folder (``sweep.json``, ``rows.jsonl``, ``<name>.csv``).
+        point_fn: The point function (picklable for processes and Dask).
+        executor: ``"serial"``, ``"processes"`` or ``"dask"``.
+        workers: Local processes (default all cores), or workers of a local Dask cluster.
+        scheduler: Address of an existing Dask scheduler (``tcp://HOST:PORT``).
+        point_timeout: Limit per point [s], or None.
+        progress: Called as ``progress(done, total, failures, eta_s)`` after every point.
+
+    Raises:
+        SweepSpecError: ``out`` holds another spec's rows.
+        SchedulerError: the scheduler cannot be reached.
+    """
+    t0 = time.perf_counter()
+    out = Path(out)
+    points = spec.points()
+    random_names = [a.name for a in spec.axes if a.kind == "random"]
+    _, parents = warm_start_parents(points, random_names, spec.samples)
+    rows = _prepare_folder(spec, out)
+    engine = _executor(executor, workers, scheduler)
+    csv_path = out / f"{spec.name}.csv"
+    journal = out / "rows.jsonl"
+    todo = [i for i in range(len(points)) if i not in rows]
+    attempts = dict.fromkeys(todo, 0)
+    inflight: dict = {}
+    started: dict[int, float] = {}
+    computed, last_csv = 0, 0.0
+    grace = None if point_timeout is None else 2.0 * point_timeout + 30.0
+
+    def record(row: dict) -> None:
+        nonlocal computed, last_csv
+        i = int(row["point"])
+        row["attempts"] = attempts.get(i, 1)
+        rows[i] = row
+        append_row(journal, row)
+        computed += 1
+        if time.perf_counter() - last_csv > CSV_INTERVAL:
+            write_csv(csv_path, rows.values(), spec.parameter_names, spec.name)
+            last_csv = time.perf_counter()
+        if progress is not None:
+            done = len(rows)
+            rate = (time.perf_counter() - t0) / computed
+            failures = sum(r.get("status") in FAILED_STATUSES for r in rows.values())
+            progress(done, len(points), failures, rate * (len(points) - done))
+
+    def submit(i: int) -> None:
+        warm, warm_from = _warm(i, parents, rows)
+        attempts[i] += 1
+        future = engine.submit(point_fn, i, points[i], dict(spec.base), warm, point_timeout)
+        inflight[future] = (i, warm_from)
+        started[i] = time.monotonic()
+
+    try:
+        waiting = list(todo)
+        while waiting or inflight:
+            ready = [i for i in waiting if parents[i] is None or parents[i] in rows]
+            for i in ready[: max(0, 2 * engine.capacity - len(inflight))]:
+                waiting.remove(i)
+                submit(i)
+            for future in engine.wait(list(inflight), timeout=0.5):
+                if future not in inflight:
+                    continue  # dropped with a broken pool, already queued again
+                i, warm_from = inflight.pop(future)
+                try:
+                    row = future.result()
+                except (cf.process.BrokenProcessPool, cf.CancelledError):
+                    row = None
+                except Exception as e:  # noqa: BLE001 - e.g. distributed.KilledWorker
+                    row = {**empty_outcome("worker died", f"{type(e).__name__}: {e}"), "point": i, **points[i]}
+                if row is None:
+                    _requeue_broken(engine, inflight, waiting, attempts, i, points, record)
+                    continue
+                row["warm_from"] = warm_from
+                record(row)
+            if grace is not None:
+                for future, (i, _) in list(inflight.items()):
+                    if time.monotonic() - started[i] > grace:
+                        del inflight[future]  # abandoned: its result, if any, is ignored
+                        future.cancel()
+                        record(
+                            {**empty_outcome("timeout", f"not returned within {grace:g} s"), "point": i, **points[i]}
+                        )
+    finally:
+        engine.close()
+        if rows:
+            write_csv(csv_path, rows.values(), spec.parameter_names, spec.name)
+    return SweepResult(dict(sorted(rows.items())), csv_path, computed, time.perf_counter() - t0)
+
+
+def _requeue_broken(engine, inflight, waiting, attempts, i, points, record) -> None:
+    """The local pool broke (a worker died): rebuild it and queue its points again."""
+    lost = [i] + [j for j, _ in inflight.values()]
+    inflight.clear()
+    engine.rebuild()
+    for j in lost:
+        if attempts[j] >= MAX_ATTEMPTS:
+            record(
+                {
+                    **empty_outcome("worker died", f"its worker process died {attempts[j]} times"),
+                    "point": j,
+                    **points[j],
+                }
+            )
+        else:
+            waiting.insert(0, j)

@@ -1,0 +1,78 @@
+"""Which solved neighbour warm-starts each point: a coarse-to-fine order and its parents.
+
+Points get a *level*: along each grid or list axis the middle value is level 0, the two ends
+level 1, then the midpoints of the intervals left, level by level (bisection); the random
+samples get level ceil(log2(i + 1)) by sample number. A point's level is the largest over its
+axes, and its *parent* is the nearest point (Euclidean, each axis scaled to [0, 1]) of a lower
+level. A point starts once its parent has finished, so every point of one level can run at the
+same time and the parents, hence the rows, do not depend on the executor or on timing.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+def _bisection_levels(m: int) -> list[int]:
+    """Level of each of ``m`` sorted values: middle 0, ends 1, then interval midpoints."""
+    levels = [-1] * m
+    mid = (m - 1) // 2
+    levels[mid] = 0
+    for end in (0, m - 1):
+        if levels[end] < 0:
+            levels[end] = 1
+    intervals = [(0, mid), (mid, m - 1)]
+    depth = 2
+    while intervals:
+        nxt = []
+        for a, b in intervals:
+            if b - a < 2:
+                continue
+            c = (a + b) // 2
+            if levels[c] < 0:
+                levels[c] = depth
+            nxt += [(a, c), (c, b)]
+        intervals, depth = nxt, depth + 1
+    return levels
+
+
+def warm_start_parents(
+    points: Sequence[dict[str, float]], random_names: Sequence[str] = (), samples: int = 1
+) -> tuple[tuple[int, ...], tuple[int | None, ...]]:
+    """(level, parent index or None) of every point (see the module docstring).
+
+    Args:
+        points: The points, in :meth:`~biped_pin.studies.spec.SweepSpec.points` order (the
+            random samples vary fastest).
+        random_names: Names of the random parameters.
+        samples: Number of random samples.
+    """
+    n = len(points)
+    if n == 0:
+        return (), ()
+    names = list(points[0])
+    coords = np.array([[p[k] for k in names] for p in points], float)
+    lo, hi = coords.min(axis=0), coords.max(axis=0)
+    scaled = (coords - lo) / np.where(hi > lo, hi - lo, 1.0)
+    level = np.zeros(n, int)
+    for j, name in enumerate(names):
+        if name in random_names:
+            continue
+        values = sorted(set(coords[:, j]))
+        table = dict(zip(values, _bisection_levels(len(values)), strict=True))
+        level = np.maximum(level, [table[v] for v in coords[:, j]])
+    if random_names:
+        sample = np.arange(n) % samples
+        level = np.maximum(level, [math.ceil(math.log2(i + 1)) for i in sample])
+    parents: list[int | None] = [None] * n
+    for lev in sorted(set(level.tolist()))[1:]:
+        earlier = np.flatnonzero(level < lev)
+        here = np.flatnonzero(level == lev)
+        _, nearest = cKDTree(scaled[earlier]).query(scaled[here], k=1)
+        for i, k in zip(here, np.atleast_1d(nearest), strict=True):
+            parents[int(i)] = int(earlier[int(k)])
+    return tuple(int(v) for v in level), tuple(parents)

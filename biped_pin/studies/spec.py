@@ -1,0 +1,294 @@
+"""The sweep spec (SPEC.toml): named parameters as grids, lists or seeded random samples.
+
+A spec has three tables (a commented example: ``scripts/sweep_example.toml``)::
+
+    [sweep]
+    name = "speed"        # names the figure and the CSV
+    seed = 0              # seed of the random samples
+    samples = 8           # number of random samples (only with random parameters)
+
+    [base]                # settings of every point (defaults: the paper's request)
+    walking_rate = 0.49   # [m/s]
+    steps_per_s = 2.0     # [1/s]; when walking_rate is swept and steps_per_s is not, the
+                          # step length walking_rate / steps_per_s of [base] is kept
+    mu = 0.65
+    max_power = 40.0      # [W]; omit for no limit
+    masses = "fixed"      # "fixed" (the design's femur/tibia masses) or "free" (optimised)
+    design = "design.toml"  # optional; default the paper's design (a path relative to the spec)
+    max_iter = 10         # SLSQP iterations per point
+    degree = 4            # Bezier degree of h_d
+    verify_steps = 2      # steps of the full-order verification walk
+
+    [parameters.walking_rate]
+    grid = { start = 0.40, stop = 0.60, num = 5 }   # num points, both ends included
+    [parameters.femur_mass]
+    values = [0.4, 0.8, 1.478]                      # a list
+    [parameters."geometry.femur_lever_length"]
+    random = { low = 0.06, high = 0.09 }             # uniform, seeded, [sweep] samples of them
+
+Grid and list parameters form a Cartesian product; the random parameters are drawn jointly
+``samples`` times and crossed with that product. Parameter names: :data:`SCALAR_PARAMETERS`
+and ``geometry.<LegGeometry field>`` / ``masses.<LinkMasses field>`` of the design.
+Every check runs before any point is computed (:class:`~biped_pin.errors.SweepSpecError`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from biped_pin.errors import SweepSpecError
+from biped_pin.mechanism.geometry import LegGeometry
+from biped_pin.mechanism.inertia import LinkMasses
+
+#: Parameters that are not fields of the design, with their unit (the request and the masses).
+SCALAR_PARAMETERS: Mapping[str, str] = {
+    "walking_rate": "m/s",
+    "steps_per_s": "1/s",
+    "mu": "-",
+    "max_power": "W",
+    "femur_mass": "kg",
+    "tibia_mass": "kg",
+}
+
+#: Named in the issue but not yet computable: the gait problem carries no motor.
+UNSUPPORTED_PARAMETERS: Mapping[str, str] = {
+    "rotor_inertia": "the gait optimisation has no motor model yet (biped_pin.model.walker.with_motor is "
+    "applied after the optimisation only); sweep it once GaitProblem carries a motor",
+    "motor_mass": "same as rotor_inertia",
+}
+
+_BASE_KEYS = {
+    "walking_rate": float,
+    "steps_per_s": float,
+    "mu": float,
+    "max_power": float,
+    "masses": str,
+    "design": str,
+    "max_iter": int,
+    "degree": int,
+    "verify_steps": int,
+}
+
+
+def design_parameters() -> tuple[str, ...]:
+    """The ``geometry.*`` and ``masses.*`` parameter names (float fields of the design)."""
+    names = [f"geometry.{f.name}" for f in dataclasses.fields(LegGeometry) if f.type in ("float", float)]
+    names += [f"masses.{f.name}" for f in dataclasses.fields(LinkMasses) if f.type in ("float", float)]
+    return tuple(names)
+
+
+def known_parameters() -> tuple[str, ...]:
+    """Every parameter name a spec may sweep."""
+    return (*SCALAR_PARAMETERS, *design_parameters())
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One swept parameter.
+
+    Attributes:
+        name: Parameter name.
+        kind: ``"grid"``, ``"values"`` or ``"random"``.
+        values: The grid or list values (empty for random) [SI].
+        low: Lower end of a random parameter (or of the grid/list) [SI].
+        high: Upper end [SI].
+    """
+
+    name: str
+    kind: str
+    values: tuple[float, ...]
+    low: float
+    high: float
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A parsed, validated sweep spec.
+
+    Attributes:
+        name: Study name.
+        seed: Seed of the random samples.
+        samples: Number of random samples (1 without random parameters).
+        base: The [base] table (settings of every point).
+        axes: The swept parameters, in the file's order.
+        source: Where the spec came from (a path or ``"<dict>"``).
+    """
+
+    name: str
+    seed: int
+    samples: int
+    base: Mapping[str, object]
+    axes: tuple[Axis, ...]
+    source: str = "<dict>"
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        """Names of the swept parameters."""
+        return tuple(a.name for a in self.axes)
+
+    def size(self) -> int:
+        """Number of points."""
+        grid = math.prod(len(a.values) for a in self.axes if a.kind != "random")
+        return grid * self.samples
+
+    def points(self) -> list[dict[str, float]]:
+        """The points: dicts parameter -> value, in a fixed order (grid product x samples)."""
+        fixed = [a for a in self.axes if a.kind != "random"]
+        rand = [a for a in self.axes if a.kind == "random"]
+        rng = np.random.default_rng(self.seed)
+        draws = rng.uniform([a.low for a in rand], [a.high for a in rand], size=(self.samples, len(rand)))
+        out = []
+        for combo in itertools.product(*(a.values for a in fixed)):
+            for row in draws:
+                point = {a.name: float(v) for a, v in zip(fixed, combo, strict=True)}
+                point.update({a.name: float(v) for a, v in zip(rand, row, strict=True)})
+                out.append({n: point[n] for n in self.parameter_names})
+        return out
+
+    def fingerprint(self) -> str:
+        """SHA-256 of what defines the points and their settings (resume checks it)."""
+        body = {
+            "seed": self.seed,
+            "samples": self.samples,
+            "base": dict(self.base),
+            "axes": [vars(a) for a in self.axes],
+        }
+        return hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def _number(where: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(float(value)):
+        raise SweepSpecError(f"{where}: must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _axis(name: str, table: object) -> Axis:
+    where = f"parameters.{name}"
+    if name in UNSUPPORTED_PARAMETERS:
+        raise SweepSpecError(f"{where}: not supported yet: {UNSUPPORTED_PARAMETERS[name]}")
+    if name not in known_parameters():
+        raise SweepSpecError(f"{where}: unknown parameter; use one of {', '.join(known_parameters())}")
+    if not isinstance(table, Mapping) or len(set(table) & {"grid", "values", "random"}) != 1 or len(table) != 1:
+        raise SweepSpecError(
+            f"{where}: give exactly one of grid = {{start, stop, num}}, values = [...], random = {{low, high}}"
+        )
+    kind, body = next(iter(table.items()))
+    if kind == "values":
+        if not isinstance(body, list) or not body:
+            raise SweepSpecError(f"{where}.values: must be a non-empty list of numbers, got {body!r}")
+        values = tuple(_number(f"{where}.values", v) for v in body)
+        return Axis(name, kind, values, min(values), max(values))
+    keys = {"grid": {"start", "stop", "num"}, "random": {"low", "high"}}[kind]
+    if not isinstance(body, Mapping) or set(body) != keys:
+        raise SweepSpecError(f"{where}.{kind}: needs exactly the keys {sorted(keys)}, got {body!r}")
+    if kind == "random":
+        low, high = _number(f"{where}.random.low", body["low"]), _number(f"{where}.random.high", body["high"])
+        if not low < high:
+            raise SweepSpecError(
+                f"{where}.random: empty or inverted range low = {low:g} >= high = {high:g}; need low < high"
+            )
+        return Axis(name, kind, (), low, high)
+    start, stop = _number(f"{where}.grid.start", body["start"]), _number(f"{where}.grid.stop", body["stop"])
+    num = body["num"]
+    if isinstance(num, bool) or not isinstance(num, int) or num < 1:
+        raise SweepSpecError(f"{where}.grid.num: must be an integer >= 1, got {num!r}")
+    if num > 1 and not start < stop:
+        raise SweepSpecError(
+            f"{where}.grid: empty or inverted range start = {start:g} >= stop = {stop:g}; need start < stop"
+        )
+    values = tuple(float(v) for v in np.linspace(start, stop, num))
+    return Axis(name, kind, values, min(values), max(values))
+
+
+def _base(table: object) -> dict[str, object]:
+    if not isinstance(table, Mapping):
+        raise SweepSpecError(f"base: must be a table, got {table!r}")
+    out: dict[str, object] = {}
+    for key, value in table.items():
+        if key not in _BASE_KEYS:
+            raise SweepSpecError(f"base.{key}: unknown setting; use one of {', '.join(_BASE_KEYS)}")
+        kind = _BASE_KEYS[key]
+        if kind is float:
+            value = _number(f"base.{key}", value)
+            if value <= 0.0:
+                raise SweepSpecError(f"base.{key}: must be > 0, got {value!r}")
+        elif kind is int and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
+            raise SweepSpecError(f"base.{key}: must be an integer >= 1, got {value!r}")
+        elif kind is str and not isinstance(value, str):
+            raise SweepSpecError(f"base.{key}: must be a string, got {value!r}")
+        out[key] = value
+    if out.get("masses", "fixed") not in ("fixed", "free"):
+        raise SweepSpecError(f'base.masses: must be "fixed" or "free", got {out["masses"]!r}')
+    return out
+
+
+def parse_spec(data: Mapping[str, object], source: str = "<dict>", max_points: int | None = None) -> SweepSpec:
+    """Validates a spec given as nested dicts (the TOML's tables).
+
+    Raises:
+        SweepSpecError: unknown table, parameter or setting; empty or inverted range; random
+            parameters without ``samples``; more points than ``max_points``.
+    """
+    unknown = set(data) - {"sweep", "base", "parameters"}
+    if unknown:
+        raise SweepSpecError(
+            f"{source}: unknown table(s) {sorted(unknown)}; a spec has [sweep], [base], [parameters.*]"
+        )
+    sweep = data.get("sweep", {})
+    if not isinstance(sweep, Mapping) or set(sweep) - {"name", "seed", "samples"}:
+        raise SweepSpecError(f"{source}: [sweep] takes name, seed, samples; got {sweep!r}")
+    params = data.get("parameters", {})
+    if not isinstance(params, Mapping) or not params:
+        raise SweepSpecError(
+            f"{source}: no [parameters.NAME] table; name at least one of {', '.join(known_parameters())}"
+        )
+    axes = tuple(_axis(str(n), t) for n, t in params.items())
+    has_random = any(a.kind == "random" for a in axes)
+    samples = sweep.get("samples", 1 if not has_random else None)
+    if has_random and (isinstance(samples, bool) or not isinstance(samples, int) or samples < 1):
+        raise SweepSpecError(f"{source}: random parameters need [sweep] samples = N (an integer >= 1), got {samples!r}")
+    if not has_random and samples != 1:
+        raise SweepSpecError(
+            f"{source}: [sweep] samples is only for random parameters; remove it or add random = {{low, high}}"
+        )
+    seed = sweep.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise SweepSpecError(f"{source}: [sweep] seed must be an integer, got {seed!r}")
+    spec = SweepSpec(str(sweep.get("name", "sweep")), seed, int(samples), _base(data.get("base", {})), axes, source)
+    if max_points is not None and spec.size() > max_points:
+        raise SweepSpecError(
+            f"{source}: {spec.size()} points is more than --max-points {max_points}; "
+            "coarsen the grid or raise --max-points"
+        )
+    return spec
+
+
+def load_spec(path: str | Path, max_points: int | None = None) -> SweepSpec:
+    """Reads and validates a SPEC.toml (see the module docstring).
+
+    Raises:
+        SweepSpecError: the file is missing, not TOML, or invalid (see :func:`parse_spec`).
+    """
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as e:
+        raise SweepSpecError(f"{path}: cannot read the spec ({e.strerror}); check the path") from e
+    except tomllib.TOMLDecodeError as e:
+        raise SweepSpecError(f"{path}: not valid TOML ({e})") from e
+    spec = parse_spec(data, str(path), max_points)
+    design = spec.base.get("design")
+    if design is not None and not Path(design).is_absolute():
+        base = dict(spec.base, design=str((path.parent / str(design)).resolve()))
+        spec = dataclasses.replace(spec, base=base)
+    return spec
