@@ -266,6 +266,8 @@ def run_sweep(
     points = spec.points()
     random_names = [a.name for a in spec.axes if a.kind == "random"]
     _, parents = warm_start_parents(points, random_names, spec.samples)
+    if executor == "dask" and scheduler is not None:
+        check_scheduler_address(scheduler)  # before the folder is touched
     rows = _prepare_folder(spec, out)
     engine = _executor(executor, workers, scheduler)
     csv_path = out / f"{spec.name}.csv"

@@ -13,11 +13,11 @@ import sys
 from collections.abc import Callable, Sequence
 
 from biped_pin import __version__
-from biped_pin.app.cli import design_commands, job_commands, physics_commands, viz, walking_commands
+from biped_pin.app.cli import design_commands, job_commands, physics_commands, sweep_commands, viz, walking_commands
 from biped_pin.errors import BipedPinError
 
 #: Subcommand groups in pipeline order; each ``register(sub, add)`` adds its parsers.
-_GROUPS = (design_commands, physics_commands, walking_commands, job_commands, viz)
+_GROUPS = (design_commands, physics_commands, walking_commands, job_commands, sweep_commands, viz)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,83 @@
+"""``biped-pin sweep SPEC.toml --out DIR``: a study of many "optimise a gait, certify it" points."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from biped_pin.app.cli._args import AddFn, log, positive, positive_int
+
+
+class _SweepProgress:
+    """``sweep NAME [#####.....] 12/32 done, 2 failed, ETA 1m05s`` on stderr (a terminal, not -q)."""
+
+    def __init__(self, name: str, width: int = 30) -> None:
+        self.name, self.width = name, width
+        self.tty = sys.stderr.isatty()
+        self._last = 0.0
+
+    def __call__(self, done: int, total: int, failures: int, eta_s: float) -> None:
+        filled = int(self.width * done / max(total, 1))
+        eta = f"{int(eta_s // 60)}m{int(eta_s % 60):02d}s"
+        bar = "#" * filled + "." * (self.width - filled)
+        line = f"sweep {self.name} [{bar}] {done}/{total} done, {failures} failed, ETA {eta}"
+        if self.tty:
+            sys.stderr.write("\r" + line + ("\n" if done >= total else ""))
+            sys.stderr.flush()
+        elif done >= total or time.monotonic() - self._last > 10.0:
+            log.info(line)
+            self._last = time.monotonic()
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from biped_pin.app.sweep_figure import plot_sweep
+    from biped_pin.studies.engine import check_scheduler_address, run_sweep
+    from biped_pin.studies.gait_point import gait_point
+    from biped_pin.studies.spec import load_spec
+
+    spec = load_spec(args.spec, max_points=args.max_points)
+    if args.scheduler is not None:
+        check_scheduler_address(args.scheduler)
+    if args.scheduler is not None or args.workers is not None:
+        executor, workers = "dask", args.workers
+    else:
+        executor, workers = ("serial" if args.serial else "processes"), args.processes
+    progress = None if args.quiet else _SweepProgress(spec.name)
+    result = run_sweep(
+        spec,
+        args.out,
+        gait_point,
+        executor=executor,
+        workers=workers,
+        scheduler=args.scheduler,
+        point_timeout=args.point_timeout,
+        progress=progress,
+    )
+    figure = plot_sweep(list(result.rows.values()), spec.parameter_names, f"{args.out}/{spec.name}.png", spec.name)
+    stable = sum(r.get("status") == "stable" for r in result.rows.values())
+    log.info(
+        f"{len(result.rows)} points ({result.computed} computed now, {stable} stable) in {result.wall_time:.1f} s: "
+        f"{result.csv_path}, {figure}"
+    )
+    return 0
+
+
+def register(sub: object, add: AddFn) -> None:
+    """Adds ``sweep`` to the ``biped-pin`` parser."""
+    del sub
+    p = add(
+        "sweep",
+        _cmd_sweep,
+        "sweep named parameters (grids, lists, seeded random samples): optimise and certify a gait per point",
+        "biped-pin sweep scripts/sweep_example.toml --out sweep/ --workers 2",
+    )
+    p.add_argument("spec", help="the SPEC.toml (format: biped_pin.studies.spec; example: scripts/sweep_example.toml)")
+    p.add_argument("--out", required=True, help="output folder; rerunning the same spec into it resumes")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--serial", action="store_true", help="run the points one after the other in this process")
+    where.add_argument("--scheduler", help="address of an existing Dask scheduler, tcp://HOST:PORT")
+    where.add_argument("--workers", type=positive_int, help="start a local Dask cluster (distributed) of N workers")
+    where.add_argument("--processes", type=positive_int, help="local worker processes (the default: all cores)")
+    p.add_argument("--point-timeout", type=positive, default=None, help="time limit per point [s] (default: none)")
+    p.add_argument("--max-points", type=positive_int, default=10_000, help="refuse a spec with more points than this")

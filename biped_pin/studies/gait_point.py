@@ -1,0 +1,135 @@
+"""The real sweep point: optimise the gait (eq. 18) at the point's settings, certify it, one row.
+
+The point's design is the [base] design (default the paper's) with its ``geometry.*`` and
+``masses.*`` parameters replaced; the request is [base]'s with the point's walking rate, step
+rate, mu and power limit (a swept walking rate keeps [base]'s step length unless the step rate
+is swept too). The femur and tibia masses are held fixed (at the point's ``femur_mass`` /
+``tibia_mass`` or the design's) unless [base] says ``masses = "free"`` and neither is swept.
+The optimisation starts from the warm start (the nearest solved neighbour's
+(m_m, m_9, crank_progress..., thetadot^-)) or from the problem's default start; a feasible
+optimum is certified by :func:`biped_pin.optimization.verify.verify` on the full-order map.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import replace
+
+from biped_pin import paper
+from biped_pin.io.design_toml import load_design
+from biped_pin.mechanism.design import BipedDesign, paper_design
+from biped_pin.optimization.problem import GaitPoint, GaitProblem
+from biped_pin.optimization.solve import optimize
+from biped_pin.optimization.verify import verify
+
+
+def point_design(params: Mapping[str, float], base: Mapping[str, object]) -> BipedDesign:
+    """The [base] design with the point's ``geometry.*`` / ``masses.*`` values (validated)."""
+    path = base.get("design")
+    if path:
+        design = load_design(str(path))
+    else:
+        design = paper_design()
+    geometry = {k.split(".", 1)[1]: v for k, v in params.items() if k.startswith("geometry.")}
+    masses = {k.split(".", 1)[1]: v for k, v in params.items() if k.startswith("masses.")}
+    if "femur_mass" in params:
+        masses["femur"] = params["femur_mass"]
+    if "tibia_mass" in params:
+        masses["tibia"] = params["tibia_mass"]
+    return replace(design, geometry=replace(design.geometry, **geometry), masses=replace(design.masses, **masses))
+
+
+def point_problem(params: Mapping[str, float], base: Mapping[str, object]) -> GaitProblem:
+    """The gait problem of a point (see the module docstring)."""
+    design = point_design(params, base)
+    rate0 = float(base.get("walking_rate", paper.REFERENCE["walking_rate_mps"]))
+    steps0 = float(base.get("steps_per_s", paper.REFERENCE["steps_per_s"]))
+    rate = float(params.get("walking_rate", rate0))
+    steps = float(params.get("steps_per_s", rate / (rate0 / steps0)))
+    free = base.get("masses", "fixed") == "free" and not {"femur_mass", "tibia_mass"} & set(params)
+    fixed = None if free else (design.masses.femur, design.masses.tibia)
+    max_power = params.get("max_power", base.get("max_power"))
+    return GaitProblem(
+        design=design,
+        walking_rate=rate,
+        steps_per_s=steps,
+        mu=float(params.get("mu", base.get("mu", paper.FRICTION_COEFFICIENT))),
+        max_power=None if max_power is None else float(max_power),
+        degree=int(base.get("degree", 4)),
+        fixed_masses=fixed,
+    )
+
+
+def _reason(violations: Mapping[str, float]) -> str:
+    worst = sorted(violations.items(), key=lambda kv: -kv[1] if math.isfinite(kv[1]) else -math.inf)
+    return "infeasible: " + ", ".join(f"{k} by {v:.3g}" for k, v in worst)
+
+
+def gait_point(
+    params: Mapping[str, float],
+    base: Mapping[str, object],
+    warm: tuple[float, ...] | None,
+    check: Callable[[], None],
+) -> dict:
+    """Optimises and certifies one point; returns its outcome columns (see
+    :data:`biped_pin.studies.table.OUTCOME_COLUMNS`)."""
+    problem = point_problem(params, base)
+    x0 = None
+    if warm is not None:
+        m_m, m_9, *progress, theta_dot = warm
+        if len(progress) == problem.degree - 1:
+            x0 = GaitPoint(m_m, m_9, tuple(progress), theta_dot)
+    res = optimize(problem, x0=x0, max_iter=int(base.get("max_iter", 10)), progress=lambda _k, _info: check())
+    ev, point = res.evaluation, res.point
+    row: dict[str, object] = {
+        "feasible": bool(res.success),
+        "stable": False,
+        "spectral_radius": math.nan,
+        "cost_int_u4": ev.cost,
+        "peak_torque_Nm": ev.peak_torque,
+        "peak_power_W": ev.peak_power,
+        "max_friction_ratio": ev.max_friction_ratio,
+        "min_normal_grf_N": ev.min_normal_force,
+        "step_time_s": ev.step_time,
+        "walking_rate_mps": ev.speed,
+        "femur_mass_kg": point.femur_mass,
+        "tibia_mass_kg": point.tibia_mass,
+        "solution": "",
+    }
+    if not res.success:
+        return {**row, "status": "infeasible", "reason": _reason(res.violations)}
+    check()
+    checked = verify(res, steps=int(base.get("verify_steps", 2)))
+    fp = checked.fixed_point
+    stable = bool(checked.stable and checked.walked)
+    solution = [point.femur_mass, point.tibia_mass, *point.crank_progress, point.theta_dot_minus]
+    if fp is not None:
+        row["spectral_radius"] = fp.spectral_radius
+    if checked.orbit is not None and checked.orbit.steps:
+        step = checked.orbit.steps[0]
+        row.update(
+            peak_torque_Nm=step.peak_torque,
+            peak_power_W=step.peak_power,
+            max_friction_ratio=step.max_friction_ratio,
+            min_normal_grf_N=step.min_normal_force,
+            step_time_s=step.duration,
+            walking_rate_mps=step.speed,
+            cost_int_u4=step.cost_u4,
+        )
+    if stable:
+        reason = ""
+    elif fp is None:
+        reason = f"no full-order fixed point: {checked.fixed_point_error}"
+    elif not checked.walked:
+        reason = f"verification walk stopped: {checked.walk.reason.name}"
+    else:
+        reason = f"unstable: spectral radius {fp.spectral_radius:.3g} >= 1"
+    return {
+        **row,
+        "stable": stable,
+        "status": "stable" if stable else "unstable",
+        "reason": reason,
+        "solution": json.dumps(solution),
+    }

@@ -1,0 +1,181 @@
+"""The sweep engine: spec checks, warm-start schedule, executors agree, faults, resume.
+
+The execution tests run on :func:`biped_pin.studies.toy_point.toy_point` (closed form, a few
+ms per point); one slow test runs real gait points through the CLI. Dask runs on a
+``distributed.LocalCluster`` bound to 127.0.0.1.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from biped_pin.app.cli.main import main
+from biped_pin.errors import SchedulerError, SweepSpecError
+from biped_pin.studies.engine import run_sweep
+from biped_pin.studies.schedule import warm_start_parents
+from biped_pin.studies.spec import parse_spec
+from biped_pin.studies.table import RUN_COLUMNS
+from biped_pin.studies.toy_point import toy_point
+
+#: A 4 x 3 grid crossed with 2 seeded random samples: 24 points.
+TOY_SPEC = {
+    "sweep": {"name": "toy", "seed": 7, "samples": 2},
+    "parameters": {
+        "mu": {"grid": {"start": -0.9, "stop": 0.9, "num": 4}},
+        "walking_rate": {"values": [0.1, 0.5, 0.8]},
+        "steps_per_s": {"random": {"low": -0.5, "high": 0.5}},
+    },
+}
+
+
+def _same_rows(a: dict, b: dict) -> None:
+    assert sorted(a) == sorted(b)
+    for i in a:
+        for col, va in a[i].items():
+            if col in RUN_COLUMNS:
+                continue
+            vb = b[i][col]
+            if isinstance(va, float) and isinstance(vb, float):
+                assert (math.isnan(va) and math.isnan(vb)) or va == pytest.approx(vb, rel=1e-12, abs=1e-12), (i, col)
+            else:
+                assert va == vb, (i, col, va, vb)
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        ({"parameters": {"speed": {"values": [1.0]}}}, "parameters.speed: unknown parameter"),
+        ({"parameters": {"mu": {"grid": {"start": 0.7, "stop": 0.3, "num": 3}}}}, "empty or inverted range"),
+        ({"parameters": {"mu": {"values": []}}}, "non-empty list"),
+        ({"parameters": {"mu": {"random": {"low": 0.5, "high": 0.5}}}, "sweep": {"samples": 3}}, "inverted range"),
+        ({"parameters": {"mu": {"random": {"low": 0.1, "high": 0.5}}}}, "need [sweep] samples"),
+        ({"parameters": {"mu": {"values": [0.5]}}, "base": {"speed": 1.0}}, "base.speed: unknown setting"),
+        ({"parameters": {"rotor_inertia": {"values": [0.01]}}}, "not supported yet"),
+        ({}, "no [parameters.NAME] table"),
+    ],
+)
+def test_bad_specs_are_one_line_errors(data: dict, message: str) -> None:
+    with pytest.raises(SweepSpecError, match=None) as info:
+        parse_spec(data)
+    assert message in str(info.value) and "\n" not in str(info.value)
+
+
+def test_grid_over_max_points_is_refused() -> None:
+    data = {"parameters": {"mu": {"grid": {"start": 0.1, "stop": 1.0, "num": 101}}}}
+    with pytest.raises(SweepSpecError, match="101 points is more than --max-points 100"):
+        parse_spec(data, max_points=100)
+    assert parse_spec(data, max_points=101).size() == 101
+
+
+def test_points_are_the_product_and_the_samples_are_seeded() -> None:
+    spec = parse_spec(TOY_SPEC)
+    points = spec.points()
+    assert len(points) == spec.size() == 24
+    assert sorted({p["mu"] for p in points}) == pytest.approx([-0.9, -0.3, 0.3, 0.9])
+    again = parse_spec(TOY_SPEC).points()
+    assert points == again  # same seed, same samples
+    other = parse_spec({**TOY_SPEC, "sweep": {"name": "toy", "seed": 8, "samples": 2}}).points()
+    assert [p["steps_per_s"] for p in points] != [p["steps_per_s"] for p in other]
+    assert all(-0.5 <= p["steps_per_s"] <= 0.5 for p in points)
+
+
+def test_warm_start_parents_are_nearer_coarser_points() -> None:
+    points = [{"mu": float(v)} for v in range(9)]
+    levels, parents = warm_start_parents(points)
+    assert levels == (1, 3, 2, 3, 0, 3, 2, 3, 1)  # middle, ends, then bisection
+    assert parents[4] is None
+    for i, p in enumerate(parents):
+        if p is not None:
+            assert levels[p] < levels[i]
+            closer = [j for j in range(9) if levels[j] < levels[i] and abs(j - i) < abs(p - i)]
+            assert not closer, (i, p, closer)
+
+
+def test_local_cluster_gives_the_serial_rows(tmp_path: Path) -> None:
+    spec = parse_spec(TOY_SPEC)
+    fn = functools.partial(toy_point, work=0.01)
+    serial = run_sweep(spec, tmp_path / "serial", fn, executor="serial")
+    dask = run_sweep(spec, tmp_path / "dask", fn, executor="dask", workers=2)
+    assert len({r["worker"] for r in dask.rows.values()}) == 2  # both workers took points
+    assert sum(bool(r["warm_from"]) for r in serial.rows.values()) == 23  # all but the root warm-started
+    _same_rows(serial.rows, dask.rows)
+    pool = run_sweep(spec, tmp_path / "pool", fn, executor="processes", workers=2)
+    _same_rows(serial.rows, pool.rows)
+
+
+@pytest.mark.parametrize("executor", ["dask", "processes"])
+def test_a_worker_killed_mid_sweep_has_its_point_rerun(tmp_path: Path, executor: str) -> None:
+    spec = parse_spec(TOY_SPEC)
+    marker = tmp_path / "died"
+    fn = functools.partial(toy_point, work=0.01, die_once=str(marker))
+    result = run_sweep(spec, tmp_path / "out", fn, executor=executor, workers=2)
+    assert marker.exists()  # a worker process did die
+    assert len(result.rows) == 24
+    assert not [r for r in result.rows.values() if r["status"] in ("failed", "worker died")]
+    reference = run_sweep(spec, tmp_path / "ref", functools.partial(toy_point), executor="serial")
+    _same_rows(reference.rows, result.rows)
+
+
+def test_interrupted_sweep_resumes_without_recomputing(tmp_path: Path) -> None:
+    spec = parse_spec(TOY_SPEC)
+    log1, log2 = tmp_path / "log1", tmp_path / "log2"
+    log1.mkdir()
+    log2.mkdir()
+
+    def stop_after_five(done: int, *_: object) -> None:
+        if done == 5:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(
+            spec, tmp_path / "out", functools.partial(toy_point, log_dir=str(log1)), "serial", progress=stop_after_five
+        )
+    csv_lines = [ln for ln in (tmp_path / "out" / "toy.csv").read_text().splitlines() if not ln.startswith("#")]
+    assert len(csv_lines) == 1 + 5  # the finished points are on disk
+    resumed = run_sweep(spec, tmp_path / "out", functools.partial(toy_point, log_dir=str(log2)), "serial")
+    assert resumed.computed == 19 and len(resumed.rows) == 24
+    first = {json.dumps(json.loads(p.read_text()), sort_keys=True) for p in log1.iterdir()}
+    second = {json.dumps(json.loads(p.read_text()), sort_keys=True) for p in log2.iterdir()}
+    assert len(first) == 5 and len(second) == 19 and not first & second
+    _same_rows(run_sweep(spec, tmp_path / "ref", toy_point, "serial").rows, resumed.rows)
+    again = run_sweep(spec, tmp_path / "out", toy_point, "serial")
+    assert again.computed == 0
+
+
+def test_failures_and_timeouts_are_rows(tmp_path: Path) -> None:
+    spec = parse_spec({"sweep": {"name": "f"}, "parameters": {"mu": {"values": [0.0, 1.0, 2.0]}}})
+    result = run_sweep(spec, tmp_path / "a", functools.partial(toy_point, fail_on=2), "serial")
+    assert result.rows[2]["status"] == "failed" and "ValueError: toy failure at 2.0" in result.rows[2]["reason"]
+    assert result.rows[0]["status"] == "stable"
+    slow = run_sweep(spec, tmp_path / "b", functools.partial(toy_point, work=30.0), "serial", point_timeout=0.2)
+    assert [r["status"] for r in slow.rows.values()] == ["timeout"] * 3
+    assert all(r["elapsed_s"] < 5.0 for r in slow.rows.values())
+
+
+def test_other_spec_in_the_folder_and_unreachable_scheduler(tmp_path: Path) -> None:
+    spec = parse_spec(TOY_SPEC)
+    run_sweep(spec, tmp_path / "out", toy_point, "serial")
+    other = parse_spec({"parameters": {"mu": {"values": [0.1]}}})
+    with pytest.raises(SweepSpecError, match="holds the rows of another sweep"):
+        run_sweep(other, tmp_path / "out", toy_point, "serial")
+    with pytest.raises(SchedulerError, match="cannot reach the Dask scheduler at tcp://127.0.0.1:9"):
+        run_sweep(other, tmp_path / "new", toy_point, "dask", scheduler="tcp://127.0.0.1:9")
+    assert not (tmp_path / "new").exists()  # refused before any work
+
+
+def test_cli_bad_input_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    spec = tmp_path / "s.toml"
+    spec.write_text("[parameters.walking_rate]\ngrid = { start = 0.6, stop = 0.4, num = 3 }\n")
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "o")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "inverted range" in err
+    spec.write_text("[parameters.walking_rate]\nvalues = [0.5]\n")
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "cannot reach the Dask scheduler" in err
+    assert not (tmp_path / "o").exists()
