@@ -7,6 +7,7 @@ ms per point); one slow test runs real gait points through the CLI. Dask runs on
 
 from __future__ import annotations
 
+import csv
 import functools
 import json
 import math
@@ -179,3 +180,30 @@ def test_cli_bad_input_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "cannot reach the Dask scheduler" in err
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.slow
+def test_small_real_sweep_through_the_cli(tmp_path: Path) -> None:
+    """Two real points (masses optimised, 10 SLSQP iterations each): rows, CSV and figure."""
+    spec = tmp_path / "real.toml"
+    spec.write_text(
+        '[sweep]\nname = "real"\n[base]\nmasses = "free"\nmax_iter = 10\n'
+        "[parameters.walking_rate]\nvalues = [0.49, 0.50]\n"
+    )
+    out = tmp_path / "out"
+    assert main(["-q", "sweep", str(spec), "--out", str(out), "--serial"]) == 0
+    lines = [ln for ln in (out / "real.csv").read_text().splitlines() if not ln.startswith("#")]
+    rows = list(csv.DictReader(lines))
+    assert [float(r["walking_rate"]) for r in rows] == [0.49, 0.50]
+    assert (out / "real.png").stat().st_size > 10_000
+    assert rows[1]["warm_from"] == "0" and rows[0]["warm_from"] == ""
+    for r in rows:
+        assert r["status"] in ("stable", "unstable", "infeasible"), r["reason"]
+        if r["status"] == "stable":
+            # the row's own numbers must satisfy what "stable" claims (EQ1 measured on the orbit, IN1)
+            assert float(r["spectral_radius"]) < 1.0
+            assert float(r["max_friction_ratio"]) <= 0.65 + 1e-6
+            assert float(r["walking_rate_mps"]) == pytest.approx(float(r["walking_rate"]), abs=2e-3)
+        else:
+            assert r["reason"]
+    assert any(r["status"] == "stable" for r in rows)

@@ -27,6 +27,7 @@ import signal
 import socket
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -270,88 +271,102 @@ def run_sweep(
         check_scheduler_address(scheduler)  # before the folder is touched
     rows = _prepare_folder(spec, out)
     engine = _executor(executor, workers, scheduler)
-    csv_path = out / f"{spec.name}.csv"
-    journal = out / "rows.jsonl"
-    todo = [i for i in range(len(points)) if i not in rows]
-    attempts = dict.fromkeys(todo, 0)
-    inflight: dict = {}
-    started: dict[int, float] = {}
-    computed, last_csv = 0, 0.0
-    grace = None if point_timeout is None else 2.0 * point_timeout + 30.0
-
-    def record(row: dict) -> None:
-        nonlocal computed, last_csv
-        i = int(row["point"])
-        row["attempts"] = attempts.get(i, 1)
-        rows[i] = row
-        append_row(journal, row)
-        computed += 1
-        if time.perf_counter() - last_csv > CSV_INTERVAL:
-            write_csv(csv_path, rows.values(), spec.parameter_names, spec.name)
-            last_csv = time.perf_counter()
-        if progress is not None:
-            done = len(rows)
-            rate = (time.perf_counter() - t0) / computed
-            failures = sum(r.get("status") in FAILED_STATUSES for r in rows.values())
-            progress(done, len(points), failures, rate * (len(points) - done))
-
-    def submit(i: int) -> None:
-        warm, warm_from = _warm(i, parents, rows)
-        attempts[i] += 1
-        future = engine.submit(point_fn, i, points[i], dict(spec.base), warm, point_timeout)
-        inflight[future] = (i, warm_from)
-        started[i] = time.monotonic()
-
+    run = _Run(spec, out, point_fn, engine, points, parents, rows, point_timeout, progress)
     try:
-        waiting = list(todo)
-        while waiting or inflight:
-            ready = [i for i in waiting if parents[i] is None or parents[i] in rows]
-            for i in ready[: max(0, 2 * engine.capacity - len(inflight))]:
-                waiting.remove(i)
-                submit(i)
-            for future in engine.wait(list(inflight), timeout=0.5):
-                if future not in inflight:
-                    continue  # dropped with a broken pool, already queued again
-                i, warm_from = inflight.pop(future)
-                try:
-                    row = future.result()
-                except (cf.process.BrokenProcessPool, cf.CancelledError):
-                    row = None
-                except Exception as e:  # noqa: BLE001 - e.g. distributed.KilledWorker
-                    row = {**empty_outcome("worker died", f"{type(e).__name__}: {e}"), "point": i, **points[i]}
-                if row is None:
-                    _requeue_broken(engine, inflight, waiting, attempts, i, points, record)
-                    continue
-                row["warm_from"] = warm_from
-                record(row)
-            if grace is not None:
-                for future, (i, _) in list(inflight.items()):
-                    if time.monotonic() - started[i] > grace:
-                        del inflight[future]  # abandoned: its result, if any, is ignored
-                        future.cancel()
-                        record(
-                            {**empty_outcome("timeout", f"not returned within {grace:g} s"), "point": i, **points[i]}
-                        )
+        run.loop()
     finally:
         engine.close()
         if rows:
-            write_csv(csv_path, rows.values(), spec.parameter_names, spec.name)
-    return SweepResult(dict(sorted(rows.items())), csv_path, computed, time.perf_counter() - t0)
+            write_csv(run.csv_path, rows.values(), spec.parameter_names, spec.name)
+    return SweepResult(dict(sorted(rows.items())), run.csv_path, run.computed, time.perf_counter() - t0)
 
 
-def _requeue_broken(engine, inflight, waiting, attempts, i, points, record) -> None:
-    """The local pool broke (a worker died): rebuild it and queue its points again."""
-    lost = [i] + [j for j, _ in inflight.values()]
-    inflight.clear()
-    engine.rebuild()
-    for j in lost:
-        if attempts[j] >= MAX_ATTEMPTS:
-            record(
-                {
-                    **empty_outcome("worker died", f"its worker process died {attempts[j]} times"),
-                    "point": j,
-                    **points[j],
-                }
-            )
-        else:
-            waiting.insert(0, j)
+class _Run:
+    """The state of one :func:`run_sweep`: what waits, what runs, what is done."""
+
+    def __init__(self, spec, out, point_fn, engine, points, parents, rows, point_timeout, progress) -> None:
+        self.spec, self.point_fn, self.engine, self.points, self.parents = spec, point_fn, engine, points, parents
+        self.rows, self.point_timeout, self.progress = rows, point_timeout, progress
+        self.csv_path, self.journal = out / f"{spec.name}.csv", out / "rows.jsonl"
+        self.t0 = time.perf_counter()
+        self.waiting = {i for i in range(len(points)) if i not in rows}
+        self.attempts = dict.fromkeys(self.waiting, 0)
+        self.children: dict[int, list[int]] = {}
+        for i in sorted(self.waiting):
+            if parents[i] is not None:
+                self.children.setdefault(parents[i], []).append(i)
+        self.ready = deque(sorted(i for i in self.waiting if parents[i] is None or parents[i] in rows))
+        self.inflight: dict = {}
+        self.started: dict[int, float] = {}
+        self.computed, self.last_csv, self.csv_cost = 0, 0.0, 0.0
+        self.failures = sum(r.get("status") in FAILED_STATUSES for r in rows.values())
+        self.grace = None if point_timeout is None else 2.0 * point_timeout + 30.0
+
+    def record(self, row: dict) -> None:
+        i = int(row["point"])
+        row["attempts"] = self.attempts.get(i, 1)
+        self.rows[i] = row
+        self.waiting.discard(i)
+        append_row(self.journal, row)
+        self.computed += 1
+        self.failures += row.get("status") in FAILED_STATUSES
+        self.ready.extend(c for c in self.children.get(i, ()) if c in self.waiting)
+        now = time.perf_counter()
+        if now - self.last_csv > max(CSV_INTERVAL, 10.0 * self.csv_cost):  # a big table: rewrite it less often
+            write_csv(self.csv_path, self.rows.values(), self.spec.parameter_names, self.spec.name)
+            self.last_csv = time.perf_counter()
+            self.csv_cost = self.last_csv - now
+        if self.progress is not None:
+            done, total = len(self.rows), len(self.points)
+            rate = (time.perf_counter() - self.t0) / self.computed
+            self.progress(done, total, self.failures, rate * (total - done))
+
+    def submit(self, i: int) -> None:
+        warm, warm_from = _warm(i, self.parents, self.rows)
+        self.attempts[i] += 1
+        future = self.engine.submit(self.point_fn, i, self.points[i], dict(self.spec.base), warm, self.point_timeout)
+        self.inflight[future] = (i, warm_from)
+        self.started[i] = time.monotonic()
+
+    def loop(self) -> None:
+        while self.ready or self.inflight:
+            while self.ready and len(self.inflight) < 2 * self.engine.capacity:
+                self.submit(self.ready.popleft())
+            for future in self.engine.wait(list(self.inflight), timeout=0.5):
+                if future in self.inflight:  # else dropped with a broken pool, already queued again
+                    self.collect(future)
+            if self.grace is not None:
+                self.abandon_overdue()
+
+    def collect(self, future) -> None:
+        i, warm_from = self.inflight.pop(future)
+        try:
+            row = future.result()
+        except (cf.process.BrokenProcessPool, cf.CancelledError):
+            self.requeue_broken(i)
+            return
+        except Exception as e:  # noqa: BLE001 - e.g. distributed.KilledWorker
+            row = {**empty_outcome("worker died", f"{type(e).__name__}: {e}"), "point": i, **self.points[i]}
+        row["warm_from"] = warm_from
+        self.record(row)
+
+    def abandon_overdue(self) -> None:
+        for future, (i, _) in list(self.inflight.items()):
+            if time.monotonic() - self.started[i] > self.grace:
+                del self.inflight[future]  # abandoned: its result, if any, is ignored
+                future.cancel()
+                self.record(
+                    {**empty_outcome("timeout", f"not returned within {self.grace:g} s"), "point": i, **self.points[i]}
+                )
+
+    def requeue_broken(self, i: int) -> None:
+        """The local pool broke (a worker died): rebuild it and queue its points again."""
+        lost = [i] + [j for j, _ in self.inflight.values()]
+        self.inflight.clear()
+        self.engine.rebuild()
+        for j in lost:
+            if self.attempts[j] >= MAX_ATTEMPTS:
+                reason = f"its worker process died {self.attempts[j]} times"
+                self.record({**empty_outcome("worker died", reason), "point": j, **self.points[j]})
+            else:
+                self.ready.appendleft(j)
