@@ -58,6 +58,8 @@ is ``q_i + pi``. At impact the swing leg becomes the stance leg:
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 #: Standard gravity used by the paper [m/s^2].
@@ -76,7 +78,14 @@ def wrap_angle(angle: np.ndarray | float) -> np.ndarray | float:
 
 
 def rotate(angle: np.ndarray | float, vector: np.ndarray) -> np.ndarray:
-    """Rotates planar vectors (..., 2) counter-clockwise by ``angle`` (...,) [rad]."""
+    """Rotates planar vectors (..., 2) counter-clockwise by ``angle`` (...,) [rad].
+
+    A scalar (non-array) angle with one vector (2,) takes a scalar route, ten times cheaper per
+    call: the simulator's tabulated model rotates single vectors in its inner loop.
+    """
+    if not isinstance(angle, np.ndarray) and len(vector) == 2 and np.ndim(vector) == 1:
+        c, s = math.cos(angle), math.sin(angle)
+        return np.array([c * vector[0] - s * vector[1], s * vector[0] + c * vector[1]])
     c, s = np.cos(angle), np.sin(angle)
     x, y = vector[..., 0], vector[..., 1]
     return np.stack([c * x - s * y, s * x + c * y], axis=-1)
