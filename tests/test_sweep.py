@@ -20,6 +20,7 @@ from biped_pin.errors import SchedulerError, SweepSpecError
 from biped_pin.studies.engine import run_sweep
 from biped_pin.studies.schedule import warm_start_parents
 from biped_pin.studies.spec import parse_spec
+from biped_pin.studies.speed_band import limit_of, speed_band
 from biped_pin.studies.table import RUN_COLUMNS
 from biped_pin.studies.toy_point import toy_point
 
@@ -207,3 +208,18 @@ def test_small_real_sweep_through_the_cli(tmp_path: Path) -> None:
         else:
             assert r["reason"]
     assert any(r["status"] == "stable" for r in rows)
+
+
+def test_speed_band_ends_by_bisection_match_the_closed_form() -> None:
+    """Toy point over (mu, walking_rate) with mu = 0.5: stable iff mu^2 + v^2 <= 1 and mu + v < 1,
+    so the band is (-sqrt(0.75), 0.5): the lower end is infeasible, the upper one unstable."""
+    start, lower, upper = speed_band(toy_point, {}, 0.0, -2.0, 2.0, tol=0.01, params={"mu": 0.5})
+    assert start["status"] == "stable"
+    assert lower.failing_rate <= -math.sqrt(0.75) <= lower.stable_rate
+    assert lower.rate == pytest.approx(-math.sqrt(0.75), abs=0.01)
+    assert upper.stable_rate < 0.5 <= upper.failing_rate
+    assert upper.rate == pytest.approx(0.5, abs=0.01)
+    assert upper.limit.startswith("instability") and lower.row["status"] == "infeasible"
+    assert limit_of({"status": "infeasible", "reason": "infeasible: friction by 0.1, power by 2"}) == "friction (IN1)"
+    wide = speed_band(toy_point, {}, 0.0, -0.5, 0.4, params={"mu": 0.5})[2]
+    assert wide.failing_rate is None and wide.rate == 0.4
