@@ -15,7 +15,7 @@ from biped_pin.io.design_toml import design_to_toml
 from biped_pin.mechanism.design import paper_design
 from biped_pin.model.walker_build import paper_walker
 
-SUBCOMMANDS = ["export", "synth", "dynamics", "impact", "simulate", "stability", "reproduce", "view", "animate"]
+SUBCOMMANDS = ["export", "synth", "dynamics", "impact", "simulate", "stability", "reproduce", "sweep", "view", "animate"]
 
 
 def _one_line_error(capsys) -> str:
