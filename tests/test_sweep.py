@@ -185,19 +185,22 @@ def test_cli_bad_input_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture
 
 @pytest.mark.slow
 def test_small_real_sweep_through_the_cli(tmp_path: Path) -> None:
-    """Two real points (masses optimised, 10 SLSQP iterations each): rows, CSV and figure."""
+    """One real point (masses optimised, 10 SLSQP iterations; ~50 s alone on 2 cores): row, CSV, figure.
+
+    The warm-start chain is checked on the toy point (test_local_cluster_gives_the_serial_rows).
+    """
     spec = tmp_path / "real.toml"
     spec.write_text(
         '[sweep]\nname = "real"\n[base]\nmasses = "free"\nmax_iter = 10\n'
-        "[parameters.walking_rate]\nvalues = [0.49, 0.50]\n"
+        "[parameters.walking_rate]\nvalues = [0.49]\n"
     )
     out = tmp_path / "out"
     assert main(["-q", "sweep", str(spec), "--out", str(out), "--serial"]) == 0
     lines = [ln for ln in (out / "real.csv").read_text().splitlines() if not ln.startswith("#")]
     rows = list(csv.DictReader(lines))
-    assert [float(r["walking_rate"]) for r in rows] == [0.49, 0.50]
+    assert [float(r["walking_rate"]) for r in rows] == [0.49]
     assert (out / "real.png").stat().st_size > 10_000
-    assert rows[1]["warm_from"] == "0" and rows[0]["warm_from"] == ""
+    assert rows[0]["warm_from"] == ""  # the root of the warm-start tree
     for r in rows:
         assert r["status"] in ("stable", "unstable", "infeasible"), r["reason"]
         if r["status"] == "stable":
