@@ -78,7 +78,7 @@ def run_point(point_fn: PointFn, index: int, params: dict, base: dict, warm, tim
             raise PointTimeout
 
     hard = timeout is not None and threading.current_thread() is threading.main_thread()
-    if hard:
+    if hard and timeout is not None:
 
         def on_alarm(_signum, _frame):
             raise PointTimeout
@@ -352,7 +352,7 @@ class _Run:
 
     def abandon_overdue(self) -> None:
         for future, (i, _) in list(self.inflight.items()):
-            if time.monotonic() - self.started[i] > self.grace:
+            if self.grace is not None and time.monotonic() - self.started[i] > self.grace:
                 del self.inflight[future]  # abandoned: its result, if any, is ignored
                 future.cancel()
                 self.record(

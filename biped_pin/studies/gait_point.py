@@ -16,6 +16,7 @@ import json
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import replace
+from typing import Any
 
 from biped_pin import paper
 from biped_pin.io.design_toml import load_design
@@ -25,14 +26,14 @@ from biped_pin.optimization.solve import optimize
 from biped_pin.optimization.verify import verify
 
 
-def point_design(params: Mapping[str, float], base: Mapping[str, object]) -> BipedDesign:
+def point_design(params: Mapping[str, float], base: Mapping[str, Any]) -> BipedDesign:
     """The [base] design with the point's ``geometry.*`` / ``masses.*`` values (validated)."""
     path = base.get("design")
     if path:
         design = load_design(str(path))
     else:
         design = paper_design()
-    geometry = {k.split(".", 1)[1]: v for k, v in params.items() if k.startswith("geometry.")}
+    geometry: dict[str, Any] = {k.split(".", 1)[1]: v for k, v in params.items() if k.startswith("geometry.")}
     masses = {k.split(".", 1)[1]: v for k, v in params.items() if k.startswith("masses.")}
     if "femur_mass" in params:
         masses["femur"] = params["femur_mass"]
@@ -41,7 +42,7 @@ def point_design(params: Mapping[str, float], base: Mapping[str, object]) -> Bip
     return replace(design, geometry=replace(design.geometry, **geometry), masses=replace(design.masses, **masses))
 
 
-def point_problem(params: Mapping[str, float], base: Mapping[str, object]) -> GaitProblem:
+def point_problem(params: Mapping[str, float], base: Mapping[str, Any]) -> GaitProblem:
     """The gait problem of a point (see the module docstring)."""
     design = point_design(params, base)
     rate0 = float(base.get("walking_rate", paper.REFERENCE["walking_rate_mps"]))
@@ -69,7 +70,7 @@ def _reason(violations: Mapping[str, float]) -> str:
 
 def gait_point(
     params: Mapping[str, float],
-    base: Mapping[str, object],
+    base: Mapping[str, Any],
     warm: tuple[float, ...] | None,
     check: Callable[[], None],
 ) -> dict:
@@ -83,7 +84,7 @@ def gait_point(
             x0 = GaitPoint(m_m, m_9, tuple(progress), theta_dot)
     res = optimize(problem, x0=x0, max_iter=int(base.get("max_iter", 10)), progress=lambda _k, _info: check())
     ev, point = res.evaluation, res.point
-    row: dict[str, object] = {
+    row: dict[str, Any] = {
         "feasible": bool(res.success),
         "stable": False,
         "spectral_radius": math.nan,
@@ -101,7 +102,7 @@ def gait_point(
     if not res.success:
         return {**row, "status": "infeasible", "reason": _reason(res.violations)}
     check()
-    checked = verify(res, steps=int(base.get("verify_steps", 2)))
+    checked: Any = verify(res, steps=int(base.get("verify_steps", 2)))  # Verification types its parts as object
     fp = checked.fixed_point
     stable = bool(checked.stable and checked.walked)
     solution = [point.femur_mass, point.tibia_mass, *point.crank_progress, point.theta_dot_minus]

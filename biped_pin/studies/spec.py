@@ -43,6 +43,7 @@ import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -127,7 +128,7 @@ class SweepSpec:
     name: str
     seed: int
     samples: int
-    base: Mapping[str, object]
+    base: Mapping[str, Any]
     axes: tuple[Axis, ...]
     source: str = "<dict>"
 
@@ -210,10 +211,10 @@ def _axis(name: str, table: object) -> Axis:
     return Axis(name, kind, values, min(values), max(values))
 
 
-def _base(table: object) -> dict[str, object]:
+def _base(table: object) -> dict[str, Any]:
     if not isinstance(table, Mapping):
         raise SweepSpecError(f"base: must be a table, got {table!r}")
-    out: dict[str, object] = {}
+    out: dict[str, Any] = {}
     for key, value in table.items():
         if key not in _BASE_KEYS:
             raise SweepSpecError(f"base.{key}: unknown setting; use one of {', '.join(_BASE_KEYS)}")
@@ -232,7 +233,7 @@ def _base(table: object) -> dict[str, object]:
     return out
 
 
-def parse_spec(data: Mapping[str, object], source: str = "<dict>", max_points: int | None = None) -> SweepSpec:
+def parse_spec(data: Mapping[str, Any], source: str = "<dict>", max_points: int | None = None) -> SweepSpec:
     """Validates a spec given as nested dicts (the TOML's tables).
 
     Raises:

@@ -13,6 +13,7 @@ import json
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 from biped_pin.errors import SweepSpecError
 from biped_pin.studies.engine import PointFn, run_point
@@ -32,7 +33,7 @@ _LIMITS: tuple[tuple[str, str], ...] = (
 )
 
 
-def limit_of(row: Mapping[str, object]) -> str:
+def limit_of(row: Mapping[str, Any]) -> str:
     """What a failing row says limits the gait (a short class, else its status and reason)."""
     reason = str(row.get("reason", ""))
     first = reason.split(",")[0]  # the largest violation comes first
@@ -58,7 +59,7 @@ class BandEnd:
     stable_rate: float
     failing_rate: float | None
     limit: str
-    row: Mapping[str, object]
+    row: Mapping[str, Any]
 
     @property
     def rate(self) -> float:
@@ -70,20 +71,20 @@ def _evaluate(point_fn, params, base, rate, warm, timeout) -> dict:
     return run_point(point_fn, 0, {**params, "walking_rate": rate}, dict(base), warm, timeout)
 
 
-def _solution(row: Mapping[str, object]) -> tuple[float, ...] | None:
+def _solution(row: Mapping[str, Any]) -> tuple[float, ...] | None:
     text = row.get("solution")
     return tuple(json.loads(text)) if text else None
 
 
 def band_end(
     point_fn: PointFn,
-    base: Mapping[str, object],
-    start: Mapping[str, object],
+    base: Mapping[str, Any],
+    start: Mapping[str, Any],
     bound: float,
     tol: float = 0.01,
     params: Mapping[str, float] | None = None,
     timeout: float | None = None,
-    log: Callable[[float, Mapping[str, object]], None] | None = None,
+    log: Callable[[float, Mapping[str, Any]], None] | None = None,
 ) -> BandEnd:
     """The end of the stable band between ``start`` (a stable row at its walking rate) and ``bound``.
 
@@ -118,14 +119,14 @@ def band_end(
 
 def speed_band(
     point_fn: PointFn,
-    base: Mapping[str, object],
+    base: Mapping[str, Any],
     rate: float,
     low: float,
     high: float,
     tol: float = 0.01,
     params: Mapping[str, float] | None = None,
     timeout: float | None = None,
-) -> tuple[Mapping[str, object], BandEnd | None, BandEnd | None]:
+) -> tuple[Mapping[str, Any], BandEnd | None, BandEnd | None]:
     """(row at ``rate``, lower end, upper end) of the stable band searched in [low, high] [m/s].
 
     The ends are None when ``rate`` itself is not stable (the row says why).

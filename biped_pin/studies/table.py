@@ -16,6 +16,7 @@ import math
 import os
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 from biped_pin import __version__
 from biped_pin.output import stamp, write_text_atomic
@@ -47,9 +48,9 @@ RUN_COLUMNS: tuple[str, ...] = ("attempts", "elapsed_s", "worker")
 FAILED_STATUSES = frozenset({"failed", "timeout", "worker died"})
 
 
-def empty_outcome(status: str, reason: str) -> dict[str, object]:
+def empty_outcome(status: str, reason: str) -> dict[str, Any]:
     """A row's outcome when the point computed nothing (NaN numbers, the status and reason)."""
-    row: dict[str, object] = dict.fromkeys(OUTCOME_COLUMNS, math.nan)
+    row: dict[str, Any] = dict.fromkeys(OUTCOME_COLUMNS, math.nan)
     row.update(status=status, feasible=False, stable=False, reason=reason, warm_from="", solution="")
     return row
 
@@ -59,7 +60,7 @@ def columns(parameter_names: Sequence[str]) -> tuple[str, ...]:
     return ("point", *parameter_names, *OUTCOME_COLUMNS, *RUN_COLUMNS)
 
 
-def append_row(path: Path, row: Mapping[str, object]) -> None:
+def append_row(path: Path, row: Mapping[str, Any]) -> None:
     """Appends one row to the journal as one JSON line, flushed to disk."""
     line = json.dumps(row, default=str, allow_nan=True) + "\n"
     with open(path, "a", encoding="utf-8") as f:
@@ -68,9 +69,9 @@ def append_row(path: Path, row: Mapping[str, object]) -> None:
         os.fsync(f.fileno())
 
 
-def read_rows(path: Path) -> dict[int, dict[str, object]]:
+def read_rows(path: Path) -> dict[int, dict[str, Any]]:
     """The journal's rows by point index (a torn last line is skipped; a later row wins)."""
-    rows: dict[int, dict[str, object]] = {}
+    rows: dict[int, dict[str, Any]] = {}
     if not path.exists():
         return rows
     for line in path.read_text(encoding="utf-8").splitlines():
@@ -89,7 +90,7 @@ def _cell(value: object) -> str:
     return "" if value is None else str(value)
 
 
-def csv_text(rows: Iterable[Mapping[str, object]], parameter_names: Sequence[str], name: str) -> str:
+def csv_text(rows: Iterable[Mapping[str, Any]], parameter_names: Sequence[str], name: str) -> str:
     """The stamped CSV of ``rows`` (sorted by point index)."""
     cols = columns(parameter_names)
     buf = io.StringIO()
@@ -100,6 +101,6 @@ def csv_text(rows: Iterable[Mapping[str, object]], parameter_names: Sequence[str
     return stamp(buf.getvalue(), "#", f"biped_pin {__version__} sweep {name}")
 
 
-def write_csv(path: Path, rows: Iterable[Mapping[str, object]], parameter_names: Sequence[str], name: str) -> Path:
+def write_csv(path: Path, rows: Iterable[Mapping[str, Any]], parameter_names: Sequence[str], name: str) -> Path:
     """Writes the CSV completely or not at all (replaces only a file biped_pin wrote)."""
     return write_text_atomic(path, csv_text(rows, parameter_names, name))
