@@ -40,16 +40,16 @@ def _line(fig, rows: Sequence[Mapping[str, object]], name: str) -> None:
     top, bottom = fig.add_subplot(2, 1, 1), fig.add_subplot(2, 1, 2, sharex=None)
     rows = sorted(rows, key=lambda r: _num(r[name]))
     x = np.array([_num(r[name]) for r in rows])
-    top.plot(x, [_num(r["spectral_radius"]) for r in rows], "-", color="0.7", zorder=1)
-    bottom.plot(x, [_num(r["peak_torque_Nm"]) for r in rows], "-", color="0.7", zorder=1)
+    top.plot(x, [_num(r.get("spectral_radius")) for r in rows], "-", color="0.7", zorder=1)
+    bottom.plot(x, [_num(r.get("peak_torque_Nm")) for r in rows], "-", color="0.7", zorder=1)
     for status in _STYLE:
         pick = [r for r in rows if _style(r.get("status"))[2] == _STYLE[status][2]]
         if not pick:
             continue
         marker, colour, label, _ = _STYLE[status]
         xs = [_num(r[name]) for r in pick]
-        top.scatter(xs, [_num(r["spectral_radius"]) for r in pick], marker=marker, c=colour, label=label, zorder=2)
-        bottom.scatter(xs, [_num(r["peak_torque_Nm"]) for r in pick], marker=marker, c=colour, zorder=2)
+        top.scatter(xs, [_num(r.get("spectral_radius")) for r in pick], marker=marker, c=colour, label=label, zorder=2)
+        bottom.scatter(xs, [_num(r.get("peak_torque_Nm")) for r in pick], marker=marker, c=colour, zorder=2)
         for xv in xs if status != "stable" else ():
             top.axvline(xv, color=colour, alpha=0.15, lw=6)
     top.axhline(1.0, color="k", ls=":", lw=0.8)

@@ -96,6 +96,8 @@ def run_point(point_fn: PointFn, index: int, params: dict, base: dict, warm, tim
         if hard:
             signal.setitimer(signal.ITIMER_REAL, 0.0)
             signal.signal(signal.SIGALRM, previous)
+    for column, value in empty_outcome("", "").items():
+        row.setdefault(column, value)  # a point function may leave columns out: NaN / empty
     row.update({"point": index, **params})
     row.update(elapsed_s=time.perf_counter() - t0, worker=f"{socket.gethostname()}:{os.getpid()}")
     return row
