@@ -12,7 +12,7 @@ flip; a rotation about +y (Pinocchio's ``RY``) by ``a`` equals a paper rotation 
 Link angles
 -----------
 All link angles are measured counter-clockwise from the +x axis of the frame they are given
-in. :mod:`biped_pin.kinematics` returns them in the **body frame** (origin at the crank pivot
+in. :mod:`biped_pin.mechanism.kinematics` returns them in the **body frame** (origin at the crank pivot
 O, +x from O to the hip pivot B); world angles add the body pitch ``q_b``.
 
 The leg (DESIGN.md section 3): O crank pivot, B hip pivot (both on the body), C and E on the
@@ -58,6 +58,8 @@ is ``q_i + pi``. At impact the swing leg becomes the stance leg:
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 #: Standard gravity used by the paper [m/s^2].
@@ -75,16 +77,15 @@ def wrap_angle(angle: np.ndarray | float) -> np.ndarray | float:
     return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
 
 
-def planar_to_3d(point_xy: np.ndarray) -> np.ndarray:
-    """Maps planar points ``(..., 2)`` in the paper's (x, y) to 3-D ``(..., 3)`` in (x, 0, z)."""
-    point_xy = np.asarray(point_xy, dtype=float)
-    out = np.zeros(point_xy.shape[:-1] + (3,))
-    out[..., 0] = point_xy[..., 0]
-    out[..., 2] = point_xy[..., 1]
-    return out
+def rotate(angle: np.ndarray | float, vector: np.ndarray) -> np.ndarray:
+    """Rotates planar vectors (..., 2) counter-clockwise by ``angle`` (...,) [rad].
 
-
-def rotation_planar(angle: float) -> np.ndarray:
-    """Planar rotation matrix (2, 2) of a counter-clockwise angle [rad]."""
+    A scalar (non-array) angle with one vector (2,) takes a scalar route, ten times cheaper per
+    call: the simulator's tabulated model rotates single vectors in its inner loop.
+    """
+    if not isinstance(angle, np.ndarray) and len(vector) == 2 and np.ndim(vector) == 1:
+        c, s = math.cos(angle), math.sin(angle)
+        return np.array([c * vector[0] - s * vector[1], s * vector[0] + c * vector[1]])
     c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, -s], [s, c]])
+    x, y = vector[..., 0], vector[..., 1]
+    return np.stack([c * x - s * y, s * x + c * y], axis=-1)

@@ -8,13 +8,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from biped_pin.composition import design_double_support
-from biped_pin.control import ComputedTorque, Passive
-from biped_pin.design import paper_geometry
-from biped_pin.poincare import ReturnMap, find_fixed_point
-from biped_pin.simulation import SimulationOptions, StopReason, simulate
-from biped_pin.virtual_constraint import VirtualConstraint
-from biped_pin.zero_dynamics import zero_dynamics
+from biped_pin.mechanism.composition import design_double_support
+from biped_pin.mechanism.design import paper_geometry
+from biped_pin.stability.poincare import ReturnMap, find_fixed_point
+from biped_pin.stability.start_state import initial_state
+from biped_pin.stability.zero_dynamics import zero_dynamics
+from biped_pin.walking.control import ComputedTorque, Passive
+from biped_pin.walking.simulation import simulate
+from biped_pin.walking.trajectory import SimulationOptions, StopReason
+from biped_pin.walking.virtual_constraint import VirtualConstraint
 
 COMPASS_OPTIONS = SimulationOptions(
     steps=1, min_swing_ahead=0.05, ignore_ground_pass=True, check_contact=False, rtol=1e-12, atol=1e-12
@@ -51,12 +53,9 @@ def test_invariant_surface_eigenvalue_is_delta_zero_squared(compass_models, inva
     transverse ones shrink as the gains grow (tolerance 1e-6 on the zero-dynamics eigenvalue)."""
     walker, model = compass_models
     constraint = invariant_compass_constraint
-    zd = zero_dynamics(model, walker, constraint, "a")
-    h, dh, _ = constraint.evaluate(constraint.theta_plus)
-    q = np.array([h, constraint.theta_plus])
-    d = model.terms(q, np.zeros(2), "a")[0].mass_matrix
-    theta_dot = zd.sigma2()[0] / (d[1, 0] * dh + d[1, 1])
-    z0 = np.array([h, dh * theta_dot, theta_dot])
+    zd = zero_dynamics(walker, model, constraint, "a")
+    x0 = initial_state(model, constraint, None, "a", zd)
+    z0 = np.array([x0[0], x0[2], x0[3]])
     transverse = []
     for kp, kd in [(100.0, 20.0), (400.0, 40.0), (1600.0, 80.0)]:
         pmap = ReturnMap(walker, model, constraint, ComputedTorque(kp, kd), "a", COMPASS_OPTIONS, constraint.theta_plus)
@@ -111,15 +110,13 @@ def test_bad_initial_state_is_a_clear_error(paper_models):
 def test_transverse_eigenvalues_shrink_with_higher_pd_gains(compass_models, invariant_compass_constraint):
     """High-gain PD (no model) approaches the zero dynamics: the dominant eigenvalue tends to
     delta_zero^2 and the transverse ones shrink (measured: 5e-3 -> 4e-9 for Kp 200 -> 3200)."""
-    from biped_pin.control import PDControl
+    from biped_pin.walking.control import PDControl
 
     walker, model = compass_models
     constraint = invariant_compass_constraint
-    zd = zero_dynamics(model, walker, constraint, "a")
-    h, dh, _ = constraint.evaluate(constraint.theta_plus)
-    d = model.terms(np.array([h, constraint.theta_plus]), np.zeros(2), "a")[0].mass_matrix
-    theta_dot = zd.sigma2()[0] / (d[1, 0] * dh + d[1, 1])
-    z0 = np.array([h, dh * theta_dot, theta_dot])
+    zd = zero_dynamics(walker, model, constraint, "a")
+    x0 = initial_state(model, constraint, None, "a", zd)
+    z0 = np.array([x0[0], x0[2], x0[3]])
     dominant_gap, transverse = [], []
     for kp, kd in [(200.0, 20.0), (3200.0, 80.0)]:
         pmap = ReturnMap(walker, model, constraint, PDControl(kp, kd), "a", COMPASS_OPTIONS, constraint.theta_plus)

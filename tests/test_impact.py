@@ -6,11 +6,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from biped_pin.composition import design_double_support
-from biped_pin.design import paper_geometry
-from biped_pin.dynamics import stance_contact
-from biped_pin.impact import angular_momentum_change, impact_map, relabel
-from biped_pin.walker import paper_walker
+from biped_pin.dynamics.impact import angular_momentum_change, impact_map, relabel
+from biped_pin.dynamics.reduced import stance_contact
+from biped_pin.mechanism.composition import design_double_support
+from biped_pin.mechanism.design import paper_geometry
+from biped_pin.model.walker_build import paper_walker
 
 PAPER_STEP = 0.245  # [m]
 
@@ -65,12 +65,20 @@ def test_relabeling_matches_the_composition_and_applied_twice_is_identity(walker
 
 
 def test_validity_flags_at_the_design_touchdown(walker, support):
-    r = impact_map(walker, [support.crank_angle_minus, support.theta_minus], (-2 * np.pi, -1.5), "right")
+    """The flags against what they claim: the cone flips at mu = |F_T/F_N| of the impulse, and the
+    old stance foot's velocity is Pinocchio's frame velocity after the impact."""
+    q_minus, qd_minus = [support.crank_angle_minus, support.theta_minus], (-2 * np.pi, -1.5)
+    r = impact_map(walker, q_minus, qd_minus, "right")
     assert r.normal_impulse_positive and r.impulse[1] > 0.0
-    assert r.in_friction_cone == (abs(r.impulse[0]) <= 0.65 * r.impulse[1])
-    assert r.old_stance_lifts_off == (r.old_stance_foot_velocity[1] > 0.0)
-    tight = impact_map(walker, [support.crank_angle_minus, support.theta_minus], (-2 * np.pi, -1.5), "right", mu=0.0)
-    assert not tight.in_friction_cone or tight.impulse[0] == 0.0
+    ratio = abs(r.impulse[0]) / r.impulse[1]
+    assert ratio > 1e-3  # a tangential impulse exists, so the cone can be too narrow
+    assert impact_map(walker, q_minus, qd_minus, "right", mu=1.01 * ratio).in_friction_cone
+    assert not impact_map(walker, q_minus, qd_minus, "right", mu=0.99 * ratio).in_friction_cone
+    data = walker.model.createData()
+    pin.forwardKinematics(walker.model, data, r.q_full, r.v_after)
+    foot = pin.getFrameVelocity(walker.model, data, walker.foot_frames["right"], pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    assert r.old_stance_foot_velocity == pytest.approx(foot.linear[[0, 2]], abs=1e-12)
+    assert r.old_stance_lifts_off and foot.linear[2] > 0.0  # the design's touchdown lifts the old foot
 
 
 def test_upstream_constraint_model_impulse_overload_leaves_closure_velocity(walker, support):
@@ -87,7 +95,7 @@ def test_upstream_constraint_model_impulse_overload_leaves_closure_velocity(walk
         model, data, r.q_full, r.v_before, models, datas, 0.0, pin.ProximalSettings(1e-14, 1e-8, 200)
     )
     pin.computeJointJacobians(model, data, r.q_full)
-    from biped_pin.walker import constraint_rows
+    from biped_pin.model.walker import constraint_rows
 
     jc, _ = constraint_rows(walker, data, None)
     closure_velocity = np.abs(jc @ v_plus).max()

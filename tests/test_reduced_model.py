@@ -8,10 +8,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from biped_pin.compass_gait import compass_gait_walker
-from biped_pin.dynamics import angular_momentum_about, ground_reaction, mass_properties, reduced_dynamics
-from biped_pin.reduced_model import tabulate
-from biped_pin.walker import paper_walker
+from biped_pin.dynamics.reduced import angular_momentum_about, ground_reaction, mass_properties, reduced_dynamics
+from biped_pin.dynamics.tabulated import tabulate
+from biped_pin.model.compass_gait import compass_gait_walker
+from biped_pin.model.walker_build import paper_walker
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +42,8 @@ def test_tabulated_terms_match_the_exact_route(paper):
         grf_exact = ground_reaction(walker, exact, u)
         grf = model.ground_reaction(q, qd, qdd, stance)
         assert grf == pytest.approx([grf_exact.tangential, grf_exact.normal], rel=1e-10, abs=1e-9), where
-        assert model.com(q, stance) == pytest.approx(mass_properties(walker, exact.q_full).com, abs=1e-12)
+        com_world = mass_properties(walker, exact.q_full).com_world
+        assert model.com_from_foot(q, stance) == pytest.approx(com_world, abs=1e-12)
 
 
 def test_sigma2_is_the_angular_momentum_about_the_stance_foot(paper):
@@ -98,7 +99,7 @@ def test_bad_sample_count_is_rejected(paper):
 def test_mass_groups_rescale_exactly_like_a_rebuilt_model(paper):
     """D, C qd, G and the GRF are linear in the link inertias: rescaling a tabulated group equals
     tabulating nothing new and evaluating the exact route on a walker with scaled inertias."""
-    from biped_pin.reduced_model import scaled_inertias
+    from biped_pin.dynamics.tabulated import scaled_inertias
 
     walker, _ = paper
     groups = {"femur": ("right_hip", "left_hip"), "tibia": ("right_knee", "left_knee")}

@@ -1,0 +1,70 @@
+"""The ``biped-pin`` command line: one subcommand per pipeline stage.
+
+Exit codes: 0 success; 1 a problem with the input or the design (one-line message, no
+traceback; ``-v`` shows the traceback); 2 bad command-line usage (argparse).
+Handlers parse arguments, call the library and write files; the math lives in the library.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Callable, Sequence
+
+from biped_pin import __version__
+from biped_pin.app.cli import design_commands, job_commands, physics_commands, viz, walking_commands
+from biped_pin.errors import BipedPinError
+
+#: Subcommand groups in pipeline order; each ``register(sub, add)`` adds its parsers.
+_GROUPS = (design_commands, physics_commands, walking_commands, job_commands, viz)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``biped-pin`` (subcommands along the pipeline)."""
+    parser = argparse.ArgumentParser(
+        prog="biped-pin",
+        description="Design, simulate and certify single-DOF linkage bipeds (Pinocchio-based).",
+        epilog="Exit codes: 0 success, 1 invalid input or design (message on stderr), 2 bad usage.",
+    )
+    parser.add_argument("--version", action="version", version=f"biped-pin {__version__}")
+    verbosity = parser.add_mutually_exclusive_group()
+    verbosity.add_argument("-v", "--verbose", action="store_true", help="show progress and tracebacks")
+    verbosity.add_argument("-q", "--quiet", action="store_true", help="only print errors")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def add(name: str, func: Callable[[argparse.Namespace], int], help_: str, example: str) -> argparse.ArgumentParser:
+        p = sub.add_parser(
+            name,
+            help=help_,
+            description=f"{help_}\n\nExample:\n  {example}",
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+        p.set_defaults(func=func)
+        return p
+
+    for group in _GROUPS:
+        group.register(sub, add)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``biped-pin``; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    level = logging.DEBUG if args.verbose else logging.WARNING if args.quiet else logging.INFO
+    logging.basicConfig(level=level, format="%(message)s", stream=sys.stderr)
+    try:
+        return int(args.func(args))
+    except BipedPinError as e:
+        if args.verbose:
+            raise
+        print(f"biped-pin {args.command}: error: {e}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"biped-pin {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,341 @@
+"""See it walk: meshcat scene, animation frames, a self-contained HTML export and a live server.
+
+The scene is built from the URDF's visual geometry (:attr:`biped_pin.model.robot.RobotModel.visual_model`:
+boxes, cylinders, spheres) placed by Pinocchio forward kinematics, with a ground plane, a marker
+under the stance foot and a footprint where each stance foot was planted. The stance leg is
+drawn in its URDF colour (right orange, left blue) and the swing leg in a pale tint of it, so the
+relabelling at each impact is visible.
+
+Layers:
+
+* :func:`biped_pin.app.frames.frame_schedule` / :func:`~biped_pin.app.frames.animation_frames` — pure: a
+  :class:`~biped_pin.walking.trajectory.Trajectory`
+  resampled at ``fps`` and assembled into full tree configurations with
+  :func:`biped_pin.model.robot.assemble_configuration` (loops closed, stance foot on the ground).
+* :func:`write_static_html` — meshcat's static export: the scene and a ``meshcat.animation.Animation``
+  go into a :class:`meshcat.Visualizer` whose "window" keeps the scene in memory (no server, no
+  socket), and ``vis.static_html()`` renders meshcat's standalone page (its JavaScript inlined,
+  so the file opens offline). Written atomically; a user's file is never replaced without ``force``.
+* :func:`serve` — a meshcat server on 127.0.0.1 that loops the gait until Ctrl-C.
+
+meshcat is imported only inside functions; without it they raise ImportError with the pip command.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from biped_pin import __version__
+from biped_pin.errors import ViewerError
+from biped_pin.mechanism.design import BipedDesign
+from biped_pin.model.robot_build import build_robot_model
+from biped_pin.output import stamp, write_text_atomic
+
+if TYPE_CHECKING:
+    from biped_pin.model.robot import RobotModel
+    from biped_pin.walking.trajectory import Trajectory
+
+from biped_pin.app.frames import DEFAULT_FPS, frame_schedule
+from biped_pin.app.scene import (
+    animation,
+    load_scene,
+    meshcat_modules,
+    node_path,
+    placement_frames,
+    robot_shapes,
+    set_stance,
+)
+
+FloatArray = NDArray[np.float64]
+
+_SERVER_START_TIMEOUT = 20.0  # [s]
+
+
+class _InMemoryWindow:
+    """A meshcat window that keeps the scene tree itself instead of sending it to a server.
+
+    It stores each command exactly as meshcat's ZMQ server does (msgpack blobs in a
+    ``SceneTree``) and renders the same standalone HTML as the server's ``get_scene``, so
+    ``Visualizer.static_html()`` works without a server process or a socket.
+    """
+
+    def __init__(self) -> None:
+        from meshcat.servers.tree import SceneTree
+
+        self.tree = SceneTree()
+
+    def send(self, command: Any) -> None:
+        import umsgpack
+        from meshcat.servers.tree import SceneTree, find_node
+
+        data = command.lower()
+        packed = umsgpack.packb(data)
+        path = [p for p in data["path"].split("/") if p]
+        kind = data["type"]
+        node = find_node(self.tree, path)
+        if kind == "set_object":
+            node.object, node.properties = packed, []
+        elif kind == "set_transform":
+            node.transform = packed
+        elif kind == "set_property":
+            node.properties.append(packed)
+        elif kind == "set_animation":
+            node.animation = packed
+        elif kind == "delete":
+            if path:
+                parent = find_node(self.tree, path[:-1])
+                parent.pop(path[-1], None)
+            else:
+                self.tree = SceneTree()
+        else:
+            raise ViewerError(f"meshcat command {kind!r} is not supported by the static export")
+
+    def get_scene(self) -> str:
+        from meshcat.servers.tree import walk
+        from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
+
+        commands = ""
+        for node in walk(self.tree):
+            if node.object is not None:
+                commands += create_command(node.object)
+            for p in node.properties:
+                commands += create_command(p)
+            if node.transform is not None:
+                commands += create_command(node.transform)
+            if node.animation is not None:
+                commands += create_command(node.animation)
+        with open(os.path.join(VIEWER_ROOT, "main.min.js"), encoding="utf-8") as f:
+            script = f.read()
+        return _STATIC_TEMPLATE.format(mainminjs=script, commands=commands)
+
+
+# meshcat 0.3.2's static page (meshcat/servers/zmqserver.py, ``get_scene``), verbatim.
+_STATIC_TEMPLATE = """
+                <!DOCTYPE html>
+                <html>
+                    <head> <meta charset=utf-8> <title>MeshCat</title> </head>
+                    <body>
+                        <div id="meshcat-pane">
+                        </div>
+                        <script>
+                            {mainminjs}
+                        </script>
+                        <script>
+                            var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+                            {commands}
+                        </script>
+                         <style>
+                            body {{margin: 0; }}
+                            #meshcat-pane {{
+                                width: 100vw;
+                                height: 100vh;
+                                overflow: hidden;
+                            }}
+                        </style>
+                        <script id="embedded-json"></script>
+                    </body>
+                </html>
+            """
+
+
+def _offline_visualizer() -> Any:
+    mc = meshcat_modules()
+    return mc.Visualizer(window=_InMemoryWindow())
+
+
+def static_html(robot: RobotModel | None, trajectory: Trajectory | None, fps: float = DEFAULT_FPS) -> str:
+    """meshcat's standalone HTML of the animated walk (no header stamp; nothing is written).
+
+    Args:
+        robot: The model (None with ``trajectory=None``: meshcat's empty scene, the browser
+            test's reference).
+        trajectory: The walk to animate; None draws nothing but the default scene.
+        fps: Animation frame rate [1/s].
+    """
+    vis = _offline_visualizer()
+    if robot is not None and trajectory is not None:
+        schedule = frame_schedule(trajectory, fps)
+        scene, shapes = load_scene(vis, robot, schedule)
+        vis.set_animation(animation(scene, robot, schedule, shapes), play=True, repetitions=1_000_000)
+    return vis.static_html()
+
+
+def write_static_html(
+    design: BipedDesign | None, trajectory: Trajectory, path: str | os.PathLike[str], force: bool = False
+) -> Path:
+    """Writes the animated walk as one self-contained HTML file (opens offline, loops the gait).
+
+    Raises:
+        ViewerError: The trajectory is empty.
+        OutputExistsError: ``path`` exists, was not written by biped_pin and ``force`` is False.
+    """
+
+    robot = build_robot_model(design)
+    html = static_html(robot, trajectory)
+    note = f"biped_pin {_version()}, biped_pin.app.viewer: meshcat animation of {robot.model.name}; open in a browser"
+    return write_text_atomic(Path(path), stamp(html, "<!--", note, "-->"), force=force)
+
+
+def _version() -> str:
+
+    return __version__
+
+
+# --------------------------------------------------------------------------- live server
+
+# meshcat's own server (ZMQ + web), bound to 127.0.0.1 only and with the requested web port:
+# meshcat 0.3.2's command-line server has no port option and its web server listens on every
+# interface, so the script subclasses its bridge to pass both.
+_SERVER_SCRIPT = """
+import sys
+from meshcat.servers.zmqserver import ZMQWebSocketBridge
+
+
+class LoopbackBridge(ZMQWebSocketBridge):
+    def make_app(self):
+        app = super().make_app()
+        listen = app.listen
+        app.listen = lambda port, **kwargs: listen(port, address="127.0.0.1", **kwargs)
+        return app
+
+
+port = int(sys.argv[1]) if len(sys.argv) > 1 else None
+bridge = LoopbackBridge(host="127.0.0.1", port=port)
+print("zmq_url=" + bridge.zmq_url, flush=True)
+print("web_url=" + bridge.web_url, flush=True)
+try:
+    bridge.run()
+except KeyboardInterrupt:
+    pass
+"""
+
+
+@dataclass
+class _Server:
+    process: subprocess.Popen
+    zmq_url: str
+    web_url: str
+
+    def stop(self) -> None:
+        if self.process.poll() is None:
+            self.process.terminate()
+            try:
+                self.process.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait()
+
+
+def _start_server(port: int | None) -> _Server:
+    if port is not None and not (0 < int(port) < 65536):
+        raise ViewerError(f"port must be in 1..65535, got {port!r}")
+    args = [sys.executable, "-u", "-c", _SERVER_SCRIPT] + ([str(int(port))] if port is not None else [])
+    process = subprocess.Popen(
+        args,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        stdin=subprocess.DEVNULL,
+        text=True,
+        start_new_session=True,
+    )
+    urls: dict[str, str] = {}
+    deadline = time.monotonic() + _SERVER_START_TIMEOUT
+    assert process.stdout is not None
+    while len(urls) < 2:
+        line = process.stdout.readline()
+        if not line:  # the server exited
+            process.wait()
+            err = process.stderr.read() if process.stderr else ""
+            if port is not None and ("Address already in use" in err or "Errno 98" in err or "EADDRINUSE" in err):
+                raise ViewerError(
+                    f"port {port} on 127.0.0.1 is in use: free port {port} (stop what listens there) or pass another "
+                    "--port (or none: meshcat then picks a free one from 7000 up)"
+                )
+            raise ViewerError(
+                f"the meshcat server did not start (exit code {process.returncode}): {err.strip()[-500:]}"
+            )
+        key, _, value = line.strip().partition("=")
+        if key in ("zmq_url", "web_url"):
+            urls[key] = value
+        if time.monotonic() > deadline:
+            process.kill()
+            raise ViewerError(f"the meshcat server did not report its URLs within {_SERVER_START_TIMEOUT:g} s")
+    return _Server(process, urls["zmq_url"], urls["web_url"])
+
+
+def serve(
+    design: BipedDesign | None,
+    trajectory: Trajectory,
+    port: int | None = None,
+    open_browser: bool = False,
+    *,
+    fps: float = DEFAULT_FPS,
+    loops: int | None = None,
+    echo: Callable[[str], None] = print,
+) -> str:
+    """Shows the walk in a meshcat server on 127.0.0.1, looping the gait until Ctrl-C.
+
+    Args:
+        design: The biped (None: the paper's design).
+        trajectory: The walk to show.
+        port: Web port of the viewer; None lets meshcat pick a free one (7000 and up).
+        open_browser: Also open the URL in the default browser.
+        fps: Playback frame rate [1/s].
+        loops: Stop after this many passes through the gait (None: until KeyboardInterrupt).
+        echo: Where the URL and the stop hint are printed.
+
+    Returns:
+        The viewer URL (after the server has been stopped).
+
+    Raises:
+        ViewerError: ``port`` is in use (names it) or the server cannot start.
+    """
+    mc = meshcat_modules()
+
+    robot = build_robot_model(design)
+    schedule = frame_schedule(trajectory, fps)
+    frames = list(placement_frames(robot, schedule, robot_shapes(robot)))
+    server = _start_server(port)
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL itself; we print it once
+            window = mc.visualizer.ViewerWindow(zmq_url=server.zmq_url, start_server=False, server_args=[])
+        vis, shapes = load_scene(mc.Visualizer(window=window), robot, schedule)
+        echo(f"meshcat viewer: {server.web_url} (serving on 127.0.0.1; Ctrl-C to stop)")
+        if open_browser:
+            import webbrowser
+
+            webbrowser.open(server.web_url, new=2)
+        passes = 0
+        try:
+            while loops is None or passes < loops:
+                previous = None
+                for k, (placements, marker) in enumerate(frames):
+                    start = time.monotonic()
+                    for shape, t in zip(shapes, placements, strict=True):
+                        vis[node_path(shape)].set_transform(t)
+                        if shape.group != "common":
+                            vis[node_path(shape, swing=True)].set_transform(t)
+                    vis["markers/stance_foot"].set_transform(marker)
+                    if schedule.stance[k] != previous:
+                        set_stance(vis, robot, schedule.stance[k])
+                        previous = schedule.stance[k]
+                    time.sleep(max(0.0, 1.0 / fps - (time.monotonic() - start)))
+                passes += 1
+        except KeyboardInterrupt:
+            echo("meshcat viewer: stopped")
+        window.zmq_socket.close(linger=0)
+    finally:
+        server.stop()
+    return server.web_url

@@ -1,0 +1,86 @@
+"""The biped design: two identical leg mechanisms pi apart sharing the body, and the paper's example.
+
+All values are SI (metres, kilograms, radians). Designs are frozen dataclasses validated in
+``__post_init__`` (the linkage must assemble over the whole crank turn); make variants with
+:meth:`BipedDesign.replace`. The paper's example design (Sec. IV-B, numbers in
+:mod:`biped_pin.paper`) is :func:`paper_design` and is the default everywhere.
+
+Reading of the paper's masses (DESIGN.md section 3): ``M_tot = 2 * 3.138 kg = 6.276 kg``, which
+the paper rounds to 6.275 kg.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+from biped_pin import paper
+from biped_pin.conventions import GRAVITY
+from biped_pin.errors import DesignError
+from biped_pin.mechanism.assembly import check_assembly
+from biped_pin.mechanism.geometry import LegGeometry
+from biped_pin.mechanism.inertia import LINK_NAMES, LegInertials, LinkMasses, slender_rod_inertials
+
+
+@dataclass(frozen=True)
+class BipedDesign:
+    """A single-DOF biped: two identical leg mechanisms pi apart sharing the body (CC1-CC3).
+
+    Attributes:
+        geometry: Kinematics of each leg.
+        masses: Link masses of each mechanism [kg].
+        name: Short identifier used in file names.
+        inertials: Per-mechanism inertials overriding the slender-rod model, or None.
+        gravity: Gravitational acceleration [m/s^2].
+    """
+
+    geometry: LegGeometry
+    masses: LinkMasses
+    name: str = "biped"
+    inertials: LegInertials | None = field(default=None)
+    gravity: float = GRAVITY
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.geometry, LegGeometry):
+            raise DesignError("geometry", f"must be a LegGeometry, got {type(self.geometry).__name__}")
+        if not isinstance(self.masses, LinkMasses):
+            raise DesignError("masses", f"must be LinkMasses, got {type(self.masses).__name__}")
+        if not self.name or not all(ch.isalnum() or ch in "-_" for ch in self.name):
+            raise DesignError("name", f"must be non-empty letters, digits, '-' or '_', got {self.name!r}")
+        if not (math.isfinite(self.gravity) and self.gravity > 0.0):
+            raise DesignError("gravity", f"must be positive, got {self.gravity!r}")
+        check_assembly(self.geometry)
+
+    def leg_inertials(self) -> LegInertials:
+        """Inertials of one mechanism (the override, or uniform slender rods)."""
+        return self.inertials if self.inertials is not None else slender_rod_inertials(self.geometry, self.masses)
+
+    def total_mass(self) -> float:
+        """Mass of the whole biped, both mechanisms [kg]."""
+        inertials = self.leg_inertials()
+        return 2.0 * float(sum(getattr(inertials, n).mass for n in LINK_NAMES))
+
+    def replace(self, **changes: object) -> BipedDesign:
+        """Copy with fields replaced (validated again)."""
+        return dataclasses.replace(self, **changes)  # type: ignore[arg-type]
+
+
+def replace_geometry(design: BipedDesign, **changes: float) -> BipedDesign:
+    """Copy of ``design`` with geometry fields changed, e.g. ``femur_length=0.25`` [m] (validated)."""
+    return dataclasses.replace(design, geometry=dataclasses.replace(design.geometry, **changes))
+
+
+def paper_geometry() -> LegGeometry:
+    """Leg geometry of the paper's example design (Sec. IV-B)."""
+    return LegGeometry(**paper.GEOMETRY)
+
+
+def paper_masses() -> LinkMasses:
+    """Link masses of the paper's example design (Sec. IV-B) [kg]."""
+    return LinkMasses(**paper.MASSES)
+
+
+def paper_design() -> BipedDesign:
+    """The paper's example biped (Sec. IV-B): the default design everywhere."""
+    return BipedDesign(geometry=paper_geometry(), masses=paper_masses(), name=paper.DESIGN_NAME)

@@ -1,0 +1,211 @@
+r"""Hybrid walking simulation: single support, touchdown, impact, relabel, repeat (Sec. III-B, III-C).
+
+Each step integrates eq. (1) with the tabulated model (:mod:`biped_pin.dynamics.tabulated`) under a
+controller (:mod:`biped_pin.walking.control`) until the swing foot touches down, then applies the
+impact map of :mod:`biped_pin.dynamics.impact` (Pinocchio, exact) and relabels the legs. States are
+``x = (q_i, q_m, dq_i, dq_m)`` of the current stance leg; positions are in the ground frame
+(x along the ground, z normal), each stance foot on the ground line.
+
+Touchdown is the swing foot's height crossing zero while descending, once the step has
+progressed past ``touchdown_after_s`` (s of eq. (4)) and the swing foot is at least
+``min_swing_ahead`` ahead of the stance foot. A simulation that cannot continue stops with a
+:class:`StopReason` and returns what it computed, never raising from the integrator:
+
+* CG1: theta stops being monotonic (theta_dot crosses zero);
+* CG2: the normal ground reaction reaches zero;
+* CG3: |F_T / F_N| exceeds mu;
+* the impact is invalid (normal impulse <= 0, outside the friction cone, or the old stance foot
+  would not lift off);
+* the swing foot scuffs (crosses the ground before touchdown is armed; ``ignore_ground_pass``
+  turns this off for the compass gait, whose swing foot passes the ground at mid-stance);
+* the base (hip) falls below ``min_base_height``;
+* no touchdown within ``max_step_time``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from biped_pin._common import readonly
+from biped_pin.dynamics.impact import impact_map
+from biped_pin.dynamics.tabulated import TabulatedModel
+from biped_pin.errors import BipedPinError
+from biped_pin.model.walker import Walker
+from biped_pin.walking.control import Controller, Passive
+from biped_pin.walking.events import Segments, StepContext, evaluate_state, integrate_step
+from biped_pin.walking.trajectory import SimulationOptions, StepSummary, StopReason, Trajectory
+from biped_pin.walking.virtual_constraint import VirtualConstraint
+
+FloatArray = NDArray[np.float64]
+
+
+_EVENT_REASON = {
+    "scuff": StopReason.SCUFF,
+    "theta": StopReason.THETA_NOT_MONOTONIC,
+    "normal": StopReason.NORMAL_FORCE,
+    "friction": StopReason.FRICTION,
+    "base": StopReason.BASE_FALL,
+}
+
+
+def simulate(
+    walker: Walker,
+    model: TabulatedModel,
+    constraint: VirtualConstraint | None,
+    controller: Controller,
+    x0: np.ndarray,
+    stance: str | None = None,
+    options: SimulationOptions | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> Trajectory:
+    """Simulates ``options.steps`` steps from the post-impact state ``x0`` (stance leg ``stance``).
+
+    Args:
+        walker: The robot (impacts are computed on it with Pinocchio).
+        model: Its tabulated single-support model (sets the ground slope).
+        constraint: The virtual constraint (None for a passive walker).
+        controller: ComputedTorque, PDControl or Passive.
+        x0: Initial state (q_i, q_m, dq_i, dq_m) at the start of a step.
+        stance: Initial stance leg (default: the walker's first leg).
+        options: Settings.
+        progress: Called as ``progress(steps_done, steps_requested)`` after each step.
+
+    Returns:
+        The trajectory; ``reason`` says why it stopped (it never raises from the integrator).
+    """
+    opts = options or SimulationOptions()
+    stance = walker.legs[0] if stance is None else stance
+    ctx = StepContext(walker, model, constraint, controller if constraint is not None else Passive(), opts)
+    x = np.array(x0, dtype=float)
+    if x.shape != (4,) or not np.all(np.isfinite(x)):
+        raise BipedPinError(f"initial state must be four finite numbers (q_i, q_m, dq_i, dq_m), got {x0!r}")
+    if constraint is not None:
+        theta_plus, theta_minus = constraint.theta_plus, constraint.theta_minus
+    else:  # passive: theta_dot's initial sign gives the walking direction (CG1)
+        theta_plus, theta_minus = float(x[1]), float(x[1]) + (math.copysign(1.0, x[3]) if x[3] != 0.0 else -1.0)
+    t0, foot_x = 0.0, 0.0
+    ts, xs, steps_idx, feet = [], [], [], []
+    summaries, post, pre, stances = [], [], [], []
+    reason, detail = StopReason.COMPLETED, ""
+    for k in range(int(opts.steps)):
+        stances.append(stance)
+        segments, event, t_end, x_end, message = integrate_step(ctx, t0, x, stance, theta_plus, theta_minus)
+        times, samples, step_u, grf = _sampled(ctx, segments, t0, t_end, x_end, stance)
+        ts.append(times)
+        xs.append(samples)
+        steps_idx.append(np.full(times.size, k))
+        feet.append(np.full(times.size, foot_x))
+        impulse = (math.nan, math.nan)
+        length = math.nan
+        if event == "touchdown":
+            pos, _ = model.point_state("swing_foot", x_end[:2], x_end[2:], None, stance)
+            length = float(pos[0])
+            try:
+                r = impact_map(walker, x_end[:2], x_end[2:], stance, mu=opts.mu)
+            except BipedPinError as e:
+                reason, detail = StopReason.INVALID_IMPACT, f"step {k} at t = {t_end:.4f} s: {e}"
+                summaries.append(_summary(k, stance, times, step_u, samples, grf, length, impulse))
+                break
+            impulse = (float(r.impulse[0]), float(r.impulse[1]))
+            summaries.append(_summary(k, stance, times, step_u, samples, grf, length, impulse))
+            pre.append(x_end)
+            if not r.valid:
+                reason = StopReason.INVALID_IMPACT
+                detail = f"step {k} at t = {t_end:.4f} s: " + ", ".join(f"{n} = {v}" for n, v in r.flags().items())
+                break
+            x = np.concatenate([r.q_after, r.qd_after])
+            post.append(x)
+            if progress is not None:
+                progress(k + 1, int(opts.steps))
+            stance = r.stance_after
+            foot_x += length
+            t0 = t_end
+            continue
+        summaries.append(_summary(k, stance, times, step_u, samples, grf, length, impulse))
+        reason = StopReason.NO_TOUCHDOWN if event is None else _EVENT_REASON[event]
+        if event is None and t_end < t0 + opts.max_step_time - 1e-9:
+            detail = f"step {k}: integrator stopped at t = {t_end:.4f} s ({message})"
+        else:
+            detail = f"step {k} at t = {t_end:.4f} s, state {np.array2string(x_end, precision=4)}"
+        break
+    return _trajectory(ctx, ts, xs, steps_idx, feet, summaries, reason, detail, post, pre, stances)
+
+
+def _sampled(
+    ctx: StepContext, segments: Segments, t0: float, t_end: float, x_end: np.ndarray, stance: str
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """A step's output samples every ``sample_dt`` plus its end: times, states, torque, GRF."""
+    grid = np.arange(t0, t_end, ctx.options.sample_dt)
+    samples = np.vstack([segments(grid), x_end[None, :]]) if grid.size and segments.parts else x_end[None, :]
+    times = np.append(grid, t_end)
+    step_u = np.array([_safe_u(ctx, s, stance) for s in samples])
+    grf = np.array([_safe_grf(ctx, s, stance) for s in samples])
+    return times, samples, step_u, grf
+
+
+def _trajectory(ctx, ts, xs, steps_idx, feet, summaries, reason, detail, post, pre, stances) -> Trajectory:
+    """The frozen trajectory of the samples and summaries of every step walked."""
+    t = np.concatenate(ts)
+    states = np.vstack(xs)
+    u = np.array([_safe_u(ctx, s, st) for s, st in zip(states, _stance_per_sample(steps_idx, stances), strict=True)])
+    grf = np.array(
+        [_safe_grf(ctx, s, st) for s, st in zip(states, _stance_per_sample(steps_idx, stances), strict=True)]
+    )
+    return Trajectory(
+        t=readonly(t),
+        q=readonly(states[:, :2]),
+        qd=readonly(states[:, 2:]),
+        u=readonly(u),
+        power=readonly(u * states[:, 2]),
+        grf=readonly(grf),
+        step=np.concatenate(steps_idx),
+        stance_foot_x=readonly(np.concatenate(feet)),
+        steps=tuple(summaries),
+        reason=reason,
+        detail=detail,
+        post_impact_states=readonly(np.array(post).reshape(-1, 4)),
+        pre_impact_states=readonly(np.array(pre).reshape(-1, 4)),
+        stances=tuple(stances),
+    )
+
+
+def _stance_per_sample(steps_idx: list[np.ndarray], stances: list[str]) -> list[str]:
+    return [stances[int(k)] for k in np.concatenate(steps_idx)]
+
+
+def _safe_u(ctx: StepContext, x: np.ndarray, stance: str) -> float:
+    try:
+        return evaluate_state(ctx, x, stance)[0]
+    except BipedPinError:
+        return math.nan
+
+
+def _safe_grf(ctx: StepContext, x: np.ndarray, stance: str) -> np.ndarray:
+    try:
+        return evaluate_state(ctx, x, stance)[2]
+    except BipedPinError:
+        return np.full(2, math.nan)
+
+
+def _summary(k, stance, times, u, states, grf, length, impulse) -> StepSummary:
+    duration = float(times[-1] - times[0])
+    power = np.abs(u * states[:, 2])
+    ratio = np.abs(grf[:, 0]) / np.where(grf[:, 1] > 0.0, grf[:, 1], np.nan)
+    cost = float(np.trapezoid(u**4, times)) if times.size > 1 else 0.0
+    return StepSummary(
+        index=k,
+        stance=stance,
+        duration=duration,
+        length=length,
+        speed=length / duration if duration > 0.0 and math.isfinite(length) else math.nan,
+        peak_torque=float(np.nanmax(np.abs(u))) if u.size else math.nan,
+        peak_power=float(np.nanmax(power)) if power.size else math.nan,
+        max_friction_ratio=float(np.nanmax(ratio)) if np.any(np.isfinite(ratio)) else math.inf,
+        min_normal_force=float(np.nanmin(grf[:, 1])) if grf.size else math.nan,
+        cost_u4=cost,
+        impulse=impulse,
+    )
