@@ -46,16 +46,22 @@ def test_readme_walkthrough_runs_as_written(tmp_path):
             proc = subprocess.Popen(
                 command, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
             )
-            deadline, seen = time.time() + 120, ""
-            while time.time() < deadline:
-                out = proc.stdout.readline()
-                seen += out
-                if "http://127.0.0.1:" in out or proc.poll() is not None:
-                    break
-            assert "http://127.0.0.1:" in seen, seen
-            proc.send_signal(signal.SIGINT)
-            code = proc.wait(timeout=30)
-            rest = proc.stdout.read()
+            try:
+                deadline, seen = time.time() + 120, ""
+                while time.time() < deadline:
+                    out = proc.stdout.readline()
+                    seen += out
+                    if "http://127.0.0.1:" in out or proc.poll() is not None:
+                        break
+                assert "http://127.0.0.1:" in seen, seen
+                proc.send_signal(signal.SIGINT)
+                # A loaded 2-core machine can take a while to tear the meshcat server down.
+                code = proc.wait(timeout=90)
+                rest = proc.stdout.read()
+            finally:
+                if proc.poll() is None:  # never leave a server behind when an assertion fails
+                    proc.kill()
+                    proc.wait(timeout=30)
             assert code in (0, 130), seen + rest
             assert "Traceback" not in rest, rest
             continue
