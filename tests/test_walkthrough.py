@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shlex
 import signal
@@ -44,7 +45,13 @@ def test_readme_walkthrough_runs_as_written(tmp_path):
         if " view " in f"{line} ":
             # view loops until Ctrl-C: wait for its URL, then interrupt it like a user would.
             proc = subprocess.Popen(
-                command, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+                command,
+                cwd=tmp_path,
+                env=env,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT,
+                text=True,
+                start_new_session=True,  # its own process group: the cleanup below reaches the meshcat child too
             )
             try:
                 deadline, seen = time.time() + 120, ""
@@ -59,9 +66,9 @@ def test_readme_walkthrough_runs_as_written(tmp_path):
                 code = proc.wait(timeout=90)
                 rest = proc.stdout.read()
             finally:
-                if proc.poll() is None:  # never leave a server behind when an assertion fails
-                    proc.kill()
-                    proc.wait(timeout=30)
+                with contextlib.suppress(ProcessLookupError):  # never leave a server behind
+                    os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait(timeout=30)
             assert code in (0, 130), seen + rest
             assert "Traceback" not in rest, rest
             continue
