@@ -25,13 +25,28 @@ def xml_number(x: float) -> str:
     return text[:-2] if text.endswith(".0") else text
 
 
-def read_toml(path: str | Path, error: type[Exception], what: str) -> dict:
-    """Parsed TOML of ``path``; ``error`` (naming the file) when it is unreadable or not TOML."""
+def read_text(path: str | Path, error: type[Exception], what: str, encoding: str = "utf-8") -> str:
+    """Text of ``path``; ``error`` naming the file when it cannot be read or is not UTF-8 text.
+
+    The one reader of every user file (design, gait, target gait, model files), so that an
+    unreadable or binary file is a one-line error everywhere.
+    """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        data = path.read_bytes()
     except OSError as e:
-        raise error(f"{path}: cannot read {what} ({e.strerror})") from e
+        raise error(f"{path}: cannot read {what} ({e.strerror or e}); check the path") from e
+    try:
+        return data.decode(encoding)
+    except UnicodeDecodeError as e:
+        raise error(
+            f"{path}: {what} is not UTF-8 text (byte {e.start} is 0x{data[e.start]:02x}); save it as UTF-8"
+        ) from e
+
+
+def read_toml(path: str | Path, error: type[Exception], what: str) -> dict:
+    """Parsed TOML of ``path``; ``error`` (naming the file) when it is unreadable or not TOML."""
+    text = read_text(path, error, what)
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:

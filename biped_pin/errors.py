@@ -21,6 +21,7 @@ class DesignError(BipedPinError, ValueError):
 
     def __init__(self, field: str, message: str) -> None:
         self.field = field
+        self.reason = message
         super().__init__(f"{field}: {message}")
 
 
@@ -75,3 +76,15 @@ class SynthesisError(BipedPinError, RuntimeError):
 
 class OutputExistsError(BipedPinError, FileExistsError):
     """An output file exists and was not created by biped_pin; pass ``--force`` to replace it."""
+
+
+class OutputError(BipedPinError, OSError):
+    """An output path cannot be written (names the path, the reason and the remedy)."""
+
+
+class StateError(BipedPinError, ValueError):
+    """A state or an argument of a physics function is malformed (wrong shape, not finite, ...)."""
+
+
+class NonFiniteResultError(BipedPinError, ArithmeticError):
+    """A computed result is not a finite number (it is never printed or written as one)."""

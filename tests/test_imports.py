@@ -22,7 +22,14 @@ PACKAGE = Path(biped_pin.__file__).resolve().parent
 
 #: The layers in pipeline order; a module belongs to the first prefix it starts with.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("biped_pin.conventions", "biped_pin.errors", "biped_pin.paper", "biped_pin._common", "biped_pin.output"),
+    (
+        "biped_pin.conventions",
+        "biped_pin.errors",
+        "biped_pin.paper",
+        "biped_pin._common",
+        "biped_pin.output",
+        "biped_pin.ranges",
+    ),
     ("biped_pin.mechanism",),
     ("biped_pin.model",),
     ("biped_pin.dynamics",),

@@ -450,7 +450,7 @@ def write_static_html(
     robot = build_robot_model(design)
     html = static_html(robot, trajectory)
     note = f"biped_pin {_version()}, biped_pin.app.viewer: meshcat animation of {robot.model.name}; open in a browser"
-    return write_text_atomic(Path(path), stamp(html, "<!--", note, "-->"), force=force)
+    return write_text_atomic(Path(path), stamp(html, "<!--", note, "-->", kind="animation"), force=force)
 
 
 def _version() -> str:
@@ -464,7 +464,9 @@ def _version() -> str:
 # meshcat 0.3.2's command-line server has no port option and its web server listens on every
 # interface, so the script subclasses its bridge to pass both.
 _SERVER_SCRIPT = """
+import os
 import sys
+import threading
 from meshcat.servers.zmqserver import ZMQWebSocketBridge
 
 
@@ -476,6 +478,12 @@ class LoopbackBridge(ZMQWebSocketBridge):
         return app
 
 
+def exit_with_parent():  # stdin is a pipe from biped_pin: EOF means it is gone (even after SIGKILL)
+    sys.stdin.read()
+    os._exit(0)
+
+
+threading.Thread(target=exit_with_parent, daemon=True).start()
 port = int(sys.argv[1]) if len(sys.argv) > 1 else None
 bridge = LoopbackBridge(host="127.0.0.1", port=port)
 print("zmq_url=" + bridge.zmq_url, flush=True)
@@ -494,6 +502,8 @@ class _Server:
     web_url: str
 
     def stop(self) -> None:
+        if self.process.stdin is not None:
+            self.process.stdin.close()
         if self.process.poll() is None:
             self.process.terminate()
             try:
@@ -511,10 +521,18 @@ def _start_server(port: int | None) -> _Server:
         args,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
-        stdin=subprocess.DEVNULL,
+        stdin=subprocess.PIPE,  # the server exits when this pipe closes: no server outlives biped_pin
         text=True,
         start_new_session=True,
     )
+    try:
+        return _await_urls(process, port)
+    except BaseException:  # an error, Ctrl-C or SIGTERM while starting: never leave the server behind
+        _Server(process, "", "").stop()
+        raise
+
+
+def _await_urls(process: subprocess.Popen, port: int | None) -> _Server:
     urls: dict[str, str] = {}
     deadline = time.monotonic() + _SERVER_START_TIMEOUT
     assert process.stdout is not None
@@ -558,7 +576,8 @@ def serve(
         port: Web port of the viewer; None lets meshcat pick a free one (7000 and up).
         open_browser: Also open the URL in the default browser.
         fps: Playback frame rate [1/s].
-        loops: Stop after this many passes through the gait (None: until KeyboardInterrupt).
+        loops: Stop after this many passes through the gait (None: until KeyboardInterrupt, which
+            stops the server and is re-raised).
         echo: Where the URL and the stop hint are printed.
 
     Returns:
@@ -598,9 +617,11 @@ def serve(
                         previous = schedule.stance[k]
                     time.sleep(max(0.0, 1.0 / fps - (time.monotonic() - start)))
                 passes += 1
-        except KeyboardInterrupt:
+        except KeyboardInterrupt:  # Ctrl-C, or SIGTERM under the CLI: stop, then let the caller exit 130/143
             echo("meshcat viewer: stopped")
-        window.zmq_socket.close(linger=0)
+            raise
+        finally:
+            window.zmq_socket.close(linger=0)
     finally:
         server.stop()
     return server.web_url

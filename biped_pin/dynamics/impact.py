@@ -34,7 +34,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from biped_pin import paper
 from biped_pin._common import readonly
-from biped_pin.dynamics.reduced import angular_momentum_about, mass_properties
+from biped_pin.dynamics.reduced import angular_momentum_about, check_state, mass_properties
+from biped_pin.errors import StateError
 from biped_pin.model.walker import Walker, constraint_rows, mass_matrix, tangent_map
 
 FloatArray = NDArray[np.float64]
@@ -215,12 +216,15 @@ def impact_map(
         mu: Friction coefficient for the validity flag.
         method: ``"pinocchio"`` or ``"reduced"`` (see the module docstring).
         stance_foot: World (x, z) of the old stance foot [m].
+
+    Raises:
+        StateError: q or qd is not two finite numbers, or mu or method is invalid.
     """
     stance = walker.legs[0] if stance is None else stance
     new_stance = walker.other(stance)
-    q, qd = np.asarray(q, float), np.asarray(qd, float)
-    if not (math.isfinite(mu) and mu >= 0.0):
-        raise ValueError(f"mu must be a non-negative number, got {mu!r}")
+    q, qd = check_state(q, qd)
+    if isinstance(mu, bool) or not isinstance(mu, (int, float)) or not (math.isfinite(mu) and mu >= 0.0):
+        raise StateError(f"mu must be a non-negative number (friction coefficient), got {mu!r}")
     q_full = walker.configuration(float(q[0]), float(q[1]), stance, stance_foot)
     _, v_minus, _ = tangent_map(walker, q_full, qd, stance)
     if method == "pinocchio":
@@ -228,7 +232,7 @@ def impact_map(
     elif method == "reduced":
         v_plus, impulse = _reduced_route(walker, q_full, qd, stance, new_stance)
     else:
-        raise ValueError(f"method must be 'pinocchio' or 'reduced', got {method!r}")
+        raise StateError(f"method must be 'pinocchio' or 'reduced', got {method!r}")
     q_after, qd_after = relabel(walker, q_full, v_plus, new_stance)
     before = mass_properties(walker, q_full, v_minus)
     after = mass_properties(walker, q_full, v_plus)

@@ -30,6 +30,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from biped_pin._common import readonly
+from biped_pin.errors import StateError
 from biped_pin.model.walker import Walker, constraint_rows, mass_matrix, tangent_map
 
 FloatArray = NDArray[np.float64]
@@ -80,11 +81,19 @@ class ReducedDynamics:
         return 0.5 * float(self.qd @ self.mass_matrix @ self.qd)
 
 
-def _check_state(q: FloatArray, qd: FloatArray) -> None:
-    if q.shape != (2,) or qd.shape != (2,):
-        raise ValueError(f"q and qd must be (q_i, q_m) and (dq_i, dq_m), got shapes {q.shape} and {qd.shape}")
-    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-        raise ValueError(f"state must be finite, got q = {q}, qd = {qd}")
+def check_state(q: ArrayLike, qd: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """(q, qd) as float arrays (2,), or StateError naming what is wrong (shape, type, not finite)."""
+    try:
+        q_arr, qd_arr = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise StateError(
+            f"q and qd must be numbers (q_i, q_m) [rad] and (dq_i, dq_m) [rad/s], got {q!r}, {qd!r}"
+        ) from e
+    if q_arr.shape != (2,) or qd_arr.shape != (2,):
+        raise StateError(f"q and qd must be (q_i, q_m) and (dq_i, dq_m), got shapes {q_arr.shape} and {qd_arr.shape}")
+    if not (np.all(np.isfinite(q_arr)) and np.all(np.isfinite(qd_arr))):
+        raise StateError(f"the state must be finite, got q = {q_arr}, qd = {qd_arr}")
+    return q_arr, qd_arr
 
 
 def reduced_dynamics(
@@ -99,10 +108,10 @@ def reduced_dynamics(
     Raises:
         SingularConfigurationError: the constraint Jacobian is rank deficient there.
         LinkageAssemblyError: the configuration cannot be assembled.
+        StateError: q or qd is not two finite numbers.
     """
     stance = walker.legs[0] if stance is None else stance
-    q, qd = np.asarray(q, float), np.asarray(qd, float)
-    _check_state(q, qd)
+    q, qd = check_state(q, qd)
     model = walker.model
     data = model.createData()
     q_full = walker.configuration(float(q[0]), float(q[1]), stance, stance_foot)

@@ -34,7 +34,7 @@ from typing import Any
 from biped_pin import __version__
 from biped_pin._common import read_toml
 from biped_pin.conventions import GRAVITY
-from biped_pin.errors import BipedPinError, DesignFileError
+from biped_pin.errors import BipedPinError, DesignError, DesignFileError
 from biped_pin.mechanism.design import BipedDesign
 from biped_pin.mechanism.geometry import LegGeometry
 from biped_pin.mechanism.inertia import LINK_NAMES, MASS_SYMBOLS, LegInertials, LinkInertial, LinkMasses
@@ -101,7 +101,7 @@ def design_to_toml(design: BipedDesign) -> str:
                 f"inertia = {_fmt(part.inertia)}  # about the centre of mass [kg m^2]",
             ]
     body = "\n".join(lines) + "\n"
-    return stamp(body, "#", f"biped_pin {__version__} design file; edit freely (SI units: m, kg, rad)")
+    return stamp(body, "#", f"biped_pin {__version__} design file; edit freely (SI units: m, kg, rad)", kind="design")
 
 
 def save_design(design: BipedDesign, path: str | Path, force: bool = False) -> Path:
@@ -148,6 +148,8 @@ def _check_keys(
 
 def design_from_dict(data: dict, where: str = "<design>") -> BipedDesign:
     """Builds a design from parsed TOML, with errors naming ``where`` and the key."""
+    if not isinstance(data, dict):
+        raise DesignFileError(f"{where}: a design must be a table of keys (parsed TOML), got {type(data).__name__}")
     _check_keys(where, "top level", data, ["format", "name", "geometry", "masses"], ("gravity", "inertials"))
     if data["format"] != FORMAT:
         raise DesignFileError(f"{where}: format = {data['format']!r} is not supported; expected {FORMAT!r}")
@@ -176,22 +178,27 @@ def design_from_dict(data: dict, where: str = "<design>") -> BipedDesign:
             com = entry["com"]
             if not isinstance(com, list) or len(com) != 2:
                 raise DesignFileError(f"{where}: key 'inertials.{link}.com' must be [x, y], got {com!r}")
-            parts[link] = LinkInertial(
-                _number(where, f"inertials.{link}.mass", entry["mass"]),
-                (_number(where, f"inertials.{link}.com", com[0]), _number(where, f"inertials.{link}.com", com[1])),
-                _number(where, f"inertials.{link}.inertia", entry["inertia"]),
-            )
+            try:
+                parts[link] = LinkInertial(
+                    _number(where, f"inertials.{link}.mass", entry["mass"]),
+                    (_number(where, f"inertials.{link}.com", com[0]), _number(where, f"inertials.{link}.com", com[1])),
+                    _number(where, f"inertials.{link}.inertia", entry["inertia"]),
+                )
+            except DesignError as e:  # the link part does not know its link: name it here
+                key = e.field.replace("inertial.", f"inertials.{link}.", 1)
+                raise DesignFileError(f"{where}: key '{key}' {e.reason}") from e
         inertials = LegInertials(**parts)
     name = data["name"]
     if not isinstance(name, str):
         raise DesignFileError(f"{where}: key 'name' must be a string, got {name!r}")
+    gravity = _number(where, "gravity", data.get("gravity", GRAVITY))
     try:
         return BipedDesign(
             geometry=LegGeometry(**geo_kwargs),
             masses=LinkMasses(**mass_kwargs),
             name=name,
             inertials=inertials,
-            gravity=_number(where, "gravity", data.get("gravity", GRAVITY)),
+            gravity=gravity,
         )
     except BipedPinError as e:
         raise DesignFileError(f"{where}: {e}") from e

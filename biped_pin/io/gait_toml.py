@@ -29,10 +29,11 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from biped_pin import __version__
+from biped_pin import __version__, ranges
 from biped_pin._common import read_toml
 from biped_pin.errors import BipedPinError, GaitFileError
 from biped_pin.output import stamp, write_text_atomic
+from biped_pin.ranges import Range
 from biped_pin.walking.control import ComputedTorque, Controller, Passive, PDControl
 from biped_pin.walking.gait import Gait
 
@@ -42,9 +43,12 @@ FORMAT = "biped_pin.gait/1"
 DEFAULT_GAIT_RESOURCE = "paper_gait.toml"
 
 
-def _number(where: str, key: str, value: Any) -> float:
+def _number(where: str, key: str, value: Any, accepted: Range | None = None) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(float(value)):
         raise GaitFileError(f"{where}: '{key}' must be a finite number, got {value!r}")
+    reason = None if accepted is None else accepted.violation(value)
+    if reason is not None:
+        raise GaitFileError(f"{where}: '{key}' {reason}")
     return float(value)
 
 
@@ -56,6 +60,8 @@ def _check_keys(where: str, table: str, data: dict, allowed: tuple[str, ...]) ->
 
 def gait_from_dict(data: dict, where: str = "<gait>") -> Gait:
     """Builds a gait from parsed TOML; errors name ``where`` and the field."""
+    if not isinstance(data, dict):
+        raise GaitFileError(f"{where}: a gait must be a table of keys (parsed TOML), got {type(data).__name__}")
     _check_keys(
         where, "top level", data, ("format", "name", "step_length", "virtual_constraint", "controller", "initial")
     )
@@ -84,7 +90,10 @@ def gait_from_dict(data: dict, where: str = "<gait>") -> Gait:
         for key in ("kp", "kd"):
             if key not in ctl:
                 raise GaitFileError(f"{where}: [controller] of type {kind!r} needs '{key}'")
-        gains = (_number(where, "controller.kp", ctl["kp"]), _number(where, "controller.kd", ctl["kd"]))
+        gains = (
+            _number(where, "controller.kp", ctl["kp"], ranges.GAIN_KP),
+            _number(where, "controller.kd", ctl["kd"], ranges.GAIN_KD),
+        )
         try:
             controller = ComputedTorque(*gains) if kind == "computed_torque" else PDControl(*gains)
         except BipedPinError as e:
@@ -98,12 +107,13 @@ def gait_from_dict(data: dict, where: str = "<gait>") -> Gait:
             raise GaitFileError(f"{where}: 'initial' must be a table")
         _check_keys(where, "initial", init, ("theta_dot",))
         if "theta_dot" in init:
-            theta_dot = _number(where, "initial.theta_dot", init["theta_dot"])
+            theta_dot = _number(where, "initial.theta_dot", init["theta_dot"], ranges.JOINT_VELOCITY)
     name = data["name"]
     if not isinstance(name, str) or not name:
         raise GaitFileError(f"{where}: 'name' must be a non-empty string")
+    step_length = _number(where, "step_length", data["step_length"], ranges.STEP_LENGTH)
     try:
-        return Gait(name, _number(where, "step_length", data["step_length"]), tuple(progress), controller, theta_dot)
+        return Gait(name, step_length, tuple(progress), controller, theta_dot)
     except GaitFileError as e:
         raise GaitFileError(f"{where}: {e}") from e
 
@@ -132,7 +142,7 @@ def gait_to_toml(gait: Gait) -> str:
         lines += ["[controller]", 'type = "pd"', f"kp = {c.kp!r}  # [N m/rad]", f"kd = {c.kd!r}  # [N m s/rad]"]
     if gait.initial_theta_dot is not None:
         lines += ["", "[initial]", f"theta_dot = {gait.initial_theta_dot!r}  # [rad/s]"]
-    return stamp("\n".join(lines) + "\n", "#", f"biped_pin {__version__} gait file; edit freely")
+    return stamp("\n".join(lines) + "\n", "#", f"biped_pin {__version__} gait file; edit freely", kind="gait")
 
 
 def save_gait(gait: Gait, path: str | Path, force: bool = False) -> Path:

@@ -12,10 +12,9 @@ the paper rounds to 6.275 kg.
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
 
-from biped_pin import paper
+from biped_pin import paper, ranges
 from biped_pin.conventions import GRAVITY
 from biped_pin.errors import DesignError
 from biped_pin.mechanism.geometry import LegGeometry
@@ -46,10 +45,15 @@ class BipedDesign:
             raise DesignError("geometry", f"must be a LegGeometry, got {type(self.geometry).__name__}")
         if not isinstance(self.masses, LinkMasses):
             raise DesignError("masses", f"must be LinkMasses, got {type(self.masses).__name__}")
-        if not self.name or not all(ch.isalnum() or ch in "-_" for ch in self.name):
-            raise DesignError("name", f"must be non-empty letters, digits, '-' or '_', got {self.name!r}")
-        if not (math.isfinite(self.gravity) and self.gravity > 0.0):
-            raise DesignError("gravity", f"must be positive, got {self.gravity!r}")
+        if (
+            not isinstance(self.name, str)
+            or not 0 < len(self.name) <= 64
+            or not all(ch.isascii() and (ch.isalnum() or ch in "-_") for ch in self.name)
+        ):
+            raise DesignError("name", f"must be 1 to 64 ASCII letters, digits, '-' or '_', got {self.name!r}")
+        reason = ranges.GRAVITY.violation(self.gravity)
+        if reason is not None:
+            raise DesignError("gravity", reason)
         check_assembly(self.geometry)
 
     def leg_inertials(self) -> LegInertials:

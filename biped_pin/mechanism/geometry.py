@@ -6,10 +6,11 @@ with :func:`dataclasses.replace`.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
+from biped_pin import ranges
 from biped_pin.errors import DesignError
+from biped_pin.ranges import Range
 
 #: Paper symbol of each geometry field (for messages and the README).
 GEOMETRY_SYMBOLS: dict[str, str] = {
@@ -26,13 +27,12 @@ GEOMETRY_SYMBOLS: dict[str, str] = {
 }
 
 
-def check_positive_fields(prefix: str, obj: object, names: tuple[str, ...] | list[str]) -> None:
+def check_fields_in_range(prefix: str, obj: object, names: tuple[str, ...] | list[str], accepted: Range) -> None:
+    """Raises DesignError naming ``prefix + name`` and the range when a field is outside ``accepted``."""
     for name in names:
-        value = getattr(obj, name)
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise DesignError(f"{prefix}{name}", f"must be a number, got {value!r}")
-        if not math.isfinite(value) or value <= 0.0:
-            raise DesignError(f"{prefix}{name}", f"must be a positive finite number, got {value!r}")
+        reason = accepted.violation(getattr(obj, name))
+        if reason is not None:
+            raise DesignError(f"{prefix}{name}", reason)
 
 
 @dataclass(frozen=True)
@@ -70,11 +70,8 @@ class LegGeometry:
 
     def __post_init__(self) -> None:
         lengths = [n for n in GEOMETRY_SYMBOLS if n != "alpha_mech"]
-        check_positive_fields("geometry.", self, lengths)
-        if isinstance(self.alpha_mech, bool) or not isinstance(self.alpha_mech, (int, float)):
-            raise DesignError("geometry.alpha_mech", f"must be a number, got {self.alpha_mech!r}")
-        if not math.isfinite(self.alpha_mech):
-            raise DesignError("geometry.alpha_mech", f"must be finite, got {self.alpha_mech!r}")
+        check_fields_in_range("geometry.", self, lengths, ranges.LENGTH)
+        check_fields_in_range("geometry.", self, ["alpha_mech"], ranges.ANGLE)
         for name in ("femur_branch", "tibia_branch"):
             value = getattr(self, name)
             if value not in (1, -1) or isinstance(value, bool):

@@ -12,8 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from biped_pin import ranges
 from biped_pin.errors import DesignError
-from biped_pin.mechanism.geometry import LegGeometry, check_positive_fields
+from biped_pin.mechanism.geometry import LegGeometry, check_fields_in_range
 
 #: Paper symbol of each mass field.
 MASS_SYMBOLS: dict[str, str] = {
@@ -56,7 +57,7 @@ class LinkMasses:
     tibia: float
 
     def __post_init__(self) -> None:
-        check_positive_fields("masses.", self, list(MASS_SYMBOLS))
+        check_fields_in_range("masses.", self, list(MASS_SYMBOLS), ranges.MASS)
 
     def per_mechanism(self) -> float:
         """Mass of one mechanism including its body share [kg]."""
@@ -81,13 +82,15 @@ class LinkInertial:
     inertia: float
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.mass) and self.mass > 0.0):
-            raise DesignError("inertial.mass", f"must be positive, got {self.mass!r}")
-        if len(self.com) != 2 or not all(math.isfinite(c) for c in self.com):
-            raise DesignError("inertial.com", f"must be two finite numbers, got {self.com!r}")
+        check_fields_in_range("inertial.", self, ["mass"], ranges.MASS)
+        if not isinstance(self.com, (tuple, list)) or len(self.com) != 2:
+            raise DesignError("inertial.com", f"must be two numbers (x, y) [m], got {self.com!r}")
+        for value in self.com:
+            reason = ranges.COM.violation(value)
+            if reason is not None:
+                raise DesignError("inertial.com", reason)
         object.__setattr__(self, "com", (float(self.com[0]), float(self.com[1])))
-        if not (math.isfinite(self.inertia) and self.inertia >= 0.0):
-            raise DesignError("inertial.inertia", f"must be >= 0, got {self.inertia!r}")
+        check_fields_in_range("inertial.", self, ["inertia"], ranges.INERTIA)
 
 
 def combine_inertials(parts: list[LinkInertial]) -> LinkInertial:

@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import CubicSpline
 
-from biped_pin._common import readonly
+from biped_pin._common import read_text, readonly
 from biped_pin.errors import TargetGaitError
 
 __all__ = [
@@ -375,10 +375,7 @@ def load_target_csv(path: str | os.PathLike[str]) -> TargetGait:
             fewer than :data:`MIN_SAMPLES` rows. The message names the file and the row.
     """
     source = os.fspath(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as e:
-        raise TargetGaitError(f"{source}: cannot read the target-gait file: {e}") from e
+    text = read_text(path, TargetGaitError, "the target-gait file", encoding="utf-8-sig")
     return parse_target_csv(text, source)
 
 

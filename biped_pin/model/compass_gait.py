@@ -265,7 +265,7 @@ def compass_gait_urdf(params: CompassGait | None = None) -> str:
         f"biped_pin {generator_version()}, biped_pin.model.compass_gait: {p.name} (compass-gait biped); do not edit "
         "by hand, regenerate with biped_pin.model.compass_gait.compass_gait_urdf"
     )
-    return stamp("".join(out), "<!--", note, "-->")
+    return stamp("".join(out), "<!--", note, "-->", kind="urdf")
 
 
 def compass_gait_sidecar(params: CompassGait | None = None) -> dict[str, Any]:

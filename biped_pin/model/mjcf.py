@@ -535,7 +535,7 @@ def biped_mjcf(design: BipedDesign | None = None) -> str:
     design = design or paper_design()
     sidecar = biped_closures(design)
     body = mjcf_from_model(biped_urdf(design), sidecar, gravity=design.gravity)
-    return stamp(body, "<!--", _note(str(sidecar["robot"])), "-->")
+    return stamp(body, "<!--", _note(str(sidecar["robot"])), "-->", kind="mjcf")
 
 
 def write_mjcf(design: BipedDesign | None, path: str | os.PathLike[str], force: bool = False) -> Path:

@@ -33,6 +33,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from biped_pin._common import read_text
 from biped_pin.errors import DesignError, ModelFileError, ProjectionError
 from biped_pin.mechanism.design import BipedDesign, paper_design
 from biped_pin.mechanism.geometry import LegGeometry
@@ -385,14 +386,9 @@ def load_robot_model(urdf_path: str | Path, closures_path: str | Path) -> RobotM
             the URDF lacks, or the sidecar's reference configuration does not close the loops.
     """
     urdf_path, closures_path = Path(urdf_path), Path(closures_path)
+    urdf_text = read_text(urdf_path, ModelFileError, "the URDF")
     try:
-        urdf_text = urdf_path.read_text(encoding="utf-8")
-    except OSError as e:
-        raise ModelFileError(f"{urdf_path}: cannot read the URDF ({e})") from e
-    try:
-        sidecar = json.loads(closures_path.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise ModelFileError(f"{closures_path}: cannot read the closures sidecar ({e})") from e
+        sidecar = json.loads(read_text(closures_path, ModelFileError, "the closures sidecar"))
     except json.JSONDecodeError as e:
         raise ModelFileError(f"{closures_path}: not valid JSON ({e}). {_REGENERATE}") from e
     if not isinstance(sidecar, dict):

@@ -489,7 +489,7 @@ def _render(tree: _Tree) -> str:
         out.append("  </link>\n")
     out.append("</robot>\n")
     # No XML declaration: the generated-file stamp must be the first line (XML allows this).
-    return stamp("".join(out), "<!--", _note(tree.kind, tree.robot), "-->")
+    return stamp("".join(out), "<!--", _note(tree.kind, tree.robot), "-->", kind="urdf")
 
 
 def biped_urdf(design: BipedDesign | None = None) -> str:
@@ -708,7 +708,7 @@ def sidecar_json(sidecar: dict[str, Any]) -> str:
     digest = hashlib.sha256(rest.encode("utf-8")).hexdigest()
     note = _note(str(sidecar.get("kind", "biped")), str(sidecar.get("robot", "?")))  # type: ignore[arg-type]
     note = note.replace("open tree of", "loop closures of").replace('"', "'")
-    return f'{{"_generated": "{GENERATED_MARKER} ({note}) content-sha256={digest}",\n' + rest
+    return f'{{"_generated": "{GENERATED_MARKER} ({note}) kind=closures content-sha256={digest}",\n' + rest
 
 
 # --------------------------------------------------------------------------- I/O edge

@@ -35,7 +35,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from biped_pin.errors import ModelFileError, ProjectionError, SingularConfigurationError
+from biped_pin.errors import ModelFileError, ProjectionError, SingularConfigurationError, StateError
 from biped_pin.mechanism.design import BipedDesign
 from biped_pin.model.robot import RobotModel, assemble_configuration, build_robot_model, load_robot_model
 from biped_pin.model.urdf import BASE_JOINTS, LEG_CRANK_OFFSET
@@ -140,7 +140,7 @@ class Walker:
     ) -> FloatArray:
         """The tree configuration (nq,) for the stance leg's (q_i, q_m), foot at (x, z) [m]."""
         if stance not in self.coordinates:
-            raise ValueError(f"stance must be one of {self.legs}, got {stance!r}")
+            raise StateError(f"stance must be one of {self.legs}, got {stance!r}")
         if self.assemble is not None:
             return np.asarray(self.assemble(q_i, q_m, stance, stance_foot), dtype=float)
         return project_to_coordinates(self, q_i, q_m, stance, stance_foot)

@@ -6,9 +6,9 @@ of the gait's step length. Gait files are read and written by :mod:`biped_pin.io
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
+from biped_pin import ranges
 from biped_pin.errors import GaitFileError
 from biped_pin.mechanism.composition import DoubleSupport, design_double_support
 from biped_pin.mechanism.geometry import LegGeometry
@@ -37,8 +37,9 @@ class Gait:
     initial_theta_dot: float | None = None
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.step_length) and self.step_length > 0.0):
-            raise GaitFileError(f"step_length: must be a positive number of metres, got {self.step_length!r}")
+        reason = ranges.STEP_LENGTH.violation(self.step_length)
+        if reason is not None:
+            raise GaitFileError(f"step_length: {reason}")
         progress = tuple(float(f) for f in self.crank_progress)
         object.__setattr__(self, "crank_progress", progress)
         if any(not (0.0 < f < 1.0) for f in progress):
@@ -47,8 +48,9 @@ class Gait:
             raise GaitFileError(
                 f"virtual_constraint.crank_progress: must be strictly increasing (h_d monotonic), got {progress}"
             )
-        if self.initial_theta_dot is not None and not math.isfinite(self.initial_theta_dot):
-            raise GaitFileError(f"initial.theta_dot: must be a finite number, got {self.initial_theta_dot!r}")
+        reason = None if self.initial_theta_dot is None else ranges.JOINT_VELOCITY.violation(self.initial_theta_dot)
+        if reason is not None:
+            raise GaitFileError(f"initial.theta_dot: {reason}")
 
     def double_support(self, geometry: LegGeometry) -> DoubleSupport:
         """The level double support of this gait's step length."""

@@ -9,7 +9,11 @@ import math
 import sys
 from collections.abc import Callable
 
+import numpy as np
+
 from biped_pin import paper
+from biped_pin.errors import NonFiniteResultError
+from biped_pin.ranges import Range
 
 #: ``add(name, func, help, example)``: creates a subcommand's parser (see :func:`~biped_pin.app.cli.main.build_parser`).
 AddFn = Callable[[str, Callable[[argparse.Namespace], int], str, str], argparse.ArgumentParser]
@@ -27,10 +31,6 @@ def load_design_or_paper(path: str | None):
     from biped_pin.mechanism.design import paper_design
 
     return paper_design() if path is None else load_design(path)
-
-
-def json_dump(data: object) -> str:
-    return json.dumps(data, indent=2, sort_keys=False) + "\n"
 
 
 class ProgressBar:
@@ -61,39 +61,92 @@ def finite(text: str) -> float:
     return value
 
 
-def number_list(text: str) -> tuple[float, ...]:
-    """argparse type: comma-separated finite numbers."""
-    return tuple(finite(part) for part in text.split(",") if part.strip())
+def in_range(accepted: Range) -> Callable[[str], float]:
+    """argparse type: a number (or whole number) inside ``accepted`` (the message states the range)."""
+
+    def parse(text: str) -> float:
+        if accepted.integer:
+            try:
+                value: float = int(text.strip())
+            except ValueError:
+                raise argparse.ArgumentTypeError(
+                    f"expected a whole number in the range {accepted.text()}, got {text!r}"
+                ) from None
+        else:
+            value = finite(text)
+        reason = accepted.violation(value)
+        if reason is not None:
+            raise argparse.ArgumentTypeError(f"{reason} ({accepted.what})")
+        return value
+
+    parse.__name__ = accepted.what  # argparse names the type in "invalid <name> value"
+    return parse
 
 
-def positive(text: str) -> float:
-    """argparse type: a positive finite float."""
-    value = finite(text)
-    if value <= 0.0:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return value
+def number_list(accepted: Range) -> Callable[[str], tuple[float, ...]]:
+    """argparse type: comma-separated numbers, each inside ``accepted``."""
+    one = in_range(accepted)
+
+    def parse(text: str) -> tuple[float, ...]:
+        values = tuple(one(part) for part in text.split(",") if part.strip())
+        if not values:
+            raise argparse.ArgumentTypeError(f"expected comma-separated numbers in the range {accepted.text()}")
+        return values
+
+    return parse
 
 
-def positive_int(text: str) -> int:
-    """argparse type: an integer >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
-    return value
+def jsonable(value: object, unavailable: dict[str, str] | None = None, where: str = "") -> object:
+    """``value`` as plain JSON data, every NaN or infinity replaced by None (strict JSON).
 
-
-def jsonable(value: object) -> object:
-    """``value`` with every NaN or infinity replaced by None (strict JSON)."""
+    Args:
+        value: Nested dicts, lists, tuples, numbers (numpy scalars and arrays too), strings.
+        unavailable: Collects ``path -> reason`` of every number replaced by None.
+        where: Path of ``value`` (``a.b[0]``) in the document.
+    """
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, np.generic):
+        value = value.item()
     if isinstance(value, float):
-        return value if math.isfinite(value) else None
+        if math.isfinite(value):
+            return value
+        if unavailable is not None:
+            unavailable[where] = f"not a finite number ({value!r}): not computable here"
+        return None
     if isinstance(value, dict):
-        return {k: jsonable(v) for k, v in value.items()}
+        return {k: jsonable(v, unavailable, f"{where}.{k}" if where else str(k)) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [jsonable(v) for v in value]
+        return [jsonable(v, unavailable, f"{where}[{k}]") for k, v in enumerate(value)]
     return value
+
+
+def json_dump(data: object) -> str:
+    """Strict JSON text of ``data`` (no bare NaN/Infinity): the one writer of every JSON output.
+
+    A number that is not finite is written as ``null`` and listed with its reason under the
+    top-level key ``"unavailable"`` (path -> reason).
+    """
+    unavailable: dict[str, str] = {}
+    clean = jsonable(data, unavailable)
+    if unavailable and isinstance(clean, dict):
+        clean["unavailable"] = unavailable
+    return json.dumps(clean, indent=2, sort_keys=False, allow_nan=False) + "\n"
+
+
+def require_finite(what: str, values: dict[str, object]) -> None:
+    """The finite-number guard of text output: NonFiniteResultError naming what is not finite.
+
+    Args:
+        what: The result, e.g. ``"the dynamics at q = (2, -1.6)"``.
+        values: Printed quantity -> number or array.
+    """
+    bad = [name for name, v in values.items() if not np.all(np.isfinite(np.asarray(v, dtype=float)))]
+    if bad:
+        raise NonFiniteResultError(
+            f"{what}: {', '.join(bad)} not finite (the state is outside what the model can evaluate); "
+            "use --json to see which numbers are available, or change the state"
+        )
 
 
 def load_gait_or_default(path: str | None):

@@ -10,8 +10,10 @@ import argparse
 import time
 from pathlib import Path
 
+from biped_pin import ranges
 from biped_pin.app.cli._args import (
     AddFn,
+    in_range,
     json_dump,
     load_design_or_paper,
     log,
@@ -66,7 +68,8 @@ def _synthesis_outputs(args: argparse.Namespace, out_dir: Path) -> dict[str, Pat
 def _cmd_synth(args: argparse.Namespace) -> int:
     from biped_pin.output import StagedDirectory
 
-    with StagedDirectory(Path(args.out), force=args.force) as stage:
+    expect = [("design.toml", "design"), ("synthesis.json", None), ("fig3_synthesis.png", None)]
+    with StagedDirectory(Path(args.out), force=args.force, expect=expect) as stage:
         staged = _synthesis_outputs(args, stage.path)
     for path in staged.values():
         print(Path(args.out) / path.name)
@@ -101,7 +104,7 @@ def _add_synth(add: AddFn) -> None:
     )
     p.add_argument("--target", help="target gait CSV (default: Winter 2009 human stride)")
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--seed", type=int, default=0, help="random seed of the global search")
+    p.add_argument("--seed", type=in_range(ranges.SEED), default=0, help="random seed of the global search")
     p.add_argument(
         "--window",
         choices=("stride", "stance"),

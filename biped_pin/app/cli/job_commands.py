@@ -10,17 +10,28 @@ import argparse
 import time
 from pathlib import Path
 
-from biped_pin import paper
+from biped_pin import paper, ranges
 from biped_pin.app.cli._args import (
     AddFn,
-    finite,
+    in_range,
     json_dump,
-    jsonable,
     load_design_or_paper,
     log,
     number_list,
-    positive,
-    positive_int,
+)
+
+#: Files of ``biped-pin reproduce`` outside ``urdf/`` and their kinds (checked before the main job).
+REPRODUCE_FILES = (
+    ("design.toml", "design"),
+    ("gait.toml", "gait"),
+    ("animation.html", "animation"),
+    ("results.json", None),
+    ("report.md", None),
+    ("report.html", None),
+    *(
+        (f"fig{k}_{name}.png", None)
+        for k, name in ((3, "synthesis"), (4, "joint_angles"), (5, "torque_power"), (6, "grf"))
+    ),
 )
 
 
@@ -74,7 +85,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     )
     out = Path(args.out)
     started = time.perf_counter()
-    with StagedDirectory(out, force=args.force) as stage:
+    with StagedDirectory(out, force=args.force, expect=REPRODUCE_FILES) as stage:
         composition = _composition_summary(design, settings.walking_rate / settings.steps_per_s)
         job = run_main_job(
             design,
@@ -98,7 +109,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         plot_torque_power(walk, stage.path / "fig5_torque_power.png")
         plot_ground_reaction(walk, settings.mu, stage.path / "fig6_grf.png")
         write_static_html(optimized, walk, stage.path / "animation.html")
-        write_text_atomic(stage.path / "results.json", json_dump(jsonable(results)))
+        write_text_atomic(stage.path / "results.json", json_dump(results))
         write_text_atomic(stage.path / "report.md", report_markdown(results))
         write_text_atomic(stage.path / "report.html", report_html(results, stage.path))
     log.info("main job done in %.0f s: verdict %s", time.perf_counter() - started, results["verdict"])
@@ -140,40 +151,41 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
             info["elapsed_s"],
         )
 
-    result = solve_gait(design, settings, progress=progress, starts=args.starts, seed=args.seed)
-    point = result.point.as_dict()
-    log.info("optimum found in %.0f s; verifying on the full-order closed loop", result.wall_time)
-    check = verify(result, steps=3)
-    fp = check.fixed_point
-    summary = {
-        "design": design.name,
-        "request": {
-            "walking_rate_mps": args.rate,
-            "steps_per_s": args.steps_per_s,
-            "mu": args.mu,
-            "max_power_W": args.max_power,
-            "degree": args.degree,
-        },
-        "optimum": point,
-        "optimization": result.summary(),
-        "verification": {
-            "walked_steps": len(check.walk.steps),
-            "walk_reason": check.walk.reason.name,
-            "fixed_point_residual": None if fp is None else fp.residual,
-            "eigenvalues": None if fp is None else fp.eigenvalue_pairs(),
-            "verdict": "no fixed point" if fp is None else fp.verdict,
-            "fixed_point_error": check.fixed_point_error,
-            "delta_zero_sq": check.zero_dynamics.delta_zero_sq,
-            "zeta2_star": check.zero_dynamics.zeta2_star,
-            "shooting_offset": check.shooting_offset,
-        },
-    }
     out = Path(args.out)
-    with StagedDirectory(out, force=args.force) as stage:
+    expect = [("design.toml", "design"), ("gait.toml", "gait"), ("optimization.json", None)]
+    with StagedDirectory(out, force=args.force, expect=expect) as stage:  # checked before the optimisation
+        result = solve_gait(design, settings, progress=progress, starts=args.starts, seed=args.seed)
+        point = result.point.as_dict()
+        log.info("optimum found in %.0f s; verifying on the full-order closed loop", result.wall_time)
+        check = verify(result, steps=3)
+        fp = check.fixed_point
+        summary = {
+            "design": design.name,
+            "request": {
+                "walking_rate_mps": args.rate,
+                "steps_per_s": args.steps_per_s,
+                "mu": args.mu,
+                "max_power_W": args.max_power,
+                "degree": args.degree,
+            },
+            "optimum": point,
+            "optimization": result.summary(),
+            "verification": {
+                "walked_steps": len(check.walk.steps),
+                "walk_reason": check.walk.reason.name,
+                "fixed_point_residual": None if fp is None else fp.residual,
+                "eigenvalues": None if fp is None else fp.eigenvalue_pairs(),
+                "verdict": "no fixed point" if fp is None else fp.verdict,
+                "fixed_point_error": check.fixed_point_error,
+                "delta_zero_sq": check.zero_dynamics.delta_zero_sq,
+                "zeta2_star": check.zero_dynamics.zeta2_star,
+                "shooting_offset": check.shooting_offset,
+            },
+        }
         save_design(result.design(), stage.path / "design.toml")
         if result.gait is not None:
             save_gait(result.gait, stage.path / "gait.toml")
-        write_text_atomic(stage.path / "optimization.json", json_dump(jsonable(summary)))
+        write_text_atomic(stage.path / "optimization.json", json_dump(summary))
     for name in ("design.toml", "gait.toml", "optimization.json"):
         if (out / name).exists():
             print(out / name)
@@ -196,14 +208,18 @@ def _add_optimize(add: AddFn) -> None:
     )
     p.add_argument("--out", required=True, help="output folder (design.toml, gait.toml, optimization.json)")
     p.add_argument("--design", help="design TOML (default: the paper's example)")
-    p.add_argument("--rate", type=positive, default=0.49, help="EQ1 walking rate [m/s]")
-    p.add_argument("--steps-per-s", type=positive, default=2.0, help="EQ1 step rate [1/s]")
-    p.add_argument("--mu", type=positive, default=paper.FRICTION_COEFFICIENT, help="IN1 friction coefficient")
-    p.add_argument("--max-power", type=positive, default=None, help="IN2 peak mechanical power [W] (default: off)")
-    p.add_argument("--degree", type=positive_int, default=4, help="Bezier degree of h_d")
-    p.add_argument("--max-iter", type=positive_int, default=40, help="SLSQP iterations per start")
-    p.add_argument("--starts", type=positive_int, default=1, help="number of (seeded) starts")
-    p.add_argument("--seed", type=int, default=0, help="seed of the extra starts")
+    p.add_argument("--rate", type=in_range(ranges.SPEED), default=0.49, help="EQ1 walking rate [m/s]")
+    p.add_argument("--steps-per-s", type=in_range(ranges.STEP_RATE), default=2.0, help="EQ1 step rate [1/s]")
+    p.add_argument(
+        "--mu", type=in_range(ranges.FRICTION), default=paper.FRICTION_COEFFICIENT, help="IN1 friction coefficient"
+    )
+    p.add_argument(
+        "--max-power", type=in_range(ranges.POWER), default=None, help="IN2 peak mechanical power [W] (default: off)"
+    )
+    p.add_argument("--degree", type=in_range(ranges.DEGREE), default=4, help="Bezier degree of h_d")
+    p.add_argument("--max-iter", type=in_range(ranges.ITERATIONS), default=40, help="SLSQP iterations per start")
+    p.add_argument("--starts", type=in_range(ranges.STARTS), default=1, help="number of (seeded) starts")
+    p.add_argument("--seed", type=in_range(ranges.SEED), default=0, help="seed of the extra starts")
     p.add_argument("--force", action="store_true", help="replace files biped_pin did not write")
 
 
@@ -217,22 +233,29 @@ def _add_reproduce(add: AddFn) -> None:
     p.add_argument("--out", required=True, help="output folder (written completely or not at all)")
     p.add_argument("--design", help="design TOML (default: the paper's example)")
     p.add_argument("--target", help="target gait CSV for the synthesis check (default: Winter 2009)")
-    p.add_argument("--rate", type=positive, default=0.49, help="EQ1 walking rate [m/s]")
-    p.add_argument("--steps-per-s", type=positive, default=2.0, help="EQ1 step rate [1/s]")
-    p.add_argument("--mu", type=positive, default=paper.FRICTION_COEFFICIENT, help="IN1 friction coefficient")
-    p.add_argument("--max-power", type=positive, default=None, help="IN2 peak power [W] (default: off)")
+    p.add_argument("--rate", type=in_range(ranges.SPEED), default=0.49, help="EQ1 walking rate [m/s]")
+    p.add_argument("--steps-per-s", type=in_range(ranges.STEP_RATE), default=2.0, help="EQ1 step rate [1/s]")
+    p.add_argument(
+        "--mu", type=in_range(ranges.FRICTION), default=paper.FRICTION_COEFFICIENT, help="IN1 friction coefficient"
+    )
+    p.add_argument("--max-power", type=in_range(ranges.POWER), default=None, help="IN2 peak power [W] (default: off)")
     p.add_argument("--no-studies", action="store_true", help="skip the speed-range and motor studies")
     p.add_argument(
         "--speeds",
-        type=number_list,
+        type=number_list(ranges.SPEED),
         default=(0.45, 0.53),
         help="walking rates of the speed study [m/s], comma-separated (default 0.45,0.53)",
     )
     p.add_argument(
         "--rotor-inertias",
-        type=number_list,
+        type=number_list(ranges.ROTOR_INERTIA),
         default=(0.0, 0.002, 0.01),
         help="reflected rotor inertias of the motor study [kg m^2], comma-separated",
     )
-    p.add_argument("--motor-mass", type=finite, default=0.3, help="motor + gearhead mass of the motor study [kg]")
+    p.add_argument(
+        "--motor-mass",
+        type=in_range(ranges.MOTOR_MASS),
+        default=0.3,
+        help="motor + gearhead mass of the motor study [kg]",
+    )
     p.add_argument("--force", action="store_true", help="replace files biped_pin did not write")

@@ -8,9 +8,12 @@ Handlers parse arguments, call the library and write files; the math lives in th
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
+import signal
 import sys
-from collections.abc import Callable, Sequence
+import threading
+from collections.abc import Callable, Iterator, Sequence
 
 from biped_pin import __version__
 from biped_pin.app.cli import design_commands, job_commands, physics_commands, viz, walking_commands
@@ -48,22 +51,66 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _Stopped(KeyboardInterrupt):
+    """SIGINT or SIGTERM arrived: unwinds like Ctrl-C so that every ``finally`` cleans up."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _stop(signum: int, frame: object) -> None:
+    # Further signals would interrupt the cleanup (a staged folder half removed, a server left):
+    # ignore them from now on; the process exits as soon as the cleanup is done.
+    for sig in _STOP_SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
+    raise _Stopped(signum)
+
+
+#: Signals that stop a command cleanly: no child process left, no partial output, exit 128 + signal.
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def _stopped_by_signals() -> Iterator[None]:
+    """Turns SIGINT and SIGTERM into :class:`_Stopped` while a command runs (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {sig: signal.getsignal(sig) for sig in _STOP_SIGNALS}
+    for sig in _STOP_SIGNALS:
+        signal.signal(sig, _stop)
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``biped-pin``; returns the exit code."""
+    """Entry point of ``biped-pin``; returns the exit code.
+
+    Exit codes: 0 success, 1 a :class:`~biped_pin.errors.BipedPinError` (one line on stderr), 2
+    bad usage (argparse), 130 on SIGINT (Ctrl-C) and 143 on SIGTERM, after the command has
+    cleaned up (temporary output removed, the viewer's server stopped).
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     level = logging.DEBUG if args.verbose else logging.WARNING if args.quiet else logging.INFO
     logging.basicConfig(level=level, format="%(message)s", stream=sys.stderr)
     try:
-        return int(args.func(args))
+        with _stopped_by_signals():
+            return int(args.func(args))
     except BipedPinError as e:
         if args.verbose:
             raise
         print(f"biped-pin {args.command}: error: {e}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print(f"biped-pin {args.command}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as e:
+        signum = e.signum if isinstance(e, _Stopped) else signal.SIGINT
+        name = signal.Signals(signum).name
+        print(f"biped-pin {args.command}: stopped by {name}", file=sys.stderr)
+        return 128 + int(signum)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -10,15 +10,15 @@ import argparse
 import math
 import sys
 
-from biped_pin import paper
+from biped_pin import paper, ranges
 from biped_pin.app.cli._args import (
     PAPER_STEP_LENGTH,
     AddFn,
-    finite,
     floats,
+    in_range,
     json_dump,
     load_design_or_paper,
-    positive,
+    require_finite,
 )
 
 
@@ -53,6 +53,10 @@ def _cmd_dynamics(args: argparse.Namespace) -> int:
     if args.json:
         sys.stdout.write(json_dump(out))
     else:
+        require_finite(
+            f"the dynamics at q = ({args.q_i:g}, {args.q_m:g}) rad, qd = ({args.qd_i:g}, {args.qd_m:g}) rad/s",
+            {"D": dyn.mass_matrix, "C qd": dyn.coriolis, "G": dyn.gravity, "GRF": [grf.tangential, grf.normal]},
+        )
         d = dyn.mass_matrix
         print(f"stance {dyn.stance}, q = ({args.q_i:.6g}, {args.q_m:.6g}) rad, ", end="")
         print(f"qd = ({args.qd_i:.6g}, {args.qd_m:.6g}) rad/s")
@@ -99,6 +103,14 @@ def _cmd_impact(args: argparse.Namespace) -> int:
     if args.json:
         sys.stdout.write(json_dump(out))
     else:
+        require_finite(
+            f"the impact at q- = ({q[0]:g}, {q[1]:g}) rad, qd- = ({qd_i:g}, {qd_m:g}) rad/s",
+            {
+                "qd+": r.qd_after,
+                "impulse": r.impulse,
+                "kinetic energy": [r.kinetic_energy_before, r.kinetic_energy_after],
+            },
+        )
         print(
             f"impact at step length {support.step_length:.4g} m, q- = ({q[0]:.6g}, {q[1]:.6g}) rad, "
             f"qd- = ({qd_i:.6g}, {qd_m:.6g}) rad/s, stance {r.stance_before} -> {r.stance_after}"
@@ -129,10 +141,12 @@ def _add_dynamics(add: AddFn) -> None:
         "biped-pin dynamics --q-i 2.0 --q-m -1.6 --qd-i -6.28 --qd-m -1.5 --json",
     )
     p.add_argument("--design", help="design TOML (default: the paper's example)")
-    p.add_argument("--q-i", type=finite, required=True, help="stance crank angle, body-relative [rad]")
-    p.add_argument("--q-m", type=finite, required=True, help="stance femur absolute angle [rad]")
-    p.add_argument("--qd-i", type=finite, default=0.0, help="crank angular velocity [rad/s]")
-    p.add_argument("--qd-m", type=finite, default=0.0, help="femur angular velocity [rad/s]")
+    p.add_argument(
+        "--q-i", type=in_range(ranges.JOINT_ANGLE), required=True, help="stance crank angle, body-relative [rad]"
+    )
+    p.add_argument("--q-m", type=in_range(ranges.JOINT_ANGLE), required=True, help="stance femur absolute angle [rad]")
+    p.add_argument("--qd-i", type=in_range(ranges.JOINT_VELOCITY), default=0.0, help="crank angular velocity [rad/s]")
+    p.add_argument("--qd-m", type=in_range(ranges.JOINT_VELOCITY), default=0.0, help="femur angular velocity [rad/s]")
     p.add_argument("--stance", choices=("right", "left"), default="right", help="stance leg")
     p.add_argument("--json", action="store_true", help="print JSON")
 
@@ -145,19 +159,30 @@ def _add_impact(add: AddFn) -> None:
         "biped-pin impact --qd-i -6.28 --qd-m -1.5 --json",
     )
     p.add_argument("--design", help="design TOML (default: the paper's example)")
-    p.add_argument("--step-length", type=positive, default=PAPER_STEP_LENGTH, help="step length [m]")
+    p.add_argument(
+        "--step-length", type=in_range(ranges.STEP_LENGTH), default=PAPER_STEP_LENGTH, help="step length [m]"
+    )
     p.add_argument(
         "--step-time",
-        type=positive,
+        type=in_range(ranges.STEP_TIME),
         default=0.5,
         help="step time [s] setting the default pre-impact velocity (straight-line gait)",
     )
-    p.add_argument("--qd-i", type=finite, help="pre-impact crank velocity [rad/s] (default -pi / step time)")
     p.add_argument(
-        "--qd-m", type=finite, help="pre-impact femur velocity [rad/s] (default (theta- - theta+) / step time)"
+        "--qd-i",
+        type=in_range(ranges.JOINT_VELOCITY),
+        help="pre-impact crank velocity [rad/s] (default -pi / step time)",
     )
     p.add_argument(
-        "--mu", type=finite, default=paper.FRICTION_COEFFICIENT, help="friction coefficient of the validity check"
+        "--qd-m",
+        type=in_range(ranges.JOINT_VELOCITY),
+        help="pre-impact femur velocity [rad/s] (default (theta- - theta+) / step time)",
+    )
+    p.add_argument(
+        "--mu",
+        type=in_range(ranges.FRICTION),
+        default=paper.FRICTION_COEFFICIENT,
+        help="friction coefficient of the validity check",
     )
     p.add_argument("--method", choices=("pinocchio", "reduced"), default="pinocchio", help="impact route")
     p.add_argument("--json", action="store_true", help="print JSON")

@@ -14,17 +14,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from biped_pin.app.cli._args import AddFn, load_design_or_paper, load_gait_or_default, log, positive_int
+from biped_pin import ranges
+from biped_pin.app.cli._args import AddFn, in_range, load_design_or_paper, load_gait_or_default, log
 
 #: Steps walked when ``--steps`` is not given.
 DEFAULT_VIEW_STEPS: int = 4
-
-
-def _port(text: str) -> int:
-    value = positive_int(text)
-    if value > 65535:
-        raise argparse.ArgumentTypeError(f"a port is at most 65535, got {text!r}")
-    return value
 
 
 def register(sub: Any, add: AddFn) -> None:
@@ -42,7 +36,11 @@ def register(sub: Any, add: AddFn) -> None:
         "biped-pin view --steps 4 --port 7000",
     )
     _common_arguments(p)
-    p.add_argument("--port", type=_port, help="web port of the viewer (default: meshcat picks a free one from 7000)")
+    p.add_argument(
+        "--port",
+        type=in_range(ranges.PORT),
+        help="web port of the viewer (default: meshcat picks a free one from 7000)",
+    )
     p.add_argument("--open", action="store_true", help="also open the viewer in the default browser")
 
     p = add(
@@ -60,7 +58,10 @@ def _common_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--design", help="design TOML (default: the paper's example)")
     p.add_argument("--gait", help="gait TOML (default: the package's paper_gait.toml)")
     p.add_argument(
-        "--steps", type=positive_int, default=DEFAULT_VIEW_STEPS, help=f"steps to walk (default {DEFAULT_VIEW_STEPS})"
+        "--steps",
+        type=in_range(ranges.STEPS),
+        default=DEFAULT_VIEW_STEPS,
+        help=f"steps to walk (default {DEFAULT_VIEW_STEPS})",
     )
 
 
@@ -107,7 +108,7 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     from biped_pin.output import check_writable
 
     out = Path(args.out)
-    check_writable(out, args.force)  # before the simulation: fail fast on a user's file
+    check_writable(out, args.force, kind="animation")  # before the simulation: fail fast on a user's file
     design, trajectory = _walk(args)
     print(write_static_html(design, trajectory, out, force=args.force))
     return 0 if trajectory.completed else 1

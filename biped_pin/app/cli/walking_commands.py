@@ -12,19 +12,16 @@ import sys
 import time
 from pathlib import Path
 
-from biped_pin import paper
+from biped_pin import paper, ranges
 from biped_pin.app.cli._args import (
     AddFn,
     ProgressBar,
-    finite,
     floats,
+    in_range,
     json_dump,
-    jsonable,
     load_design_or_paper,
     load_gait_or_default,
     log,
-    positive,
-    positive_int,
 )
 from biped_pin.errors import BipedPinError
 
@@ -43,6 +40,15 @@ TRAJECTORY_COLUMNS = (
     "friction_ratio",
     "stance_foot_x_m",
 )
+
+#: Files ``biped-pin simulate`` writes into its output folder.
+SIMULATE_FILES = ("trajectory.csv", "steps.json", "fig4_joint_angles.png", "fig5_torque_power.png", "fig6_grf.png")
+
+
+def _cell(value: float) -> str:
+    """A CSV cell: the number, or empty when it is not finite (no ``nan`` is ever written)."""
+    value = float(value)
+    return f"{value:.12g}" if math.isfinite(value) else ""
 
 
 def _trajectory_csv(traj) -> str:
@@ -64,7 +70,7 @@ def _trajectory_csv(traj) -> str:
             ratio,
             traj.stance_foot_x[k],
         )
-        cells = [f"{float(traj.t[k]):.12g}", str(step), traj.stances[step]] + [f"{float(v):.12g}" for v in numbers]
+        cells = [f"{float(traj.t[k]):.12g}", str(step), traj.stances[step]] + [_cell(v) for v in numbers]
         lines.append(",".join(cells))
     return "\n".join(lines) + "\n"
 
@@ -72,36 +78,36 @@ def _trajectory_csv(traj) -> str:
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from biped_pin.app.figures import plot_ground_reaction, plot_joint_trajectories, plot_torque_power
     from biped_pin.output import StagedDirectory, write_text_atomic
-    from biped_pin.stability.certificate import analyse_gait
+    from biped_pin.stability import certificate
     from biped_pin.walking.simulation import SimulationOptions
 
     design = load_design_or_paper(args.design)
     gait = load_gait_or_default(args.gait)
-    log.info("simulating %d step(s) of gait %s on design %s (mu = %g)", args.steps, gait.name, design.name, args.mu)
-    start = time.perf_counter()
-    analysis = analyse_gait(
-        design, gait, args.steps, SimulationOptions(mu=args.mu), fixed_point=False, progress=ProgressBar("walking")
-    )
-    traj = analysis.trajectory
-    log.info(
-        "simulation done in %.1f s: %d impact(s), %s",
-        time.perf_counter() - start,
-        len(traj.post_impact_states),
-        traj.reason.value,
-    )
-    summary = {
-        "gait": gait.name,
-        "design": design.name,
-        "steps_requested": args.steps,
-        "mu": args.mu,
-        "initial_state": floats(analysis.initial_state),
-        **traj.summary(),
-    }
     out = Path(args.out)
-    with StagedDirectory(out, force=args.force) as stage:
+    with StagedDirectory(out, force=args.force, expect=[(name, None) for name in SIMULATE_FILES]) as stage:
+        log.info("simulating %d step(s) of gait %s on design %s (mu = %g)", args.steps, gait.name, design.name, args.mu)
+        start = time.perf_counter()
+        analysis = certificate.analyse_gait(
+            design, gait, args.steps, SimulationOptions(mu=args.mu), fixed_point=False, progress=ProgressBar("walking")
+        )
+        traj = analysis.trajectory
+        log.info(
+            "simulation done in %.1f s: %d impact(s), %s",
+            time.perf_counter() - start,
+            len(traj.post_impact_states),
+            traj.reason.value,
+        )
+        summary = {
+            "gait": gait.name,
+            "design": design.name,
+            "steps_requested": args.steps,
+            "mu": args.mu,
+            "initial_state": floats(analysis.initial_state),
+            **traj.summary(),
+        }
         paths = [
             write_text_atomic(stage.path / "trajectory.csv", _trajectory_csv(traj)),
-            write_text_atomic(stage.path / "steps.json", json_dump(jsonable(summary))),
+            write_text_atomic(stage.path / "steps.json", json_dump(summary)),
             plot_joint_trajectories(traj, stage.path / "fig4_joint_angles.png"),
             plot_torque_power(traj, stage.path / "fig5_torque_power.png"),
             plot_ground_reaction(traj, args.mu, stage.path / "fig6_grf.png"),
@@ -124,6 +130,8 @@ def _fmt(value: object, unit: str = "", spec: str = ".6g") -> str:
     if isinstance(value, bool):
         return "yes" if value else "no"
     if isinstance(value, float):
+        if not math.isfinite(value):
+            return "n/a"
         return f"{value:{spec}}" + (f" {unit}" if unit else "")
     return str(value)
 
@@ -223,10 +231,13 @@ def _add_simulate(add: AddFn) -> None:
     )
     p.add_argument("--design", help="design TOML (default: the paper's example)")
     p.add_argument("--gait", help="gait TOML (default: the package's paper_gait.toml)")
-    p.add_argument("--steps", type=positive_int, required=True, help="number of steps to walk")
+    p.add_argument("--steps", type=in_range(ranges.STEPS), required=True, help="number of steps to walk")
     p.add_argument("--out", required=True, help="output folder (written completely or not at all)")
     p.add_argument(
-        "--mu", type=positive, default=paper.FRICTION_COEFFICIENT, help="friction coefficient of CG3 and the impacts"
+        "--mu",
+        type=in_range(ranges.FRICTION),
+        default=paper.FRICTION_COEFFICIENT,
+        help="friction coefficient of CG3 and the impacts",
     )
     p.add_argument("--force", action="store_true", help="replace files biped_pin did not write")
 
@@ -241,12 +252,17 @@ def _add_stability(add: AddFn) -> None:
     p.add_argument("--model", choices=("biped", "compass-gait"), default="biped", help="walker to analyse")
     p.add_argument("--design", help="design TOML of --model biped (default: the paper's example)")
     p.add_argument("--gait", help="gait TOML of --model biped (default: the package's paper_gait.toml)")
-    p.add_argument("--slope-deg", type=finite, help="ground slope of --model compass-gait [deg] (default 3)")
+    p.add_argument(
+        "--slope-deg", type=in_range(ranges.SLOPE_DEG), help="ground slope of --model compass-gait [deg] (default 3)"
+    )
     p.add_argument("--passive", action="store_true", help="no motor torque (u = 0)")
     p.add_argument(
-        "--steps", type=positive_int, default=3, help="steps of the walk whose last impact warm-starts Newton"
+        "--steps", type=in_range(ranges.STEPS), default=3, help="steps of the walk whose last impact warm-starts Newton"
     )
     p.add_argument(
-        "--mu", type=positive, default=paper.FRICTION_COEFFICIENT, help="friction coefficient of CG3 and the impacts"
+        "--mu",
+        type=in_range(ranges.FRICTION),
+        default=paper.FRICTION_COEFFICIENT,
+        help="friction coefficient of CG3 and the impacts",
     )
     p.add_argument("--json", action="store_true", help="print JSON")
