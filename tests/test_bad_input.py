@@ -213,6 +213,13 @@ def test_a_gait_value_outside_the_physical_range_is_rejected(tmp_path, old, new)
         load_gait(path)
 
 
+def test_a_link_mass_below_the_range_is_refused_by_the_design_before_any_export():
+    from biped_pin.mechanism.inertia import LinkInertial
+
+    with pytest.raises(BipedPinError, match=r"inertial.mass: 5e-10 is outside the accepted range \[0.0001, 1000\] kg"):
+        LinkInertial(5e-10, (0.1, 0.0), 1e-6)
+
+
 # --------------------------------------------------------------------------- no silent overwrite
 
 

@@ -11,9 +11,11 @@ import pytest
 from biped_pin.mechanism.composition import design_double_support
 from biped_pin.mechanism.design import paper_geometry
 from biped_pin.stability.poincare import ReturnMap, find_fixed_point
+from biped_pin.stability.start_state import initial_state
 from biped_pin.stability.zero_dynamics import zero_dynamics
 from biped_pin.walking.control import ComputedTorque, Passive
-from biped_pin.walking.simulation import SimulationOptions, StopReason, simulate
+from biped_pin.walking.simulation import simulate
+from biped_pin.walking.trajectory import SimulationOptions, StopReason
 from biped_pin.walking.virtual_constraint import VirtualConstraint
 
 COMPASS_OPTIONS = SimulationOptions(
@@ -52,11 +54,8 @@ def test_invariant_surface_eigenvalue_is_delta_zero_squared(compass_models, inva
     walker, model = compass_models
     constraint = invariant_compass_constraint
     zd = zero_dynamics(model, walker, constraint, "a")
-    h, dh, _ = constraint.evaluate(constraint.theta_plus)
-    q = np.array([h, constraint.theta_plus])
-    d = model.terms(q, np.zeros(2), "a")[0].mass_matrix
-    theta_dot = zd.sigma2()[0] / (d[1, 0] * dh + d[1, 1])
-    z0 = np.array([h, dh * theta_dot, theta_dot])
+    x0 = initial_state(model, constraint, None, "a", zd)
+    z0 = np.array([x0[0], x0[2], x0[3]])
     transverse = []
     for kp, kd in [(100.0, 20.0), (400.0, 40.0), (1600.0, 80.0)]:
         pmap = ReturnMap(walker, model, constraint, ComputedTorque(kp, kd), "a", COMPASS_OPTIONS, constraint.theta_plus)
@@ -116,10 +115,8 @@ def test_transverse_eigenvalues_shrink_with_higher_pd_gains(compass_models, inva
     walker, model = compass_models
     constraint = invariant_compass_constraint
     zd = zero_dynamics(model, walker, constraint, "a")
-    h, dh, _ = constraint.evaluate(constraint.theta_plus)
-    d = model.terms(np.array([h, constraint.theta_plus]), np.zeros(2), "a")[0].mass_matrix
-    theta_dot = zd.sigma2()[0] / (d[1, 0] * dh + d[1, 1])
-    z0 = np.array([h, dh * theta_dot, theta_dot])
+    x0 = initial_state(model, constraint, None, "a", zd)
+    z0 = np.array([x0[0], x0[2], x0[3]])
     dominant_gap, transverse = [], []
     for kp, kd in [(200.0, 20.0), (3200.0, 80.0)]:
         pmap = ReturnMap(walker, model, constraint, PDControl(kp, kd), "a", COMPASS_OPTIONS, constraint.theta_plus)
