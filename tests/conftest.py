@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, settings
 
 from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.model.compass_gait import compass_gait_walker
@@ -45,3 +46,15 @@ def invariant_compass_constraint(compass_models):
     start = invariant_start_slope(walker, np.array([q_minus, theta_minus]), end_slope, "a")
     alphas = (q_plus, q_plus + start * span / degree, 0.35, 0.3875, q_minus - end_slope * span / degree, q_minus)
     return VirtualConstraint(theta_plus, theta_minus, alphas)
+
+
+# Hypothesis: a small, derandomised CI profile (tests/test_fuzz.py); scripts/fuzz.py runs >= 10,000.
+settings.register_profile(
+    "biped_pin-ci",
+    deadline=None,
+    derandomize=True,
+    print_blob=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
+settings.load_profile("biped_pin-ci")
