@@ -169,6 +169,7 @@ def gait_dicts(draw) -> dict:
     return data
 
 
+_PAPER_GEOMETRY = paper_design().geometry
 _GAIT_WORDS = ("<fuzz>", "step_length", "step length", "crank_progress", "controller", "theta_dot", "h_d")
 
 
@@ -176,7 +177,7 @@ def check_gait(data: dict) -> str:
     """A gait table is accepted (its h_d on the paper's design is finite) or a named error."""
     try:
         gait = gait_from_dict(data, "<fuzz>")
-        vc = gait.virtual_constraint(paper_design().geometry)
+        vc = gait.virtual_constraint(_PAPER_GEOMETRY)
     except BipedPinError as e:
         assert any(word in str(e) for word in _GAIT_WORDS), f"the error names no field: {e}"
         return _count("gait", "named error")

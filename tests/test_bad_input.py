@@ -299,3 +299,27 @@ def test_api_errors_on_bad_arguments_are_biped_pin_errors():
     for mu in (-1.0, math.nan, "x"):
         with pytest.raises(BipedPinError, match="mu"):
             impact_map(walker, [2.5, -1.8], [-6.0, -1.0], "right", mu=mu)  # type: ignore[arg-type]
+
+
+def test_the_readme_table_of_ranges_is_biped_pin_ranges():
+    from pathlib import Path
+
+    from biped_pin import ranges
+
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text(encoding="utf-8")
+    section = readme.split("## What biped_pin guarantees", 1)[1].split("\n## ", 1)[0]
+    rows = [line.strip() for line in section.splitlines() if line.strip().startswith("| ") and "`" in line]
+    assert len(rows) == len(ranges.ALL)
+    for row, accepted in zip(rows, ranges.ALL.values(), strict=True):
+        assert row.startswith(f"| {accepted.what} |") and row.endswith(f"| `{accepted.text()}` |"), row
+
+
+def test_a_carriage_return_inside_a_target_row_is_a_named_error(tmp_path):
+    # Found by scripts/fuzz.py: a bit flip turned a digit into "\r" and csv raised _csv.Error.
+    from biped_pin.errors import TargetGaitError
+    from biped_pin.mechanism.target_gait import load_target_csv
+
+    path = tmp_path / "t.csv"
+    path.write_bytes(b'phase,femur_deg,tibia_deg\n0.0,-70.4,-69.8\n0.5,-105.0000\r.0001,-132.8\n0.7,"1\n')
+    with pytest.raises(TargetGaitError, match=rf"{re.escape(str(path))}, row \d+"):
+        load_target_csv(path)

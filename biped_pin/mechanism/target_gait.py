@@ -206,11 +206,24 @@ def _fail(source: str, row: int | None, problem: str, fix: str) -> TargetGaitErr
     return TargetGaitError(f"{where}: {problem}. {fix}")
 
 
+def _numbered_rows(reader, source: str):
+    """(1-based line number, cells) of ``reader``; a malformed row is a TargetGaitError naming it."""
+    while True:
+        try:
+            cells = next(reader)
+        except StopIteration:
+            return
+        except csv.Error as e:
+            raise _fail(source, reader.line_num, f"not a CSV row ({e})", "Write plain comma-separated numbers.") from e
+        yield reader.line_num, cells
+
+
 def _read_rows(text: str, source: str) -> tuple[list[str], list[tuple[int, dict[str, str]]]]:
     """Header and data rows with their 1-based line numbers; '#' lines and blank lines skipped."""
     header: list[str] | None = None
     rows: list[tuple[int, dict[str, str]]] = []
-    for line_no, cells in enumerate(csv.reader(io.StringIO(text)), start=1):
+    reader = csv.reader(io.StringIO(text, newline=""))  # "" : a lone \r ends a row, as in the CSV standard
+    for line_no, cells in _numbered_rows(reader, source):
         if not cells or all(not c.strip() for c in cells) or cells[0].lstrip().startswith("#"):
             continue
         cells = [c.strip() for c in cells]
