@@ -106,7 +106,8 @@ def check_design_pipeline(data: dict, crank_angle: float, theta: float, rates: t
     from biped_pin.dynamics.impact import impact_map
     from biped_pin.dynamics.reduced import ground_reaction, reduced_dynamics
     from biped_pin.mechanism.composition import design_double_support, step_length
-    from biped_pin.model.robot import closure_residuals, load_robot_model
+    from biped_pin.model.robot import closure_residuals
+    from biped_pin.model.robot_build import load_robot_model
     from biped_pin.model.urdf import write_model_files
     from biped_pin.model.walker import walker_from_robot
 

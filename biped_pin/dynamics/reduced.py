@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from biped_pin._common import readonly
 from biped_pin.errors import StateError
+from biped_pin.model.constraints import foot_contact
 from biped_pin.model.walker import Walker, constraint_rows, mass_matrix, tangent_map
 
 FloatArray = NDArray[np.float64]
@@ -208,13 +209,8 @@ def stance_contact(walker: Walker, q_full: FloatArray, stance: str) -> pin.Rigid
     model = walker.model
     data = model.createData()
     pin.framesForwardKinematics(model, data, q_full)
-    frame = model.frames[walker.foot_frames[stance]]
-    world = pin.SE3(np.eye(3), data.oMf[walker.foot_frames[stance]].translation.copy())
-    cm = pin.RigidConstraintModel(
-        pin.ContactType.CONTACT_3D, model, frame.parentJoint, frame.placement, 0, world, pin.ReferenceFrame.LOCAL
-    )
-    cm.name = f"{stance}_foot_contact"
-    return cm
+    foot = walker.foot_frames[stance]
+    return foot_contact(model, foot, data.oMf[foot].translation, f"{stance}_foot_contact")
 
 
 @dataclass(frozen=True)
@@ -270,13 +266,13 @@ class MassProperties:
 
     Attributes:
         total_mass: [kg].
-        com: Centre of mass (x, z) in the world [m].
+        com_world: Centre of mass (x, z) in the world [m].
         kinetic_energy: [J] (at the given velocity).
         potential_energy: [J] (zero at z = 0).
     """
 
     total_mass: float
-    com: FloatArray
+    com_world: FloatArray
     kinetic_energy: float
     potential_energy: float
 
@@ -297,7 +293,7 @@ def mass_properties(walker: Walker, q_full: ArrayLike, v_full: ArrayLike | None 
     potential = pin.computePotentialEnergy(model, data, q_full)
     return MassProperties(
         total_mass=float(data.mass[0]),
-        com=readonly(com[[0, 2]]),
+        com_world=readonly(com[[0, 2]]),
         kinetic_energy=float(kinetic),
         potential_energy=float(potential),
     )
