@@ -30,7 +30,7 @@ from hypothesis import seed as hypothesis_seed  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 #: family -> examples at scale 1 (10,200 in all).
-COUNTS = {"design": 1200, "gait": 1500, "file": 5500, "cli": 2000}
+COUNTS = {"design": 1200, "gait": 1000, "file": 6000, "cli": 2000}
 
 
 def _run(family: str, examples: int, seed: int, failures: list[str]) -> None:
