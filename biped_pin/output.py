@@ -109,9 +109,10 @@ def check_writable(path: Path, force: bool, kind: str | None = None) -> None:
             "pass --force (force=True) to replace it, or choose another name"
         )
     if existing != LEGACY_KIND and existing != kind:
+        writes = f"the {kind} file this command writes" if kind else "the output this command writes"
         raise OutputExistsError(
-            f"{path} holds a biped_pin {existing} file, not {'an' if (kind or 'x')[0] in 'aeiou' else 'a'} "
-            f"{kind or 'unstamped output'}; pass --force (force=True) to replace it, or choose another name"
+            f"{path} is a biped_pin {existing} file, not {writes}; "
+            "pass --force (force=True) to replace it, or choose another name"
         )
 
 
