@@ -41,7 +41,7 @@ from biped_pin.dynamics.tabulated import tabulate  # noqa: E402
 from biped_pin.errors import BipedPinError  # noqa: E402
 from biped_pin.io.gait_toml import default_gait  # noqa: E402
 from biped_pin.mechanism.design import paper_design  # noqa: E402
-from biped_pin.model.walker import paper_walker  # noqa: E402
+from biped_pin.model.walker_build import paper_walker  # noqa: E402
 from biped_pin.stability.zero_dynamics import impact_matrix, zero_dynamics  # noqa: E402
 from biped_pin.walking.control import ComputedTorque  # noqa: E402
 from biped_pin.walking.gait import Gait  # noqa: E402
@@ -71,7 +71,7 @@ class Setup:
 
     def run(self, gait: Gait, steps: int, mu: float = MU, samples: int = 401):
         vc = gait.virtual_constraint(self.geometry)
-        z = zero_dynamics(self.model, self.walker, vc, samples=samples)
+        z = zero_dynamics(self.walker, self.model, vc, samples=samples)
         if not (z.stable and math.isfinite(z.step_time)):
             return vc, z, None
         x0 = self.start_state(vc, z, gait.initial_theta_dot)

@@ -109,7 +109,7 @@ def check_design_pipeline(data: dict, crank_angle: float, theta: float, rates: t
     from biped_pin.model.robot import closure_residuals
     from biped_pin.model.robot_build import load_robot_model
     from biped_pin.model.urdf import write_model_files
-    from biped_pin.model.walker import walker_from_robot
+    from biped_pin.model.walker_build import walker_from_robot
 
     try:
         design = design_from_dict(data, "<fuzz>")

@@ -288,7 +288,7 @@ def test_an_inertials_error_names_the_file_and_the_link(tmp_path):
 def test_api_errors_on_bad_arguments_are_biped_pin_errors():
     from biped_pin.dynamics.impact import impact_map
     from biped_pin.dynamics.reduced import reduced_dynamics
-    from biped_pin.model.walker import paper_walker
+    from biped_pin.model.walker_build import paper_walker
 
     with pytest.raises(BipedPinError, match="table"):
         design_from_dict(None)  # type: ignore[arg-type]

@@ -13,7 +13,7 @@ import pytest
 from biped_pin.dynamics.impact import impact_map
 from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.errors import OptimizationError
-from biped_pin.model.walker import paper_walker
+from biped_pin.model.walker_build import paper_walker
 from biped_pin.optimization.problem import GaitPoint, GaitProblem
 from biped_pin.optimization.shooting import default_start, evaluate
 from biped_pin.optimization.solve import optimize
@@ -71,7 +71,7 @@ def test_start_is_the_scan_gait_at_any_degree():
     design = problem.design.replace(masses=replace(problem.design.masses, femur=0.44, tibia=0.2))
     walker = paper_walker(design)
     constraint = crank_progress_constraint(problem.double_support(), start.crank_progress)
-    zd = zero_dynamics(tabulate(walker, samples=problem.samples), walker, constraint, "left")
+    zd = zero_dynamics(walker, tabulate(walker, samples=problem.samples), constraint, "left")
     assert start.theta_dot_minus == pytest.approx(zd.theta_dot_minus, rel=1e-6)
 
 
@@ -139,7 +139,7 @@ def test_reduced_optimum_satisfies_its_constraints(reduced_run):
     assert result.gait.crank_progress == result.point.crank_progress
     # The gait file starts on the surface with the orbit's post-impact angular momentum about the foot.
     from biped_pin.dynamics.tabulated import tabulate
-    from biped_pin.model.walker import paper_walker
+    from biped_pin.model.walker_build import paper_walker
 
     model = tabulate(paper_walker(design), samples=64)
     constraint = result.gait.virtual_constraint(design.geometry)

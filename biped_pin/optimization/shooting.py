@@ -17,7 +17,8 @@ from biped_pin.dynamics.impact import impact_map
 from biped_pin.dynamics.tabulated import TabulatedModel, scaled_inertias, tabulate
 from biped_pin.errors import BipedPinError, OptimizationError
 from biped_pin.mechanism.design import BipedDesign
-from biped_pin.model.walker import Walker, paper_walker
+from biped_pin.model.walker import Walker
+from biped_pin.model.walker_build import paper_walker
 from biped_pin.optimization.problem import EQUALITIES, INEQUALITIES, MASS_GROUPS, GaitPoint, GaitProblem
 from biped_pin.stability.zero_dynamics import zero_dynamics
 from biped_pin.walking.control import output
@@ -391,7 +392,7 @@ def zero_dynamics_theta_dot(
     try:
         constraint = crank_progress_constraint(problem.double_support(), progress)
         walker, model = scaled_models(problem, GaitPoint(m_m, m_9, progress, fallback))
-        zd = zero_dynamics(model, walker, constraint, walker.other(problem.stance), samples=501)
+        zd = zero_dynamics(walker, model, constraint, walker.other(problem.stance), samples=501)
         if zd.condition_11:
             theta_dot = zd.theta_dot_minus
     except (BipedPinError, ValueError, RuntimeError, np.linalg.LinAlgError):

@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 
 from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.errors import OptimizationError
-from biped_pin.model.walker import paper_walker
+from biped_pin.model.walker_build import paper_walker
 from biped_pin.optimization.solve import OptimizationResult
 from biped_pin.stability.certificate import certify_orbit
 from biped_pin.stability.poincare import ReturnMap
@@ -75,7 +75,7 @@ def verify(result: OptimizationResult, steps: int = 3, tol: float = 1e-10) -> Ve
     constraint = crank_progress_constraint(problem.double_support(), result.point.crank_progress)
     opts = SimulationOptions(steps=int(steps), mu=problem.mu, check_contact=True, rtol=1e-12, atol=1e-12)
     walk = simulate(walker, model, constraint, problem.controller, x0, problem.stance, opts)
-    zd = zero_dynamics(model, walker, constraint, problem.stance)
+    zd = zero_dynamics(walker, model, constraint, problem.stance)
     return_map = ReturnMap(
         walker,
         model,

@@ -36,8 +36,8 @@ REPRODUCE_FILES = (
 
 
 def _composition_summary(design, step_length: float) -> dict:
+    from biped_pin.mechanism.assembly import check_assembly
     from biped_pin.mechanism.composition import design_double_support, swing_clearance
-    from biped_pin.mechanism.kinematics import check_assembly
 
     report = check_assembly(design.geometry)
     support = design_double_support(design.geometry, step_length)
@@ -199,6 +199,23 @@ def register(sub: object, add: AddFn) -> None:
     _add_reproduce(add)
 
 
+def _gait_request_arguments(p: argparse.ArgumentParser) -> None:
+    """EQ1 (walking rate, step rate; the paper's by default), IN1 (mu) and IN2 (peak power) of eq. (18)."""
+    ref = paper.REFERENCE
+    p.add_argument(
+        "--rate", type=in_range(ranges.SPEED), default=ref["walking_rate_mps"], help="EQ1 walking rate [m/s]"
+    )
+    p.add_argument(
+        "--steps-per-s", type=in_range(ranges.STEP_RATE), default=ref["steps_per_s"], help="EQ1 step rate [1/s]"
+    )
+    p.add_argument(
+        "--mu", type=in_range(ranges.FRICTION), default=paper.FRICTION_COEFFICIENT, help="IN1 friction coefficient"
+    )
+    p.add_argument(
+        "--max-power", type=in_range(ranges.POWER), default=None, help="IN2 peak mechanical power [W] (default: off)"
+    )
+
+
 def _add_optimize(add: AddFn) -> None:
     p = add(
         "optimize",
@@ -208,14 +225,7 @@ def _add_optimize(add: AddFn) -> None:
     )
     p.add_argument("--out", required=True, help="output folder (design.toml, gait.toml, optimization.json)")
     p.add_argument("--design", help="design TOML (default: the paper's example)")
-    p.add_argument("--rate", type=in_range(ranges.SPEED), default=0.49, help="EQ1 walking rate [m/s]")
-    p.add_argument("--steps-per-s", type=in_range(ranges.STEP_RATE), default=2.0, help="EQ1 step rate [1/s]")
-    p.add_argument(
-        "--mu", type=in_range(ranges.FRICTION), default=paper.FRICTION_COEFFICIENT, help="IN1 friction coefficient"
-    )
-    p.add_argument(
-        "--max-power", type=in_range(ranges.POWER), default=None, help="IN2 peak mechanical power [W] (default: off)"
-    )
+    _gait_request_arguments(p)
     p.add_argument("--degree", type=in_range(ranges.DEGREE), default=4, help="Bezier degree of h_d")
     p.add_argument("--max-iter", type=in_range(ranges.ITERATIONS), default=40, help="SLSQP iterations per start")
     p.add_argument("--starts", type=in_range(ranges.STARTS), default=1, help="number of (seeded) starts")
@@ -233,12 +243,7 @@ def _add_reproduce(add: AddFn) -> None:
     p.add_argument("--out", required=True, help="output folder (written completely or not at all)")
     p.add_argument("--design", help="design TOML (default: the paper's example)")
     p.add_argument("--target", help="target gait CSV for the synthesis check (default: Winter 2009)")
-    p.add_argument("--rate", type=in_range(ranges.SPEED), default=0.49, help="EQ1 walking rate [m/s]")
-    p.add_argument("--steps-per-s", type=in_range(ranges.STEP_RATE), default=2.0, help="EQ1 step rate [1/s]")
-    p.add_argument(
-        "--mu", type=in_range(ranges.FRICTION), default=paper.FRICTION_COEFFICIENT, help="IN1 friction coefficient"
-    )
-    p.add_argument("--max-power", type=in_range(ranges.POWER), default=None, help="IN2 peak power [W] (default: off)")
+    _gait_request_arguments(p)
     p.add_argument("--no-studies", action="store_true", help="skip the speed-range and motor studies")
     p.add_argument(
         "--speeds",
