@@ -213,9 +213,7 @@ class StagedDirectory:
             their kind (None: unstamped), checked up front.
     """
 
-    def __init__(
-        self, destination: Path, force: bool = False, expect: Iterable[tuple[str, str | None]] = ()
-    ) -> None:
+    def __init__(self, destination: Path, force: bool = False, expect: Iterable[tuple[str, str | None]] = ()) -> None:
         self.destination = Path(destination)
         self.force = force
         if self.destination.is_symlink() and not self.destination.is_dir():
