@@ -152,6 +152,6 @@ def sidecar_json(sidecar: dict[str, Any]) -> str:
     digest = hashlib.sha256(rest.encode("utf-8")).hexdigest()
     note = generated_note(str(sidecar.get("kind", "biped")), str(sidecar.get("robot", "?")))  # type: ignore[arg-type]
     note = note.replace("open tree of", "loop closures of").replace('"', "'")
-    return f'{{"_generated": "{GENERATED_MARKER} ({note}) content-sha256={digest}",\n' + rest
+    return f'{{"_generated": "{GENERATED_MARKER} ({note}) kind=closures content-sha256={digest}",\n' + rest
 
 
