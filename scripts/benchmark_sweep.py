@@ -36,7 +36,7 @@ def _spec(points: int, real: bool):
             }
         )
     return parse_spec(
-        {"sweep": {"name": "bench"}, "parameters": {"mu": {"grid": {"start": -0.9, "stop": 0.9, "num": points}}}}
+        {"sweep": {"name": "bench"}, "parameters": {"mu": {"grid": {"start": 0.05, "stop": 0.95, "num": points}}}}
     )
 
 

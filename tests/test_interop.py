@@ -372,7 +372,8 @@ def test_without_the_transmission_drake_has_no_actuator(tmp_path):
 @pytest.mark.parametrize(
     ("mass", "inertia", "message"),
     [
-        (5e-10, 1e-6, r"'right_tibia': mass 5e-10 kg is not above MuJoCo's bound 1e-09 kg"),
+        # A mass below MuJoCo's 1e-9 kg bound is refused earlier, by the design's accepted range
+        # (biped_pin.ranges.MASS, tests/test_bad_input.py); a zero inertia is inside its range.
         (0.1, 0.0, r"'right_tibia': I_yy = 0 kg m\^2 is not above MuJoCo's bound 1e-12 kg m\^2"),
     ],
 )

@@ -28,9 +28,9 @@ from biped_pin.studies.toy_point import toy_point
 TOY_SPEC = {
     "sweep": {"name": "toy", "seed": 7, "samples": 2},
     "parameters": {
-        "mu": {"grid": {"start": -0.9, "stop": 0.9, "num": 4}},
+        "mu": {"grid": {"start": 0.1, "stop": 0.9, "num": 4}},
         "walking_rate": {"values": [0.1, 0.5, 0.8]},
-        "steps_per_s": {"random": {"low": -0.5, "high": 0.5}},
+        "steps_per_s": {"random": {"low": 0.1, "high": 0.5}},
     },
 }
 
@@ -59,6 +59,8 @@ def _same_rows(a: dict, b: dict) -> None:
         ({"parameters": {"mu": {"values": [0.5]}}, "base": {"speed": 1.0}}, "base.speed: unknown setting"),
         ({"parameters": {"rotor_inertia": {"values": [0.01]}}}, "not supported yet"),
         ({}, "no [parameters.NAME] table"),
+        ({"parameters": {"walking_rate": {"values": [0.4, -0.1]}}}, "-0.1 is outside the accepted range (0, 10] m/s"),
+        ({"parameters": {"geometry.femur_length": {"grid": {"start": 0.0, "stop": 0.3, "num": 3}}}}, "[0.001, 10] m"),
     ],
 )
 def test_bad_specs_are_one_line_errors(data: dict, message: str) -> None:
@@ -78,12 +80,12 @@ def test_points_are_the_product_and_the_samples_are_seeded() -> None:
     spec = parse_spec(TOY_SPEC)
     points = spec.points()
     assert len(points) == spec.size() == 24
-    assert sorted({p["mu"] for p in points}) == pytest.approx([-0.9, -0.3, 0.3, 0.9])
+    assert sorted({p["mu"] for p in points}) == pytest.approx([0.1, 0.1 + 0.8 / 3, 0.9 - 0.8 / 3, 0.9])
     again = parse_spec(TOY_SPEC).points()
     assert points == again  # same seed, same samples
     other = parse_spec({**TOY_SPEC, "sweep": {"name": "toy", "seed": 8, "samples": 2}}).points()
     assert [p["steps_per_s"] for p in points] != [p["steps_per_s"] for p in other]
-    assert all(-0.5 <= p["steps_per_s"] <= 0.5 for p in points)
+    assert all(0.1 <= p["steps_per_s"] <= 0.5 for p in points)
 
 
 def test_warm_start_parents_are_nearer_coarser_points() -> None:
@@ -150,7 +152,7 @@ def test_interrupted_sweep_resumes_without_recomputing(tmp_path: Path) -> None:
 
 
 def test_failures_and_timeouts_are_rows(tmp_path: Path) -> None:
-    spec = parse_spec({"sweep": {"name": "f"}, "parameters": {"mu": {"values": [0.0, 1.0, 2.0]}}})
+    spec = parse_spec({"sweep": {"name": "f"}, "parameters": {"mu": {"values": [0.5, 1.0, 2.0]}}})
     result = run_sweep(spec, tmp_path / "a", functools.partial(toy_point, fail_on=2), "serial")
     assert result.rows[2]["status"] == "failed" and "ValueError: toy failure at 2.0" in result.rows[2]["reason"]
     assert result.rows[0]["status"] == "stable"
@@ -231,10 +233,10 @@ def test_figures_of_one_and_two_parameters(tmp_path: Path) -> None:
     from biped_pin.app.sweep_figure import plot_sweep
 
     spec = parse_spec(
-        {"sweep": {"name": "m"}, "parameters": TOY_SPEC["parameters"] | {"steps_per_s": {"values": [0.0]}}}
+        {"sweep": {"name": "m"}, "parameters": TOY_SPEC["parameters"] | {"steps_per_s": {"values": [0.1]}}}
     )
     rows = list(run_sweep(spec, tmp_path / "out", toy_point, "serial").rows.values())
-    two = plot_sweep(rows, ["mu", "walking_rate"], tmp_path / "map.png", marks=[(0.3, 0.5, "here")])
+    two = plot_sweep(rows, ["mu", "walking_rate"], tmp_path / "map.png", marks=[(0.5, 0.5, "here")])
     one = plot_sweep([r for r in rows if r["walking_rate"] == 0.5], ["mu"], tmp_path / "line.png")
     for path in (one, two):
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 10_000

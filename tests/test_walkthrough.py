@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shlex
 import signal
@@ -44,18 +45,30 @@ def test_readme_walkthrough_runs_as_written(tmp_path):
         if " view " in f"{line} ":
             # view loops until Ctrl-C: wait for its URL, then interrupt it like a user would.
             proc = subprocess.Popen(
-                command, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+                command,
+                cwd=tmp_path,
+                env=env,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT,
+                text=True,
+                start_new_session=True,  # its own process group: the cleanup below reaches the meshcat child too
             )
-            deadline, seen = time.time() + 120, ""
-            while time.time() < deadline:
-                out = proc.stdout.readline()
-                seen += out
-                if "http://127.0.0.1:" in out or proc.poll() is not None:
-                    break
-            assert "http://127.0.0.1:" in seen, seen
-            proc.send_signal(signal.SIGINT)
-            code = proc.wait(timeout=30)
-            rest = proc.stdout.read()
+            try:
+                deadline, seen = time.time() + 120, ""
+                while time.time() < deadline:
+                    out = proc.stdout.readline()
+                    seen += out
+                    if "http://127.0.0.1:" in out or proc.poll() is not None:
+                        break
+                assert "http://127.0.0.1:" in seen, seen
+                proc.send_signal(signal.SIGINT)
+                # A loaded 2-core machine can take a while to tear the meshcat server down.
+                code = proc.wait(timeout=90)
+                rest = proc.stdout.read()
+            finally:
+                with contextlib.suppress(ProcessLookupError):  # never leave a server behind
+                    os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait(timeout=30)
             assert code in (0, 130), seen + rest
             assert "Traceback" not in rest, rest
             continue

@@ -197,7 +197,7 @@ def _render(tree: Tree) -> str:
         )
     out.append("</robot>\n")
     # No XML declaration: the generated-file stamp must be the first line (XML allows this).
-    return stamp("".join(out), "<!--", generated_note(tree.kind, tree.robot), "-->")
+    return stamp("".join(out), "<!--", generated_note(tree.kind, tree.robot), "-->", kind="urdf")
 
 
 def biped_urdf(design: BipedDesign | None = None) -> str:

@@ -33,7 +33,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from biped_pin.errors import ProjectionError, SingularConfigurationError
+from biped_pin.errors import ProjectionError, SingularConfigurationError, StateError
 from biped_pin.mechanism.design import BipedDesign
 from biped_pin.model import constraints
 from biped_pin.model.constraints import IN_PLANE
@@ -138,7 +138,7 @@ class Walker:
     ) -> FloatArray:
         """The tree configuration (nq,) for the stance leg's (q_i, q_m), foot at (x, z) [m]."""
         if stance not in self.coordinates:
-            raise ValueError(f"stance must be one of {self.legs}, got {stance!r}")
+            raise StateError(f"stance must be one of {self.legs}, got {stance!r}")
         if self.assemble is not None:
             return np.asarray(self.assemble(q_i, q_m, stance, stance_foot), dtype=float)
         return project_to_coordinates(self, q_i, q_m, stance, stance_foot)

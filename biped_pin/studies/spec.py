@@ -40,13 +40,14 @@ import itertools
 import json
 import math
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from biped_pin import ranges
 from biped_pin.errors import SweepSpecError
 from biped_pin.mechanism.geometry import LegGeometry
 from biped_pin.mechanism.inertia import LinkMasses
@@ -79,6 +80,33 @@ _BASE_KEYS = {
     "degree": int,
     "verify_steps": int,
 }
+
+
+_SCALAR_RANGES: Mapping[str, ranges.Range] = {
+    "walking_rate": ranges.SPEED,
+    "steps_per_s": ranges.STEP_RATE,
+    "mu": ranges.FRICTION,
+    "max_power": ranges.POWER,
+    "femur_mass": ranges.MASS,
+    "tibia_mass": ranges.MASS,
+}
+
+
+def parameter_range(name: str) -> ranges.Range:
+    """The physical range of a parameter's values (:mod:`biped_pin.ranges`)."""
+    if name in _SCALAR_RANGES:
+        return _SCALAR_RANGES[name]
+    if name == "geometry.alpha_mech":
+        return ranges.ANGLE
+    return ranges.LENGTH if name.startswith("geometry.") else ranges.MASS
+
+
+def _check_range(where: str, name: str, values: Sequence[float]) -> None:
+    accepted = parameter_range(name)
+    for v in values:
+        reason = accepted.violation(v)
+        if reason is not None:
+            raise SweepSpecError(f"{where}: {reason} ({accepted.what})")
 
 
 def design_parameters() -> tuple[str, ...]:
@@ -188,6 +216,7 @@ def _axis(name: str, table: object) -> Axis:
         if not isinstance(body, list) or not body:
             raise SweepSpecError(f"{where}.values: must be a non-empty list of numbers, got {body!r}")
         values = tuple(_number(f"{where}.values", v) for v in body)
+        _check_range(f"{where}.values", name, values)
         return Axis(name, kind, values, min(values), max(values))
     keys = {"grid": {"start", "stop", "num"}, "random": {"low", "high"}}[kind]
     if not isinstance(body, Mapping) or set(body) != keys:
@@ -198,6 +227,7 @@ def _axis(name: str, table: object) -> Axis:
             raise SweepSpecError(
                 f"{where}.random: empty or inverted range low = {low:g} >= high = {high:g}; need low < high"
             )
+        _check_range(f"{where}.random", name, (low, high))
         return Axis(name, kind, (), low, high)
     start, stop = _number(f"{where}.grid.start", body["start"]), _number(f"{where}.grid.stop", body["stop"])
     num = body["num"]
@@ -207,6 +237,7 @@ def _axis(name: str, table: object) -> Axis:
         raise SweepSpecError(
             f"{where}.grid: empty or inverted range start = {start:g} >= stop = {stop:g}; need start < stop"
         )
+    _check_range(f"{where}.grid", name, (start, stop))
     values = tuple(float(v) for v in np.linspace(start, stop, num))
     return Axis(name, kind, values, min(values), max(values))
 

@@ -98,7 +98,7 @@ def csv_text(rows: Iterable[Mapping[str, Any]], parameter_names: Sequence[str], 
     writer.writerow(cols)
     for row in sorted(rows, key=lambda r: int(r["point"])):
         writer.writerow([_cell(row.get(c)) for c in cols])
-    return stamp(buf.getvalue(), "#", f"biped_pin {__version__} sweep {name}")
+    return stamp(buf.getvalue(), "#", f"biped_pin {__version__} sweep {name}", kind="sweep")
 
 
 def write_csv(path: Path, rows: Iterable[Mapping[str, Any]], parameter_names: Sequence[str], name: str) -> Path:

@@ -6,7 +6,13 @@ import argparse
 import sys
 import time
 
-from biped_pin.app.cli._args import AddFn, log, positive, positive_int
+from biped_pin.app.cli._args import AddFn, in_range, log
+from biped_pin.ranges import Range
+
+#: Accepted ranges of the sweep's own options.
+_WORKERS = Range(1, 4096, "", "worker processes", integer=True)
+_POINT_TIMEOUT = Range(0.0, 1e6, "s", "time limit per point", low_open=True)
+_MAX_POINTS = Range(1, 10**8, "", "largest number of points", integer=True)
 
 
 class _SweepProgress:
@@ -77,7 +83,13 @@ def register(sub: object, add: AddFn) -> None:
     where = p.add_mutually_exclusive_group()
     where.add_argument("--serial", action="store_true", help="run the points one after the other in this process")
     where.add_argument("--scheduler", help="address of an existing Dask scheduler, tcp://HOST:PORT")
-    where.add_argument("--workers", type=positive_int, help="start a local Dask cluster (distributed) of N workers")
-    where.add_argument("--processes", type=positive_int, help="local worker processes (the default: all cores)")
-    p.add_argument("--point-timeout", type=positive, default=None, help="time limit per point [s] (default: none)")
-    p.add_argument("--max-points", type=positive_int, default=10_000, help="refuse a spec with more points than this")
+    where.add_argument(
+        "--workers", type=in_range(_WORKERS), help="start a local Dask cluster (distributed) of N workers"
+    )
+    where.add_argument("--processes", type=in_range(_WORKERS), help="local worker processes (the default: all cores)")
+    p.add_argument(
+        "--point-timeout", type=in_range(_POINT_TIMEOUT), default=None, help="time limit per point [s] (default: none)"
+    )
+    p.add_argument(
+        "--max-points", type=in_range(_MAX_POINTS), default=10_000, help="refuse a spec with more points than this"
+    )
