@@ -18,7 +18,7 @@ import pytest
 from biped_pin.app.cli.main import main
 from biped_pin.errors import SchedulerError, SweepSpecError
 from biped_pin.studies.engine import run_sweep
-from biped_pin.studies.schedule import warm_start_parents
+from biped_pin.studies.schedule import NearestSolved, levels, scaled_coordinates
 from biped_pin.studies.spec import parse_spec
 from biped_pin.studies.speed_band import limit_of, speed_band
 from biped_pin.studies.table import RUN_COLUMNS
@@ -88,16 +88,12 @@ def test_points_are_the_product_and_the_samples_are_seeded() -> None:
     assert all(0.1 <= p["steps_per_s"] <= 0.5 for p in points)
 
 
-def test_warm_start_parents_are_nearer_coarser_points() -> None:
+def test_levels_and_the_nearest_solved_coarser_point() -> None:
     points = [{"mu": float(v)} for v in range(9)]
-    levels, parents = warm_start_parents(points)
-    assert levels == (1, 3, 2, 3, 0, 3, 2, 3, 1)  # middle, ends, then bisection
-    assert parents[4] is None
-    for i, p in enumerate(parents):
-        if p is not None:
-            assert levels[p] < levels[i]
-            closer = [j for j in range(9) if levels[j] < levels[i] and abs(j - i) < abs(p - i)]
-            assert not closer, (i, p, closer)
+    assert levels(points) == (1, 3, 2, 3, 0, 3, 2, 3, 1)  # middle, ends, then bisection
+    nearest = NearestSolved(scaled_coordinates(points), [0, 4])  # the solved ones
+    assert [nearest(i) for i in (1, 3, 5, 8)] == [0, 4, 4, 4]
+    assert NearestSolved(scaled_coordinates(points), [])(3) is None
 
 
 def test_local_cluster_gives_the_serial_rows(tmp_path: Path) -> None:

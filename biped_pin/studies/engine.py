@@ -3,8 +3,8 @@
 :func:`run_sweep` computes every point of a :class:`~biped_pin.studies.spec.SweepSpec` with a
 *point function* ``point_fn(params, base, warm, check) -> dict`` (the real one is
 :func:`biped_pin.studies.gait_point.gait_point`; tests and benchmarks plug in cheap ones). A
-point is submitted once its warm-start parent (:mod:`~biped_pin.studies.schedule`) has
-finished. Fault tolerance:
+level of points (:mod:`~biped_pin.studies.schedule`) is submitted once every coarser point has
+finished, each point warm-started from the nearest solved coarser one. Fault tolerance:
 
 * a point that raises, or runs past ``point_timeout``, is a row with its reason. The timeout is
   hard (``SIGALRM``) where the point runs in a process's main thread (serial, local processes)
@@ -34,7 +34,7 @@ from pathlib import Path
 
 from biped_pin.errors import SchedulerError, SweepSpecError
 from biped_pin.output import write_text_atomic
-from biped_pin.studies.schedule import warm_start_parents
+from biped_pin.studies.schedule import NearestSolved, levels, scaled_coordinates
 from biped_pin.studies.spec import SweepSpec
 from biped_pin.studies.table import FAILED_STATUSES, append_row, empty_outcome, read_rows, write_csv
 
@@ -227,17 +227,6 @@ def _prepare_folder(spec: SweepSpec, out: Path) -> dict[int, dict]:
     return {}
 
 
-def _warm(index: int, parents, rows) -> tuple[tuple[float, ...] | None, str]:
-    """Warm start of ``index``: its nearest solved ancestor's solution (parents are done)."""
-    p = parents[index]
-    while p is not None:
-        solution = rows[p].get("solution")
-        if solution:
-            return tuple(json.loads(solution)), str(p)
-        p = parents[p]
-    return None, ""
-
-
 def run_sweep(
     spec: SweepSpec,
     out: str | Path,
@@ -268,12 +257,12 @@ def run_sweep(
     out = Path(out)
     points = spec.points()
     random_names = [a.name for a in spec.axes if a.kind == "random"]
-    _, parents = warm_start_parents(points, random_names, spec.samples)
+    level = levels(points, random_names, spec.samples)
     if executor == "dask" and scheduler is not None:
         check_scheduler_address(scheduler)  # before the folder is touched
     rows = _prepare_folder(spec, out)
     engine = _executor(executor, workers, scheduler)
-    run = _Run(spec, out, point_fn, engine, points, parents, rows, point_timeout, progress)
+    run = _Run(spec, out, point_fn, engine, points, level, rows, point_timeout, progress)
     try:
         run.loop()
     finally:
@@ -286,18 +275,17 @@ def run_sweep(
 class _Run:
     """The state of one :func:`run_sweep`: what waits, what runs, what is done."""
 
-    def __init__(self, spec, out, point_fn, engine, points, parents, rows, point_timeout, progress) -> None:
-        self.spec, self.point_fn, self.engine, self.points, self.parents = spec, point_fn, engine, points, parents
+    def __init__(self, spec, out, point_fn, engine, points, level, rows, point_timeout, progress) -> None:
+        self.spec, self.point_fn, self.engine, self.points, self.level = spec, point_fn, engine, points, level
         self.rows, self.point_timeout, self.progress = rows, point_timeout, progress
         self.csv_path, self.journal = out / f"{spec.name}.csv", out / "rows.jsonl"
         self.t0 = time.perf_counter()
         self.waiting = {i for i in range(len(points)) if i not in rows}
         self.attempts = dict.fromkeys(self.waiting, 0)
-        self.children: dict[int, list[int]] = {}
-        for i in sorted(self.waiting):
-            if parents[i] is not None:
-                self.children.setdefault(parents[i], []).append(i)
-        self.ready = deque(sorted(i for i in self.waiting if parents[i] is None or parents[i] in rows))
+        self.scaled = scaled_coordinates(points)
+        self.levels_left = deque(sorted({level[i] for i in self.waiting}))
+        self.ready: deque[int] = deque()
+        self.nearest = NearestSolved(self.scaled, ())
         self.inflight: dict = {}
         self.started: dict[int, float] = {}
         self.computed, self.last_csv, self.csv_cost = 0, 0.0, 0.0
@@ -312,7 +300,6 @@ class _Run:
         append_row(self.journal, row)
         self.computed += 1
         self.failures += row.get("status") in FAILED_STATUSES
-        self.ready.extend(c for c in self.children.get(i, ()) if c in self.waiting)
         now = time.perf_counter()
         if now - self.last_csv > max(CSV_INTERVAL, 10.0 * self.csv_cost):  # a big table: rewrite it less often
             write_csv(self.csv_path, self.rows.values(), self.spec.parameter_names, self.spec.name)
@@ -324,14 +311,25 @@ class _Run:
             self.progress(done, total, self.failures, rate * (total - done))
 
     def submit(self, i: int) -> None:
-        warm, warm_from = _warm(i, self.parents, self.rows)
+        j = self.nearest(i)
+        warm = None if j is None else tuple(json.loads(str(self.rows[j]["solution"])))
+        warm_from = "" if j is None else str(j)
         self.attempts[i] += 1
         future = self.engine.submit(self.point_fn, i, self.points[i], dict(self.spec.base), warm, self.point_timeout)
         self.inflight[future] = (i, warm_from)
         self.started[i] = time.monotonic()
 
+    def next_level(self) -> None:
+        """Every coarser point is done: queue the next level, warm-started from the solved ones."""
+        lev = self.levels_left.popleft()
+        solved = sorted(j for j, r in self.rows.items() if self.level[j] < lev and r.get("solution"))
+        self.nearest = NearestSolved(self.scaled, solved)
+        self.ready.extend(sorted(i for i in self.waiting if self.level[i] == lev))
+
     def loop(self) -> None:
-        while self.ready or self.inflight:
+        while self.levels_left or self.ready or self.inflight:
+            if not self.ready and not self.inflight:
+                self.next_level()
             while self.ready and len(self.inflight) < 2 * self.engine.capacity:
                 self.submit(self.ready.popleft())
             for future in self.engine.wait(list(self.inflight), timeout=0.5):

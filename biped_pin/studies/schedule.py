@@ -1,11 +1,12 @@
-"""Which solved neighbour warm-starts each point: a coarse-to-fine order and its parents.
+"""Which solved neighbour warm-starts each point: a coarse-to-fine order of levels.
 
 Points get a *level*: along each grid or list axis the middle value is level 0, the two ends
 level 1, then the midpoints of the intervals left, level by level (bisection); the random
 samples get level ceil(log2(i + 1)) by sample number. A point's level is the largest over its
-axes, and its *parent* is the nearest point (Euclidean, each axis scaled to [0, 1]) of a lower
-level. A point starts once its parent has finished, so every point of one level can run at the
-same time and the parents, hence the rows, do not depend on the executor or on timing.
+axes. The points of a level start once every coarser point has finished, all at the same
+time, each warm-started from the nearest (Euclidean, each axis scaled to [0, 1]) *solved*
+point of the coarser levels; so the warm starts, hence the rows, do not depend on the
+executor or on timing.
 """
 
 from __future__ import annotations
@@ -40,10 +41,16 @@ def _bisection_levels(m: int) -> list[int]:
     return levels
 
 
-def warm_start_parents(
-    points: Sequence[dict[str, float]], random_names: Sequence[str] = (), samples: int = 1
-) -> tuple[tuple[int, ...], tuple[int | None, ...]]:
-    """(level, parent index or None) of every point (see the module docstring).
+def scaled_coordinates(points: Sequence[dict[str, float]]) -> np.ndarray:
+    """The points as an (n, d) array, each parameter scaled to [0, 1] over the sweep."""
+    names = list(points[0]) if points else []
+    coords = np.array([[p[k] for k in names] for p in points], float).reshape(len(points), len(names))
+    lo, hi = coords.min(axis=0, initial=np.inf), coords.max(axis=0, initial=-np.inf)
+    return (coords - lo) / np.where(hi > lo, hi - lo, 1.0)
+
+
+def levels(points: Sequence[dict[str, float]], random_names: Sequence[str] = (), samples: int = 1) -> tuple[int, ...]:
+    """The coarse-to-fine level of every point (see the module docstring).
 
     Args:
         points: The points, in :meth:`~biped_pin.studies.spec.SweepSpec.points` order (the
@@ -53,11 +60,9 @@ def warm_start_parents(
     """
     n = len(points)
     if n == 0:
-        return (), ()
+        return ()
     names = list(points[0])
     coords = np.array([[p[k] for k in names] for p in points], float)
-    lo, hi = coords.min(axis=0), coords.max(axis=0)
-    scaled = (coords - lo) / np.where(hi > lo, hi - lo, 1.0)
     level = np.zeros(n, int)
     for j, name in enumerate(names):
         if name in random_names:
@@ -68,11 +73,20 @@ def warm_start_parents(
     if random_names:
         sample = np.arange(n) % samples
         level = np.maximum(level, [math.ceil(math.log2(i + 1)) for i in sample])
-    parents: list[int | None] = [None] * n
-    for lev in sorted(set(level.tolist()))[1:]:
-        earlier = np.flatnonzero(level < lev)
-        here = np.flatnonzero(level == lev)
-        _, nearest = cKDTree(scaled[earlier]).query(scaled[here], k=1)
-        for i, k in zip(here, np.atleast_1d(nearest), strict=True):
-            parents[int(i)] = int(earlier[int(k)])
-    return tuple(int(v) for v in level), tuple(parents)
+    return tuple(int(v) for v in level)
+
+
+class NearestSolved:
+    """The nearest solved point of the coarser levels (scaled coordinates), for warm starts."""
+
+    def __init__(self, scaled: np.ndarray, candidates: Sequence[int]) -> None:
+        self._candidates = list(candidates)
+        self._tree = cKDTree(scaled[self._candidates]) if self._candidates else None
+        self._scaled = scaled
+
+    def __call__(self, i: int) -> int | None:
+        """Index of the solved point nearest to point ``i``, or None when there is none."""
+        if self._tree is None:
+            return None
+        _, k = self._tree.query(self._scaled[i], k=1)
+        return self._candidates[int(k)]
