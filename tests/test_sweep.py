@@ -221,6 +221,8 @@ def test_speed_band_ends_by_bisection_match_the_closed_form() -> None:
     assert upper.rate == pytest.approx(0.5, abs=0.01)
     assert upper.limit.startswith("instability") and lower.row["status"] == "infeasible"
     assert limit_of({"status": "infeasible", "reason": "infeasible: friction by 0.1, power by 2"}) == "friction (IN1)"
+    slip = "no full-order fixed point: the step from z = [1 2 3] failed: CG3: |F_T / F_N| exceeded mu"
+    assert limit_of({"status": "unstable", "reason": slip}).startswith("friction (CG3")
     wide = speed_band(toy_point, {}, 0.0, -0.5, 0.4, params={"mu": 0.5})[2]
     assert wide.failing_rate is None and wide.rate == 0.4
 

@@ -20,6 +20,9 @@ from biped_pin.studies.engine import PointFn, run_point
 
 #: Row reason keywords -> what limits the band (first match wins).
 _LIMITS: tuple[tuple[str, str], ...] = (
+    ("CG3", "friction (CG3: the stance foot slips on the full-order orbit)"),
+    ("CG2", "normal force (CG2: the stance foot lifts on the full-order orbit)"),
+    ("CG1", "CG1 (theta not monotonic on the full-order orbit)"),
     ("friction", "friction (IN1)"),
     ("normal_force", "normal force (IN1)"),
     ("power", "power (IN2)"),
