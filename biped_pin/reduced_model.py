@@ -105,6 +105,12 @@ class ReducedModel:
         slope: Ground slope gamma [rad] (> 0: walking downhill along +x).
         tables: Stance leg -> its Fourier table.
         samples: Number of q_i samples used.
+        groups: Mass group -> its contribution to each stance table (see ``with_mass_scale``).
+        group_mass: Mass group -> its mass [kg].
+        relabel: Stance leg -> Fourier table (8, K) of the relabelling at touchdown, kinematic
+            (independent of the masses): cos and sin of the new q_i, cos and sin of the new
+            ``q_m - q_m_old``, and the velocity map ``H = P_new S`` (2, 2) row-major, all at
+            q_m = 0 (used by :mod:`biped_pin.kernel`).
     """
 
     name: str
@@ -115,6 +121,7 @@ class ReducedModel:
     samples: int = DEFAULT_SAMPLES
     groups: dict[str, dict[str, StanceTable]] = field(default_factory=dict, repr=False)
     group_mass: dict[str, float] = field(default_factory=dict)
+    relabel: dict[str, StanceTable] = field(default_factory=dict, repr=False)
 
     @property
     def gravity_vector(self) -> FloatArray:
@@ -211,9 +218,10 @@ def _sample_stance(walker: Walker, stance: str, grid: np.ndarray) -> np.ndarray:
     # The base origin: the frame of the planar base's last joint (the body / first leg link).
     base_frame = _base_frame(walker)
     swing = walker.other(stance)
+    rows_new = walker.coordinate_rows(swing)
     e_act = np.zeros(model.nv)
     e_act[model.joints[base_joint].idx_v] = 1.0
-    rows = np.zeros((11, grid.size))
+    rows = np.zeros((19, grid.size))
     for k, q_i in enumerate(grid):
         q = walker.configuration(float(q_i), 0.0, stance, (0.0, 0.0))
         s, _, _ = tangent_map(walker, q, np.zeros(2), stance, data)
@@ -227,7 +235,16 @@ def _sample_stance(walker: Walker, stance: str, grid: np.ndarray) -> np.ndarray:
         sw = data.oMf[walker.foot_frames[swing]].translation - foot
         base = data.oMf[base_frame].translation - foot
         c = data.mass[0] * (com - foot)  # first moment of mass: linear in the link masses
-        rows[:, k] = [d[0, 0], d[0, 1], d[1, 1], b[0], b[1], c[0], c[2], sw[0], sw[2], base[0], base[2]]
+        rows[:11, k] = [d[0, 0], d[0, 1], d[1, 1], b[0], b[1], c[0], c[2], sw[0], sw[2], base[0], base[2]]
+        # Relabelling at touchdown (kinematic): new coordinates and their velocity map.
+        new_q = walker.reduced_coordinates(q, swing)
+        h = rows_new @ s
+        rows[11:, k] = [math.cos(new_q[0]), math.sin(new_q[0]), math.cos(new_q[1]), math.sin(new_q[1])] + [
+            h[0, 0],
+            h[0, 1],
+            h[1, 0],
+            h[1, 1],
+        ]
     return rows
 
 
@@ -284,22 +301,25 @@ def tabulate(
     if samples < 16 or samples % 2:
         raise ValueError(f"samples must be an even number >= 16, got {samples}")
     full = _spectra(walker, samples)
-    keep = max(_truncation(spec) for spec in full.values())
+    keep = max(_truncation(spec[:11]) for spec in full.values())
     orders = np.arange(samples // 2 + 1)[:keep]
-    tables = {stance: StanceTable(readonly_complex(spec[:, :keep]), orders) for stance, spec in full.items()}
+    tables = {stance: StanceTable(readonly_complex(spec[:11, :keep]), orders) for stance, spec in full.items()}
+    relabel = {stance: StanceTable(readonly_complex(spec[11:, :keep]), orders) for stance, spec in full.items()}
     groups: dict[str, dict[str, StanceTable]] = {}
     group_mass: dict[str, float] = {}
     for name, joints in (mass_groups or {}).items():
         zeroed = scaled_inertias(walker, {joint: 0.0 for joint in joints})
         rest = _spectra(zeroed, samples)
         groups[name] = {
-            stance: StanceTable(readonly_complex((full[stance] - rest[stance])[:, :keep]), orders) for stance in full
+            stance: StanceTable(readonly_complex((full[stance] - rest[stance])[:11, :keep]), orders) for stance in full
         }
         group_mass[name] = float(sum(walker.model.inertias[walker.model.getJointId(j)].mass for j in joints))
     data = walker.model.createData()
     pin.computeTotalMass(walker.model, data)
     gravity = float(np.linalg.norm(walker.model.gravity.linear))
-    return ReducedModel(walker.name, float(data.mass[0]), gravity, float(slope), tables, samples, groups, group_mass)
+    return ReducedModel(
+        walker.name, float(data.mass[0]), gravity, float(slope), tables, samples, groups, group_mass, relabel
+    )
 
 
 def scaled_inertias(walker: Walker, scales: Mapping[str, float]) -> Walker:

@@ -56,6 +56,8 @@ class StopReason(enum.StrEnum):
     BASE_FALL = "the hip (base) fell below the minimum height"
     NO_TOUCHDOWN = "no touchdown within the maximum step time"
     CONTROL = "the controller cannot act (singular decoupling)"
+    NON_FINITE = "a non-finite (overflowing) state, torque or ground reaction"
+    INTEGRATOR = "the integrator gave up (step size underflow or too many steps: a stiff or overflowing input)"
 
 
 @dataclass(frozen=True)
@@ -76,6 +78,11 @@ class SimulationOptions:
         atol: Integrator absolute tolerance.
         method: ``scipy.integrate.solve_ivp`` method (e.g. "DOP853", "Radau").
         sample_dt: Output sampling interval [s] (events are added exactly).
+        backend: ``"compiled"`` (default): the numba kernel of :mod:`biped_pin.compiled_simulation`
+            (used when ``method`` is "DOP853" and the model comes from ``tabulate``);
+            ``"scipy"``: the reference route (scipy ``solve_ivp``, Pinocchio impact).
+        max_integrator_steps: Most integrator steps in one walking step before the walk stops
+            with INTEGRATOR (bounds the run time of a stiff input such as a huge gain).
     """
 
     steps: int = 3
@@ -90,10 +97,16 @@ class SimulationOptions:
     atol: float = 1e-11
     method: str = "DOP853"
     sample_dt: float = 0.002
+    backend: str = "compiled"
+    max_integrator_steps: int = 20000
 
     def __post_init__(self) -> None:
         if int(self.steps) < 1:
             raise BipedPinError(f"options.steps: must be >= 1, got {self.steps!r}")
+        if self.backend not in ("compiled", "scipy"):
+            raise BipedPinError(f"options.backend: must be 'compiled' or 'scipy', got {self.backend!r}")
+        if int(self.max_integrator_steps) < 1:
+            raise BipedPinError(f"options.max_integrator_steps: must be >= 1, got {self.max_integrator_steps!r}")
         for name in ("mu", "max_step_time", "rtol", "atol", "sample_dt"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
@@ -252,11 +265,20 @@ def _integrate_step(ctx: _Context, t0: float, x0: np.ndarray, stance: str, theta
     base0 = ctx.model.point_state("base", x0[:2], x0[2:], None, stance)[0][1]
     min_base = min(opts.min_base_height, 0.5 * base0)
 
-    def rhs(_t: float, x: np.ndarray) -> np.ndarray:
+    calls = [0]
+
+    def rhs(t: float, x: np.ndarray) -> np.ndarray:
+        # A failure stops the step (never a silent zero or NaN): the controller cannot act, the
+        # state or torque is not finite, or the integrator works unboundedly long (stiff input).
+        calls[0] += 1
+        if calls[0] > 16 * opts.max_integrator_steps:
+            raise _StepFailure("integrator", t, x, "over max_integrator_steps integrator steps in one walking step")
         try:
-            _, qdd, _ = _evaluate(ctx, x, stance)
-        except BipedPinError:
-            return np.zeros(4)
+            u, qdd, _ = _evaluate(ctx, x, stance)
+        except BipedPinError as e:
+            raise _StepFailure("control", t, x, str(e)) from e
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(qdd)) and math.isfinite(u)):
+            raise _StepFailure("nonfinite", t, x, "the state or torque became non-finite")
         return np.array([x[2], x[3], qdd[0], qdd[1]])
 
     def swing(x: np.ndarray) -> np.ndarray:
@@ -305,6 +327,13 @@ def _integrate_step(ctx: _Context, t0: float, x0: np.ndarray, stance: str, theta
     segments = _Segments()
     t_start, x_start, t_final = t0, np.array(x0, float), t0 + opts.max_step_time
     message = ""
+    try:
+        with np.errstate(over="raise", invalid="raise"):
+            _evaluate(ctx, x_start, stance)
+    except BipedPinError as e:
+        return segments, "control", t0, x_start, str(e)
+    except FloatingPointError as e:
+        return segments, "nonfinite", t0, x_start, f"floating-point overflow at the start of the step ({e})"
     # A limit already broken at the start never crosses zero: report it at once.
     for name in ("theta", "normal", "friction", "base"):
         if common[name](t0, x_start) < 0.0:
@@ -318,16 +347,22 @@ def _integrate_step(ctx: _Context, t0: float, x0: np.ndarray, stance: str, theta
             funcs.append(wrapped)
         if arm(t_start, x_start) >= 0.0 and "armed" in events:
             continue  # already armed (e.g. a start state past the arming point)
-        sol = solve_ivp(
-            rhs,
-            (t_start, t_final),
-            x_start,
-            method=opts.method,
-            rtol=opts.rtol,
-            atol=opts.atol,
-            events=funcs,
-            dense_output=True,
-        )
+        try:
+            with np.errstate(over="raise", invalid="raise"):
+                sol = solve_ivp(
+                    rhs,
+                    (t_start, t_final),
+                    x_start,
+                    method=opts.method,
+                    rtol=opts.rtol,
+                    atol=opts.atol,
+                    events=funcs,
+                    dense_output=True,
+                )
+        except FloatingPointError as e:
+            return segments, "nonfinite", t_start, x_start, f"floating-point overflow ({e})"
+        except _StepFailure as e:
+            return segments, e.kind, e.t, e.x, e.message
         message = sol.message
         if sol.sol is not None:
             segments.add(sol)
@@ -345,7 +380,18 @@ def _integrate_step(ctx: _Context, t0: float, x0: np.ndarray, stance: str, theta
     return segments, None, t_start, x_start, message
 
 
+class _StepFailure(Exception):
+    """Raised inside the reference route's right-hand side to stop the step with a reason."""
+
+    def __init__(self, kind: str, t: float, x: np.ndarray, message: str) -> None:
+        super().__init__(message)
+        self.kind, self.t, self.x, self.message = kind, float(t), np.array(x, dtype=float), message
+
+
 _EVENT_REASON = {
+    "control": StopReason.CONTROL,
+    "nonfinite": StopReason.NON_FINITE,
+    "integrator": StopReason.INTEGRATOR,
     "scuff": StopReason.SCUFF,
     "theta": StopReason.THETA_NOT_MONOTONIC,
     "normal": StopReason.NORMAL_FORCE,
@@ -385,6 +431,10 @@ def simulate(
     x = np.array(x0, dtype=float)
     if x.shape != (4,) or not np.all(np.isfinite(x)):
         raise BipedPinError(f"initial state must be four finite numbers (q_i, q_m, dq_i, dq_m), got {x0!r}")
+    if opts.backend == "compiled" and opts.method == "DOP853" and set(model.relabel) == set(model.tables):
+        from .compiled_simulation import simulate_compiled
+
+        return simulate_compiled(walker, model, constraint, controller, x, stance, opts, progress)
     if constraint is not None:
         theta_plus, theta_minus = constraint.theta_plus, constraint.theta_minus
     else:  # passive: theta_dot's initial sign gives the walking direction (CG1)
@@ -434,7 +484,10 @@ def simulate(
         summaries.append(_summary(k, stance, times, step_u, samples, grf, length, impulse))
         reason = StopReason.NO_TOUCHDOWN if event is None else _EVENT_REASON[event]
         if event is None and t_end < t0 + opts.max_step_time - 1e-9:
+            reason = StopReason.INTEGRATOR
             detail = f"step {k}: integrator stopped at t = {t_end:.4f} s ({message})"
+        elif event in ("control", "nonfinite", "integrator"):
+            detail = f"step {k} at t = {t_end:.4f} s, state {np.array2string(x_end, precision=4)}: {message}"
         else:
             detail = f"step {k} at t = {t_end:.4f} s, state {np.array2string(x_end, precision=4)}"
         break
@@ -444,6 +497,11 @@ def simulate(
     grf = np.array(
         [_safe_grf(ctx, s, st) for s, st in zip(states, _stance_per_sample(steps_idx, stances), strict=True)]
     )
+    return _trajectory(t, states, u, grf, steps_idx, feet, summaries, reason, detail, post, pre, stances)
+
+
+def _trajectory(t, states, u, grf, steps_idx, feet, summaries, reason, detail, post, pre, stances) -> Trajectory:
+    """The frozen Trajectory of a walk's samples and per-step lists (shared by both routes)."""
     return Trajectory(
         t=readonly(t),
         q=readonly(states[:, :2]),
@@ -468,14 +526,16 @@ def _stance_per_sample(steps_idx: list[np.ndarray], stances: list[str]) -> list[
 
 def _safe_u(ctx: _Context, x: np.ndarray, stance: str) -> float:
     try:
-        return _evaluate(ctx, x, stance)[0]
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflowed walk's last samples
+            return _evaluate(ctx, x, stance)[0]
     except BipedPinError:
         return math.nan
 
 
 def _safe_grf(ctx: _Context, x: np.ndarray, stance: str) -> np.ndarray:
     try:
-        return _evaluate(ctx, x, stance)[2]
+        with np.errstate(over="ignore", invalid="ignore"):
+            return _evaluate(ctx, x, stance)[2]
     except BipedPinError:
         return np.full(2, math.nan)
 
@@ -491,10 +551,10 @@ def _summary(k, stance, times, u, states, grf, length, impulse) -> StepSummary:
         duration=duration,
         length=length,
         speed=length / duration if duration > 0.0 and math.isfinite(length) else math.nan,
-        peak_torque=float(np.nanmax(np.abs(u))) if u.size else math.nan,
-        peak_power=float(np.nanmax(power)) if power.size else math.nan,
+        peak_torque=float(np.nanmax(np.abs(u))) if np.any(np.isfinite(u)) else math.nan,
+        peak_power=float(np.nanmax(power)) if np.any(np.isfinite(power)) else math.nan,
         max_friction_ratio=float(np.nanmax(ratio)) if np.any(np.isfinite(ratio)) else math.inf,
-        min_normal_force=float(np.nanmin(grf[:, 1])) if grf.size else math.nan,
+        min_normal_force=float(np.nanmin(grf[:, 1])) if np.any(np.isfinite(grf[:, 1])) else math.nan,
         cost_u4=cost,
         impulse=impulse,
     )

@@ -1,0 +1,166 @@
+r"""The hybrid walk on the compiled kernel: the default route of :func:`biped_pin.simulation.simulate`.
+
+Each step is one call of :func:`biped_pin.kernel_step.walk_step` (single support, events,
+impact, relabelling in machine code); Python only samples the step's dense output on the
+``sample_dt`` grid and assembles the same :class:`~biped_pin.simulation.Trajectory` as the
+reference route (``SimulationOptions(backend="scipy")``: scipy's ``solve_ivp`` on the Python
+right-hand side, Pinocchio's impact), which the tests compare it with.
+
+The impact here is the reduced block system of :mod:`biped_pin.impact` (route ``"reduced"``)
+evaluated from the tabulated model; it agrees with Pinocchio's ``impulseDynamics`` to ~1e-12
+(tested), and the relabelling comes from the model's ``relabel`` tables.
+
+:func:`step_map` is the bare one-step map (post-impact state -> next post-impact state)
+without sampling, for the return map and the optimiser.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from . import kernel_step as ks
+from .control import Controller, Passive
+from .kernel import P_TMINUS, P_TPLUS, Packed, pack
+from .reduced_model import ReducedModel
+from .simulation import SimulationOptions, StopReason, Trajectory, _summary, _trajectory
+from .virtual_constraint import VirtualConstraint
+from .walker import Walker
+
+_REASON = {
+    ks.OUT_SCUFF: StopReason.SCUFF,
+    ks.OUT_THETA: StopReason.THETA_NOT_MONOTONIC,
+    ks.OUT_NORMAL: StopReason.NORMAL_FORCE,
+    ks.OUT_FRICTION: StopReason.FRICTION,
+    ks.OUT_BASE: StopReason.BASE_FALL,
+    ks.OUT_NO_TOUCHDOWN: StopReason.NO_TOUCHDOWN,
+    ks.OUT_CONTROL: StopReason.CONTROL,
+    ks.OUT_NONFINITE: StopReason.NON_FINITE,
+    ks.OUT_STEP_SIZE: StopReason.INTEGRATOR,
+    ks.OUT_MAX_STEPS: StopReason.INTEGRATOR,
+}
+
+_FAILURE_TEXT = {
+    ks.OUT_CONTROL: "the computed-torque decoupling term b_1 - h_d' b_2 vanished",
+    ks.OUT_NONFINITE: "the state, torque or ground reaction became non-finite (an overflowing gain, mass or velocity)",
+    ks.OUT_STEP_SIZE: "the step size fell below the spacing of floating-point numbers (a stiff or overflowing input)",
+    ks.OUT_MAX_STEPS: "over max_integrator_steps integrator steps in one walking step (stiff input, e.g. a huge gain)",
+}
+
+
+def packed_for(
+    model: ReducedModel,
+    constraint: VirtualConstraint | None,
+    controller: Controller,
+    options: SimulationOptions,
+    x0: np.ndarray,
+) -> Packed:
+    """The kernel's arrays; a passive walker's walking direction comes from theta_dot of x0."""
+    packed = pack(model, constraint, controller if constraint is not None else Passive(), options)
+    if constraint is None:  # same convention as the reference route
+        theta_plus = float(x0[1])
+        packed.par[P_TPLUS] = theta_plus
+        packed.par[P_TMINUS] = theta_plus + (math.copysign(1.0, x0[3]) if x0[3] != 0.0 else -1.0)
+    return packed
+
+
+def _impact_flags(imp: np.ndarray, mu: float) -> dict[str, bool]:
+    normal = bool(imp[5] > 0.0)
+    cone = bool(abs(imp[4]) <= mu * imp[5])
+    lifts = bool(imp[7] > 0.0)
+    return {
+        "normal_impulse_positive": normal,
+        "in_friction_cone": cone,
+        "old_stance_lifts_off": lifts,
+        "valid": normal and cone and lifts,
+    }
+
+
+def step_map(packed: Packed, x0: np.ndarray, stance: str) -> tuple[int, np.ndarray, float, np.ndarray]:
+    """One step without sampling: (outcome code, x_end (4,), t_end, impact output (10,)).
+
+    The next post-impact state (new labels) is ``impact_output[:4]`` when the outcome is
+    ``kernel_step.OUT_TOUCHDOWN`` and the impact is valid (:func:`impact_valid`).
+    """
+    out = ks.walk_step(
+        packed.re,
+        packed.im,
+        packed.par,
+        packed.alphas,
+        packed.binom,
+        packed.stance_index(stance),
+        0.0,
+        np.asarray(x0, dtype=float),
+    )
+    return int(out[0]), out[2], float(out[1]), out[3]
+
+
+def impact_valid(imp: np.ndarray, mu: float) -> bool:
+    """Normal impulse > 0, inside the friction cone, and the old stance foot lifts off."""
+    return _impact_flags(imp, mu)["valid"]
+
+
+def simulate_compiled(
+    walker: Walker,
+    model: ReducedModel,
+    constraint: VirtualConstraint | None,
+    controller: Controller,
+    x0: np.ndarray,
+    stance: str,
+    opts: SimulationOptions,
+    progress: Callable[[int, int], None] | None = None,
+) -> Trajectory:
+    """:func:`biped_pin.simulation.simulate` on the compiled kernel (same arguments, same result)."""
+    x = np.array(x0, dtype=float)
+    packed = packed_for(model, constraint, controller, opts, x)
+    t0, foot_x = 0.0, 0.0
+    ts, xs, us, grfs, steps_idx, feet = [], [], [], [], [], []
+    summaries, post, pre, stances = [], [], [], []
+    reason, detail = StopReason.COMPLETED, ""
+    args = (packed.re, packed.im, packed.par, packed.alphas, packed.binom)
+    for k in range(int(opts.steps)):
+        stances.append(stance)
+        st = packed.stance_index(stance)
+        out, t_end, x_end, imp, seg_t, seg_h, seg_y, seg_f, nseg, n_first = ks.walk_step(*args, st, t0, x)
+        grid = np.arange(t0, t_end, opts.sample_dt) if nseg else np.zeros(0)
+        samples, step_u, grf = ks.sample(*args, st, grid, seg_t, seg_h, seg_y, seg_f, nseg, n_first, x_end)
+        times = np.append(grid, t_end)
+        ts.append(times)
+        xs.append(samples)
+        us.append(step_u)
+        grfs.append(grf)
+        steps_idx.append(np.full(times.size, k))
+        feet.append(np.full(times.size, foot_x))
+        if out == ks.OUT_TOUCHDOWN:
+            length = float(imp[8])
+            impulse = (float(imp[4]), float(imp[5]))
+            summaries.append(_summary(k, stance, times, step_u, samples, grf, length, impulse))
+            pre.append(x_end.copy())
+            flags = _impact_flags(imp, opts.mu)
+            if not flags["valid"]:
+                reason = StopReason.INVALID_IMPACT
+                detail = f"step {k} at t = {t_end:.4f} s: " + ", ".join(f"{n} = {v}" for n, v in flags.items())
+                break
+            x = np.array(imp[:4])
+            post.append(x)
+            if progress is not None:
+                progress(k + 1, int(opts.steps))
+            stance = walker.other(stance)
+            foot_x += length
+            t0 = t_end
+            continue
+        summaries.append(_summary(k, stance, times, step_u, samples, grf, math.nan, (math.nan, math.nan)))
+        reason = _REASON[out]
+        state = np.array2string(x_end, precision=4)
+        if out in _FAILURE_TEXT:
+            detail = f"step {k} at t = {t_end:.4f} s, state {state}: {_FAILURE_TEXT[out]}"
+        else:
+            detail = f"step {k} at t = {t_end:.4f} s, state {state}"
+        break
+    states = np.vstack(xs)
+    u = np.concatenate(us)
+    return _trajectory(
+        np.concatenate(ts), states, u, np.vstack(grfs), steps_idx, feet, summaries, reason, detail, post, pre, stances
+    )

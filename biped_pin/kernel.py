@@ -1,0 +1,364 @@
+r"""Compiled closed-loop right-hand side, ground reaction, event functions and impact map.
+
+The hot inner loop of every study ("simulate one closed-loop step") evaluated without Python:
+numba ``njit(cache=True)`` functions over plain arrays packed once per model and gait
+(:func:`pack`). They implement the same equations as the reference route they are tested
+against (:mod:`biped_pin.reduced_model`, :mod:`biped_pin.control`,
+:mod:`biped_pin.virtual_constraint`, and for the impact :mod:`biped_pin.impact`, route
+``"reduced"``), term by term:
+
+* the tabulated D, dD/dq_i, B, first moment of mass ``M w_com``, swing foot and base as
+  Fourier series in q_i (values and two derivatives by the angle-addition recurrence);
+* :math:`C\dot q = \dot q_i D'\dot q - \tfrac12 e_1 \dot q^T D'\dot q`,
+  :math:`G = -(g\cdot R w_{com}', g\cdot R J w_{com}) M`;
+* the Bezier h_d and its two derivatives, the output y (wrapped to [-pi, pi)), computed torque
+  or PD, :math:`\ddot q = a_0 + b u`;
+* the ground reaction :math:`F = M(\ddot c - g_{vec})`;
+* the plastic impact in the extended coordinates (q_i, q_m, x, z) built from the same tables
+  (:math:`D_e = [[D, M A^T], [M A, M I]]`, A the CoM Jacobian; J_e the swing foot's), and the
+  relabelling from tabulated cos/sin of the new coordinates and the velocity map
+  :math:`H = P_{new} S`.
+
+Status codes returned by the kernels are the ``ST_*`` constants.
+
+Why numba: the right-hand side is a few hundred flops on a 4-state system with branches
+(events, controller switch, angle wrapping); numba compiles that plain-array code to machine
+code with no per-call overhead, keeps the DOP853 integrator of today's route step for step (so
+the compiled walk reproduces the reference one to round-off rather than to a tolerance), and
+needs no symbolic re-modelling. CasADi would give exact sensitivities for free but needs the
+tabulated model, controller and events rebuilt as an expression graph and its integrators do
+not reproduce scipy's DOP853 events; its per-call overhead from Python is also larger than
+this RHS.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from math import comb
+
+import numpy as np
+from numba import njit
+
+from .control import ComputedTorque, Controller, Passive, PDControl
+from .reduced_model import ReducedModel
+from .virtual_constraint import VirtualConstraint
+
+TWO_PI = 2.0 * math.pi
+
+#: Rows of the packed tables: 11 dynamics rows (see reduced_model), then 8 relabel rows.
+N_DYN = 11
+R_COSA, R_SINA, R_COSB, R_SINB, R_H00, R_H01, R_H10, R_H11 = range(11, 19)
+N_ROWS = 19
+
+# Indices of the parameter vector.
+P_MASS, P_GX, P_GZ, P_MU = 0, 1, 2, 3
+P_ARM_S, P_SWING_AHEAD, P_IGNORE_PASS, P_MIN_BASE, P_CHECK = 4, 5, 6, 7, 8
+P_RTOL, P_ATOL, P_MAX_T, P_CTRL, P_KP, P_KD = 9, 10, 11, 12, 13, 14
+P_TPLUS, P_TMINUS, P_HAS_VC, P_MAX_STEPS = 15, 16, 17, 18
+N_PAR = 19
+
+CTRL_PASSIVE, CTRL_PD, CTRL_CT = 0, 1, 2
+
+#: Status codes of the kernels.
+ST_OK, ST_CONTROL, ST_NONFINITE = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class Packed:
+    """One model + gait as the arrays the kernels read.
+
+    Attributes:
+        re: Real parts of the Fourier coefficients (2, 19, K), stance index first.
+        im: Imaginary parts (2, 19, K).
+        par: Scalar parameters (19,) at the ``P_*`` indices.
+        alphas: Bezier coefficients (M + 1,) [rad] (one zero for a passive walker).
+        binom: Binomial rows (3, M + 1): C(M, k), C(M - 1, k), C(M - 2, k).
+        legs: Stance leg names in index order.
+    """
+
+    re: np.ndarray
+    im: np.ndarray
+    par: np.ndarray
+    alphas: np.ndarray
+    binom: np.ndarray
+    legs: tuple[str, ...]
+
+    def stance_index(self, stance: str) -> int:
+        """Index of the stance leg ``stance`` in the tables."""
+        return self.legs.index(stance)
+
+
+def pack(
+    model: ReducedModel,
+    constraint: VirtualConstraint | None,
+    controller: Controller,
+    options=None,
+) -> Packed:
+    """Packs a tabulated model (with its relabel tables), h_d, controller and options.
+
+    Args:
+        model: From :func:`biped_pin.reduced_model.tabulate` (must carry ``relabel`` tables).
+        constraint: h_d, or None (passive).
+        controller: ComputedTorque, PDControl or Passive.
+        options: :class:`biped_pin.simulation.SimulationOptions` (None: defaults).
+
+    Raises:
+        ValueError: the model has no relabel tables (not made by :func:`tabulate`).
+    """
+    from .simulation import SimulationOptions
+
+    opts = options or SimulationOptions()
+    legs = tuple(model.tables)
+    if set(model.relabel) != set(legs):
+        raise ValueError(f"{model.name}: the model has no relabel tables; build it with reduced_model.tabulate")
+    k = model.tables[legs[0]].coefficients.shape[1]
+    coef = np.zeros((len(legs), N_ROWS, k), dtype=complex)
+    for n, leg in enumerate(legs):
+        coef[n, :N_DYN] = model.tables[leg].coefficients
+        coef[n, N_DYN:] = model.relabel[leg].coefficients
+    par = np.zeros(N_PAR)
+    g_vec = model.gravity_vector
+    par[P_MASS], par[P_GX], par[P_GZ] = model.total_mass, g_vec[0], g_vec[1]
+    par[P_MU], par[P_ARM_S], par[P_SWING_AHEAD] = opts.mu, opts.touchdown_after_s, opts.min_swing_ahead
+    par[P_IGNORE_PASS], par[P_MIN_BASE] = float(opts.ignore_ground_pass), opts.min_base_height
+    par[P_CHECK], par[P_RTOL], par[P_ATOL] = float(opts.check_contact), opts.rtol, opts.atol
+    par[P_MAX_T], par[P_MAX_STEPS] = opts.max_step_time, float(getattr(opts, "max_integrator_steps", 20000))
+    if constraint is None or isinstance(controller, Passive):
+        par[P_CTRL] = CTRL_PASSIVE
+    elif isinstance(controller, PDControl):
+        par[P_CTRL] = CTRL_PD
+    elif isinstance(controller, ComputedTorque):
+        par[P_CTRL] = CTRL_CT
+    else:
+        raise ValueError(f"unknown controller {controller!r}")
+    if not isinstance(controller, Passive):
+        par[P_KP], par[P_KD] = controller.kp, controller.kd
+    if constraint is not None:
+        par[P_TPLUS], par[P_TMINUS], par[P_HAS_VC] = constraint.theta_plus, constraint.theta_minus, 1.0
+        alphas = np.array(constraint.coefficients, dtype=float)
+    else:
+        alphas = np.zeros(2)
+    m = alphas.size - 1
+    binom = np.zeros((3, m + 1))
+    for row in range(3):
+        for j in range(m + 1 - row):
+            binom[row, j] = comb(m - row, j)
+    re = np.ascontiguousarray(coef.real)
+    im = np.ascontiguousarray(coef.imag)
+    return Packed(re, im, par, alphas, binom, legs)
+
+
+@njit(cache=True)
+def fourier(re, im, row0, nrows, q, out):
+    """Values, d/dq and d2/dq2 of rows ``row0..row0+nrows`` of a Fourier table at q -> out (3, nrows)."""
+    k_max = re.shape[1]
+    c1, s1 = math.cos(q), math.sin(q)
+    ck, sk = 1.0, 0.0
+    for r in range(nrows):
+        out[0, r] = 0.0
+        out[1, r] = 0.0
+        out[2, r] = 0.0
+    for k in range(k_max):
+        for r in range(nrows):
+            a = re[row0 + r, k]
+            b = im[row0 + r, k]
+            v = a * ck - b * sk
+            d = a * sk + b * ck
+            out[0, r] += v
+            out[1, r] -= k * d
+            out[2, r] -= k * k * v
+        ck, sk = ck * c1 - sk * s1, sk * c1 + ck * s1
+
+
+@njit(cache=True)
+def wrap_angle(x):
+    """x wrapped to [-pi, pi] (math.remainder(x, 2 pi) up to ties)."""
+    return x - TWO_PI * math.floor(x / TWO_PI + 0.5)
+
+
+@njit(cache=True)
+def bezier(alphas, binom, s):
+    """(h, dh/ds, d2h/ds2) of a Bezier polynomial (same Bernstein sums as virtual_constraint)."""
+    m = alphas.size - 1
+    h = 0.0
+    for j in range(m + 1):
+        h += binom[0, j] * s**j * (1.0 - s) ** (m - j) * alphas[j]
+    dh = 0.0
+    if m >= 1:
+        for j in range(m):
+            dh += binom[1, j] * s**j * (1.0 - s) ** (m - 1 - j) * (m * (alphas[j + 1] - alphas[j]))
+    ddh = 0.0
+    if m >= 2:
+        for j in range(m - 1):
+            d2 = m * (m - 1) * (alphas[j + 2] - 2.0 * alphas[j + 1] + alphas[j])
+            ddh += binom[2, j] * s**j * (1.0 - s) ** (m - 2 - j) * d2
+    return h, dh, ddh
+
+
+@njit(cache=True)
+def closed_loop(re, im, par, alphas, binom, st, x, work, out):
+    """Closed-loop dynamics at the state x (4,) of stance index ``st``.
+
+    Writes ``out`` (5,): qdd_i, qdd_m [rad/s^2], u [N m], F_T, F_N [N] (ground frame); ``work``
+    (3, 11) receives the table sample (rows of reduced_model). Returns a status code.
+    """
+    fourier(re[st], im[st], 0, N_DYN, x[0], work)
+    d11, d12, d22 = work[0, 0], work[0, 1], work[0, 2]
+    e11, e12, e22 = work[1, 0], work[1, 1], work[1, 2]
+    b1, b2 = work[0, 3], work[0, 4]
+    w0x, w0z, w1x, w1z, w2x, w2z = work[0, 5], work[0, 6], work[1, 5], work[1, 6], work[2, 5], work[2, 6]
+    qm, v0, v1 = x[1], x[2], x[3]
+    c0 = e11 * v0 + e12 * v1
+    c1 = e12 * v0 + e22 * v1
+    quad = v0 * c0 + v1 * c1
+    cq0 = v0 * c0 - 0.5 * quad
+    cq1 = v0 * c1
+    cm, sm = math.cos(qm), math.sin(qm)
+    gx, gz = par[P_GX], par[P_GZ]
+    # G = -(g . R w', g . R J w): R v = (c v_x - s v_z, s v_x + c v_z), J w = (-w_z, w_x).
+    g0 = -(gx * (cm * w1x - sm * w1z) + gz * (sm * w1x + cm * w1z))
+    g1 = -(gx * (cm * -w0z - sm * w0x) + gz * (sm * -w0z + cm * w0x))
+    det = d11 * d22 - d12 * d12
+    i11, i12, i22 = d22 / det, -d12 / det, d11 / det
+    r0, r1 = cq0 + g0, cq1 + g1
+    a0 = -(i11 * r0 + i12 * r1)
+    a1 = -(i12 * r0 + i22 * r1)
+    bu0 = i11 * b1 + i12 * b2
+    bu1 = i12 * b1 + i22 * b2
+    ctrl = int(par[P_CTRL])
+    u = 0.0
+    status = ST_OK
+    if ctrl != CTRL_PASSIVE:
+        span = par[P_TMINUS] - par[P_TPLUS]
+        s = (qm - par[P_TPLUS]) / span
+        h, dh, ddh = bezier(alphas, binom, s)
+        dh /= span
+        ddh /= span * span
+        y = wrap_angle(x[0] - h)
+        yd = v0 - dh * v1
+        if ctrl == CTRL_PD:
+            u = -par[P_KP] * y - par[P_KD] * yd
+        else:
+            lg = bu0 - dh * bu1
+            if abs(lg) < 1e-12:
+                status = ST_CONTROL
+            else:
+                lf = a0 - dh * a1 - ddh * v1 * v1
+                u = (-par[P_KP] * y - par[P_KD] * yd - lf) / lg
+    qdd0 = a0 + bu0 * u
+    qdd1 = a1 + bu1 * u
+    # a_local = w'' v0^2 + w' qdd0 + 2 J w' v0 v1 + J w qdd1 - w v1^2; F = R a_local - M g.
+    ax = w2x * v0 * v0 + w1x * qdd0 - 2.0 * w1z * v0 * v1 - w0z * qdd1 - w0x * v1 * v1
+    az = w2z * v0 * v0 + w1z * qdd0 + 2.0 * w1x * v0 * v1 + w0x * qdd1 - w0z * v1 * v1
+    out[0] = qdd0
+    out[1] = qdd1
+    out[2] = u
+    out[3] = cm * ax - sm * az - par[P_MASS] * gx
+    out[4] = sm * ax + cm * az - par[P_MASS] * gz
+    if status == ST_OK:
+        for j in range(5):
+            if not math.isfinite(out[j]):
+                status = ST_NONFINITE
+    return status
+
+
+@njit(cache=True)
+def point_height(work, row, qm):
+    """Ground-frame (x, z) of a tabulated point (rows ``row``, ``row + 1`` of ``work``) at q_m."""
+    cm, sm = math.cos(qm), math.sin(qm)
+    wx, wz = work[0, row], work[0, row + 1]
+    return cm * wx - sm * wz, sm * wx + cm * wz
+
+
+# Event indices (the order of the reference route's dictionaries) and their directions.
+EV_ARMED, EV_SCUFF, EV_TOUCHDOWN, EV_THETA, EV_NORMAL, EV_FRICTION, EV_BASE = range(7)
+N_EVENTS = 7
+
+
+@njit(cache=True)
+def events(re, im, par, alphas, binom, st, x, min_base, direction, work, out5, g):
+    """All seven event functions at x -> g (7,); returns the closed-loop status there.
+
+    Same definitions as :func:`biped_pin.simulation._integrate_step`: armed (s, swing ahead,
+    swing above ground), scuff, touchdown, theta reversal, normal force, friction, base height.
+    """
+    status = closed_loop(re, im, par, alphas, binom, st, x, work, out5)
+    swx, swz = point_height(work, 7, x[1])
+    _, bz = point_height(work, 9, x[1])
+    if par[P_HAS_VC] > 0.5:
+        s = (x[1] - par[P_TPLUS]) / (par[P_TMINUS] - par[P_TPLUS])
+    else:
+        s = 1.0
+    g[EV_ARMED] = min(s - par[P_ARM_S], min(swx - par[P_SWING_AHEAD], swz))
+    g[EV_SCUFF] = 1.0 if par[P_IGNORE_PASS] > 0.5 else swz + 1e-9
+    g[EV_TOUCHDOWN] = swz
+    g[EV_THETA] = direction * x[3]
+    if par[P_CHECK] > 0.5:
+        if status == ST_OK:
+            g[EV_NORMAL] = out5[4]
+            g[EV_FRICTION] = par[P_MU] * out5[4] - abs(out5[3])
+        else:
+            g[EV_NORMAL] = -1.0
+            g[EV_FRICTION] = -1.0
+    else:
+        g[EV_NORMAL] = 1.0
+        g[EV_FRICTION] = 1.0
+    g[EV_BASE] = bz - min_base
+    return status
+
+
+@njit(cache=True)
+def impact(re, im, par, st, x, out):
+    """Plastic touchdown of the swing foot at the pre-impact state x, then relabelling.
+
+    Writes ``out`` (10,): post-impact state with the new labels (4,), impulse on the new stance
+    foot (f_T, f_N) [N s], post-impact velocity of the old stance foot (2,) [m/s], swing-foot
+    x at touchdown [m] and the kinetic energy lost [J].
+    """
+    work = np.empty((3, N_ROWS))
+    fourier(re[st], im[st], 0, N_ROWS, x[0], work)
+    qm = x[1]
+    cm, sm = math.cos(qm), math.sin(qm)
+    mass = par[P_MASS]
+    de = np.zeros((4, 4))
+    de[0, 0], de[0, 1], de[1, 0], de[1, 1] = work[0, 0], work[0, 1], work[0, 1], work[0, 2]
+    # CoM Jacobian columns times M: R w'_com M, R J w_com M (ground frame).
+    cols = np.empty((2, 2))
+    cols[0, 0] = cm * work[1, 5] - sm * work[1, 6]
+    cols[0, 1] = sm * work[1, 5] + cm * work[1, 6]
+    cols[1, 0] = cm * -work[0, 6] - sm * work[0, 5]
+    cols[1, 1] = sm * -work[0, 6] + cm * work[0, 5]
+    for k in range(2):
+        for j in range(2):
+            de[k, 2 + j] = cols[k, j]
+            de[2 + j, k] = cols[k, j]
+    de[2, 2] = mass
+    de[3, 3] = mass
+    je = np.zeros((2, 4))
+    je[0, 0] = cm * work[1, 7] - sm * work[1, 8]
+    je[1, 0] = sm * work[1, 7] + cm * work[1, 8]
+    je[0, 1] = cm * -work[0, 8] - sm * work[0, 7]
+    je[1, 1] = sm * -work[0, 8] + cm * work[0, 7]
+    je[0, 2] = 1.0
+    je[1, 3] = 1.0
+    kkt = np.zeros((6, 6))
+    kkt[:4, :4] = de
+    kkt[:4, 4:] = -je.T
+    kkt[4:, :4] = je
+    qe = np.zeros(4)
+    qe[0], qe[1] = x[2], x[3]
+    rhs = np.zeros(6)
+    rhs[:4] = de @ qe
+    sol = np.linalg.solve(kkt, rhs)
+    qp = sol[:4]
+    a = math.atan2(work[0, R_SINA], work[0, R_COSA])
+    b = math.atan2(work[0, R_SINB], work[0, R_COSB])
+    out[0] = wrap_angle(a)
+    out[1] = wrap_angle(qm + b)
+    out[2] = work[0, R_H00] * qp[0] + work[0, R_H01] * qp[1]
+    out[3] = work[0, R_H10] * qp[0] + work[0, R_H11] * qp[1]
+    out[4], out[5] = sol[4], sol[5]
+    out[6], out[7] = qp[2], qp[3]
+    out[8] = cm * work[0, 7] - sm * work[0, 8]
+    out[9] = 0.5 * (qe @ de @ qe - qp @ de @ qp)

@@ -1,0 +1,158 @@
+"""The compiled kernel against the reference route it replaces (Python RHS, scipy solve_ivp, Pinocchio impact)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from biped_pin import kernel as kn
+from biped_pin.compiled_simulation import packed_for
+from biped_pin.control import ComputedTorque, Passive, PDControl
+from biped_pin.gait import default_gait
+from biped_pin.impact import impact_map
+from biped_pin.simulation import SimulationOptions, StopReason, _Context, _evaluate, simulate
+from biped_pin.stability import analyse_gait, initial_state
+from biped_pin.virtual_constraint import VirtualConstraint
+from biped_pin.zero_dynamics import zero_dynamics
+
+REFERENCE = SimulationOptions(backend="scipy")
+
+
+@pytest.fixture(scope="module")
+def paper_gait(paper_models):
+    walker, model = paper_models
+    gait = default_gait()
+    constraint = gait.virtual_constraint(walker.design.geometry)
+    zd = zero_dynamics(model, walker, constraint, "right")
+    return gait, constraint, initial_state(model, constraint, gait, "right", zd)
+
+
+def _random_states(rng, n):
+    q_i = rng.uniform(-math.pi, math.pi, n)
+    q_m = rng.uniform(-2.2, -0.8, n)
+    qd = rng.normal(0.0, 4.0, (n, 2))
+    return np.column_stack([q_i, q_m, qd])
+
+
+@pytest.mark.parametrize("controller", [ComputedTorque(2500.0, 123.3), PDControl(40.0, 1.5), Passive()])
+def test_closed_loop_rhs_and_grf_equal_the_reference_at_random_states(paper_models, paper_gait, controller):
+    walker, model = paper_models
+    _, constraint, x0 = paper_gait
+    packed = packed_for(model, constraint, controller, REFERENCE, x0)
+    ctx = _Context(walker, model, constraint, controller, REFERENCE)
+    rng = np.random.default_rng(11)
+    work, out = np.empty((3, kn.N_DYN)), np.empty(5)
+    for stance in walker.legs:
+        for x in _random_states(rng, 40):
+            status = kn.closed_loop(
+                packed.re, packed.im, packed.par, packed.alphas, packed.binom, packed.stance_index(stance), x, work, out
+            )
+            assert status == kn.ST_OK
+            u, qdd, grf = _evaluate(ctx, x, stance)
+            scale = max(1.0, np.abs(qdd).max())
+            assert np.abs(out[:2] - qdd).max() <= 1e-10 * scale
+            assert abs(out[2] - u) <= 1e-10 * max(1.0, abs(u))
+            assert np.abs(out[3:] - grf).max() <= 1e-10 * max(1.0, np.abs(grf).max())
+
+
+def test_impact_and_relabel_equal_pinocchio(paper_models):
+    walker, model = paper_models
+    packed = packed_for(model, None, Passive(), REFERENCE, np.zeros(4))
+    rng = np.random.default_rng(3)
+    out = np.empty(10)
+    for stance in walker.legs:
+        for x in _random_states(rng, 10):
+            kn.impact(packed.re, packed.im, packed.par, packed.stance_index(stance), x, out)
+            r = impact_map(walker, x[:2], x[2:], stance)
+            dq = np.array([math.remainder(out[k] - r.q_after[k], 2 * math.pi) for k in range(2)])
+            assert np.abs(dq).max() <= 1e-10
+            assert np.abs(out[2:4] - r.qd_after).max() <= 1e-10 * max(1.0, np.abs(r.qd_after).max())
+            assert np.abs(out[4:6] - r.impulse).max() <= 1e-10 * max(1.0, np.abs(r.impulse).max())
+            assert np.abs(out[6:8] - r.old_stance_foot_velocity).max() <= 1e-10
+            assert out[9] == pytest.approx(r.kinetic_energy_before - r.kinetic_energy_after, abs=1e-10)
+
+
+def test_ten_step_walk_equals_the_reference_route(paper_models, paper_gait):
+    walker, model = paper_models
+    gait, constraint, x0 = paper_gait
+    opts = SimulationOptions(steps=10)
+    fast = simulate(walker, model, constraint, gait.controller, x0, "right", opts)
+    ref = simulate(walker, model, constraint, gait.controller, x0, "right", replace(opts, backend="scipy"))
+    assert fast.completed and ref.completed
+    assert np.abs(fast.post_impact_states - ref.post_impact_states).max() <= 1e-8
+    assert np.abs(fast.pre_impact_states - ref.pre_impact_states).max() <= 1e-8
+    assert fast.t.shape == ref.t.shape and np.abs(fast.t - ref.t).max() <= 1e-10
+    assert np.abs(fast.q - ref.q).max() <= 1e-8 and np.abs(fast.qd - ref.qd).max() <= 1e-8
+    assert np.abs(fast.u - ref.u).max() <= 1e-7 and np.abs(fast.grf - ref.grf).max() <= 1e-6
+    for a, b in zip(fast.steps, ref.steps, strict=True):
+        assert a.duration == pytest.approx(b.duration, abs=1e-10)
+        assert a.length == pytest.approx(b.length, abs=1e-10)
+        assert a.cost_u4 == pytest.approx(b.cost_u4, rel=1e-8)
+        assert np.allclose(a.impulse, b.impulse, atol=1e-9, rtol=0.0)
+
+
+def test_passive_compass_walk_on_a_slope_equals_the_reference_route(compass_models):
+    walker, model = compass_models
+    opts = SimulationOptions(steps=6, min_swing_ahead=0.05, ignore_ground_pass=True, check_contact=False)
+    x0 = np.array([-0.44, -math.pi / 2 + 0.22, 1.5, -1.1])
+    fast = simulate(walker, model, None, Passive(), x0, "a", opts)
+    ref = simulate(walker, model, None, Passive(), x0, "a", replace(opts, backend="scipy"))
+    assert fast.completed and ref.completed
+    assert np.abs(fast.post_impact_states - ref.post_impact_states).max() <= 1e-8
+    assert fast.t.shape == ref.t.shape and np.abs(fast.q - ref.q).max() <= 1e-8
+
+
+@pytest.mark.slow
+def test_fixed_point_and_eigenvalues_equal_the_reference_route(paper_models):
+    walker, _ = paper_models
+    gait = default_gait()
+    fast = analyse_gait(walker.design, gait, 2)
+    ref = analyse_gait(walker.design, gait, 2, options=REFERENCE)
+    assert fast.fixed_point is not None and ref.fixed_point is not None
+    assert fast.fixed_point.converged and ref.fixed_point.converged
+    assert np.abs(fast.fixed_point.z - ref.fixed_point.z).max() <= 1e-9
+    eig_fast, eig_ref = np.array(fast.fixed_point.eigenvalue_pairs()), np.array(ref.fixed_point.eigenvalue_pairs())
+    assert np.abs(eig_fast - eig_ref).max() <= 1e-6
+
+
+# -- bad input: a named stop and a partial trajectory, on both routes, never a silent NaN or an unbounded run --
+
+
+@pytest.mark.parametrize("backend", ["compiled", "scipy"])
+def test_overflowing_velocity_stops_with_a_named_reason(paper_models, paper_gait, backend):
+    walker, model = paper_models
+    gait, constraint, x0 = paper_gait
+    x = np.array(x0)
+    x[3] = 1e200
+    traj = simulate(walker, model, constraint, gait.controller, x, "right", SimulationOptions(backend=backend))
+    assert traj.reason in (StopReason.NON_FINITE, StopReason.THETA_NOT_MONOTONIC, StopReason.INTEGRATOR)
+    assert traj.reason is not StopReason.COMPLETED and traj.t.size >= 1 and len(traj.steps) == 1
+    assert traj.detail
+
+
+@pytest.mark.parametrize("backend", ["compiled", "scipy"])
+def test_huge_gain_stops_with_a_named_reason_in_bounded_time(paper_models, paper_gait, backend):
+    walker, model = paper_models
+    _, constraint, x0 = paper_gait
+    opts = SimulationOptions(backend=backend, max_integrator_steps=2000)
+    traj = simulate(walker, model, constraint, ComputedTorque(1e14, 1e7), x0, "right", opts)
+    assert traj.reason in (StopReason.NON_FINITE, StopReason.INTEGRATOR), traj.detail
+    assert traj.t.size >= 1 and np.all(np.isfinite(traj.q))
+
+
+@pytest.mark.parametrize("backend", ["compiled", "scipy"])
+def test_singular_decoupling_stops_with_control(paper_models, backend):
+    """A linear h_d whose slope equals b_1 / b_2 of (D^-1 B) at the start: the crank cannot steer y."""
+    walker, model = paper_models
+    x0 = np.array([0.5, -1.2, -5.0, -2.0])
+    sample = model.terms(x0[:2], x0[2:], "right")[0]
+    bu = np.linalg.solve(sample.mass_matrix, sample.input_matrix)
+    slope, span = bu[0] / bu[1], -0.8
+    theta_plus = x0[1]
+    constraint = VirtualConstraint(theta_plus, theta_plus + span, (x0[0], x0[0] + slope * span))
+    traj = simulate(walker, model, constraint, ComputedTorque(), x0, "right", SimulationOptions(backend=backend))
+    assert traj.reason is StopReason.CONTROL, traj.detail
+    assert "decoupling" in traj.detail
