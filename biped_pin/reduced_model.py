@@ -38,7 +38,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from .walker import Walker, tangent_map
+from .walker import Walker, tangent_basis
 
 FloatArray = NDArray[np.float64]
 
@@ -222,9 +222,8 @@ def _sample_stance(walker: Walker, stance: str, grid: np.ndarray) -> np.ndarray:
     e_act = np.zeros(model.nv)
     e_act[model.joints[base_joint].idx_v] = 1.0
     rows = np.zeros((19, grid.size))
-    for k, q_i in enumerate(grid):
-        q = walker.configuration(float(q_i), 0.0, stance, (0.0, 0.0))
-        s, _, _ = tangent_map(walker, q, np.zeros(2), stance, data)
+    for k, q in enumerate(_configurations(walker, grid, stance)):
+        s = tangent_basis(walker, q, stance, data)
         m = pin.crba(model, data, q)
         m = np.triu(m) + np.triu(m, 1).T
         d = s.T @ m @ s
@@ -246,6 +245,18 @@ def _sample_stance(walker: Walker, stance: str, grid: np.ndarray) -> np.ndarray:
             h[1, 1],
         ]
     return rows
+
+
+def _configurations(walker: Walker, grid: np.ndarray, stance: str) -> np.ndarray:
+    """Tree configurations (n, nq) at q_m = 0 over the q_i grid: one vectorised call of the
+    walker's analytical assembly when it takes arrays, else one call per sample."""
+    try:
+        qs = np.asarray(walker.configuration(grid, 0.0, stance, (0.0, 0.0)), dtype=float)
+    except (TypeError, ValueError):
+        qs = None
+    if qs is None or qs.shape != (grid.size, walker.model.nq):
+        qs = np.array([walker.configuration(float(q_i), 0.0, stance, (0.0, 0.0)) for q_i in grid])
+    return qs
 
 
 def _base_frame(walker: Walker) -> int:

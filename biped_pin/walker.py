@@ -216,6 +216,19 @@ def constraint_rows(
     return np.vstack(rows), np.concatenate(drifts)
 
 
+def _constraint_jacobian(walker: Walker, data: pin.Data, stance: str) -> FloatArray:
+    """The J of :func:`constraint_rows` (closures, then the stance foot) without the drift."""
+    model = walker.model
+    rows = [
+        _point_jacobian(model, data, cm.joint1_id, cm.joint1_placement)
+        - _point_jacobian(model, data, cm.joint2_id, cm.joint2_placement)
+        for cm in walker.closures
+    ]
+    frame = model.frames[walker.foot_frames[stance]]
+    rows.append(_point_jacobian(model, data, frame.parentJoint, frame.placement))
+    return np.vstack(rows)
+
+
 def tangent_map(
     walker: Walker, q: FloatArray, qd: FloatArray, stance: str, data: pin.Data | None = None
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -227,9 +240,29 @@ def tangent_map(
     """
     model = walker.model
     data = model.createData() if data is None else data
+    s, a_mat = _tangent_system(walker, q, stance, data)
+    v = s @ np.asarray(qd, float)
+    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+    _, drift = constraint_rows(walker, data, stance)
+    gamma = np.linalg.solve(a_mat, np.concatenate([-drift, np.zeros(2)]))
+    return s, v, gamma
+
+
+def tangent_basis(walker: Walker, q: FloatArray, stance: str, data: pin.Data | None = None) -> FloatArray:
+    """S (nv, 2) of :func:`tangent_map` alone (no velocity terms: cheaper, for tabulation).
+
+    Raises:
+        SingularConfigurationError: as :func:`tangent_map`.
+    """
+    return _tangent_system(walker, q, stance, walker.model.createData() if data is None else data)[0]
+
+
+def _tangent_system(walker: Walker, q: FloatArray, stance: str, data: pin.Data) -> tuple[FloatArray, FloatArray]:
+    """S (nv, 2) and the stacked square system [J_c; P] (nv, nv) it solves."""
+    model = walker.model
     rows = walker.coordinate_rows(stance)
     pin.computeJointJacobians(model, data, q)
-    jc, _ = constraint_rows(walker, data, stance)
+    jc = _constraint_jacobian(walker, data, stance)
     a_mat = np.vstack([jc, rows])
     if a_mat.shape[0] != model.nv:
         raise SingularConfigurationError(
@@ -247,12 +280,7 @@ def tangent_map(
         )
     rhs = np.zeros((model.nv, 2))
     rhs[-2:] = np.eye(2)
-    s = np.linalg.solve(a_mat, rhs)
-    v = s @ np.asarray(qd, float)
-    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
-    _, drift = constraint_rows(walker, data, stance)
-    gamma = np.linalg.solve(a_mat, np.concatenate([-drift, np.zeros(2)]))
-    return s, v, gamma
+    return np.linalg.solve(a_mat, rhs), a_mat
 
 
 def project_to_coordinates(

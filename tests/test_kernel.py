@@ -156,3 +156,23 @@ def test_singular_decoupling_stops_with_control(paper_models, backend):
     traj = simulate(walker, model, constraint, ComputedTorque(), x0, "right", SimulationOptions(backend=backend))
     assert traj.reason is StopReason.CONTROL, traj.detail
     assert "decoupling" in traj.detail
+
+
+def test_vectorised_tabulation_configurations_equal_one_call_per_sample(paper_models):
+    from biped_pin.reduced_model import _configurations
+
+    walker, _ = paper_models
+    grid = np.linspace(0.0, 2 * math.pi, 16, endpoint=False)
+    for stance in walker.legs:
+        fast = _configurations(walker, grid, stance)
+        slow = np.array([walker.configuration(float(q), 0.0, stance) for q in grid])
+        assert fast.shape == slow.shape and np.abs(fast - slow).max() <= 1e-12
+
+
+def test_tangent_basis_equals_the_tangent_map(paper_models):
+    from biped_pin.walker import tangent_basis, tangent_map
+
+    walker, _ = paper_models
+    for stance in walker.legs:
+        q = walker.configuration(0.7, -1.3, stance)
+        assert np.abs(tangent_basis(walker, q, stance) - tangent_map(walker, q, np.zeros(2), stance)[0]).max() <= 1e-14
