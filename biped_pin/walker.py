@@ -177,10 +177,15 @@ def _point_drift(model: pin.Model, data: pin.Data, joint: int, placement: pin.SE
     a = data.oMi[joint].act(data.a[joint])
     v = data.oMi[joint].act(data.v[joint])
     p = data.oMi[joint].act(placement.translation)
-    lin_a = a.linear + np.cross(a.angular, p)
-    lin_v = v.linear + np.cross(v.angular, p)
-    acc = lin_a + np.cross(v.angular, lin_v)
+    lin_a = a.linear + _cross(a.angular, p)
+    lin_v = v.linear + _cross(v.angular, p)
+    acc = lin_a + _cross(v.angular, lin_v)
     return acc[[0, 2]]
+
+
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """a x b of two 3-vectors (np.cross's general machinery costs ~20 us a call on this hot path)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def constraint_rows(
