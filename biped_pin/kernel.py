@@ -38,7 +38,8 @@ from dataclasses import dataclass
 from math import comb
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
 from .control import ComputedTorque, Controller, Passive, PDControl
 from .reduced_model import ReducedModel
@@ -153,8 +154,8 @@ def pack(
 def fourier(re, im, row0, nrows, q, out):
     """Values, d/dq and d2/dq2 of rows ``row0..row0+nrows`` of a Fourier table at q -> out (3, nrows)."""
     k_max = re.shape[1]
-    c1, s1 = math.cos(q), math.sin(q)
-    ck, sk = 1.0, 0.0
+    c1, s1 = np.cos(q), np.sin(q)
+    ck, sk = c1 * 0.0 + 1.0, s1 * 0.0
     for r in range(nrows):
         out[0, r] = 0.0
         out[1, r] = 0.0
@@ -173,8 +174,36 @@ def fourier(re, im, row0, nrows, q, out):
 
 @njit(cache=True)
 def wrap_angle(x):
-    """x wrapped to [-pi, pi] (math.remainder(x, 2 pi) up to ties)."""
-    return x - TWO_PI * math.floor(x / TWO_PI + 0.5)
+    """x wrapped to [-pi, pi] (math.remainder(x, 2 pi) up to ties); complex x: by its real part."""
+    return x - TWO_PI * math.floor(x.real / TWO_PI + 0.5)
+
+
+def atan2_any(y, x):
+    """atan2 for real arguments, and its complex-step extension (real part atan2, first-order
+    imaginary part) for complex ones (see :func:`_atan2_any_impl`)."""
+    return math.atan2(y, x)
+
+
+@overload(atan2_any)
+def _atan2_any_impl(y, x):
+    if isinstance(y, types.Complex) or isinstance(x, types.Complex):
+
+        def impl(y, x):
+            yr, xr = y.real, x.real
+            return complex(math.atan2(yr, xr), (xr * y.imag - yr * x.imag) / (xr * xr + yr * yr))
+
+        return impl
+    return lambda y, x: math.atan2(y, x)
+
+
+@njit(cache=True)
+def _ipow(z, n):
+    """z**n by repeated products (exact for the complex step, unlike exp(n log z) past the
+    branch cut when z < 0, i.e. s > 1 at the end of a step)."""
+    r = z * 0.0 + 1.0
+    for _ in range(n):
+        r = r * z
+    return r
 
 
 @njit(cache=True)
@@ -183,16 +212,16 @@ def bezier(alphas, binom, s):
     m = alphas.size - 1
     h = 0.0
     for j in range(m + 1):
-        h += binom[0, j] * s**j * (1.0 - s) ** (m - j) * alphas[j]
+        h += binom[0, j] * _ipow(s, j) * _ipow(1.0 - s, m - j) * alphas[j]
     dh = 0.0
     if m >= 1:
         for j in range(m):
-            dh += binom[1, j] * s**j * (1.0 - s) ** (m - 1 - j) * (m * (alphas[j + 1] - alphas[j]))
+            dh += binom[1, j] * _ipow(s, j) * _ipow(1.0 - s, m - 1 - j) * (m * (alphas[j + 1] - alphas[j]))
     ddh = 0.0
     if m >= 2:
         for j in range(m - 1):
             d2 = m * (m - 1) * (alphas[j + 2] - 2.0 * alphas[j + 1] + alphas[j])
-            ddh += binom[2, j] * s**j * (1.0 - s) ** (m - 2 - j) * d2
+            ddh += binom[2, j] * _ipow(s, j) * _ipow(1.0 - s, m - 2 - j) * d2
     return h, dh, ddh
 
 
@@ -214,7 +243,7 @@ def closed_loop(re, im, par, alphas, binom, st, x, work, out):
     quad = v0 * c0 + v1 * c1
     cq0 = v0 * c0 - 0.5 * quad
     cq1 = v0 * c1
-    cm, sm = math.cos(qm), math.sin(qm)
+    cm, sm = np.cos(qm), np.sin(qm)
     gx, gz = par[P_GX], par[P_GZ]
     # G = -(g . R w', g . R J w): R v = (c v_x - s v_z, s v_x + c v_z), J w = (-w_z, w_x).
     g0 = -(gx * (cm * w1x - sm * w1z) + gz * (sm * w1x + cm * w1z))
@@ -226,10 +255,10 @@ def closed_loop(re, im, par, alphas, binom, st, x, work, out):
     a1 = -(i12 * r0 + i22 * r1)
     bu0 = i11 * b1 + i12 * b2
     bu1 = i12 * b1 + i22 * b2
-    ctrl = int(par[P_CTRL])
+    ctrl = int(par[P_CTRL].real)
     u = 0.0
     status = ST_OK
-    if ctrl != CTRL_PASSIVE:
+    if ctrl != CTRL_PASSIVE:  # (the real part: complex-step runs keep the real control law)
         span = par[P_TMINUS] - par[P_TPLUS]
         s = (qm - par[P_TPLUS]) / span
         h, dh, ddh = bezier(alphas, binom, s)
@@ -258,7 +287,7 @@ def closed_loop(re, im, par, alphas, binom, st, x, work, out):
     out[4] = sm * ax + cm * az - par[P_MASS] * gz
     if status == ST_OK:
         for j in range(5):
-            if not math.isfinite(out[j]):
+            if not np.isfinite(out[j]):
                 status = ST_NONFINITE
     return status
 
@@ -266,7 +295,7 @@ def closed_loop(re, im, par, alphas, binom, st, x, work, out):
 @njit(cache=True)
 def point_height(work, row, qm):
     """Ground-frame (x, z) of a tabulated point (rows ``row``, ``row + 1`` of ``work``) at q_m."""
-    cm, sm = math.cos(qm), math.sin(qm)
+    cm, sm = np.cos(qm), np.sin(qm)
     wx, wz = work[0, row], work[0, row + 1]
     return cm * wx - sm * wz, sm * wx + cm * wz
 
@@ -314,17 +343,18 @@ def impact(re, im, par, st, x, out):
 
     Writes ``out`` (10,): post-impact state with the new labels (4,), impulse on the new stance
     foot (f_T, f_N) [N s], post-impact velocity of the old stance foot (2,) [m/s], swing-foot
-    x at touchdown [m] and the kinetic energy lost [J].
+    x at touchdown [m] and the kinetic energy lost [J]. Complex arguments give the complex-step
+    derivative along their imaginary parts (``out`` complex too).
     """
-    work = np.empty((3, N_ROWS))
+    work = np.empty((3, N_ROWS), dtype=out.dtype)
     fourier(re[st], im[st], 0, N_ROWS, x[0], work)
     qm = x[1]
-    cm, sm = math.cos(qm), math.sin(qm)
+    cm, sm = np.cos(qm), np.sin(qm)
     mass = par[P_MASS]
-    de = np.zeros((4, 4))
+    de = np.zeros((4, 4), dtype=out.dtype)
     de[0, 0], de[0, 1], de[1, 0], de[1, 1] = work[0, 0], work[0, 1], work[0, 1], work[0, 2]
     # CoM Jacobian columns times M: R w'_com M, R J w_com M (ground frame).
-    cols = np.empty((2, 2))
+    cols = np.empty((2, 2), dtype=out.dtype)
     cols[0, 0] = cm * work[1, 5] - sm * work[1, 6]
     cols[0, 1] = sm * work[1, 5] + cm * work[1, 6]
     cols[1, 0] = cm * -work[0, 6] - sm * work[0, 5]
@@ -335,25 +365,25 @@ def impact(re, im, par, st, x, out):
             de[2 + j, k] = cols[k, j]
     de[2, 2] = mass
     de[3, 3] = mass
-    je = np.zeros((2, 4))
+    je = np.zeros((2, 4), dtype=out.dtype)
     je[0, 0] = cm * work[1, 7] - sm * work[1, 8]
     je[1, 0] = sm * work[1, 7] + cm * work[1, 8]
     je[0, 1] = cm * -work[0, 8] - sm * work[0, 7]
     je[1, 1] = sm * -work[0, 8] + cm * work[0, 7]
     je[0, 2] = 1.0
     je[1, 3] = 1.0
-    kkt = np.zeros((6, 6))
+    kkt = np.zeros((6, 6), dtype=out.dtype)
     kkt[:4, :4] = de
     kkt[:4, 4:] = -je.T
     kkt[4:, :4] = je
-    qe = np.zeros(4)
+    qe = np.zeros(4, dtype=out.dtype)
     qe[0], qe[1] = x[2], x[3]
-    rhs = np.zeros(6)
+    rhs = np.zeros(6, dtype=out.dtype)
     rhs[:4] = de @ qe
     sol = np.linalg.solve(kkt, rhs)
     qp = sol[:4]
-    a = math.atan2(work[0, R_SINA], work[0, R_COSA])
-    b = math.atan2(work[0, R_SINB], work[0, R_COSB])
+    a = atan2_any(work[0, R_SINA], work[0, R_COSA])
+    b = atan2_any(work[0, R_SINB], work[0, R_COSB])
     out[0] = wrap_angle(a)
     out[1] = wrap_angle(qm + b)
     out[2] = work[0, R_H00] * qp[0] + work[0, R_H01] * qp[1]

@@ -74,7 +74,7 @@ def _f(re, im, par, alphas, binom, st, y, work, out5, dy):
     dy[3] = out5[1]
     if status == ST_OK:
         for j in range(4):
-            if not math.isfinite(y[j]):
+            if not np.isfinite(y[j]):
                 status = ST_NONFINITE
     return status
 
@@ -87,6 +87,21 @@ def _stage_state(k_ext, s, y, h, stage):
         for r in range(s):
             acc += k_ext[r, j] * _A[s, r]
         stage[j] = y[j] + acc * h
+
+
+@njit(cache=True)
+def _dense_coefficients(k_ext, y, y_new, h, f_mat):
+    """F (7, 4) of DOP853's dense output from the 16 stages of a step (scipy's _dense_output_impl)."""
+    for j in range(4):
+        delta_y = y_new[j] - y[j]
+        f_mat[0, j] = delta_y
+        f_mat[1, j] = h * k_ext[0, j] - delta_y
+        f_mat[2, j] = 2.0 * delta_y - h * (k_ext[_N_STAGES, j] + k_ext[0, j])
+        for p in range(4):
+            acc = 0.0
+            for r in range(16):
+                acc += _D[p, r] * k_ext[r, j]
+            f_mat[3 + p, j] = h * acc
 
 
 @njit(cache=True)
@@ -287,16 +302,7 @@ def _phase(re, im, par, alphas, binom, st, t0, y0, t_bound, active, dirs, min_ba
                 code = OUT_CONTROL if status == ST_CONTROL else OUT_NONFINITE
                 return code, -1, t, y, (seg_t, seg_h, seg_y, seg_f), nseg
             k_ext[s] = dy
-        for j in range(4):
-            delta_y = y_new[j] - y[j]
-            f_mat[0, j] = delta_y
-            f_mat[1, j] = h * k_ext[0, j] - delta_y
-            f_mat[2, j] = 2.0 * delta_y - h * (k_ext[_N_STAGES, j] + k_ext[0, j])
-            for p in range(4):
-                acc = 0.0
-                for r in range(16):
-                    acc += _D[p, r] * k_ext[r, j]
-                f_mat[3 + p, j] = h * acc
+        _dense_coefficients(k_ext, y, y_new, h, f_mat)
         if nseg == seg_t.size:
             seg_t, seg_h, seg_y, seg_f = _grow(seg_t, seg_h, seg_y, seg_f)
         seg_t[nseg] = t

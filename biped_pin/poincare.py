@@ -62,9 +62,40 @@ class ReturnMap:
         q_m = section_q_m(self.model, float(z[0]), self.stance, self.q_m_reference)
         return np.array([z[0], q_m, z[1], z[2]])
 
+    def _packed(self, x0: np.ndarray):
+        """The compiled kernel's arrays when the compiled route applies (see SimulationOptions), else None."""
+        opts = self.options
+        if opts.backend != "compiled" or opts.method != "DOP853" or set(self.model.relabel) != set(self.model.tables):
+            return None
+        from .compiled_simulation import packed_for
+
+        return packed_for(self.model, self.constraint, self.controller, opts, x0)
+
+    def _kernel_step(self, z: np.ndarray, packed) -> tuple[np.ndarray, tuple]:
+        """(next post-impact state, step record) on the kernel; raises PoincareError when the step fails."""
+        from . import kernel_step as ks
+        from .compiled_simulation import _REASON, impact_valid
+
+        x0 = self.state(z)
+        st = packed.stance_index(self.stance)
+        out = ks.walk_step(packed.re, packed.im, packed.par, packed.alphas, packed.binom, st, 0.0, x0)
+        code, imp = int(out[0]), out[3]
+        if code != ks.OUT_TOUCHDOWN or not impact_valid(imp, self.options.mu):
+            reason = StopReason.INVALID_IMPACT if code == ks.OUT_TOUCHDOWN else _REASON[code]
+            raise PoincareError(
+                f"the step from z = {np.array2string(np.asarray(z), precision=6)} failed: {reason.value} "
+                f"(at t = {float(out[1]):.4f} s, state {np.array2string(out[2], precision=4)})"
+            )
+        return np.array(imp[:4]), (out[4], out[5], out[8], out[9], float(out[1]))
+
     def __call__(self, z: np.ndarray) -> FloatArray:
         """The next post-impact z; raises PoincareError when the step fails."""
-        x0 = self.state(np.asarray(z, float))
+        z = np.asarray(z, float)
+        packed = self._packed(self.state(z))
+        if packed is not None:
+            x = self._kernel_step(z, packed)[0]
+            return np.array([x[0], x[2], x[3]])
+        x0 = self.state(z)
         traj = simulate(
             self.walker, self.model, self.constraint, self.controller, x0, self.stance, replace(self.options, steps=1)
         )
@@ -83,9 +114,34 @@ class ReturnMap:
         r[0] = math.remainder(r[0], 2.0 * math.pi)
         return r
 
-    def jacobian(self, z: np.ndarray, step: float = 1e-6) -> FloatArray:
-        """dP/dz (3, 3) by central differences (``step`` relative to max(1, |z_k|))."""
+    def jacobian(self, z: np.ndarray, step: float = 1e-6, method: str = "auto") -> FloatArray:
+        """dP/dz (3, 3).
+
+        Args:
+            z: Section coordinates.
+            step: Central-difference step, relative to max(1, |z_k|) (method "central").
+            method: ``"sensitivity"``: exact, from the kernel's complex-step sensitivities of the
+                one-step map with the event-time (saltation) correction
+                (:mod:`biped_pin.kernel_sensitivity`) and the section's dq_m/dq_i;
+                ``"central"``: central differences; ``"auto"``: sensitivity on the compiled
+                route, else central.
+        """
         z = np.asarray(z, float)
+        if method not in ("auto", "sensitivity", "central"):
+            raise ValueError(f"method must be 'auto', 'sensitivity' or 'central', got {method!r}")
+        packed = self._packed(self.state(z)) if method != "central" else None
+        if method == "sensitivity" and packed is None:
+            raise ValueError("method='sensitivity' needs the compiled route (options.backend='compiled', DOP853)")
+        if packed is not None:
+            from .kernel_sensitivity import directional_derivatives
+
+            x0 = self.state(z)
+            _, record = self._kernel_step(z, packed)
+            w = self.model.tables[self.stance].evaluate(float(z[0])).swing_foot
+            dqm = (w[0, 1] * w[1, 0] - w[0, 0] * w[1, 1]) / (w[0, 0] ** 2 + w[0, 1] ** 2)
+            dx0_dz = np.array([[1.0, 0.0, 0.0], [dqm, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+            out, _ = directional_derivatives(packed, x0, packed.stance_index(self.stance), dx0_dz, record)
+            return out[[0, 2, 3], :]
         jac = np.zeros((3, 3))
         for k in range(3):
             h = step * max(1.0, abs(z[k]))

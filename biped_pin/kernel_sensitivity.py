@@ -1,0 +1,153 @@
+r"""Exact sensitivities of the one-step map: complex-step forward differentiation of the kernel.
+
+The one-step map :math:`P(x_0) = \Delta(\varphi(t_e(x_0), x_0))` is a flow until the touchdown
+event :math:`g(x) = 0` (the swing foot's height), then the impact and relabelling
+:math:`\Delta`. Its Jacobian is
+
+.. math:: \frac{\partial P}{\partial x_0} = \frac{\partial \Delta}{\partial x}
+          \Big(\Phi + f(x_e)\,\frac{\partial t_e}{\partial x_0}\Big),\qquad
+          \frac{\partial t_e}{\partial x_0} = -\frac{\nabla g\,\Phi}{\nabla g\cdot f(x_e)},
+
+with :math:`\Phi = \partial\varphi/\partial x_0` at the fixed time :math:`t_e` (the variational
+equation) and the bracket the event-time (saltation) correction. Every factor is computed by the
+complex step: the kernels of :mod:`biped_pin.kernel` are written for real *and* complex
+arguments, so one run with the state ``x0 + i eps e_k`` through the *same accepted steps* as the
+real solution (internal differentiation of DOP853, dense output at the event time included)
+gives :math:`\Phi e_k` in the imaginary part without subtractive cancellation; the event
+function, the right-hand side and the impact are then evaluated on complex states for
+:math:`\nabla g\,\Phi e_k`, :math:`\nabla g\cdot f` and :math:`\partial\Delta/\partial x`.
+The arming of touchdown switches only which events are watched, not the vector field, so it
+needs no correction (the flow before and after it is the same).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .kernel import N_DYN, Packed, closed_loop, fourier, impact, point_height
+from .kernel_step import _B, _N_STAGES, OUT_TOUCHDOWN, _dense, _dense_coefficients, _f, _stage_state, walk_step
+
+#: Size of the complex step (the derivative is exact to round-off for any tiny value).
+EPS: float = 1e-30
+
+
+@njit(cache=True)
+def _propagate(re, im, par, alphas, binom, st, x0, seg_t, seg_h, nseg, n_first, t_end):
+    """The complex state at t_e through the recorded steps (two phases), DOP853 as in kernel_step."""
+    y = x0.copy()
+    work = np.empty((3, N_DYN), dtype=np.complex128)
+    out5 = np.empty(5, dtype=np.complex128)
+    k_ext = np.empty((16, 4), dtype=np.complex128)
+    dy = np.empty(4, dtype=np.complex128)
+    stage = np.empty(4, dtype=np.complex128)
+    y_new = np.empty(4, dtype=np.complex128)
+    f_mat = np.empty((7, 4), dtype=np.complex128)
+    for phase in range(2):
+        lo, hi = (0, n_first) if phase == 0 else (n_first, nseg)
+        if hi <= lo:
+            continue
+        t_stop = seg_t[n_first] if (phase == 0 and n_first < nseg) else t_end
+        for j in range(lo, hi):
+            h = seg_h[j]
+            _f(re, im, par, alphas, binom, st, y, work, out5, dy)
+            k_ext[0] = dy
+            for s in range(1, _N_STAGES):
+                _stage_state(k_ext, s, y, h, stage)
+                _f(re, im, par, alphas, binom, st, stage, work, out5, dy)
+                k_ext[s] = dy
+            for c in range(4):
+                acc = 0.0j
+                for r in range(_N_STAGES):
+                    acc += k_ext[r, c] * _B[r]
+                y_new[c] = y[c] + h * acc
+            _f(re, im, par, alphas, binom, st, y_new, work, out5, dy)
+            k_ext[_N_STAGES] = dy
+            if j < hi - 1:
+                y[:] = y_new
+                continue
+            for s in range(_N_STAGES + 1, 16):
+                _stage_state(k_ext, s, y, h, stage)
+                _f(re, im, par, alphas, binom, st, stage, work, out5, dy)
+                k_ext[s] = dy
+            _dense_coefficients(k_ext, y, y_new, h, f_mat)
+            y_old = y.copy()
+            _dense(t_stop, seg_t[j], h, y_old, f_mat, y)
+    return y
+
+
+@njit(cache=True)
+def _touchdown_height(re, im, st, x):
+    work = np.empty((3, N_DYN), dtype=x.dtype)
+    fourier(re[st], im[st], 0, N_DYN, x[0], work)
+    return point_height(work, 7, x[1])[1]
+
+
+@njit(cache=True)
+def step_derivative(re, im, par, alphas, binom, st, x0, seg_t, seg_h, nseg, n_first, t_end, eps):
+    """One complex-step direction of the one-step map (x0 complex; the tables, parameters and
+    Bezier coefficients real, or complex for a parameter direction).
+
+    Returns:
+        (impact output (10,) complex: kernel.impact at the corrected state, whose imaginary
+        part / eps is the derivative of every output; the corrected pre-impact state (4,)
+        complex; d t_e along the direction (real)).
+    """
+    y = _propagate(re, im, par, alphas, binom, st, x0, seg_t, seg_h, nseg, n_first, t_end)
+    xr = y.real.copy()
+    re_r, im_r, par_r, al_r = np.real(re).copy(), np.real(im).copy(), np.real(par).copy(), np.real(alphas).copy()
+    work = np.empty((3, N_DYN))
+    out5 = np.empty(5)
+    closed_loop(re_r, im_r, par_r, al_r, np.real(binom).copy(), st, xr, work, out5)
+    f_e = np.array([xr[2], xr[3], out5[0], out5[1]])
+    g_dir = _touchdown_height(re, im, st, y).imag  # eps * (grad g . Phi e_k + dg/dp)
+    g_dot = _touchdown_height(re_r, im_r, st, xr + 1j * eps * f_e).imag / eps
+    dt = -g_dir / g_dot  # eps * dt_e
+    xe = y + 1j * f_e * dt
+    out = np.empty(10, dtype=np.complex128)
+    impact(re, im, par, st, xe, out)
+    return out, xe, dt / eps
+
+
+def step_jacobian(packed: Packed, x0: np.ndarray, stance: str) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
+    """The next post-impact state, its Jacobian d x+ / d x0 (4, 4), the step time and d t_e / d x0.
+
+    Args:
+        packed: From :func:`biped_pin.compiled_simulation.packed_for`.
+        x0: Post-impact start state (4,).
+        stance: Stance leg of the step.
+
+    Returns:
+        (x_next (4,) new labels, jacobian (4, 4), step time [s], d step time / d x0 (4,)).
+
+    Raises:
+        ValueError: the step does not end in a touchdown (the map is undefined there).
+    """
+    x0 = np.asarray(x0, dtype=float)
+    st = packed.stance_index(stance)
+    out = walk_step(packed.re, packed.im, packed.par, packed.alphas, packed.binom, st, 0.0, x0)
+    code, t_end, imp, seg_t, seg_h, nseg, n_first = out[0], out[1], out[3], out[4], out[5], out[8], out[9]
+    if code != OUT_TOUCHDOWN:
+        raise ValueError(f"the step from {x0} does not end in a touchdown (outcome {code})")
+    jac, dt = directional_derivatives(packed, x0, st, np.eye(4), (seg_t, seg_h, nseg, n_first, float(t_end)))
+    return np.array(imp[:4]), jac[:4], float(t_end), dt
+
+
+def directional_derivatives(
+    packed: Packed, x0: np.ndarray, st: int, directions: np.ndarray, record: tuple
+) -> tuple[np.ndarray, np.ndarray]:
+    """Derivatives of the impact output (10,) and of t_e along the state directions (4, m).
+
+    ``record`` is (seg_t, seg_h, n_seg, n_first, t_end) of the real step from ``x0``. Returns
+    ((10, m) derivatives of :func:`biped_pin.kernel.impact`'s outputs, (m,) of t_e).
+    """
+    seg_t, seg_h, nseg, n_first, t_end = record
+    args = (packed.re, packed.im, packed.par, packed.alphas, packed.binom)  # real tables: state directions only
+    m = directions.shape[1]
+    out = np.zeros((10, m))
+    dt = np.zeros(m)
+    for k in range(m):
+        xc = x0 + 1j * EPS * directions[:, k]
+        o, _, dt[k] = step_derivative(*args, st, xc, seg_t, seg_h, nseg, n_first, t_end, EPS)
+        out[:, k] = o.imag / EPS
+    return out, dt
