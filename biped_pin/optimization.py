@@ -488,6 +488,19 @@ def _constraint(ds: DoubleSupport, progress: Sequence[float]) -> VirtualConstrai
     return VirtualConstraint(ds.theta_plus, ds.theta_minus, alphas)
 
 
+def _inner_options(problem: GaitProblem) -> SimulationOptions:
+    """Options of the one-step shooting's simulation (friction and contact are margins, not stops)."""
+    return SimulationOptions(
+        steps=1,
+        mu=_NO_FRICTION_LIMIT,  # the impacts' friction is a margin here, not a stop
+        max_step_time=max(4.0 * problem.step_time, 1.0),
+        check_contact=False,
+        rtol=problem.rtol,
+        atol=problem.atol,
+        sample_dt=problem.sample_dt,
+    )
+
+
 def _bound_margin(value: float, bounds: tuple[float, float]) -> float:
     return min(value - bounds[0], bounds[1] - value)
 
@@ -570,17 +583,8 @@ def evaluate(problem: GaitProblem, point: GaitPoint | Sequence[float]) -> Evalua
     margins["impact_friction"] = problem.mu * impulse[1] - abs(impulse[0])
     margins["impact_lift_off"] = float(imp.old_stance_foot_velocity[1])
     post = readonly(np.concatenate([imp.q_after, imp.qd_after]))
-    options = SimulationOptions(
-        steps=1,
-        mu=_NO_FRICTION_LIMIT,  # the impacts' friction is a margin here, not a stop
-        max_step_time=max(4.0 * problem.step_time, 1.0),
-        check_contact=False,
-        rtol=problem.rtol,
-        atol=problem.atol,
-        sample_dt=problem.sample_dt,
-    )
     try:
-        traj = simulate(walker, model, constraint, problem.controller, post, imp.stance_after, options)
+        traj = simulate(walker, model, constraint, problem.controller, post, imp.stance_after, _inner_options(problem))
     except BipedPinError as e:
         return failed(f"the step could not be simulated: {e}", pre, post, impulse)
     # The next impact is checked at the orbit's x^- (margins above): a touchdown counts even when
