@@ -280,8 +280,8 @@ class GaitProblem:
         )
 
     def double_support(self) -> DoubleSupport:
-        """The level double support of the EQ1 step length."""
-        return design_double_support(self.design.geometry, self.step_length)
+        """The level double support of the EQ1 step length (solved once per geometry and length)."""
+        return _double_support(self.design.geometry, self.step_length)
 
 
 @dataclass(frozen=True)
@@ -463,6 +463,12 @@ class Evaluation:
 _NO_FRICTION_LIMIT: float = 1e6
 
 # -- models -------------------------------------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=16)
+def _double_support(geometry, step_length: float) -> DoubleSupport:
+    """design_double_support, memoised: every evaluation of one problem asks for the same one."""
+    return design_double_support(geometry, step_length)
 
 
 @functools.lru_cache(maxsize=4)
