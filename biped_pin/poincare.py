@@ -84,7 +84,7 @@ class ReturnMap:
             reason = StopReason.INVALID_IMPACT if code == ks.OUT_TOUCHDOWN else _REASON[code]
             raise PoincareError(
                 f"the step from z = {np.array2string(np.asarray(z), precision=6)} failed: {reason.value} "
-                f"(at t = {float(out[1]):.4f} s, state {np.array2string(out[2], precision=4)})"
+                f"(step 0 at t = {float(out[1]):.4f} s, state {np.array2string(out[2], precision=4)})"
             )
         return np.array(imp[:4]), (out[4], out[5], out[8], out[9], float(out[1]))
 
