@@ -392,3 +392,23 @@ def impact(re, im, par, st, x, out):
     out[6], out[7] = qp[2], qp[3]
     out[8] = cm * work[0, 7] - sm * work[0, 8]
     out[9] = 0.5 * (qe @ de @ qe - qp @ de @ qp)
+
+
+@njit(cache=True)
+def zero_dynamics_integrands(re, im, par, alphas, binom, st, theta):
+    """kappa = 1/(D_21 h_d' + D_22) and dsigma_2/dt = -dV/dq_m on the surface q_i = h_d(theta),
+    over the grid theta (n,) (the loop of :func:`biped_pin.zero_dynamics.zero_dynamics`)."""
+    n = theta.size
+    kappa = np.empty(n)
+    rate = np.empty(n)
+    work = np.empty((3, N_DYN))
+    span = par[P_TMINUS] - par[P_TPLUS]
+    gx, gz = par[P_GX], par[P_GZ]
+    for k in range(n):
+        h, dh, _ = bezier(alphas, binom, (theta[k] - par[P_TPLUS]) / span)
+        fourier(re[st], im[st], 0, N_DYN, h, work)
+        kappa[k] = 1.0 / (work[0, 1] * dh / span + work[0, 2])
+        cm, sm = math.cos(theta[k]), math.sin(theta[k])
+        w0x, w0z = work[0, 5], work[0, 6]
+        rate[k] = gx * (cm * -w0z - sm * w0x) + gz * (sm * -w0z + cm * w0x)
+    return kappa, rate

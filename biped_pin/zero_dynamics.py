@@ -159,10 +159,40 @@ class ZeroDynamics:
         return sign * np.sqrt(2.0 * np.maximum(zeta, 0.0))
 
 
+def _integrands(
+    model: ReducedModel, constraint: VirtualConstraint, stance: str, theta: np.ndarray, compiled: bool
+) -> tuple[FloatArray, FloatArray]:
+    """kappa and dsigma_2/dt over theta: the compiled loop (kernel.zero_dynamics_integrands) when
+    the model is packable and ``compiled``, else the reference Python loop."""
+    if compiled and set(model.relabel) == set(model.tables):
+        from .control import Passive
+        from .kernel import pack, zero_dynamics_integrands
+
+        p = pack(model, constraint, Passive())
+        return zero_dynamics_integrands(p.re, p.im, p.par, p.alphas, p.binom, p.stance_index(stance), theta)
+    kappa = np.empty(theta.size)
+    rate = np.empty(theta.size)
+    for k, th in enumerate(theta):
+        h, dh, _ = constraint.evaluate(float(th))
+        q = np.array([h, th])
+        sample, _, grav, _ = model.terms(q, np.zeros(2), stance)
+        d = sample.mass_matrix
+        kappa[k] = 1.0 / (d[1, 0] * dh + d[1, 1])
+        rate[k] = -grav[1]  # dsigma_2/dt = -dV/dq_m
+    return kappa, rate
+
+
 def zero_dynamics(
-    model: ReducedModel, walker: Walker, constraint: VirtualConstraint, stance: str | None = None, samples: int = 2001
+    model: ReducedModel,
+    walker: Walker,
+    constraint: VirtualConstraint,
+    stance: str | None = None,
+    samples: int = 2001,
+    compiled: bool = True,
 ) -> ZeroDynamics:
     """kappa, V_zero (cumulative Simpson on ``samples`` points), delta_zero, (11)-(13), step time.
+
+    ``compiled=False`` evaluates the integrands with the reference Python loop.
 
     Raises:
         ValueError: ``samples`` is below 11.
@@ -171,15 +201,7 @@ def zero_dynamics(
         raise ValueError(f"samples must be >= 11, got {samples}")
     stance = walker.legs[0] if stance is None else stance
     theta = np.linspace(constraint.theta_plus, constraint.theta_minus, samples)
-    kappa = np.empty(samples)
-    rate = np.empty(samples)
-    for k, th in enumerate(theta):
-        h, dh, _ = constraint.evaluate(float(th))
-        q = np.array([h, th])
-        sample, _, grav, _ = model.terms(q, np.zeros(2), stance)
-        d = sample.mass_matrix
-        kappa[k] = 1.0 / (d[1, 0] * dh + d[1, 1])
-        rate[k] = -grav[1]  # dsigma_2/dt = -dV/dq_m
+    kappa, rate = _integrands(model, constraint, stance, theta, compiled)
     integrand = rate / kappa
     # V_zero(theta) = -int_{theta+}^{theta} integrand; in t = (theta - theta+) / span (increasing).
     span = constraint.span

@@ -126,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--main-job", action="store_true", help="also time `biped-pin reproduce` (about 15 s)")
     args = parser.parse_args(argv)
     rep = args.repeat
-    rows: list[tuple[str, float | None, float | None]] = []
+    rows: list[tuple[str, str, float | None, float | None]] = []
 
     walker = paper_walker()
     t = time.perf_counter()
@@ -160,14 +160,14 @@ def main(argv: list[str] | None = None) -> int:
         rep,
         200,
     )
-    rows.append(("pin.constraintDynamics (full tree, closures + contact)", t_cd, None))
+    rows.append(("pin.constraintDynamics (full tree, closures + contact)", "9-13 us", t_cd, None))
 
     mj = mujoco_matched(0.3, 1e-6)
     if mj is not None:
-        rows.append((f"MuJoCo mj_step (pinned, RK4, dt = {mj[0]:g} s)", mj[1] / mj[3], None))
+        rows.append((f"MuJoCo mj_step (pinned, RK4, dt = {mj[0]:g} s)", "8-12 us", mj[1] / mj[3], None))
 
     t_acc = per_call(lambda: [model.acceleration(s[:2], s[2:], 0.0, "right") for s in states], rep, len(states))
-    rows.append(("ReducedModel.acceleration (tabulated, Python)", t_acc, None))
+    rows.append(("ReducedModel.acceleration (tabulated, Python)", "~30 us", t_acc, None))
 
     ctx = _Context(walker, model, constraint, gait.controller, ref_opts)
     packed = packed_for(model, constraint, gait.controller, ref_opts, x0)
@@ -177,26 +177,29 @@ def main(argv: list[str] | None = None) -> int:
     t_rhs = per_call(
         lambda: _rhs_loop(packed.re, packed.im, packed.par, packed.alphas, packed.binom, states, n), rep, n
     )
-    rows.append(("closed-loop RHS (controller + Bezier + dynamics + GRF)", t_rhs_ref, t_rhs))
+    rows.append(("closed-loop RHS (controller + Bezier + dynamics + GRF)", "~140 us", t_rhs_ref, t_rhs))
 
     t_rd = per_call(lambda: [reduced_dynamics(walker, s[:2], s[2:], "right") for s in states[:8]], rep, 8)
-    rows.append(("dynamics.reduced_dynamics (exact projection route)", t_rd, None))
-    rows.append(("reduced_model.tabulate (first, this run)", tab_time, None))
+    rows.append(("dynamics.reduced_dynamics (exact projection route)", "2.4-3.6 ms", None, t_rd))
+    rows.append(("reduced_model.tabulate (first call in this run)", "0.56-0.59 s", None, tab_time))
     t_tab = per_call(lambda: tabulate(walker), 2)
-    rows.append(("reduced_model.tabulate", t_tab, None))
+    rows.append(("reduced_model.tabulate", "0.56-0.59 s", None, t_tab))
 
     t_walk_ref = per_call(lambda: simulate(walker, model, constraint, gait.controller, x0, "right", ref_opts), 1) / 10
     t_walk = per_call(lambda: simulate(walker, model, constraint, gait.controller, x0, "right", fast_opts), rep) / 10
-    rows.append(("one closed-loop walking step (10-step walk / 10)", t_walk_ref, t_walk))
+    rows.append(("one closed-loop walking step (10-step walk / 10)", "~290 ms", t_walk_ref, t_walk))
 
     design = walker.design
     t_fp_ref = per_call(lambda: analyse_gait(design, gait, 2, options=SimulationOptions(backend="scipy")), 1)
     t_fp = per_call(lambda: analyse_gait(design, gait, 2), 2)
-    rows.append(("analyse_gait: 2 steps + full-order fixed point + eigenvalues", t_fp_ref, t_fp))
+    rows.append(("analyse_gait: 2 steps + full-order fixed point + eigenvalues", "5.8 s", t_fp_ref, t_fp))
     fp_only = per_call(lambda: analyse_gait(design, gait, 2), 2) - per_call(
         lambda: analyse_gait(design, gait, 2, fixed_point=False), 2
     )
-    rows.append(("  of which the fixed point + eigenvalues (compiled)", None, fp_only))
+    rows.append(("  of which the fixed point + eigenvalues", "-", None, fp_only))
+
+    t_zd = per_call(lambda: zero_dynamics(model, walker, constraint, "right"), rep)
+    rows.append(("zero dynamics of one h_d (kappa, V_zero, delta_zero, zeta*, T)", "-", None, t_zd))
 
     if args.main_job:
         from biped_pin.cli import main as cli_main
@@ -204,7 +207,7 @@ def main(argv: list[str] | None = None) -> int:
         with tempfile.TemporaryDirectory() as tmp:
             t = time.perf_counter()
             cli_main(["-q", "reproduce", "--out", str(Path(tmp) / "out")])
-            rows.append(("main job (biped-pin reproduce), compiled default", None, time.perf_counter() - t))
+            rows.append(("main job (biped-pin reproduce)", "56 s", None, time.perf_counter() - t))
 
     def fmt(v: float | None) -> str:
         if v is None:
@@ -215,10 +218,13 @@ def main(argv: list[str] | None = None) -> int:
         f"machine: {platform.processor() or platform.machine()}, {platform.system()} {platform.release()}, python {platform.python_version()}"
     )
     print(f"first compiled call in this process (load or compile of the numba cache): {first_call:.2f} s")
-    print(f"{'what':62s} {'reference':>13s} {'compiled':>13s} {'ratio':>8s}")
-    for name, ref, new in rows:
+    print("issue: the figure recorded in issue 11 (same machine class, before this work; not measured here)")
+    print("reference: today's route measured now (Python RHS, scipy solve_ivp, Pinocchio impact: backend='scipy')")
+    print("new: the default route now (compiled kernel, vectorised tabulation); ratio = reference / new")
+    print(f"{'what':62s} {'issue':>12s} {'reference':>13s} {'new':>13s} {'ratio':>8s}")
+    for name, issue, ref, new in rows:
         ratio = f"{ref / new:7.1f}x" if ref and new else ""
-        print(f"{name:62s} {fmt(ref):>13s} {fmt(new):>13s} {ratio:>8s}")
+        print(f"{name:62s} {issue:>12s} {fmt(ref):>13s} {fmt(new):>13s} {ratio:>8s}")
     print("targets (ratios measured above):")
     print(f"  closed-loop RHS / pin.constraintDynamics = {t_rhs / t_cd:.3f} (target <= 2)")
     print(f"  one walking step = {t_walk * 1e3:.2f} ms (target <= 3 ms)")
@@ -229,6 +235,7 @@ def main(argv: list[str] | None = None) -> int:
         )
     print(f"  fixed point + eigenvalues = {fp_only * 1e3:.0f} ms (target <= 100 ms)")
     print(f"  tabulate = {t_tab * 1e3:.0f} ms (target <= 50 ms)")
+    print(f"  zero dynamics of one h_d = {t_zd * 1e3:.1f} ms (target <= 1 ms)")
     return 0
 
 

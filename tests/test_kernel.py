@@ -176,3 +176,14 @@ def test_tangent_basis_equals_the_tangent_map(paper_models):
     for stance in walker.legs:
         q = walker.configuration(0.7, -1.3, stance)
         assert np.abs(tangent_basis(walker, q, stance) - tangent_map(walker, q, np.zeros(2), stance)[0]).max() <= 1e-14
+
+
+def test_compiled_zero_dynamics_integrands_equal_the_python_loop(paper_models, paper_gait):
+    walker, model = paper_models
+    _, constraint, _ = paper_gait
+    fast = zero_dynamics(model, walker, constraint, "right")
+    ref = zero_dynamics(model, walker, constraint, "right", compiled=False)
+    assert np.abs(fast.kappa - ref.kappa).max() <= 1e-12 * np.abs(ref.kappa).max()
+    assert np.abs(fast.v_zero - ref.v_zero).max() <= 1e-12 * np.abs(ref.v_zero).max()
+    assert fast.zeta2_star == pytest.approx(ref.zeta2_star, rel=1e-12)
+    assert fast.step_time == pytest.approx(ref.step_time, rel=1e-12)
