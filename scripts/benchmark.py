@@ -30,9 +30,10 @@ from biped_pin.dynamics import PROX_ACCURACY, PROX_MAX_ITER, PROX_MU, reduced_dy
 from biped_pin.gait import default_gait
 from biped_pin.mjcf import biped_mjcf
 from biped_pin.model import build_robot_model, configuration_jacobian
+from biped_pin.poincare import find_fixed_point
 from biped_pin.reduced_model import tabulate
 from biped_pin.simulation import SimulationOptions, _Context, _evaluate, simulate
-from biped_pin.stability import analyse_gait, initial_state
+from biped_pin.stability import FIXED_POINT_TOL, analyse_gait, initial_state
 from biped_pin.walker import paper_walker
 from biped_pin.zero_dynamics import zero_dynamics
 
@@ -193,10 +194,11 @@ def main(argv: list[str] | None = None) -> int:
     t_fp_ref = per_call(lambda: analyse_gait(design, gait, 2, options=SimulationOptions(backend="scipy")), 1)
     t_fp = per_call(lambda: analyse_gait(design, gait, 2), 2)
     rows.append(("analyse_gait: 2 steps + full-order fixed point + eigenvalues", "5.8 s", t_fp_ref, t_fp))
-    fp_only = per_call(lambda: analyse_gait(design, gait, 2), 2) - per_call(
-        lambda: analyse_gait(design, gait, 2, fixed_point=False), 2
-    )
-    rows.append(("  of which the fixed point + eigenvalues", "-", None, fp_only))
+    an_ref = analyse_gait(design, gait, 2, options=SimulationOptions(backend="scipy"))
+    an = analyse_gait(design, gait, 2)
+    fp_ref = per_call(lambda: find_fixed_point(an_ref.return_map, an_ref.warm_start, tol=FIXED_POINT_TOL), 1)
+    fp_only = per_call(lambda: find_fixed_point(an.return_map, an.warm_start, tol=FIXED_POINT_TOL), rep)
+    rows.append(("  of which Newton fixed point + eigenvalues (find_fixed_point)", "-", fp_ref, fp_only))
 
     t_zd = per_call(lambda: zero_dynamics(model, walker, constraint, "right"), rep)
     rows.append(("zero dynamics of one h_d (kappa, V_zero, delta_zero, zeta*, T)", "-", None, t_zd))
