@@ -33,8 +33,14 @@ EPS: float = 1e-30
 
 
 @njit(cache=True)
-def _propagate(re, im, par, alphas, binom, st, x0, seg_t, seg_h, nseg, n_first, t_end):
-    """The complex state at t_e through the recorded steps (two phases), DOP853 as in kernel_step."""
+def _propagate(re, im, par, alphas, binom, st, x0, seg_t, seg_h, nseg, n_first, t_end, keep):
+    """The complex state at t_e through the recorded steps (two phases), DOP853 as in kernel_step.
+
+    With ``keep`` also every step's complex dense output (start states (n, 4), F (n, 7, 4)) for
+    :func:`biped_pin.kernel_step.sample`; returns (state at t_e, start states, F).
+    """
+    seg_y = np.zeros((nseg if keep else 0, 4), dtype=np.complex128)
+    seg_f = np.zeros((nseg if keep else 0, 7, 4), dtype=np.complex128)
     y = x0.copy()
     work = np.empty((3, N_DYN), dtype=np.complex128)
     out5 = np.empty(5, dtype=np.complex128)
@@ -63,17 +69,22 @@ def _propagate(re, im, par, alphas, binom, st, x0, seg_t, seg_h, nseg, n_first, 
                 y_new[c] = y[c] + h * acc
             _f(re, im, par, alphas, binom, st, y_new, work, out5, dy)
             k_ext[_N_STAGES] = dy
-            if j < hi - 1:
+            last = j == hi - 1
+            if last or keep:
+                for s in range(_N_STAGES + 1, 16):
+                    _stage_state(k_ext, s, y, h, stage)
+                    _f(re, im, par, alphas, binom, st, stage, work, out5, dy)
+                    k_ext[s] = dy
+                _dense_coefficients(k_ext, y, y_new, h, f_mat)
+                if keep:
+                    seg_y[j] = y
+                    seg_f[j] = f_mat
+            if not last:
                 y[:] = y_new
                 continue
-            for s in range(_N_STAGES + 1, 16):
-                _stage_state(k_ext, s, y, h, stage)
-                _f(re, im, par, alphas, binom, st, stage, work, out5, dy)
-                k_ext[s] = dy
-            _dense_coefficients(k_ext, y, y_new, h, f_mat)
             y_old = y.copy()
             _dense(t_stop, seg_t[j], h, y_old, f_mat, y)
-    return y
+    return y, seg_y, seg_f
 
 
 @njit(cache=True)
@@ -84,16 +95,17 @@ def _touchdown_height(re, im, st, x):
 
 
 @njit(cache=True)
-def step_derivative(re, im, par, alphas, binom, st, x0, seg_t, seg_h, nseg, n_first, t_end, eps):
+def step_derivative(re, im, par, alphas, binom, st, x0, seg_t, seg_h, nseg, n_first, t_end, eps, keep=False):
     """One complex-step direction of the one-step map (x0 complex; the tables, parameters and
     Bezier coefficients real, or complex for a parameter direction).
 
     Returns:
         (impact output (10,) complex: kernel.impact at the corrected state, whose imaginary
         part / eps is the derivative of every output; the corrected pre-impact state (4,)
-        complex; d t_e along the direction (real)).
+        complex; d t_e along the direction (real); with ``keep`` the complex dense output of
+        every step (start states, F), else empty arrays).
     """
-    y = _propagate(re, im, par, alphas, binom, st, x0, seg_t, seg_h, nseg, n_first, t_end)
+    y, seg_y, seg_f = _propagate(re, im, par, alphas, binom, st, x0, seg_t, seg_h, nseg, n_first, t_end, keep)
     xr = y.real.copy()
     re_r, im_r, par_r, al_r = np.real(re).copy(), np.real(im).copy(), np.real(par).copy(), np.real(alphas).copy()
     work = np.empty((3, N_DYN))
@@ -106,7 +118,7 @@ def step_derivative(re, im, par, alphas, binom, st, x0, seg_t, seg_h, nseg, n_fi
     xe = y + 1j * f_e * dt
     out = np.empty(10, dtype=np.complex128)
     impact(re, im, par, st, xe, out)
-    return out, xe, dt / eps
+    return out, xe, dt / eps, seg_y, seg_f
 
 
 def step_jacobian(packed: Packed, x0: np.ndarray, stance: str) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
@@ -148,6 +160,6 @@ def directional_derivatives(
     dt = np.zeros(m)
     for k in range(m):
         xc = x0 + 1j * EPS * directions[:, k]
-        o, _, dt[k] = step_derivative(*args, st, xc, seg_t, seg_h, nseg, n_first, t_end, EPS)
+        o, _, dt[k], _, _ = step_derivative(*args, st, xc, seg_t, seg_h, nseg, n_first, t_end, EPS)
         out[:, k] = o.imag / EPS
     return out, dt

@@ -426,12 +426,12 @@ def sample(re, im, par, alphas, binom, st, times, seg_t, seg_h, seg_y, seg_f, ns
     OdeSolution). Torque and GRF are NaN where the closed loop fails.
     """
     n = times.size
-    states = np.empty((n + 1, 4))
-    u = np.empty(n + 1)
-    grf = np.empty((n + 1, 2))
-    work = np.empty((3, N_DYN))
-    out5 = np.empty(5)
-    y = np.empty(4)
+    states = np.empty((n + 1, 4), dtype=x_end.dtype)  # complex for a complex-step run
+    u = np.empty(n + 1, dtype=x_end.dtype)
+    grf = np.empty((n + 1, 2), dtype=x_end.dtype)
+    work = np.empty((3, N_DYN), dtype=x_end.dtype)
+    out5 = np.empty(5, dtype=x_end.dtype)
+    y = np.empty(4, dtype=x_end.dtype)
     t_split = seg_t[n_first] if n_first < nseg else np.inf
     for i in range(n):
         t = times[i]

@@ -743,8 +743,9 @@ def _surface_theta_dot(problem: GaitProblem, point: GaitPoint, post_impact_state
 class _Objective:
     """Cached evaluations in the unit-box variables z = (x - lo) / (hi - lo), with gradients."""
 
-    def __init__(self, problem: GaitProblem, cost_scale: float) -> None:
+    def __init__(self, problem: GaitProblem, cost_scale: float, exact: bool = False) -> None:
         self.problem = problem
+        self.exact = exact
         self.lo, self.hi = problem.bounds()
         self.scales = problem.scales()
         self.cost_scale = cost_scale
@@ -786,10 +787,41 @@ class _Objective:
         f = x[self.first_progress : self.first_progress + self.n_progress]
         return np.diff(f) - self.problem.min_progress_gap
 
+    def _exact_gradients(self, z: np.ndarray) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+        """(cost, eq, ineq) gradients from :mod:`biped_pin.shooting_gradients`, scaled and clipped
+        like :meth:`values`; None where they do not apply (a failed or clipped evaluation)."""
+        from .shooting_gradients import OUTPUTS, shooting_gradients
+
+        ev = self.evaluation(z)
+        if ev.failure is not None or not math.isfinite(ev.cost):
+            return None
+        try:
+            _, jac = shooting_gradients(self.problem, ev.point)
+        except (BipedPinError, ValueError):
+            return None
+        dxdz = self.hi - self.lo
+        rows = {name: jac[OUTPUTS.index(name)] * dxdz for name in OUTPUTS}
+        _, eq, ineq = self.values(z)
+        g_eq = np.array([rows[n] / self.scales[n] for n in EQUALITIES])
+        g_in = np.array([rows[n] / self.scales[n] for n in self.ineq_names])
+        n_in = len(self.ineq_names)
+        if np.any(np.abs(eq) >= _CLIP) or np.any(np.abs(ineq[:n_in]) >= _CLIP):
+            return None  # a clipped value: its derivative is not the formula's
+        gaps = np.zeros((max(self.n_progress - 1, 0), z.size))
+        for k in range(self.n_progress - 1):
+            gaps[k, self.first_progress + k + 1] = dxdz[self.first_progress + k + 1]
+            gaps[k, self.first_progress + k] = -dxdz[self.first_progress + k]
+        return rows["cost"] / self.cost_scale, g_eq, np.vstack([g_in, gaps]) if gaps.size else g_in
+
     def gradients(self, z: np.ndarray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Forward differences of (cost, eq, ineq) with step ``fd_step`` (backward at the upper bound)."""
+        """Exact gradients (``exact``) where they apply, else forward differences of (cost, eq,
+        ineq) with step ``fd_step`` (backward at the upper bound)."""
         z = np.asarray(z, float)
         key = z.tobytes()
+        if key not in self.grads and self.exact:
+            exact = self._exact_gradients(z)
+            if exact is not None:
+                self.grads[key] = exact
         if key not in self.grads:
             c0, e0, i0 = self.values(z)
             n = z.size
@@ -923,12 +955,16 @@ def optimize(
     starts: int = 1,
     seed: int = 0,
     spread: float = 0.1,
+    gradients: str = "exact",
 ) -> OptimizationResult:
     """Solves eq. (18) with SLSQP (bounds, EQ1/EQ2 equalities, inequality margins).
 
-    Gradients are forward differences of the one-step shooting evaluation (step
-    ``problem.fd_step`` of each variable's range, well above the integration noise at
-    ``problem.rtol``). The first start is ``x0`` (default :func:`default_start`); further
+    Gradients (``gradients="exact"``, the default) are the complex-step sensitivities of the
+    one-step shooting (:mod:`biped_pin.shooting_gradients`), with forward differences where
+    they do not apply (a failed or clipped evaluation); ``"forward"`` uses forward differences
+    throughout (step ``problem.fd_step`` of each variable's range, well above the integration
+    noise at ``problem.rtol``).
+    The first start is ``x0`` (default :func:`default_start`); further
     ``starts`` move ``x0``'s masses and crank_progress uniformly by up to ``spread`` of their
     ranges (seeded) and take thetadot^- from the moved gait's zero dynamics. The result
     is the cheapest feasible point evaluated in any start, else the least violating one; an
@@ -949,6 +985,8 @@ def optimize(
     """
     if starts < 1 or max_iter < 1:
         raise OptimizationError(f"starts and max_iter must be >= 1, got starts={starts}, max_iter={max_iter}")
+    if gradients not in ("forward", "exact"):
+        raise OptimizationError(f"gradients must be 'forward' or 'exact', got {gradients!r}")
     t_begin = time.perf_counter()
     first = (
         default_start(problem)
@@ -962,7 +1000,7 @@ def optimize(
     rng = np.random.default_rng(seed)
     first_eval = evaluate(problem, first)
     cost_scale = first_eval.cost if math.isfinite(first_eval.cost) and first_eval.cost > 0.0 else 1.0
-    objective = _Objective(problem, cost_scale)
+    objective = _Objective(problem, cost_scale, exact=gradients == "exact")
     z_first = np.clip(objective.z(first.vector(problem)), 0.0, 1.0)
     objective.cache[z_first.tobytes()] = first_eval
     objective.evaluations = 1

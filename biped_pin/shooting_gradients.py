@@ -8,8 +8,11 @@ the derivatives of that chain by the complex step through the compiled kernel
 it changes exactly -- the mass groups' Fourier tables and the total mass (m_m, m_9: the model
 is linear in them), the Bezier coefficients (crank_progress: alpha_k = a_0 - pi f_k) and the
 pre-impact state (through h_d'(theta^-) and td) -- and the step is differentiated with the
-event-time correction at touchdown. Outputs: the equality residuals (step time, periodicity
-``next thetadot^- - td``) and the impact margins (normal impulse, friction, lift-off).
+event-time correction at touchdown. Outputs (:data:`OUTPUTS`): the cost (u^4 on the sample
+grid), the equality residuals (step time, periodicity ``next thetadot^- - td``) and the
+margins evaluate() measures (normal force, friction, power, clearance, impact normal impulse,
+friction and lift-off); extrema over the samples are differentiated at their sample.
+:func:`biped_pin.optimization.optimize` uses them by default (``gradients="exact"``).
 """
 
 from __future__ import annotations
@@ -21,8 +24,8 @@ from numpy.typing import NDArray
 
 from .compiled_simulation import packed_for
 from .kernel import N_DYN, P_MASS, impact
-from .kernel_sensitivity import EPS, step_derivative
-from .kernel_step import OUT_TOUCHDOWN, walk_step
+from .kernel_sensitivity import EPS, _touchdown_height, step_derivative
+from .kernel_step import OUT_TOUCHDOWN, sample, walk_step
 from .optimization import (
     MASS_GROUPS,
     GaitPoint,
@@ -35,12 +38,76 @@ from .optimization import (
 
 FloatArray = NDArray[np.float64]
 
-#: Outputs of :func:`shooting_gradients`, in row order.
-OUTPUTS: tuple[str, ...] = ("step_time", "periodicity", "impact_normal_impulse", "impact_friction", "impact_lift_off")
+#: Outputs of :func:`shooting_gradients`, in row order: the cost, evaluate()'s residuals and margins.
+OUTPUTS: tuple[str, ...] = (
+    "cost",
+    "step_time",
+    "periodicity",
+    "normal_force",
+    "friction",
+    "power",
+    "clearance",
+    "impact_normal_impulse",
+    "impact_friction",
+    "impact_lift_off",
+)
+
+
+def _cabs(z):
+    """|z| for real z, and its complex-step extension (sign of the real part) for complex z."""
+    return z * np.sign(np.real(z))
+
+
+def _measures(problem, constraint, heights, times, t_end, states, u, grf, imp, x_end, td) -> dict:
+    """evaluate()'s cost, residuals and margins from one step's samples (real or complex-step
+    arrays; every max/min picks its sample by the real part, so the complex run differentiates
+    the same formula). ``times`` excludes the end point ``t_end``."""
+    normal = grf[:, 1]
+    out = {
+        "step_time": t_end - problem.step_time,
+        "periodicity": x_end[3] - td,
+        "normal_force": normal[np.argmin(np.real(normal))] - problem.min_normal_force,
+        "impact_normal_impulse": imp[5],
+        "impact_friction": problem.mu * imp[5] - _cabs(imp[4]),
+        "impact_lift_off": imp[7],
+    }
+    if np.all(np.real(normal) > 0.0):
+        ratio = _cabs(grf[:, 0]) / normal
+        out["friction"] = problem.mu - ratio[np.argmax(np.real(ratio))]
+    else:
+        cone = problem.mu * normal - _cabs(grf[:, 0])
+        out["friction"] = cone[np.argmin(np.real(cone))] / problem.scales()["normal_force"]
+    power = _cabs(u * states[:, 2])
+    out["power"] = (problem.max_power - power[np.argmax(np.real(power))]) if problem.max_power is not None else 0.0
+    s = constraint.s(np.real(states[:, 1]))
+    window = (s >= problem.clearance_window[0]) & (s <= problem.clearance_window[1])
+    inside = heights[window]
+    out["clearance"] = (inside[np.argmin(np.real(inside))] - problem.min_clearance) if inside.size else 0.0
+    return out
+
+
+def _cost(u, times: np.ndarray, t_end: float, d_t_end: float | None = None):
+    """simpson(u^4, t) as evaluate() has it; with ``d_t_end`` its derivative along a direction
+    in which u changes by Im(u)/EPS and the last node by d_t_end (simpson is linear in the
+    values; the end node's weight derivative by a central difference of the quadrature alone)."""
+    from scipy.integrate import simpson
+
+    x = np.append(times, t_end)
+    if d_t_end is None:
+        return float(simpson(np.real(u) ** 4, x=x))
+    u_r = np.real(u)
+    du = np.imag(u) / EPS
+    d_values = float(simpson(4.0 * u_r**3 * du, x=x))
+    h = 1e-6 * (x[-1] - x[-2])
+    xp, xm = x.copy(), x.copy()
+    xp[-1] += h
+    xm[-1] -= h
+    d_node = (float(simpson(u_r**4, x=xp)) - float(simpson(u_r**4, x=xm))) / (2.0 * h)
+    return d_values + d_node * d_t_end
 
 
 def shooting_gradients(problem: GaitProblem, point: GaitPoint) -> tuple[FloatArray, FloatArray]:
-    """Values (5,) and Jacobian (5, n) of :data:`OUTPUTS` with respect to ``point.vector(problem)``.
+    """Values and Jacobian (len(OUTPUTS), n) of :data:`OUTPUTS` with respect to ``point.vector(problem)``.
 
     Raises:
         ValueError: the step from the point does not end in a touchdown.
@@ -79,43 +146,45 @@ def shooting_gradients(problem: GaitProblem, point: GaitPoint) -> tuple[FloatArr
     if len(directions) != len(names):
         raise AssertionError(f"{len(directions)} directions for {len(names)} variables")
 
-    # The real chain: impact at x^-, then the step from x^+.
+    # The real chain: impact at x^-, then the step from x^+, sampled as evaluate() samples it.
     imp = np.empty(10)
     impact(packed.re, packed.im, packed.par, legs.index(swing_stance), pre, imp)
     post = imp[:4].copy()
     st = legs.index(walker.other(swing_stance))
-    out = walk_step(packed.re, packed.im, packed.par, packed.alphas, packed.binom, st, 0.0, post)
+    args = (packed.re, packed.im, packed.par, packed.alphas, packed.binom)
+    out = walk_step(*args, st, 0.0, post)
     if out[0] != OUT_TOUCHDOWN:
         raise ValueError(f"the step from x+ = {post} does not end in a touchdown (outcome {out[0]})")
     t_end, x_end = float(out[1]), out[2]
-    record = (out[4], out[5], out[8], out[9], t_end)
-    values = np.array(
-        [
-            t_end - problem.step_time,
-            float(x_end[3]) - td,
-            imp[5],
-            problem.mu * imp[5] - abs(imp[4]),
-            imp[7],
-        ]
-    )
+    seg_t, seg_h, nseg, n_first = out[4], out[5], out[8], out[9]
+    times = np.arange(0.0, t_end, problem.sample_dt)
+    states, u, grf = sample(*args, st, times, seg_t, seg_h, out[6], out[7], nseg, n_first, x_end)
+    heights = np.array([_touchdown_height(packed.re, packed.im, st, x) for x in states])
+    real = _measures(problem, constraint, heights, times, t_end, states, u, grf, imp, x_end, td)
+    real["cost"] = _cost(u, times, t_end)
+    values = np.array([float(real[name]) for name in OUTPUTS])
     jac = np.zeros((len(OUTPUTS), len(directions)))
+    binom = packed.binom.astype(complex)
     for j, (d_re, d_im, d_par, d_alpha, d_pre) in enumerate(directions):
         re = packed.re + 1j * EPS * (d_re if d_re is not None else 0.0)
         im = packed.im + 1j * EPS * (d_im if d_im is not None else 0.0)
         par = packed.par + 1j * EPS * (d_par if d_par is not None else 0.0)
         alphas = packed.alphas + 1j * EPS * d_alpha
-        pre_c = pre + 1j * EPS * d_pre
         imp_c = np.empty(10, dtype=complex)
-        impact(re, im, par, legs.index(swing_stance), pre_c, imp_c)
-        _, xe, dt = step_derivative(
-            re, im, par, alphas, packed.binom.astype(complex), st, imp_c[:4].copy(), *record[:4], t_end, EPS
+        impact(re, im, par, legs.index(swing_stance), pre + 1j * EPS * d_pre, imp_c)
+        _, xe, dt, seg_y_c, seg_f_c = step_derivative(
+            re, im, par, alphas, binom, st, imp_c[:4].copy(), seg_t, seg_h, nseg, n_first, t_end, EPS, True
         )
-        d_imp = imp_c.imag / EPS
-        jac[0, j] = dt
-        jac[1, j] = xe[3].imag / EPS - d_pre[3]
-        jac[2, j] = d_imp[5]
-        jac[3, j] = problem.mu * d_imp[5] - math.copysign(1.0, imp[4]) * d_imp[4]
-        jac[4, j] = d_imp[7]
+        states_c, u_c, grf_c = sample(
+            re, im, par, alphas, binom, st, times, seg_t, seg_h, seg_y_c, seg_f_c, nseg, n_first, xe
+        )
+        heights_c = np.array([_touchdown_height(re, im, st, x) for x in states_c])
+        td_c = td + 1j * EPS * d_pre[3]
+        cplx = _measures(
+            problem, constraint, heights_c, times, t_end + 1j * EPS * dt, states_c, u_c, grf_c, imp_c, xe, td_c
+        )
+        for row, name in enumerate(OUTPUTS):
+            jac[row, j] = _cost(u_c, times, t_end, dt) if name == "cost" else float(np.imag(cplx[name])) / EPS
     return values, jac
 
 

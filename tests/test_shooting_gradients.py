@@ -7,17 +7,20 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from biped_pin.optimization import GaitPoint, GaitProblem, default_start, evaluate
+from biped_pin.optimization import GaitPoint, GaitProblem, OptimizationError, default_start, evaluate, optimize
 from biped_pin.shooting_gradients import OUTPUTS, shooting_gradients
 
 # Tight inner tolerances so that central differences resolve 1e-6 relative.
 PROBLEM = GaitProblem(rtol=1e-12, atol=1e-12)
 
 
+ROWS = [name for name in OUTPUTS if name != "power"]  # no power limit in PROBLEM: its margin is inf
+
+
 def _outputs(problem: GaitProblem, x: np.ndarray) -> np.ndarray:
     ev = evaluate(problem, x)
-    merged = {**ev.residuals, **ev.margins}
-    return np.array([merged[name] for name in OUTPUTS])
+    merged = {"cost": ev.cost, **ev.residuals, **ev.margins}
+    return np.array([merged[name] for name in ROWS])
 
 
 def _points(problem: GaitProblem) -> list[GaitPoint]:
@@ -34,15 +37,31 @@ def _points(problem: GaitProblem) -> list[GaitPoint]:
 def test_shooting_gradients_equal_central_differences_at_three_points(k):
     point = _points(PROBLEM)[k]
     values, jac = shooting_gradients(PROBLEM, point)
+    rows = [OUTPUTS.index(name) for name in ROWS]
+    values, jac = values[rows], jac[rows]
     x = point.vector(PROBLEM)
-    assert np.abs(values - _outputs(PROBLEM, x)).max() <= 1e-9  # the kernel chain is evaluate()'s chain
+    ref = _outputs(PROBLEM, x)
+    assert np.abs(values - ref).max() <= 1e-9 * max(1.0, np.abs(ref).max())  # evaluate()'s chain
     fd = np.zeros_like(jac)
     for j in range(x.size):
         h = 1e-5 * max(abs(x[j]), 0.1)
         e = np.zeros(x.size)
         e[j] = h
         fd[:, j] = (_outputs(PROBLEM, x + e) - _outputs(PROBLEM, x - e)) / (2 * h)
-    for row in range(len(OUTPUTS)):
+    for row, name in enumerate(ROWS):
         scale = np.abs(jac[row]).max()
         assert scale > 0.0
-        assert np.abs(jac[row] - fd[row]).max() <= 1e-6 * scale, (OUTPUTS[row], jac[row], fd[row])
+        assert np.abs(jac[row] - fd[row]).max() <= 1e-6 * scale, (name, jac[row], fd[row])
+
+
+def test_optimiser_with_exact_gradients_reaches_the_forward_difference_optimum():
+    """Same problem, both gradient modes: both succeed, the costs agree to SLSQP's tolerance
+    (ftol = problem.tolerance on the scaled cost) and exact gradients need fewer evaluations."""
+    problem = GaitProblem(fixed_masses=(0.333, 0.2), degree=3, tolerance=1e-6)
+    fwd = optimize(problem, gradients="forward")
+    exact = optimize(problem, gradients="exact")
+    assert fwd.success and exact.success
+    assert exact.evaluation.cost == pytest.approx(fwd.evaluation.cost, rel=1e-5)
+    assert exact.evaluations < fwd.evaluations
+    with pytest.raises(OptimizationError, match="gradients"):
+        optimize(problem, gradients="central")
