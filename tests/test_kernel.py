@@ -187,3 +187,14 @@ def test_compiled_zero_dynamics_integrands_equal_the_python_loop(paper_models, p
     assert np.abs(fast.v_zero - ref.v_zero).max() <= 1e-12 * np.abs(ref.v_zero).max()
     assert fast.zeta2_star == pytest.approx(ref.zeta2_star, rel=1e-12)
     assert fast.step_time == pytest.approx(ref.step_time, rel=1e-12)
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+@pytest.mark.parametrize("change", [{"theta_dot_minus": -1e200}, {"femur_mass": 1e300}])
+def test_optimiser_reports_an_overflowing_point_as_infeasible_with_the_reason(change):
+    from biped_pin.optimization import GaitProblem, default_start, evaluate
+
+    problem = GaitProblem()
+    ev = evaluate(problem, replace(default_start(problem), **change))
+    assert ev.failure is not None and ("non-finite" in ev.failure or "finite numbers" in ev.failure)
+    assert not ev.feasible(problem)
