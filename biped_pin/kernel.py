@@ -406,9 +406,9 @@ def zero_dynamics_integrands(re, im, par, alphas, binom, st, theta):
     gx, gz = par[P_GX], par[P_GZ]
     for k in range(n):
         h, dh, _ = bezier(alphas, binom, (theta[k] - par[P_TPLUS]) / span)
-        fourier(re[st], im[st], 0, N_DYN, h, work)
-        kappa[k] = 1.0 / (work[0, 1] * dh / span + work[0, 2])
+        fourier(re[st], im[st], 1, 6, h, work)  # rows D12, D22, B1, B2, Mw_x, Mw_z only
+        kappa[k] = 1.0 / (work[0, 0] * dh / span + work[0, 1])
         cm, sm = math.cos(theta[k]), math.sin(theta[k])
-        w0x, w0z = work[0, 5], work[0, 6]
+        w0x, w0z = work[0, 4], work[0, 5]
         rate[k] = gx * (cm * -w0z - sm * w0x) + gz * (sm * -w0z + cm * w0x)
     return kappa, rate

@@ -159,16 +159,38 @@ class ZeroDynamics:
         return sign * np.sqrt(2.0 * np.maximum(zeta, 0.0))
 
 
-def _integrands(
-    model: ReducedModel, constraint: VirtualConstraint, stance: str, theta: np.ndarray, compiled: bool
-) -> tuple[FloatArray, FloatArray]:
-    """kappa and dsigma_2/dt over theta: the compiled loop (kernel.zero_dynamics_integrands) when
-    the model is packable and ``compiled``, else the reference Python loop."""
-    if compiled and set(model.relabel) == set(model.tables):
-        from .control import Passive
-        from .kernel import pack, zero_dynamics_integrands
+def _packed(model: ReducedModel, constraint: VirtualConstraint):
+    """The kernel's arrays of the model and h_d (passive controller), or None without relabel tables."""
+    if set(model.relabel) != set(model.tables):
+        return None
+    from .control import Passive
+    from .kernel import pack
 
-        p = pack(model, constraint, Passive())
+    return pack(model, constraint, Passive())
+
+
+def _tabulated_impact_matrix(packed, q_minus: np.ndarray, stance: str) -> tuple[FloatArray, FloatArray]:
+    """:func:`impact_matrix` from the tabulated model (kernel.impact: the reduced block system,
+    equal to Pinocchio's to ~1e-12)."""
+    from .kernel import impact
+
+    out = np.empty(10)
+    cols = []
+    for e in np.eye(2):
+        impact(packed.re, packed.im, packed.par, packed.stance_index(stance), np.concatenate([q_minus, e]), out)
+        cols.append(out[2:4].copy())
+    return np.column_stack(cols), out[:2].copy()
+
+
+def _integrands(
+    model: ReducedModel, constraint: VirtualConstraint, stance: str, theta: np.ndarray, packed
+) -> tuple[FloatArray, FloatArray]:
+    """kappa and dsigma_2/dt over theta: the compiled loop (kernel.zero_dynamics_integrands) with
+    ``packed``, else the reference Python loop."""
+    if packed is not None:
+        from .kernel import zero_dynamics_integrands
+
+        p = packed
         return zero_dynamics_integrands(p.re, p.im, p.par, p.alphas, p.binom, p.stance_index(stance), theta)
     kappa = np.empty(theta.size)
     rate = np.empty(theta.size)
@@ -192,7 +214,8 @@ def zero_dynamics(
 ) -> ZeroDynamics:
     """kappa, V_zero (cumulative Simpson on ``samples`` points), delta_zero, (11)-(13), step time.
 
-    ``compiled=False`` evaluates the integrands with the reference Python loop.
+    ``compiled=False`` evaluates the integrands with the reference Python loop and the impact
+    with Pinocchio (``impact_map``); by default both come from the tabulated model's kernel.
 
     Raises:
         ValueError: ``samples`` is below 11.
@@ -201,7 +224,8 @@ def zero_dynamics(
         raise ValueError(f"samples must be >= 11, got {samples}")
     stance = walker.legs[0] if stance is None else stance
     theta = np.linspace(constraint.theta_plus, constraint.theta_minus, samples)
-    kappa, rate = _integrands(model, constraint, stance, theta, compiled)
+    packed = _packed(model, constraint) if compiled else None
+    kappa, rate = _integrands(model, constraint, stance, theta, packed)
     integrand = rate / kappa
     # V_zero(theta) = -int_{theta+}^{theta} integrand; in t = (theta - theta+) / span (increasing).
     span = constraint.span
@@ -212,9 +236,16 @@ def zero_dynamics(
     h_minus, dh_minus, _ = constraint.evaluate(constraint.theta_minus)
     q_minus = np.array([h_minus, constraint.theta_minus])
     qd_minus = np.array([dh_minus, 1.0])
-    r = impact_map(walker, q_minus, qd_minus, stance)
     sigma_minus = model.angular_momentum(q_minus, qd_minus, stance)
-    sigma_plus = model.angular_momentum(r.q_after, r.qd_after, r.stance_after)
+    if packed is not None:
+        impact_delta, q_after = _tabulated_impact_matrix(packed, q_minus, stance)
+        sigma_plus = model.angular_momentum(q_after, impact_delta @ qd_minus, walker.other(stance))
+        after = impact_delta @ np.array([constraint.end_slope, 1.0])
+        defect = constraint.start_slope - float(after[0] / after[1])
+    else:
+        r = impact_map(walker, q_minus, qd_minus, stance)
+        sigma_plus = model.angular_momentum(r.q_after, r.qd_after, r.stance_after)
+        defect = impact_invariance_defect(walker, constraint, stance)
     delta = sigma_plus / sigma_minus
     delta_sq = delta**2
     v_minus, v_max = float(v_zero[-1]), float(v_zero.max())
@@ -229,7 +260,6 @@ def zero_dynamics(
             step_time = float(abs(span) * simpson(1.0 / speed, x=t))
     swing, _ = model.point_state("swing_foot", q_minus, np.zeros(2), None, stance)
     step_length = float(abs(swing[0]))
-    defect = impact_invariance_defect(walker, constraint, stance)
     return ZeroDynamics(
         theta=readonly(theta),
         kappa=readonly(kappa),
