@@ -251,7 +251,7 @@ def _configurations(walker: Walker, grid: np.ndarray, stance: str) -> np.ndarray
     """Tree configurations (n, nq) at q_m = 0 over the q_i grid: one vectorised call of the
     walker's analytical assembly when it takes arrays, else one call per sample."""
     try:
-        qs = np.asarray(walker.configuration(grid, 0.0, stance, (0.0, 0.0)), dtype=float)
+        qs = np.asarray(walker.configuration(grid, 0.0, stance, (0.0, 0.0)), dtype=np.float64)  # type: ignore[arg-type]
     except (TypeError, ValueError):
         qs = None
     if qs is None or qs.shape != (grid.size, walker.model.nq):

@@ -127,7 +127,7 @@ def shooting_gradients(problem: GaitProblem, point: GaitPoint) -> tuple[FloatArr
 
     # Directions: (d re, d im, d par, d alphas, d pre) per variable.
     names = problem.variable_names
-    directions = []
+    directions: list[tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None, np.ndarray, np.ndarray]] = []
     if problem.fixed_masses is None:
         for group, mass in (("femur", problem.design.masses.femur), ("tibia", problem.design.masses.tibia)):
             d_coef = np.zeros_like(packed.re, dtype=complex)
@@ -165,13 +165,13 @@ def shooting_gradients(problem: GaitProblem, point: GaitPoint) -> tuple[FloatArr
     values = np.array([float(real[name]) for name in OUTPUTS])
     jac = np.zeros((len(OUTPUTS), len(directions)))
     binom = packed.binom.astype(complex)
-    for j, (d_re, d_im, d_par, d_alpha, d_pre) in enumerate(directions):
-        re = packed.re + 1j * EPS * (d_re if d_re is not None else 0.0)
-        im = packed.im + 1j * EPS * (d_im if d_im is not None else 0.0)
-        par = packed.par + 1j * EPS * (d_par if d_par is not None else 0.0)
-        alphas = packed.alphas + 1j * EPS * d_alpha
+    for j, (dir_re, dir_im, dir_par, dir_alpha, dir_pre) in enumerate(directions):
+        re = packed.re + 1j * EPS * (dir_re if dir_re is not None else 0.0)
+        im = packed.im + 1j * EPS * (dir_im if dir_im is not None else 0.0)
+        par = packed.par + 1j * EPS * (dir_par if dir_par is not None else 0.0)
+        alphas = packed.alphas + 1j * EPS * dir_alpha
         imp_c = np.empty(10, dtype=complex)
-        impact(re, im, par, legs.index(swing_stance), pre + 1j * EPS * d_pre, imp_c)
+        impact(re, im, par, legs.index(swing_stance), pre + 1j * EPS * dir_pre, imp_c)
         _, xe, dt, seg_y_c, seg_f_c = step_derivative(
             re, im, par, alphas, binom, st, imp_c[:4].copy(), seg_t, seg_h, nseg, n_first, t_end, EPS, True
         )
@@ -179,7 +179,7 @@ def shooting_gradients(problem: GaitProblem, point: GaitPoint) -> tuple[FloatArr
             re, im, par, alphas, binom, st, times, seg_t, seg_h, seg_y_c, seg_f_c, nseg, n_first, xe
         )
         heights_c = np.array([_touchdown_height(re, im, st, x) for x in states_c])
-        td_c = td + 1j * EPS * d_pre[3]
+        td_c = td + 1j * EPS * dir_pre[3]
         cplx = _measures(
             problem, constraint, heights_c, times, t_end + 1j * EPS * dt, states_c, u_c, grf_c, imp_c, xe, td_c
         )
