@@ -41,9 +41,12 @@ import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
+from ._kernel_cache import ensure_fresh
 from .control import ComputedTorque, Controller, Passive, PDControl
 from .reduced_model import ReducedModel
 from .virtual_constraint import VirtualConstraint
+
+ensure_fresh()  # numba's cache knows each function's own file only (see _kernel_cache)
 
 TWO_PI = 2.0 * math.pi
 

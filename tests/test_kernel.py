@@ -198,3 +198,20 @@ def test_optimiser_reports_an_overflowing_point_as_infeasible_with_the_reason(ch
     ev = evaluate(problem, replace(default_start(problem), **change))
     assert ev.failure is not None and ("non-finite" in ev.failure or "finite numbers" in ev.failure)
     assert not ev.feasible(problem)
+
+
+def test_kernel_cache_is_dropped_when_any_kernel_source_changes(tmp_path):
+    """numba checks a cached function against its own file only; ensure_fresh ties the three."""
+    from biped_pin._kernel_cache import KERNEL_MODULES, ensure_fresh
+
+    for name in KERNEL_MODULES:
+        (tmp_path / f"{name}.py").write_text(f"# {name}\n")
+    cache = tmp_path / "__pycache__"
+    cache.mkdir()
+    stale = cache / "kernel_step.walk_step-1.py311.nbi"
+    stale.write_text("x")
+    assert ensure_fresh(tmp_path) and not stale.exists()  # no stamp yet: dropped
+    stale.write_text("x")
+    assert not ensure_fresh(tmp_path) and stale.exists()  # sources unchanged: kept
+    (tmp_path / "kernel.py").write_text("# kernel, edited\n")  # a callee's file changes
+    assert ensure_fresh(tmp_path) and not stale.exists()
