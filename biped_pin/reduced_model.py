@@ -236,7 +236,7 @@ def _sample_stance(walker: Walker, stance: str, grid: np.ndarray) -> np.ndarray:
         c = data.mass[0] * (com - foot)  # first moment of mass: linear in the link masses
         rows[:11, k] = [d[0, 0], d[0, 1], d[1, 1], b[0], b[1], c[0], c[2], sw[0], sw[2], base[0], base[2]]
         # Relabelling at touchdown (kinematic): new coordinates and their velocity map.
-        new_q = walker.reduced_coordinates(q, swing)
+        new_q = walker.reduced_coordinates(q, swing, data)  # data: forward kinematics of q above
         h = rows_new @ s
         rows[11:, k] = [math.cos(new_q[0]), math.sin(new_q[0]), math.cos(new_q[1]), math.sin(new_q[1])] + [
             h[0, 0],

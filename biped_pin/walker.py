@@ -114,11 +114,16 @@ class Walker:
             self._rows[stance] = _coordinate_rows(self, stance)
         return self._rows[stance]
 
-    def reduced_coordinates(self, q: FloatArray, stance: str) -> FloatArray:
-        """(q_i, q_m) of configuration ``q`` (nq,) with ``stance`` as the stance leg [rad]."""
+    def reduced_coordinates(self, q: FloatArray, stance: str, data: pin.Data | None = None) -> FloatArray:
+        """(q_i, q_m) of configuration ``q`` (nq,) with ``stance`` as the stance leg [rad].
+
+        ``data``: a ``pin.Data`` on which ``framesForwardKinematics(model, data, q)`` has already
+        run (saves the forward kinematics in a loop); default: computed here.
+        """
         cmap = self.coordinates[stance]
-        data = self.model.createData()
-        pin.framesForwardKinematics(self.model, data, q)
+        if data is None:
+            data = self.model.createData()
+            pin.framesForwardKinematics(self.model, data, q)
         jid = self.model.getJointId(cmap.actuated_joint)
         joint = self.model.joints[jid]
         if joint.nq == 1:
