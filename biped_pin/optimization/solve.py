@@ -16,6 +16,7 @@ from biped_pin.errors import BipedPinError, OptimizationError
 from biped_pin.mechanism.design import BipedDesign
 from biped_pin.optimization.problem import EQUALITIES, INEQUALITIES, GaitPoint, GaitProblem
 from biped_pin.optimization.shooting import Evaluation, default_start, evaluate, scaled_models, zero_dynamics_theta_dot
+from biped_pin.optimization.shooting_gradients import OUTPUTS, shooting_gradients
 from biped_pin.stability.zero_dynamics import kappa
 from biped_pin.walking.gait import Gait
 from biped_pin.walking.virtual_constraint import crank_progress_constraint
@@ -52,8 +53,9 @@ def _surface_theta_dot(problem: GaitProblem, point: GaitPoint, post_impact_state
 class _Objective:
     """Cached evaluations in the unit-box variables z = (x - lo) / (hi - lo), with gradients."""
 
-    def __init__(self, problem: GaitProblem, cost_scale: float) -> None:
+    def __init__(self, problem: GaitProblem, cost_scale: float, exact: bool = False) -> None:
         self.problem = problem
+        self.exact = exact
         self.lo, self.hi = problem.bounds()
         self.scales = problem.scales()
         self.cost_scale = cost_scale
@@ -95,10 +97,39 @@ class _Objective:
         f = x[self.first_progress : self.first_progress + self.n_progress]
         return np.diff(f) - self.problem.min_progress_gap
 
+    def _exact_gradients(self, z: np.ndarray) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+        """(cost, eq, ineq) gradients from :mod:`biped_pin.optimization.shooting_gradients`, scaled
+        and clipped like :meth:`values`; None where they do not apply (a failed or clipped evaluation)."""
+        ev = self.evaluation(z)
+        if ev.failure is not None or not math.isfinite(ev.cost):
+            return None
+        try:
+            _, jac = shooting_gradients(self.problem, ev.point)
+        except (BipedPinError, ValueError):
+            return None
+        dxdz = self.hi - self.lo
+        rows = {name: jac[OUTPUTS.index(name)] * dxdz for name in OUTPUTS}
+        _, eq, ineq = self.values(z)
+        g_eq = np.array([rows[n] / self.scales[n] for n in EQUALITIES])
+        g_in = np.array([rows[n] / self.scales[n] for n in self.ineq_names])
+        n_in = len(self.ineq_names)
+        if np.any(np.abs(eq) >= _CLIP) or np.any(np.abs(ineq[:n_in]) >= _CLIP):
+            return None  # a clipped value: its derivative is not the formula's
+        gaps = np.zeros((max(self.n_progress - 1, 0), z.size))
+        for k in range(self.n_progress - 1):
+            gaps[k, self.first_progress + k + 1] = dxdz[self.first_progress + k + 1]
+            gaps[k, self.first_progress + k] = -dxdz[self.first_progress + k]
+        return rows["cost"] / self.cost_scale, g_eq, np.vstack([g_in, gaps]) if gaps.size else g_in
+
     def gradients(self, z: np.ndarray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Forward differences of (cost, eq, ineq) with step ``fd_step`` (backward at the upper bound)."""
+        """Exact gradients (``exact``) where they apply, else forward differences of (cost, eq,
+        ineq) with step ``fd_step`` (backward at the upper bound)."""
         z = np.asarray(z, float)
         key = z.tobytes()
+        if key not in self.grads and self.exact:
+            exact = self._exact_gradients(z)
+            if exact is not None:
+                self.grads[key] = exact
         if key not in self.grads:
             c0, e0, i0 = self.values(z)
             n = z.size
@@ -237,11 +268,11 @@ def _first_point(problem: GaitProblem, x0: GaitPoint | Sequence[float] | None) -
     return first
 
 
-def _scaled_objective(problem: GaitProblem, first: GaitPoint) -> tuple[_Objective, Evaluation]:
+def _scaled_objective(problem: GaitProblem, first: GaitPoint, exact: bool) -> tuple[_Objective, Evaluation]:
     """The objective with its cost scaled at the first start, and that start's evaluation."""
     first_eval = evaluate(problem, first)
     cost_scale = first_eval.cost if math.isfinite(first_eval.cost) and first_eval.cost > 0.0 else 1.0
-    objective = _Objective(problem, cost_scale)
+    objective = _Objective(problem, cost_scale, exact=exact)
     z_first = np.clip(objective.z(first.vector(problem)), 0.0, 1.0)
     objective.cache[z_first.tobytes()] = first_eval
     objective.evaluations = 1
@@ -301,12 +332,15 @@ def optimize(
     starts: int = 1,
     seed: int = 0,
     spread: float = 0.1,
+    gradients: str = "exact",
 ) -> OptimizationResult:
     """Solves eq. (18) with SLSQP (bounds, EQ1/EQ2 equalities, inequality margins).
 
-    Gradients are forward differences of the one-step shooting evaluation (step
-    ``problem.fd_step`` of each variable's range, well above the integration noise at
-    ``problem.rtol``). The first start is ``x0`` (default :func:`default_start`); further
+    Gradients (``gradients="exact"``, the default) are the complex-step sensitivities of the
+    one-step shooting (:mod:`biped_pin.optimization.shooting_gradients`), with forward differences
+    where they do not apply (a failed or clipped evaluation); ``"forward"`` uses forward
+    differences throughout (step ``problem.fd_step`` of each variable's range, well above the
+    integration noise at ``problem.rtol``). The first start is ``x0`` (default :func:`default_start`); further
     ``starts`` move ``x0``'s masses and crank_progress uniformly by up to ``spread`` of their
     ranges (seeded) and take thetadot^- from the moved gait's zero dynamics. The result
     is the cheapest feasible point evaluated in any start, else the least violating one; an
@@ -321,16 +355,19 @@ def optimize(
         starts: Number of starts (>= 1).
         seed: Seed of the random starts.
         spread: Half-width of the random starts, fraction of each variable's range.
+        gradients: "exact" (complex step, default) or "forward" (forward differences).
 
     Raises:
         OptimizationError: ``x0`` does not fit the problem, or starts/max_iter < 1.
     """
     if starts < 1 or max_iter < 1:
         raise OptimizationError(f"starts and max_iter must be >= 1, got starts={starts}, max_iter={max_iter}")
+    if gradients not in ("forward", "exact"):
+        raise OptimizationError(f"gradients must be 'forward' or 'exact', got {gradients!r}")
     t_begin = time.perf_counter()
     first = _first_point(problem, x0)
     rng = np.random.default_rng(seed)
-    objective, first_eval = _scaled_objective(problem, first)
+    objective, first_eval = _scaled_objective(problem, first, gradients == "exact")
     messages, history = [], []
     total_iter = 0
     for j in range(starts):
@@ -380,5 +417,3 @@ def optimize(
         gait=gait,
         history=tuple(history),
     )
-
-

@@ -33,6 +33,8 @@ from biped_pin.dynamics.impact import impact_map
 from biped_pin.dynamics.tabulated import TabulatedModel
 from biped_pin.errors import BipedPinError
 from biped_pin.model.walker import Walker
+from biped_pin.walking.control import Passive
+from biped_pin.walking.kernel import Packed, impact, pack, zero_dynamics_integrands
 from biped_pin.walking.virtual_constraint import VirtualConstraint
 
 FloatArray = NDArray[np.float64]
@@ -188,10 +190,51 @@ class ZeroDynamics:
         return sign * np.sqrt(2.0 * np.maximum(zeta, 0.0))
 
 
+def _packed(model: TabulatedModel, constraint: VirtualConstraint) -> Packed | None:
+    """The kernel's arrays of the model and h_d (passive controller), or None without relabel tables."""
+    if set(model.relabel) != set(model.tables):
+        return None
+    return pack(model, constraint, Passive())
+
+
+def _tabulated_impact_matrix(packed: Packed, q_minus: np.ndarray, stance: str) -> tuple[FloatArray, FloatArray]:
+    """:func:`impact_matrix` from the tabulated model (kernel.impact: the reduced block system,
+    equal to Pinocchio's to ~1e-12)."""
+    out = np.empty(10)
+    cols = []
+    for e in np.eye(2):
+        impact(packed.re, packed.im, packed.par, packed.stance_index(stance), np.concatenate([q_minus, e]), out)
+        cols.append(out[2:4].copy())
+    return np.column_stack(cols), out[:2].copy()
+
+
+def _integrands(
+    model: TabulatedModel, constraint: VirtualConstraint, stance: str, theta: np.ndarray, packed: Packed | None
+) -> tuple[FloatArray, FloatArray]:
+    """kappa and dsigma_2/dt over theta: the compiled loop (kernel.zero_dynamics_integrands) with
+    ``packed``, else the reference Python loop (:func:`_kappa_and_rate`)."""
+    if packed is not None:
+        p = packed
+        return zero_dynamics_integrands(p.re, p.im, p.par, p.alphas, p.binom, p.stance_index(stance), theta)
+    kappas = np.empty(theta.size)
+    rate = np.empty(theta.size)
+    for k, th in enumerate(theta):
+        kappas[k], rate[k] = _kappa_and_rate(model, constraint, th, stance)
+    return kappas, rate
+
+
 def zero_dynamics(
-    walker: Walker, model: TabulatedModel, constraint: VirtualConstraint, stance: str | None = None, samples: int = 2001
+    walker: Walker,
+    model: TabulatedModel,
+    constraint: VirtualConstraint,
+    stance: str | None = None,
+    samples: int = 2001,
+    compiled: bool = True,
 ) -> ZeroDynamics:
     """kappa, V_zero (cumulative Simpson on ``samples`` points), delta_zero, (11)-(13), step time.
+
+    ``compiled=False`` evaluates the integrands with the reference Python loop and the impact
+    with Pinocchio (``impact_map``); by default both come from the tabulated model's kernel.
 
     Raises:
         ValueError: ``samples`` is below 11.
@@ -200,10 +243,8 @@ def zero_dynamics(
         raise ValueError(f"samples must be >= 11, got {samples}")
     stance = walker.legs[0] if stance is None else stance
     theta = np.linspace(constraint.theta_plus, constraint.theta_minus, samples)
-    kappas = np.empty(samples)
-    rate = np.empty(samples)
-    for k, th in enumerate(theta):
-        kappas[k], rate[k] = _kappa_and_rate(model, constraint, th, stance)
+    packed = _packed(model, constraint) if compiled else None
+    kappas, rate = _integrands(model, constraint, stance, theta, packed)
     integrand = rate / kappas
     # V_zero(theta) = -int_{theta+}^{theta} integrand; in t = (theta - theta+) / span (increasing).
     span = constraint.span
@@ -214,9 +255,16 @@ def zero_dynamics(
     h_minus, dh_minus, _ = constraint.evaluate(constraint.theta_minus)
     q_minus = np.array([h_minus, constraint.theta_minus])
     qd_minus = np.array([dh_minus, 1.0])
-    r = impact_map(walker, q_minus, qd_minus, stance)
     sigma_minus = model.angular_momentum(q_minus, qd_minus, stance)
-    sigma_plus = model.angular_momentum(r.q_after, r.qd_after, r.stance_after)
+    if packed is not None:
+        impact_delta, q_after = _tabulated_impact_matrix(packed, q_minus, stance)
+        sigma_plus = model.angular_momentum(q_after, impact_delta @ qd_minus, walker.other(stance))
+        after = impact_delta @ np.array([constraint.end_slope, 1.0])
+        defect = constraint.start_slope - float(after[0] / after[1])
+    else:
+        r = impact_map(walker, q_minus, qd_minus, stance)
+        sigma_plus = model.angular_momentum(r.q_after, r.qd_after, r.stance_after)
+        defect = impact_invariance_defect(walker, constraint, stance)
     delta = sigma_plus / sigma_minus
     delta_sq = delta**2
     v_minus, v_max = float(v_zero[-1]), float(v_zero.max())
@@ -231,7 +279,6 @@ def zero_dynamics(
             step_time = float(abs(span) * simpson(1.0 / speed, x=t))
     swing, _ = model.point_state("swing_foot", q_minus, np.zeros(2), None, stance)
     step_length = float(abs(swing[0]))
-    defect = impact_invariance_defect(walker, constraint, stance)
     return ZeroDynamics(
         theta=readonly(theta),
         kappa=readonly(kappas),
