@@ -1,0 +1,185 @@
+r"""Exact gradients of the gait optimisation's one-step shooting with respect to its variables.
+
+:func:`biped_pin.optimization.evaluate` maps a point (m_m, m_9, crank_progress, thetadot^-)
+to the pre-impact state on the surface ``x^- = (h_d(theta^-), theta^-, h_d' td, td)``, the
+impact (new stance), one closed-loop step, and the next pre-impact state. This module gives
+the derivatives of that chain by the complex step through the compiled kernel
+(:mod:`biped_pin.walking.kernel_sensitivity`): each variable perturbs, along the imaginary axis, what
+it changes exactly -- the mass groups' Fourier tables and the total mass (m_m, m_9: the model
+is linear in them), the Bezier coefficients (crank_progress: alpha_k = a_0 - pi f_k) and the
+pre-impact state (through h_d'(theta^-) and td) -- and the step is differentiated with the
+event-time correction at touchdown. Outputs (:data:`OUTPUTS`): the cost (u^4 on the sample
+grid), the equality residuals (step time, periodicity ``next thetadot^- - td``) and the
+margins evaluate() measures (normal force, friction, power, clearance, impact normal impulse,
+friction and lift-off); extrema over the samples are differentiated at their sample.
+:func:`biped_pin.optimization.optimize` uses them by default (``gradients="exact"``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from biped_pin.optimization.problem import MASS_GROUPS, GaitPoint, GaitProblem
+from biped_pin.optimization.shooting import base_models, scaled_models, step_options
+from biped_pin.walking.compiled_simulation import packed_for
+from biped_pin.walking.kernel import N_DYN, P_MASS, impact
+from biped_pin.walking.kernel_sensitivity import EPS, _touchdown_height, step_derivative
+from biped_pin.walking.kernel_step import OUT_TOUCHDOWN, sample, walk_step
+from biped_pin.walking.virtual_constraint import crank_progress_constraint
+
+FloatArray = NDArray[np.float64]
+
+#: Outputs of :func:`shooting_gradients`, in row order: the cost, evaluate()'s residuals and margins.
+OUTPUTS: tuple[str, ...] = (
+    "cost",
+    "step_time",
+    "periodicity",
+    "normal_force",
+    "friction",
+    "power",
+    "clearance",
+    "impact_normal_impulse",
+    "impact_friction",
+    "impact_lift_off",
+)
+
+
+def _cabs(z):
+    """|z| for real z, and its complex-step extension (sign of the real part) for complex z."""
+    return z * np.sign(np.real(z))
+
+
+def _measures(problem, constraint, heights, times, t_end, states, u, grf, imp, x_end, td) -> dict:
+    """evaluate()'s cost, residuals and margins from one step's samples (real or complex-step
+    arrays; every max/min picks its sample by the real part, so the complex run differentiates
+    the same formula). ``times`` excludes the end point ``t_end``."""
+    normal = grf[:, 1]
+    out = {
+        "step_time": t_end - problem.step_time,
+        "periodicity": x_end[3] - td,
+        "normal_force": normal[np.argmin(np.real(normal))] - problem.min_normal_force,
+        "impact_normal_impulse": imp[5],
+        "impact_friction": problem.mu * imp[5] - _cabs(imp[4]),
+        "impact_lift_off": imp[7],
+    }
+    if np.all(np.real(normal) > 0.0):
+        ratio = _cabs(grf[:, 0]) / normal
+        out["friction"] = problem.mu - ratio[np.argmax(np.real(ratio))]
+    else:
+        cone = problem.mu * normal - _cabs(grf[:, 0])
+        out["friction"] = cone[np.argmin(np.real(cone))] / problem.scales()["normal_force"]
+    power = _cabs(u * states[:, 2])
+    out["power"] = (problem.max_power - power[np.argmax(np.real(power))]) if problem.max_power is not None else 0.0
+    s = constraint.s(np.real(states[:, 1]))
+    window = (s >= problem.clearance_window[0]) & (s <= problem.clearance_window[1])
+    inside = heights[window]
+    out["clearance"] = (inside[np.argmin(np.real(inside))] - problem.min_clearance) if inside.size else 0.0
+    return out
+
+
+def _cost(u, times: np.ndarray, t_end: float, d_t_end: float | None = None):
+    """simpson(u^4, t) as evaluate() has it; with ``d_t_end`` its derivative along a direction
+    in which u changes by Im(u)/EPS and the last node by d_t_end (simpson is linear in the
+    values; the end node's weight derivative by a central difference of the quadrature alone)."""
+    from scipy.integrate import simpson
+
+    x = np.append(times, t_end)
+    if d_t_end is None:
+        return float(simpson(np.real(u) ** 4, x=x))
+    u_r = np.real(u)
+    du = np.imag(u) / EPS
+    d_values = float(simpson(4.0 * u_r**3 * du, x=x))
+    h = 1e-6 * (x[-1] - x[-2])
+    xp, xm = x.copy(), x.copy()
+    xp[-1] += h
+    xm[-1] -= h
+    d_node = (float(simpson(u_r**4, x=xp)) - float(simpson(u_r**4, x=xm))) / (2.0 * h)
+    return d_values + d_node * d_t_end
+
+
+def shooting_gradients(problem: GaitProblem, point: GaitPoint) -> tuple[FloatArray, FloatArray]:
+    """Values and Jacobian (len(OUTPUTS), n) of :data:`OUTPUTS` with respect to ``point.vector(problem)``.
+
+    Raises:
+        ValueError: the step from the point does not end in a touchdown.
+    """
+    ds = problem.double_support()
+    constraint = crank_progress_constraint(ds, point.crank_progress)
+    walker, model = scaled_models(problem, point)
+    _, base = base_models(problem.design, problem.samples)
+    swing_stance = walker.other(problem.stance)
+    h, dh, _ = constraint.evaluate(constraint.theta_minus)
+    td = point.theta_dot_minus
+    pre = np.array([h, constraint.theta_minus, dh * td, td])
+    packed = packed_for(model, constraint, problem.controller, step_options(problem), pre)
+    legs = packed.legs
+    span = constraint.span
+    m = constraint.degree
+
+    # Directions: (d re, d im, d par, d alphas, d pre) per variable.
+    names = problem.variable_names
+    directions: list[tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None, np.ndarray, np.ndarray]] = []
+    if problem.fixed_masses is None:
+        for group, mass in (("femur", problem.design.masses.femur), ("tibia", problem.design.masses.tibia)):
+            d_coef = np.zeros_like(packed.re, dtype=complex)
+            for n, leg in enumerate(legs):
+                d_coef[n, :N_DYN] = base.groups[group][leg].coefficients / mass
+            d_par = np.zeros_like(packed.par)
+            d_par[P_MASS] = base.group_mass[group] / mass
+            directions.append((d_coef.real, d_coef.imag, d_par, np.zeros(m + 1), np.zeros(4)))
+    for k in range(m - 1):
+        d_alpha = np.zeros(m + 1)
+        d_alpha[k + 1] = -math.pi
+        # h_d'(theta^-) = M (alpha_M - alpha_{M-1}) / span moves with alpha_{M-1} only
+        d_dh = -m * d_alpha[m - 1] / span
+        directions.append((None, None, None, d_alpha, np.array([0.0, 0.0, d_dh * td, 0.0])))
+    directions.append((None, None, None, np.zeros(m + 1), np.array([0.0, 0.0, dh, 1.0])))
+    if len(directions) != len(names):
+        raise AssertionError(f"{len(directions)} directions for {len(names)} variables")
+
+    # The real chain: impact at x^-, then the step from x^+, sampled as evaluate() samples it.
+    imp = np.empty(10)
+    impact(packed.re, packed.im, packed.par, legs.index(swing_stance), pre, imp)
+    post = imp[:4].copy()
+    st = legs.index(walker.other(swing_stance))
+    args = (packed.re, packed.im, packed.par, packed.alphas, packed.binom)
+    out = walk_step(*args, st, 0.0, post)
+    if out[0] != OUT_TOUCHDOWN:
+        raise ValueError(f"the step from x+ = {post} does not end in a touchdown (outcome {out[0]})")
+    t_end, x_end = float(out[1]), out[2]
+    seg_t, seg_h, nseg, n_first = out[4], out[5], out[8], out[9]
+    times = np.arange(0.0, t_end, problem.sample_dt)
+    states, u, grf = sample(*args, st, times, seg_t, seg_h, out[6], out[7], nseg, n_first, x_end)
+    heights = np.array([_touchdown_height(packed.re, packed.im, st, x) for x in states])
+    real = _measures(problem, constraint, heights, times, t_end, states, u, grf, imp, x_end, td)
+    real["cost"] = _cost(u, times, t_end)
+    values = np.array([float(real[name]) for name in OUTPUTS])
+    jac = np.zeros((len(OUTPUTS), len(directions)))
+    binom = packed.binom.astype(complex)
+    for j, (dir_re, dir_im, dir_par, dir_alpha, dir_pre) in enumerate(directions):
+        re = packed.re + 1j * EPS * (dir_re if dir_re is not None else 0.0)
+        im = packed.im + 1j * EPS * (dir_im if dir_im is not None else 0.0)
+        par = packed.par + 1j * EPS * (dir_par if dir_par is not None else 0.0)
+        alphas = packed.alphas + 1j * EPS * dir_alpha
+        imp_c = np.empty(10, dtype=complex)
+        impact(re, im, par, legs.index(swing_stance), pre + 1j * EPS * dir_pre, imp_c)
+        _, xe, dt, seg_y_c, seg_f_c = step_derivative(
+            re, im, par, alphas, binom, st, imp_c[:4].copy(), seg_t, seg_h, nseg, n_first, t_end, EPS, True
+        )
+        states_c, u_c, grf_c = sample(
+            re, im, par, alphas, binom, st, times, seg_t, seg_h, seg_y_c, seg_f_c, nseg, n_first, xe
+        )
+        heights_c = np.array([_touchdown_height(re, im, st, x) for x in states_c])
+        td_c = td + 1j * EPS * dir_pre[3]
+        cplx = _measures(
+            problem, constraint, heights_c, times, t_end + 1j * EPS * dt, states_c, u_c, grf_c, imp_c, xe, td_c
+        )
+        for row, name in enumerate(OUTPUTS):
+            jac[row, j] = _cost(u_c, times, t_end, dt) if name == "cost" else float(np.imag(cplx[name])) / EPS
+    return values, jac
+
+
+__all__ = ["OUTPUTS", "MASS_GROUPS", "shooting_gradients"]
