@@ -32,6 +32,7 @@ FloatArray = NDArray[np.float64]
 #: (m_m [kg], m_9 [kg], cubic crank_progress); m_9 is clipped into the problem's bounds.
 _SCAN_START: tuple[float, float, tuple[float, ...]] = (0.44, 0.14, (0.05, 0.3))
 
+
 @dataclass(frozen=True)
 class Evaluation:
     """The one-step shooting evaluation of a point (SI units; NaN where a step failed).
@@ -156,7 +157,7 @@ _NO_FRICTION_LIMIT: float = 1e6
 
 
 @functools.lru_cache(maxsize=4)
-def _base_models(design: BipedDesign, samples: int) -> tuple[Walker, TabulatedModel]:
+def base_models(design: BipedDesign, samples: int) -> tuple[Walker, TabulatedModel]:
     """The walker of ``design`` and its model with the femur/tibia groups (tabulated once)."""
     walker = paper_walker(design)
     return walker, tabulate(walker, samples=samples, mass_groups=dict(MASS_GROUPS))
@@ -164,7 +165,7 @@ def _base_models(design: BipedDesign, samples: int) -> tuple[Walker, TabulatedMo
 
 def scaled_models(problem: GaitProblem, point: GaitPoint) -> tuple[Walker, TabulatedModel]:
     """The walker and model with m_m and m_9 of ``point`` (exact rescaling of the groups)."""
-    walker, model = _base_models(problem.design, problem.samples)
+    walker, model = base_models(problem.design, problem.samples)
     f_femur = point.femur_mass / problem.design.masses.femur
     f_tibia = point.tibia_mass / problem.design.masses.tibia
     scales = {j: f_femur for j in MASS_GROUPS["femur"]} | {j: f_tibia for j in MASS_GROUPS["tibia"]}
@@ -227,7 +228,7 @@ def _failed(
     )
 
 
-def _step_options(problem: GaitProblem) -> SimulationOptions:
+def step_options(problem: GaitProblem) -> SimulationOptions:
     """One step, contact checks off: every limit is a continuous margin, not a stop."""
     return SimulationOptions(
         steps=1,
@@ -321,7 +322,7 @@ def evaluate(problem: GaitProblem, point: GaitPoint | Sequence[float]) -> Evalua
     margins["impact_lift_off"] = float(imp.old_stance_foot_velocity[1])
     post = readonly(np.concatenate([imp.q_after, imp.qd_after]))
     try:
-        traj = simulate(walker, model, constraint, problem.controller, post, imp.stance_after, _step_options(problem))
+        traj = simulate(walker, model, constraint, problem.controller, post, imp.stance_after, step_options(problem))
     except BipedPinError as e:
         return failed(f"the step could not be simulated: {e}", pre, post, impulse)
     # The next impact is checked at the orbit's x^- (margins above): a touchdown counts even when
@@ -415,5 +416,3 @@ def default_start(problem: GaitProblem) -> GaitPoint:
         m_9 = float(np.clip(_SCAN_START[1], *problem.tibia_mass_bounds))
     progress = _fit_progress(_SCAN_START[2], problem.degree, problem.min_progress_gap)
     return GaitPoint(m_m, m_9, progress, zero_dynamics_theta_dot(problem, m_m, m_9, progress, -1.9))
-
-

@@ -73,17 +73,33 @@ def integrate_step(ctx: StepContext, t0: float, x0: np.ndarray, stance: str, the
     """
     opts = ctx.options
 
-    def rhs(_t: float, x: np.ndarray) -> np.ndarray:
+    calls = [0]
+
+    def rhs(t: float, x: np.ndarray) -> np.ndarray:
+        # A failure stops the step (never a silent zero or NaN): the controller cannot act, the
+        # state or torque is not finite, or the integrator works unboundedly long (stiff input).
+        calls[0] += 1
+        if calls[0] > 16 * opts.max_integrator_steps:
+            raise _StepFailure("integrator", t, x, "over max_integrator_steps integrator steps in one walking step")
         try:
-            _, qdd, _ = evaluate_state(ctx, x, stance)
-        except BipedPinError:
-            return np.zeros(4)
+            u, qdd, _ = evaluate_state(ctx, x, stance)
+        except BipedPinError as e:
+            raise _StepFailure("control", t, x, str(e)) from e
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(qdd)) and math.isfinite(u)):
+            raise _StepFailure("nonfinite", t, x, "the state or torque became non-finite")
         return np.array([x[2], x[3], qdd[0], qdd[1]])
 
     arm, common, phases = _event_functions(ctx, x0, stance, theta_plus, theta_minus)
     segments = Segments()
     t_start, x_start, t_final = t0, np.array(x0, float), t0 + opts.max_step_time
     message = ""
+    try:
+        with np.errstate(over="raise", invalid="raise"):
+            evaluate_state(ctx, x_start, stance)
+    except BipedPinError as e:
+        return segments, "control", t0, x_start, str(e)
+    except FloatingPointError as e:
+        return segments, "nonfinite", t0, x_start, f"floating-point overflow at the start of the step ({e})"
     # A limit already broken at the start never crosses zero: report it at once.
     for name in ("theta", "normal", "friction", "base"):
         if common[name](t0, x_start) < 0.0:
@@ -97,16 +113,22 @@ def integrate_step(ctx: StepContext, t0: float, x0: np.ndarray, stance: str, the
             funcs.append(wrapped)
         if arm(t_start, x_start) >= 0.0 and "armed" in events:
             continue  # already armed (e.g. a start state past the arming point)
-        sol = solve_ivp(
-            rhs,
-            (t_start, t_final),
-            x_start,
-            method=opts.method,
-            rtol=opts.rtol,
-            atol=opts.atol,
-            events=funcs,
-            dense_output=True,
-        )
+        try:
+            with np.errstate(over="raise", invalid="raise"):
+                sol = solve_ivp(
+                    rhs,
+                    (t_start, t_final),
+                    x_start,
+                    method=opts.method,
+                    rtol=opts.rtol,
+                    atol=opts.atol,
+                    events=funcs,
+                    dense_output=True,
+                )
+        except FloatingPointError as e:
+            return segments, "nonfinite", t_start, x_start, f"floating-point overflow ({e})"
+        except _StepFailure as e:
+            return segments, e.kind, e.t, e.x, e.message
         message = sol.message
         if sol.sol is not None:
             segments.add(sol)
@@ -122,6 +144,14 @@ def integrate_step(ctx: StepContext, t0: float, x0: np.ndarray, stance: str, the
             return segments, name, t_ev, x_ev, message
         t_start, x_start = t_ev, x_ev
     return segments, None, t_start, x_start, message
+
+
+class _StepFailure(Exception):
+    """Raised inside the reference route's right-hand side to stop the step with a reason."""
+
+    def __init__(self, kind: str, t: float, x: np.ndarray, message: str) -> None:
+        super().__init__(message)
+        self.kind, self.t, self.x, self.message = kind, float(t), np.array(x, dtype=float), message
 
 
 def _event_functions(

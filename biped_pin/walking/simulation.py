@@ -19,7 +19,12 @@ progressed past ``touchdown_after_s`` (s of eq. (4)) and the swing foot is at le
 * the swing foot scuffs (crosses the ground before touchdown is armed; ``ignore_ground_pass``
   turns this off for the compass gait, whose swing foot passes the ground at mid-stance);
 * the base (hip) falls below ``min_base_height``;
-* no touchdown within ``max_step_time``.
+* no touchdown within ``max_step_time``;
+* the controller cannot act (a vanishing decoupling term: CONTROL), the state, torque or ground
+  reaction is not finite (NON_FINITE), or the integrator gives up (INTEGRATOR).
+
+By default (``SimulationOptions.backend = "compiled"``) the walk runs on the numba kernel of
+:mod:`biped_pin.walking.compiled_simulation`; ``backend="scipy"`` is the reference route here.
 """
 
 from __future__ import annotations
@@ -30,20 +35,23 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from biped_pin._common import readonly
 from biped_pin.dynamics.impact import impact_map
 from biped_pin.dynamics.tabulated import TabulatedModel
 from biped_pin.errors import BipedPinError
 from biped_pin.model.walker import Walker
+from biped_pin.walking.compiled_simulation import simulate_compiled
 from biped_pin.walking.control import Controller, Passive
 from biped_pin.walking.events import Segments, StepContext, evaluate_state, integrate_step
-from biped_pin.walking.trajectory import SimulationOptions, StepSummary, StopReason, Trajectory
+from biped_pin.walking.trajectory import SimulationOptions, StopReason, Trajectory, make_trajectory, step_summary
 from biped_pin.walking.virtual_constraint import VirtualConstraint
 
 FloatArray = NDArray[np.float64]
 
 
 _EVENT_REASON = {
+    "control": StopReason.CONTROL,
+    "nonfinite": StopReason.NON_FINITE,
+    "integrator": StopReason.INTEGRATOR,
     "scuff": StopReason.SCUFF,
     "theta": StopReason.THETA_NOT_MONOTONIC,
     "normal": StopReason.NORMAL_FORCE,
@@ -83,6 +91,8 @@ def simulate(
     x = np.array(x0, dtype=float)
     if x.shape != (4,) or not np.all(np.isfinite(x)):
         raise BipedPinError(f"initial state must be four finite numbers (q_i, q_m, dq_i, dq_m), got {x0!r}")
+    if opts.backend == "compiled" and opts.method == "DOP853" and set(model.relabel) == set(model.tables):
+        return simulate_compiled(walker, model, constraint, controller, x, stance, opts, progress)
     if constraint is not None:
         theta_plus, theta_minus = constraint.theta_plus, constraint.theta_minus
     else:  # passive: theta_dot's initial sign gives the walking direction (CG1)
@@ -108,10 +118,10 @@ def simulate(
                 r = impact_map(walker, x_end[:2], x_end[2:], stance, mu=opts.mu)
             except BipedPinError as e:
                 reason, detail = StopReason.INVALID_IMPACT, f"step {k} at t = {t_end:.4f} s: {e}"
-                summaries.append(_summary(k, stance, times, step_u, samples, grf, length, impulse))
+                summaries.append(step_summary(k, stance, times, step_u, samples, grf, length, impulse))
                 break
             impulse = (float(r.impulse[0]), float(r.impulse[1]))
-            summaries.append(_summary(k, stance, times, step_u, samples, grf, length, impulse))
+            summaries.append(step_summary(k, stance, times, step_u, samples, grf, length, impulse))
             pre.append(x_end)
             if not r.valid:
                 reason = StopReason.INVALID_IMPACT
@@ -125,10 +135,13 @@ def simulate(
             foot_x += length
             t0 = t_end
             continue
-        summaries.append(_summary(k, stance, times, step_u, samples, grf, length, impulse))
+        summaries.append(step_summary(k, stance, times, step_u, samples, grf, length, impulse))
         reason = StopReason.NO_TOUCHDOWN if event is None else _EVENT_REASON[event]
         if event is None and t_end < t0 + opts.max_step_time - 1e-9:
+            reason = StopReason.INTEGRATOR
             detail = f"step {k}: integrator stopped at t = {t_end:.4f} s ({message})"
+        elif event in ("control", "nonfinite", "integrator"):
+            detail = f"step {k} at t = {t_end:.4f} s, state {np.array2string(x_end, precision=4)}: {message}"
         else:
             detail = f"step {k} at t = {t_end:.4f} s, state {np.array2string(x_end, precision=4)}"
         break
@@ -155,22 +168,7 @@ def _trajectory(ctx, ts, xs, steps_idx, feet, summaries, reason, detail, post, p
     grf = np.array(
         [_safe_grf(ctx, s, st) for s, st in zip(states, _stance_per_sample(steps_idx, stances), strict=True)]
     )
-    return Trajectory(
-        t=readonly(t),
-        q=readonly(states[:, :2]),
-        qd=readonly(states[:, 2:]),
-        u=readonly(u),
-        power=readonly(u * states[:, 2]),
-        grf=readonly(grf),
-        step=np.concatenate(steps_idx),
-        stance_foot_x=readonly(np.concatenate(feet)),
-        steps=tuple(summaries),
-        reason=reason,
-        detail=detail,
-        post_impact_states=readonly(np.array(post).reshape(-1, 4)),
-        pre_impact_states=readonly(np.array(pre).reshape(-1, 4)),
-        stances=tuple(stances),
-    )
+    return make_trajectory(t, states, u, grf, steps_idx, feet, summaries, reason, detail, post, pre, stances)
 
 
 def _stance_per_sample(steps_idx: list[np.ndarray], stances: list[str]) -> list[str]:
@@ -179,33 +177,15 @@ def _stance_per_sample(steps_idx: list[np.ndarray], stances: list[str]) -> list[
 
 def _safe_u(ctx: StepContext, x: np.ndarray, stance: str) -> float:
     try:
-        return evaluate_state(ctx, x, stance)[0]
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflowed walk's last samples
+            return evaluate_state(ctx, x, stance)[0]
     except BipedPinError:
         return math.nan
 
 
 def _safe_grf(ctx: StepContext, x: np.ndarray, stance: str) -> np.ndarray:
     try:
-        return evaluate_state(ctx, x, stance)[2]
+        with np.errstate(over="ignore", invalid="ignore"):
+            return evaluate_state(ctx, x, stance)[2]
     except BipedPinError:
         return np.full(2, math.nan)
-
-
-def _summary(k, stance, times, u, states, grf, length, impulse) -> StepSummary:
-    duration = float(times[-1] - times[0])
-    power = np.abs(u * states[:, 2])
-    ratio = np.abs(grf[:, 0]) / np.where(grf[:, 1] > 0.0, grf[:, 1], np.nan)
-    cost = float(np.trapezoid(u**4, times)) if times.size > 1 else 0.0
-    return StepSummary(
-        index=k,
-        stance=stance,
-        duration=duration,
-        length=length,
-        speed=length / duration if duration > 0.0 and math.isfinite(length) else math.nan,
-        peak_torque=float(np.nanmax(np.abs(u))) if u.size else math.nan,
-        peak_power=float(np.nanmax(power)) if power.size else math.nan,
-        max_friction_ratio=float(np.nanmax(ratio)) if np.any(np.isfinite(ratio)) else math.inf,
-        min_normal_force=float(np.nanmin(grf[:, 1])) if grf.size else math.nan,
-        cost_u4=cost,
-        impulse=impulse,
-    )
