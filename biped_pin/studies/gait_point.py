@@ -80,6 +80,8 @@ def gait_point(
     x0 = None
     if warm is not None:
         m_m, m_9, *progress, theta_dot = warm
+        if problem.fixed_masses is not None:  # the neighbour's h_d and thetadot^-, this point's masses
+            m_m, m_9 = problem.fixed_masses
         if len(progress) == problem.degree - 1:
             x0 = GaitPoint(m_m, m_9, tuple(progress), theta_dot)
     res = optimize(problem, x0=x0, max_iter=int(base.get("max_iter", 10)), progress=lambda _k, _info: check())
