@@ -183,7 +183,7 @@ def test_cli_bad_input_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture
 
 @pytest.mark.slow
 def test_small_real_sweep_through_the_cli(tmp_path: Path) -> None:
-    """One real point (masses optimised, 10 SLSQP iterations; ~50 s alone on 2 cores): row, CSV, figure.
+    """One real point (masses optimised, 10 SLSQP iterations; a few seconds with the kernel): row, CSV, figure.
 
     The warm-start chain is checked on the toy point (test_local_cluster_gives_the_serial_rows).
     """

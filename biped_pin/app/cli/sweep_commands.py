@@ -60,7 +60,15 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         point_timeout=args.point_timeout,
         progress=progress,
     )
-    figure = plot_sweep(list(result.rows.values()), spec.parameter_names, f"{args.out}/{spec.name}.png", spec.name)
+    marks = []
+    if spec.parameter_names[:2] == ("femur_mass", "tibia_mass"):
+        from biped_pin.mechanism.design import paper_design
+
+        masses = paper_design().masses
+        marks.append((masses.femur, masses.tibia, "paper's masses"))
+    figure = plot_sweep(
+        list(result.rows.values()), spec.parameter_names, f"{args.out}/{spec.name}.png", spec.name, marks
+    )
     stable = sum(r.get("status") == "stable" for r in result.rows.values())
     log.info(
         f"{len(result.rows)} points ({result.computed} computed now, {stable} stable) in {result.wall_time:.1f} s: "
