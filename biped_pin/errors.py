@@ -152,3 +152,11 @@ class StateError(BipedPinError, ValueError):
 
 class NonFiniteResultError(BipedPinError, ArithmeticError):
     """A computed result is not a finite number (it is never printed or written as one)."""
+
+
+class SweepSpecError(BipedPinError, ValueError):
+    """A sweep spec (SPEC.toml) is malformed: unknown parameter, empty or inverted range, too many points."""
+
+
+class SchedulerError(BipedPinError, RuntimeError):
+    """The Dask scheduler of a sweep cannot be reached or started (names the address and the remedy)."""
