@@ -86,7 +86,13 @@ def run_point(point_fn: PointFn, index: int, params: dict, base: dict, warm, tim
         previous = signal.signal(signal.SIGALRM, on_alarm)
         signal.setitimer(signal.ITIMER_REAL, timeout)
     try:
-        row = dict(point_fn(params, base, warm, check))
+        try:
+            row = dict(point_fn(params, base, warm, check))
+        finally:
+            # Disarm before handling: the cooperative check and the alarm share one deadline, so
+            # the alarm may fire just after the point raised; inside this try it is still caught.
+            if hard:
+                signal.setitimer(signal.ITIMER_REAL, 0.0)
     except PointTimeout:
         row = empty_outcome("timeout", f"ran past --point-timeout {timeout:g} s")
     except Exception as e:  # noqa: BLE001 - a point's failure is data, not a crashed sweep
