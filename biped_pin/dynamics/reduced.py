@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 from biped_pin._common import readonly
 from biped_pin.errors import StateError
 from biped_pin.model.constraints import foot_contact
-from biped_pin.model.walker import Walker, constraint_rows, mass_matrix, tangent_map
+from biped_pin.model.walker import Walker, analytical_tangent, constraint_rows, mass_matrix, tangent_map
 
 FloatArray = NDArray[np.float64]
 
@@ -113,6 +113,26 @@ def reduced_dynamics(
     """
     stance = walker.legs[0] if stance is None else stance
     q, qd = check_state(q, qd)
+    fast = analytical_tangent(walker, q, qd, stance, stance_foot) if stance in walker.coordinates else None
+    if fast is None:
+        return reduced_dynamics_reference(walker, q, qd, stance, stance_foot)
+    q_full, s, v, gamma = fast
+    model = walker.model
+    if "data" not in walker._fast:
+        walker._fast["data"] = model.createData()
+    data = walker._fast["data"]
+    mass = mass_matrix(model, data, q_full)
+    g = pin.computeGeneralizedGravity(model, data, q_full)
+    h_plus = pin.rnea(model, data, q_full, v, gamma)  # M gamma + h(q, v)
+    return _assembled(walker, stance, q, qd, q_full, s, v, gamma, mass, s.T @ (h_plus - g), g)
+
+
+def reduced_dynamics_reference(
+    walker: Walker, q: FloatArray, qd: FloatArray, stance: str, stance_foot: tuple[float, float] = (0.0, 0.0)
+) -> ReducedDynamics:
+    """:func:`reduced_dynamics` by the general route: ``walker.configuration``, then S and gamma from the
+    constraint Jacobians (:func:`~biped_pin.model.walker.tangent_map`). Any walker; the reference
+    the paper biped's analytical fast path is tested against."""
     model = walker.model
     data = model.createData()
     q_full = walker.configuration(float(q[0]), float(q[1]), stance, stance_foot)
@@ -120,22 +140,35 @@ def reduced_dynamics(
     mass = mass_matrix(model, data, q_full)
     h = pin.nonLinearEffects(model, data, q_full, v)
     g = pin.computeGeneralizedGravity(model, data, q_full)
-    e_act = np.zeros(model.nv)
-    e_act[model.joints[model.getJointId(walker.actuated_joint)].idx_v] = 1.0
+    return _assembled(walker, stance, q, qd, q_full, s, v, gamma, mass, s.T @ (mass @ gamma + h - g), g)
+
+
+def _assembled(walker, stance, q, qd, q_full, s, v, gamma, mass, coriolis, g) -> ReducedDynamics:  # noqa: ANN001
+    """The :class:`ReducedDynamics` of the projected terms (D symmetrised, B from the actuated joint)."""
+    model = walker.model
+    iv = walker._fast.get("actuated_v")
+    if iv is None:
+        iv = walker._fast["actuated_v"] = model.joints[model.getJointId(walker.actuated_joint)].idx_v
     d_mat = s.T @ mass @ s
     return ReducedDynamics(
         stance=stance,
         q=readonly(q),
         qd=readonly(qd),
-        mass_matrix=readonly(0.5 * (d_mat + d_mat.T)),
-        coriolis=readonly(s.T @ (mass @ gamma + h - g)),
-        gravity=readonly(s.T @ g),
-        input_matrix=readonly(s.T @ e_act),
-        q_full=readonly(q_full),
-        v_full=readonly(v),
-        tangent=readonly(s),
-        gamma=readonly(gamma),
+        mass_matrix=_frozen(0.5 * (d_mat + d_mat.T)),
+        coriolis=_frozen(coriolis),
+        gravity=_frozen(s.T @ g),
+        input_matrix=_frozen(s[iv].copy()),
+        q_full=_frozen(q_full),
+        v_full=_frozen(v),
+        tangent=_frozen(s),
+        gamma=_frozen(gamma),
     )
+
+
+def _frozen(a: FloatArray) -> FloatArray:
+    """``a`` (a fresh array of this module's) made read-only in place: :func:`readonly` without the copy."""
+    a.setflags(write=False)
+    return a
 
 
 def coriolis_matrix(

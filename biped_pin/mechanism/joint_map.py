@@ -10,15 +10,16 @@ Names and offsets are written here once, for the exporter and the assembly alike
 
 from __future__ import annotations
 
+import cmath
 import math
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from biped_pin.conventions import LEG_NAMES, wrap_angle
 from biped_pin.mechanism.geometry import LegGeometry
-from biped_pin.mechanism.kinematics import leg_kinematics, stance_leg_kinematics
+from biped_pin.mechanism.kinematics import leg_kinematics, leg_kinematics_scalar, stance_leg_kinematics
 
 Kind = Literal["biped", "leg"]
 
@@ -107,3 +108,71 @@ def joint_coordinates(
             values[names[role]] = np.asarray(wrap_angle(value))
             rates[names[role]] = np.asarray(rate)[..., None] * unit
     return values, rates
+
+
+class ScalarJointMap(NamedTuple):
+    """:func:`joint_coordinates` of a biped at one state, as plain numbers (see :func:`biped_joint_coordinates_scalar`).
+
+    Attributes:
+        values: Joint name -> value [rad or m]; real parts are the values (angles *not* wrapped).
+        rates: Joint name -> (d/dq_i, d/dq_m) of the value.
+        regular: Both loops of both legs close with transmission-angle sines >= ``min_sin``
+            (else the values are meaningless: use :func:`joint_coordinates`, which raises).
+    """
+
+    values: dict[str, complex]
+    rates: dict[str, tuple[complex, complex]]
+    regular: bool
+
+
+def biped_joint_coordinates_scalar(
+    geometry: LegGeometry,
+    q_i: complex,
+    q_m: complex,
+    stance: str = "right",
+    stance_foot: tuple[float, float] = (0.0, 0.0),
+    min_sin: float = 1e-6,
+) -> ScalarJointMap:
+    """:func:`joint_coordinates` (biped) at one state without arrays: the fast path of the exact dynamics.
+
+    Same formulas on :func:`~biped_pin.mechanism.kinematics.leg_kinematics_scalar`; complex
+    (q_i, q_m) give a complex step of the values and rates (``tests/test_fast_dynamics.py``
+    compares both with :func:`joint_coordinates` to 1e-12).
+    """
+    offset = LEG_CRANK_OFFSET[stance]
+    crank = q_i - offset
+    legs = {leg: leg_kinematics_scalar(geometry, crank + LEG_CRANK_OFFSET[leg]) for leg in LEG_NAMES}
+    st = legs[stance]
+    pitch = q_m - st.femur
+    gi = -st.femur_rate  # d pitch / d q_i (d pitch / d q_m = 1)
+    c, s = cmath.cos(pitch), cmath.sin(pitch)
+    # O = foot + R(pitch) (-P); d/dpitch R v = R(pitch + pi/2) v.
+    px, py = -st.foot[0], -st.foot[1]
+    rx, ry = c * px - s * py, s * px + c * py
+    dpx, dpy = -st.foot_rate[0], -st.foot_rate[1]
+    values: dict[str, complex] = {
+        BASE_JOINTS[0]: stance_foot[0] + rx,
+        BASE_JOINTS[1]: stance_foot[1] + ry,
+        BASE_JOINTS[2]: pitch,
+        ACTUATED_JOINT: crank,
+    }
+    rates: dict[str, tuple[complex, complex]] = {
+        BASE_JOINTS[0]: (-ry * gi + c * dpx - s * dpy, -ry),
+        BASE_JOINTS[1]: (rx * gi + s * dpx + c * dpy, rx),
+        BASE_JOINTS[2]: (gi, 1.0),
+        ACTUATED_JOINT: (1.0, 0.0),
+    }
+    regular = True
+    for leg, lk in legs.items():
+        regular = regular and min(lk.margin_femur, lk.margin_tibia) > 0.0
+        regular = regular and min(abs(lk.sin_femur), abs(lk.sin_tibia)) >= min_sin
+        names = leg_joint_names(leg)
+        values[names["hip"]] = lk.femur
+        values[names["knee"]] = lk.tibia - lk.femur
+        values[names["femur_coupler"]] = lk.femur_coupler - crank
+        values[names["tibia_coupler"]] = lk.tibia_coupler - crank
+        rates[names["hip"]] = (lk.femur_rate, 0.0)
+        rates[names["knee"]] = (lk.tibia_rate - lk.femur_rate, 0.0)
+        rates[names["femur_coupler"]] = (lk.femur_coupler_rate - 1.0, 0.0)
+        rates[names["tibia_coupler"]] = (lk.tibia_coupler_rate - 1.0, 0.0)
+    return ScalarJointMap(values, rates, regular)

@@ -25,6 +25,7 @@ the compass gait (:mod:`biped_pin.model.compass_gait`).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
@@ -35,6 +36,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from biped_pin.errors import ProjectionError, SingularConfigurationError, StateError
 from biped_pin.mechanism.design import BipedDesign
+from biped_pin.mechanism.joint_map import (
+    ACTUATED_JOINT,
+    BASE_JOINTS,
+    LEG_CRANK_OFFSET,
+    biped_joint_coordinates_scalar,
+    leg_joint_names,
+)
 from biped_pin.model import constraints
 from biped_pin.model.constraints import IN_PLANE
 
@@ -96,6 +104,7 @@ class Walker:
     design: BipedDesign | None = None
     body_joint: str | None = None
     _rows: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    _fast: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
     def legs(self) -> tuple[str, ...]:
@@ -151,8 +160,15 @@ class Walker:
 
 def mass_matrix(model: pin.Model, data: pin.Data, q_full: ArrayLike) -> FloatArray:
     """Joint-space mass matrix M(q) (nv, nv), symmetric: ``pin.crba`` fills only its upper triangle."""
-    m = pin.crba(model, data, np.asarray(q_full, dtype=float))
-    return np.triu(m) + np.triu(m, 1).T
+    m = np.array(pin.crba(model, data, np.asarray(q_full, dtype=float)))  # a copy: crba returns data.M
+    lower = _lower_indices(m.shape[0])
+    m[lower] = m.T[lower]
+    return m
+
+
+@functools.cache
+def _lower_indices(n: int) -> tuple[np.ndarray, np.ndarray]:
+    return np.tril_indices(n, -1)
 
 
 def with_motor(walker: Walker, rotor_inertia: float, motor_mass: float) -> Walker:
@@ -348,3 +364,101 @@ def project_to_coordinates(
         f"residual {np.max(np.abs(e)):.3g} after {max_iter} Newton steps. The configuration may not be "
         "reachable; start from a nearer q0."
     )
+
+
+# --------------------------------------------------------------------------- analytical fast path
+
+#: Complex-step size of :func:`analytical_tangent`'s gamma (any tiny number: no subtraction).
+COMPLEX_STEP: float = 1e-30
+
+
+@dataclass(frozen=True)
+class _JointLayout:
+    """Where each joint of the paper biped sits in q and v (for :func:`analytical_tangent`)."""
+
+    names: tuple[str, ...]
+    idx_v: np.ndarray  # v index of each joint, in ``names`` order
+    one: np.ndarray  # positions (in ``names``) of the nq = 1 joints
+    q_one: np.ndarray  # their q indices
+    two: np.ndarray  # positions of the nq = 2 (cos, sin) joints
+    q_cos: np.ndarray  # their q index of the cosine
+    wrapped: np.ndarray  # positions of the angles wrapped to [-pi, pi) (all but base x, z)
+    neutral: FloatArray
+
+
+def _joint_layout(walker: Walker) -> _JointLayout | None:
+    """The layout when ``walker`` is the paper biped with its own coordinates (else None: no fast path)."""
+    if walker.design is None or walker.actuated_joint != ACTUATED_JOINT or set(walker.legs) != set(LEG_CRANK_OFFSET):
+        return None
+    for leg, cmap in walker.coordinates.items():
+        if (cmap.actuated_joint, cmap.q_i_sign, cmap.q_i_offset, cmap.stance_link, cmap.q_m_offset) != (
+            ACTUATED_JOINT,
+            1.0,
+            LEG_CRANK_OFFSET[leg],
+            f"{leg}_femur",
+            0.0,
+        ):
+            return None
+    model = walker.model
+    leg_joints = tuple(n for leg in LEG_CRANK_OFFSET for n in leg_joint_names(leg).values())
+    names = BASE_JOINTS + (ACTUATED_JOINT,) + leg_joints
+    if not all(model.existJointName(n) for n in names):
+        return None
+    joints = [model.joints[model.getJointId(n)] for n in names]
+    if model.nv != len(names) or any(j.nv != 1 or j.nq not in (1, 2) for j in joints):
+        return None
+    neutral = pin.neutral(model)
+    neutral.setflags(write=False)
+    one = np.array([k for k, j in enumerate(joints) if j.nq == 1], dtype=int)
+    two = np.array([k for k, j in enumerate(joints) if j.nq == 2], dtype=int)
+    idx_q = np.array([j.idx_q for j in joints], dtype=int)
+    return _JointLayout(
+        names=names,
+        idx_v=np.array([j.idx_v for j in joints], dtype=int),
+        one=one,
+        q_one=idx_q[one],
+        two=two,
+        q_cos=idx_q[two],
+        wrapped=np.arange(2, len(names)),
+        neutral=neutral,
+    )
+
+
+def analytical_tangent(
+    walker: Walker, q: FloatArray, qd: FloatArray, stance: str, stance_foot: tuple[float, float] = (0.0, 0.0)
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None:
+    r"""q (nq,), S (nv, 2), v = S qd and gamma = dS/dt qd of the paper biped from its closed-form kinematics.
+
+    The fast path of :func:`tangent_map` (with ``walker.configuration``): no Pinocchio call and
+    no linear solve. S is the kinematics' rates; gamma, the directional derivative of S qd along
+    qd, comes from one complex-step evaluation (:data:`COMPLEX_STEP`), exact to round-off.
+    Returns None when the walker is not the paper biped with its own (q_i, q_m) (any other
+    walker), or near a singular or open loop (|sin| of a transmission angle < 1e-6): the
+    reference route then gives the result or the error. ``tests/test_fast_dynamics.py`` compares
+    both routes to 1e-12 at random states of both stance legs.
+    """
+    if "layout" not in walker._fast:
+        walker._fast["layout"] = _joint_layout(walker)
+    layout = walker._fast["layout"]
+    if layout is None:
+        return None
+    h = COMPLEX_STEP
+    jm = biped_joint_coordinates_scalar(
+        walker.design.geometry, complex(q[0], h * qd[0]), complex(q[1], h * qd[1]), stance, stance_foot
+    )
+    if not jm.regular:
+        return None
+    values = [jm.values[name].real for name in layout.names]
+    rates = [jm.rates[name] for name in layout.names]
+    q_full = layout.neutral.copy()
+    angles = np.array(values)
+    angles[layout.wrapped] = (angles[layout.wrapped] + math.pi) % (2.0 * math.pi) - math.pi
+    q_full[layout.q_one] = angles[layout.one]
+    q_full[layout.q_cos] = np.cos(angles[layout.two])
+    q_full[layout.q_cos + 1] = np.sin(angles[layout.two])
+    r = np.array(rates, dtype=complex)  # (joints, 2), rows in layout order
+    s = np.empty((walker.model.nv, 2))
+    s[layout.idx_v] = r.real
+    gamma = np.empty(walker.model.nv)
+    gamma[layout.idx_v] = (r.imag @ qd) / h
+    return q_full, s, s @ qd, gamma
