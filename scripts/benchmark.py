@@ -24,7 +24,14 @@ import pinocchio as pin
 from numba import njit
 from scipy.integrate import solve_ivp
 
-from biped_pin.dynamics.reduced import PROX_ACCURACY, PROX_MAX_ITER, PROX_MU, reduced_dynamics, stance_contact
+from biped_pin.dynamics.reduced import (
+    PROX_ACCURACY,
+    PROX_MAX_ITER,
+    PROX_MU,
+    reduced_dynamics,
+    reduced_dynamics_reference,
+    stance_contact,
+)
 from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.io.gait_toml import default_gait
 from biped_pin.model.mjcf import biped_mjcf
@@ -185,10 +192,13 @@ def main(argv: list[str] | None = None) -> int:
     rows.append(("closed-loop RHS (controller + Bezier + dynamics + GRF)", "~140 us", t_rhs_ref, t_rhs))
 
     t_rd = per_call(lambda: [reduced_dynamics(walker, s[:2], s[2:], "right") for s in states[:8]], rep, 8)
-    rows.append(("dynamics.reduced_dynamics (exact projection route)", "2.4-3.6 ms", None, t_rd))
+    t_rd_ref = per_call(lambda: [reduced_dynamics_reference(walker, s[:2], s[2:], "right") for s in states[:8]], rep, 8)
+    rows.append(("dynamics.reduced_dynamics (exact projection route)", "2.4-3.6 ms", t_rd_ref, t_rd))
     rows.append(("tabulated.tabulate (first call in this run)", "0.56-0.59 s", None, tab_time))
-    t_tab = per_call(lambda: tabulate(walker), 2)
-    rows.append(("tabulated.tabulate", "0.56-0.59 s", None, t_tab))
+    t_tab = per_call(lambda: tabulate(walker), rep)
+    # The general route: a walker without its design has no closed-form kinematics (per-sample solves).
+    t_tab_ref = per_call(lambda: tabulate(replace(walker, design=None)), 2)
+    rows.append(("tabulated.tabulate", "0.56-0.59 s", t_tab_ref, t_tab))
 
     t_walk_ref = per_call(lambda: simulate(walker, model, constraint, gait.controller, x0, "right", ref_opts), 1) / 10
     t_walk = per_call(lambda: simulate(walker, model, constraint, gait.controller, x0, "right", fast_opts), rep) / 10
@@ -205,7 +215,8 @@ def main(argv: list[str] | None = None) -> int:
     rows.append(("  of which Newton fixed point + eigenvalues (find_fixed_point)", "-", fp_ref, fp_only))
 
     t_zd = per_call(lambda: zero_dynamics(walker, model, constraint, "right"), rep)
-    rows.append(("zero dynamics of one h_d (kappa, V_zero, delta_zero, zeta*, T)", "-", None, t_zd))
+    t_zd_ref = per_call(lambda: zero_dynamics(walker, model, constraint, "right", compiled=False), 1)
+    rows.append(("zero dynamics of one h_d (kappa, V_zero, delta_zero, zeta*, T)", "-", t_zd_ref, t_zd))
 
     if args.main_job:
         from biped_pin.app.cli.main import main as cli_main
@@ -225,7 +236,10 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(f"first compiled call in this process (load or compile of the numba cache): {first_call:.2f} s")
     print("issue: the figure recorded in issue 11 (same machine class, before this work; not measured here)")
-    print("reference: today's route measured now (Python RHS, scipy solve_ivp, Pinocchio impact: backend='scipy')")
+    print(
+        "reference: the reference route measured now (Python RHS, scipy solve_ivp, Pinocchio impact: backend='scipy'; "
+        "reduced_dynamics_reference; tabulate without the closed-form kinematics; zero_dynamics(compiled=False))"
+    )
     print("new: the default route now (compiled kernel, vectorised tabulation); ratio = reference / new")
     print(f"{'what':62s} {'issue':>12s} {'reference':>13s} {'new':>13s} {'ratio':>8s}")
     for name, issue, ref, new in rows:
@@ -240,6 +254,9 @@ def main(argv: list[str] | None = None) -> int:
             f"{mj[1] * 1e3:.1f} ms; one walking step / MuJoCo = {t_walk / mj[1]:.3f} (target <= 0.1)"
         )
     print(f"  fixed point + eigenvalues = {fp_only * 1e3:.0f} ms (target <= 100 ms)")
+    print(
+        f"  reduced_dynamics = {t_rd * 1e6:.0f} us, issue's 2.4-3.6 ms / it = {2.4e-3 / t_rd:.1f}-{3.6e-3 / t_rd:.1f}x (target >= 10x)"
+    )
     print(f"  tabulate = {t_tab * 1e3:.0f} ms (target <= 50 ms)")
     print(f"  zero dynamics of one h_d = {t_zd * 1e3:.1f} ms (target <= 1 ms)")
     return 0

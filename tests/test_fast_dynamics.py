@@ -13,9 +13,10 @@ import numpy as np
 import pytest
 
 from biped_pin.dynamics.reduced import reduced_dynamics, reduced_dynamics_reference
+from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.mechanism.joint_map import biped_joint_coordinates_scalar, joint_coordinates
 from biped_pin.mechanism.kinematics import leg_kinematics, leg_kinematics_scalar
-from biped_pin.model.walker import analytical_tangent, tangent_map, with_motor
+from biped_pin.model.walker import analytical_tangent, analytical_tangent_grid, tangent_basis, tangent_map, with_motor
 from biped_pin.model.walker_build import paper_walker
 
 FIELDS = ("mass_matrix", "coriolis", "gravity", "input_matrix", "q_full", "v_full", "tangent", "gamma")
@@ -110,3 +111,25 @@ def test_fast_path_follows_model_changes_and_declines_other_coordinates(walker):
     assert analytical_tangent(other, q, qd, "right") is None
     no_design = dataclasses.replace(walker, design=None)
     assert analytical_tangent(no_design, q, qd, "right") is None
+
+
+def test_analytical_tangent_grid_equals_the_per_sample_route(walker):
+    grid = np.linspace(0.0, 2.0 * np.pi, 24, endpoint=False)
+    for stance in walker.legs:
+        qs, s = analytical_tangent_grid(walker, grid, 0.0, stance)
+        for k, q_i in enumerate(grid):
+            q_ref = walker.configuration(float(q_i), 0.0, stance)
+            assert _relative(qs[k], q_ref) < TOL
+            assert _relative(s[k], tangent_basis(walker, q_ref, stance)) < TOL
+
+
+def test_tabulation_fast_path_equals_the_reference_route(walker):
+    """The same Fourier tables (dynamics and relabelling) with and without the analytical path
+    (a walker without its design takes the per-sample constraint solves), to 1e-12 of each row."""
+    fast = tabulate(walker, samples=32)
+    ref = tabulate(dataclasses.replace(walker, design=None), samples=32)
+    for stance in walker.legs:
+        for tables in ("tables", "relabel"):
+            a, b = getattr(fast, tables)[stance].coefficients, getattr(ref, tables)[stance].coefficients
+            scale = np.maximum(1.0, np.abs(b).max(axis=1, keepdims=True))
+            assert a.shape == b.shape and np.max(np.abs(a - b) / scale) < TOL

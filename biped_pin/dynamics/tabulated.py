@@ -40,7 +40,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from biped_pin.conventions import rotate
-from biped_pin.model.walker import Walker, mass_matrix, tangent_basis
+from biped_pin.model.walker import Walker, analytical_tangent_grid, mass_matrix, tangent_basis
 
 FloatArray = NDArray[np.float64]
 
@@ -240,8 +240,10 @@ def _sample_stance(walker: Walker, stance: str, grid: np.ndarray) -> np.ndarray:
     e_act = np.zeros(model.nv)
     e_act[model.joints[base_joint].idx_v] = 1.0
     rows = np.zeros((19, grid.size))
-    for k, q in enumerate(_configurations(walker, grid, stance)):
-        s = tangent_basis(walker, q, stance, data)
+    fast = analytical_tangent_grid(walker, grid, 0.0, stance)
+    configurations = _configurations(walker, grid, stance) if fast is None else fast[0]
+    for k, q in enumerate(configurations):
+        s = tangent_basis(walker, q, stance, data) if fast is None else fast[1][k]
         m = mass_matrix(model, data, q)
         d = s.T @ m @ s
         b = s.T @ e_act

@@ -41,6 +41,7 @@ from biped_pin.mechanism.joint_map import (
     BASE_JOINTS,
     LEG_CRANK_OFFSET,
     biped_joint_coordinates_scalar,
+    joint_coordinates,
     leg_joint_names,
 )
 from biped_pin.model import constraints
@@ -462,3 +463,30 @@ def analytical_tangent(
     gamma = np.empty(walker.model.nv)
     gamma[layout.idx_v] = (r.imag @ qd) / h
     return q_full, s, s @ qd, gamma
+
+
+def analytical_tangent_grid(
+    walker: Walker, q_i: FloatArray, q_m: float, stance: str
+) -> tuple[FloatArray, FloatArray] | None:
+    """q (n, nq) and S (n, nv, 2) of the paper biped over a q_i grid (n,), stance foot at the origin.
+
+    The vectorised closed form (:func:`~biped_pin.mechanism.joint_map.joint_coordinates`, one call)
+    instead of one ``walker.configuration`` and one [J_c; P] solve per sample: the fast path of
+    tabulation. None for any other walker (as :func:`analytical_tangent`). Raises what
+    ``joint_coordinates`` raises (an open loop, a toggle).
+    """
+    if "layout" not in walker._fast:
+        walker._fast["layout"] = _joint_layout(walker)
+    layout = walker._fast["layout"]
+    if layout is None:
+        return None
+    q_i = np.asarray(q_i, dtype=float)
+    values, rates = joint_coordinates(walker.design.geometry, q_i, q_m, stance=stance)
+    angles = np.stack([np.broadcast_to(values[name], q_i.shape) for name in layout.names], axis=-1)
+    qs = np.broadcast_to(layout.neutral, q_i.shape + layout.neutral.shape).copy()
+    qs[:, layout.q_one] = angles[:, layout.one]
+    qs[:, layout.q_cos] = np.cos(angles[:, layout.two])
+    qs[:, layout.q_cos + 1] = np.sin(angles[:, layout.two])
+    s = np.empty(q_i.shape + (walker.model.nv, 2))
+    s[:, layout.idx_v] = np.stack([np.broadcast_to(rates[name], q_i.shape + (2,)) for name in layout.names], axis=1)
+    return qs, s

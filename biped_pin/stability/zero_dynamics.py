@@ -248,8 +248,8 @@ def zero_dynamics(
     integrand = rate / kappas
     # V_zero(theta) = -int_{theta+}^{theta} integrand; in t = (theta - theta+) / span (increasing).
     span = constraint.span
-    t = (theta - constraint.theta_plus) / span
-    v_zero = -span * cumulative_simpson(integrand, x=t, initial=0.0)
+    dt = 1.0 / (samples - 1)  # t = (theta - theta+) / span is equispaced: the equal-interval rules
+    v_zero = -span * cumulative_simpson(integrand, dx=dt, initial=0.0)
 
     # delta_zero: sigma_2 after / before on the surface (unit theta_dot^-).
     h_minus, dh_minus, _ = constraint.evaluate(constraint.theta_minus)
@@ -276,7 +276,7 @@ def zero_dynamics(
         zeta = delta_sq * zeta_star - v_zero
         speed = np.abs(kappas) * np.sqrt(2.0 * np.maximum(zeta, 0.0))
         if np.all(speed > 0.0):
-            step_time = float(abs(span) * simpson(1.0 / speed, x=t))
+            step_time = float(abs(span) * simpson(1.0 / speed, dx=dt))
     swing, _ = model.point_state("swing_foot", q_minus, np.zeros(2), None, stance)
     step_length = float(abs(swing[0]))
     return ZeroDynamics(

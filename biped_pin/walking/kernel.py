@@ -403,18 +403,40 @@ def impact(re, im, par, st, x, out):
 @njit(cache=True)
 def zero_dynamics_integrands(re, im, par, alphas, binom, st, theta):
     """kappa = 1/(D_21 h_d' + D_22) and dsigma_2/dt = -dV/dq_m on the surface q_i = h_d(theta),
-    over the grid theta (n,) (the loop of :func:`biped_pin.zero_dynamics.zero_dynamics`)."""
+    over the grid theta (n,) (the loop of :func:`biped_pin.zero_dynamics.zero_dynamics`).
+
+    Only the values of the rows D_12, D_22, M w_x, M w_z (1, 2, 5, 6) are summed, orders in the
+    outer loop and the grid points in the inner one, so that the inner loop vectorises.
+    """
     n = theta.size
-    kappa = np.empty(n)
-    rate = np.empty(n)
-    work = np.empty((3, N_DYN))
     span = par[P_TMINUS] - par[P_TPLUS]
     gx, gz = par[P_GX], par[P_GZ]
-    for k in range(n):
-        h, dh, _ = bezier(alphas, binom, (theta[k] - par[P_TPLUS]) / span)
-        fourier(re[st], im[st], 1, 6, h, work)  # rows D12, D22, B1, B2, Mw_x, Mw_z only
-        kappa[k] = 1.0 / (work[0, 0] * dh / span + work[0, 1])
-        cm, sm = math.cos(theta[k]), math.sin(theta[k])
-        w0x, w0z = work[0, 4], work[0, 5]
-        rate[k] = gx * (cm * -w0z - sm * w0x) + gz * (sm * -w0z + cm * w0x)
+    table_re, table_im = re[st], im[st]
+    dh = np.empty(n)
+    c1 = np.empty(n)
+    s1 = np.empty(n)
+    for p in range(n):
+        h, dh[p], _ = bezier(alphas, binom, (theta[p] - par[P_TPLUS]) / span)
+        c1[p], s1[p] = math.cos(h), math.sin(h)
+    ck, sk = np.ones(n), np.zeros(n)
+    d12, d22, wx, wz = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+    for k in range(table_re.shape[1]):
+        a1, b1 = table_re[1, k], table_im[1, k]
+        a2, b2 = table_re[2, k], table_im[2, k]
+        a5, b5 = table_re[5, k], table_im[5, k]
+        a6, b6 = table_re[6, k], table_im[6, k]
+        for p in range(n):
+            c, s = ck[p], sk[p]
+            d12[p] += a1 * c - b1 * s
+            d22[p] += a2 * c - b2 * s
+            wx[p] += a5 * c - b5 * s
+            wz[p] += a6 * c - b6 * s
+            ck[p] = c * c1[p] - s * s1[p]
+            sk[p] = s * c1[p] + c * s1[p]
+    kappa = np.empty(n)
+    rate = np.empty(n)
+    for p in range(n):
+        kappa[p] = 1.0 / (d12[p] * dh[p] / span + d22[p])
+        cm, sm = math.cos(theta[p]), math.sin(theta[p])
+        rate[p] = gx * (cm * -wz[p] - sm * wx[p]) + gz * (sm * -wz[p] + cm * wx[p])
     return kappa, rate
