@@ -382,7 +382,7 @@ def _circle_point(x1, y1, r1, x2, y2, r2, branch):  # noqa: ANN001, ANN202 (floa
 
 
 def leg_kinematics_scalar(g: LegGeometry, q: complex) -> ScalarLeg:
-    """:func:`leg_kinematics` at one crank angle ``q`` [rad] without arrays (~20x cheaper per call).
+    """:func:`leg_kinematics` at one crank angle ``q`` [rad] without arrays (about 30x cheaper per call, measured).
 
     The same closed form (loops (14) and (16), implicit differentiation), written for a scalar;
     complex ``q`` gives a complex step: ``Im f(q + i h) / h = f'(q)`` to round-off. It checks
