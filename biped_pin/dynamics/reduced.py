@@ -158,7 +158,7 @@ def _assembled(walker, stance, q, qd, q_full, s, v, gamma, mass, coriolis, g) ->
         coriolis=_frozen(coriolis),
         gravity=_frozen(s.T @ g),
         input_matrix=_frozen(s[iv].copy()),
-        q_full=_frozen(q_full),
+        q_full=readonly(q_full),  # a copy: a walker's own assemble() may keep its array
         v_full=_frozen(v),
         tangent=_frozen(s),
         gamma=_frozen(gamma),
