@@ -151,3 +151,27 @@ def test_a_long_command_stops_on_a_signal_leaving_nothing(tmp_path, argv, marker
     time.sleep(0.5)  # well inside the work
     _finish(process, signum)
     assert sorted(p.name for p in tmp_path.iterdir()) == [], "partial or temporary output left behind"
+
+
+def test_a_signal_wrapped_by_an_extension_still_stops_cleanly(monkeypatch, capsys) -> None:
+    """numba, loading its cache, turns our stop exception into a SystemError caused by it."""
+    from biped_pin.app.cli import main as cli_main
+    from biped_pin.app.cli import physics_commands
+
+    def stopped_inside_an_extension(args):
+        try:
+            cli_main._stop(signal.SIGTERM, None)
+        except KeyboardInterrupt as e:
+            raise SystemError("CPUDispatcher(...) returned a result with an exception set") from e
+
+    monkeypatch.setattr(physics_commands, "_cmd_dynamics", stopped_inside_an_extension)
+    assert cli_main.main(["dynamics", "--q-i", "2", "--q-m", "-1.6"]) == 128 + signal.SIGTERM
+    err = capsys.readouterr().err
+    assert err.strip() == "biped-pin dynamics: stopped by SIGTERM", err
+
+    def a_real_system_error(args):
+        raise SystemError("not a signal")
+
+    monkeypatch.setattr(physics_commands, "_cmd_dynamics", a_real_system_error)
+    with pytest.raises(SystemError, match="not a signal"):
+        cli_main.main(["dynamics", "--q-i", "2", "--q-m", "-1.6"])

@@ -107,10 +107,31 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"biped-pin {args.command}: error: {e}", file=sys.stderr)
         return 1
     except KeyboardInterrupt as e:
-        signum = e.signum if isinstance(e, _Stopped) else signal.SIGINT
-        name = signal.Signals(signum).name
-        print(f"biped-pin {args.command}: stopped by {name}", file=sys.stderr)
-        return 128 + int(signum)
+        return _report_stop(args.command, e.signum if isinstance(e, _Stopped) else signal.SIGINT)
+    except Exception as e:
+        # A signal that arrives while an extension runs Python code of its own (numba loading its
+        # cached kernels, say) comes back wrapped, e.g. as a SystemError caused by our _Stopped.
+        stopped = _stopped_in_chain(e)
+        if stopped is None:
+            raise
+        return _report_stop(args.command, stopped.signum)
+
+
+def _stopped_in_chain(error: BaseException) -> _Stopped | None:
+    """The :class:`_Stopped` among the causes and contexts of ``error``, if any."""
+    seen: set[int] = set()
+    current: BaseException | None = error
+    while current is not None and id(current) not in seen:
+        if isinstance(current, _Stopped):
+            return current
+        seen.add(id(current))
+        current = current.__cause__ or current.__context__
+    return None
+
+
+def _report_stop(command: str, signum: int) -> int:
+    print(f"biped-pin {command}: stopped by {signal.Signals(signum).name}", file=sys.stderr)
+    return 128 + int(signum)
 
 
 if __name__ == "__main__":  # pragma: no cover
