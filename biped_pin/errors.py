@@ -62,6 +62,10 @@ class GaitFileError(BipedPinError, ValueError):
     """A gait (or gait file) is malformed (names the file and the field)."""
 
 
+class GaitNeededError(BipedPinError, ValueError):
+    """A command needs a gait made for this design and none was given (says which command makes one)."""
+
+
 class DesignFileError(BipedPinError, ValueError):
     """A design TOML file is malformed (names the file and key)."""
 

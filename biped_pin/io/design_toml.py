@@ -27,6 +27,7 @@ An override must list all six links. Unknown keys are errors (a typo must not be
 from __future__ import annotations
 
 import difflib
+import hashlib
 import math
 from pathlib import Path
 from typing import Any
@@ -75,9 +76,24 @@ def _fmt(value: float) -> str:
 
 def design_to_toml(design: BipedDesign) -> str:
     """TOML text of ``design`` with a comment per key (units and paper symbol)."""
+    body = f'format = "{FORMAT}"\nname = "{design.name}"\n' + _physical_body(design)
+    return stamp(body, "#", f"biped_pin {__version__} design file; edit freely (SI units: m, kg, rad)")
+
+
+def design_hash(design: BipedDesign) -> str:
+    """The design's content hash: SHA-256 (hex) of its TOML text without the name and comments.
+
+    Two designs with the same gravity, geometry, masses and inertials have the same hash
+    whatever their names; any change of a number changes it (floats are written by ``repr``,
+    which round-trips exactly). Gait files record it (:mod:`biped_pin.io.gait_toml`).
+    """
+    lines = [line.split("#", 1)[0].rstrip() for line in _physical_body(design).splitlines()]
+    return hashlib.sha256("\n".join(line for line in lines if line).encode("utf-8")).hexdigest()
+
+
+def _physical_body(design: BipedDesign) -> str:
+    """The TOML lines after the name: gravity, geometry, masses, inertials (with comments)."""
     lines = [
-        f'format = "{FORMAT}"',
-        f'name = "{design.name}"',
         f"gravity = {_fmt(design.gravity)}  # [m/s^2]",
         "",
         "[geometry]",
@@ -100,8 +116,7 @@ def design_to_toml(design: BipedDesign) -> str:
                 f"com = [{_fmt(part.com[0])}, {_fmt(part.com[1])}]  # in the link frame [m]",
                 f"inertia = {_fmt(part.inertia)}  # about the centre of mass [kg m^2]",
             ]
-    body = "\n".join(lines) + "\n"
-    return stamp(body, "#", f"biped_pin {__version__} design file; edit freely (SI units: m, kg, rad)")
+    return "\n".join(lines) + "\n"
 
 
 def save_design(design: BipedDesign, path: str | Path, force: bool = False) -> Path:

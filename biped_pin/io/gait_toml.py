@@ -5,6 +5,8 @@ Gait files are TOML (``format = "biped_pin.gait/1"``)::
     format = "biped_pin.gait/1"
     name = "my_gait"
     step_length = 0.245          # [m] selects the level double support (theta+, theta-, q_i+)
+    design_hash = "3f9c..."      # optional: content hash of the design the gait was made for
+                                 # (biped_pin.io.design_toml.design_hash); a mismatch warns
 
     [virtual_constraint]         # h_d as a Bezier polynomial in s (biped_pin.walking.virtual_constraint)
     crank_progress = [0.1, 0.66] # interior control points: fraction of the step's crank turn (pi)
@@ -24,6 +26,7 @@ The endpoints of h_d are not in the file: they follow from the design's double s
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -57,7 +60,10 @@ def _check_keys(where: str, table: str, data: dict, allowed: tuple[str, ...]) ->
 def gait_from_dict(data: dict, where: str = "<gait>") -> Gait:
     """Builds a gait from parsed TOML; errors name ``where`` and the field."""
     _check_keys(
-        where, "top level", data, ("format", "name", "step_length", "virtual_constraint", "controller", "initial")
+        where,
+        "top level",
+        data,
+        ("format", "name", "step_length", "design_hash", "virtual_constraint", "controller", "initial"),
     )
     for key in ("format", "name", "step_length", "virtual_constraint", "controller"):
         if key not in data:
@@ -102,8 +108,12 @@ def gait_from_dict(data: dict, where: str = "<gait>") -> Gait:
     name = data["name"]
     if not isinstance(name, str) or not name:
         raise GaitFileError(f"{where}: 'name' must be a non-empty string")
+    made_for = data.get("design_hash")
+    if made_for is not None and not (isinstance(made_for, str) and re.fullmatch(r"[0-9a-f]{64}", made_for)):
+        raise GaitFileError(f"{where}: 'design_hash' must be 64 lowercase hex digits (a SHA-256), got {made_for!r}")
     try:
-        return Gait(name, _number(where, "step_length", data["step_length"]), tuple(progress), controller, theta_dot)
+        step = _number(where, "step_length", data["step_length"])
+        return Gait(name, step, tuple(progress), controller, theta_dot, made_for)
     except GaitFileError as e:
         raise GaitFileError(f"{where}: {e}") from e
 
@@ -121,7 +131,10 @@ def default_gait() -> Gait:
 
 def gait_to_toml(gait: Gait) -> str:
     """TOML text of ``gait`` (stamped header)."""
-    lines = [f'format = "{FORMAT}"', f'name = "{gait.name}"', f"step_length = {gait.step_length!r}  # [m]", ""]
+    lines = [f'format = "{FORMAT}"', f'name = "{gait.name}"', f"step_length = {gait.step_length!r}  # [m]"]
+    if gait.design_hash is not None:
+        lines.append(f'design_hash = "{gait.design_hash}"  # the design this gait was made for')
+    lines.append("")
     lines += ["[virtual_constraint]", f"crank_progress = [{', '.join(repr(f) for f in gait.crank_progress)}]", ""]
     c = gait.controller
     if isinstance(c, Passive):

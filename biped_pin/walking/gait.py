@@ -28,6 +28,8 @@ class Gait:
         controller: ComputedTorque, PDControl or Passive.
         initial_theta_dot: theta_dot at the start of the first step [rad/s], or None for the
             zero-dynamics fixed point.
+        design_hash: Content hash of the design the gait was made for
+            (:func:`biped_pin.io.design_toml.design_hash`), or None when unknown.
     """
 
     name: str
@@ -35,6 +37,7 @@ class Gait:
     crank_progress: tuple[float, ...]
     controller: Controller
     initial_theta_dot: float | None = None
+    design_hash: str | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.step_length) and self.step_length > 0.0):

@@ -96,10 +96,50 @@ def jsonable(value: object) -> object:
     return value
 
 
-def load_gait_or_default(path: str | None):
+def load_gait_for(path: str | None, design: object, design_path: str | None):
+    """The gait to walk on ``design``: the file given, else one made for this design.
+
+    A gait file records the content hash of the design it was made for; a given gait made for
+    another design is used with a warning. Without ``--gait``: the package's default gait when
+    ``design`` is the design it was made for (the paper's), else the ``gait.toml`` next to the
+    design file when it was made for it (``optimize`` and ``reproduce`` write both).
+
+    Raises:
+        GaitNeededError: no gait of this design; the message says which command makes one.
+    """
+    from pathlib import Path
+
+    from biped_pin.errors import GaitNeededError
+    from biped_pin.io.design_toml import design_hash
     from biped_pin.io.gait_toml import default_gait, load_gait
 
-    return default_gait() if path is None else load_gait(path)
+    made_for = design_hash(design)  # type: ignore[arg-type]
+    if path is not None:
+        gait = load_gait(path)
+        if gait.design_hash is not None and gait.design_hash != made_for:
+            log.warning(
+                "warning: gait %s was made for another design (hash %.12s, this design's %.12s); it may not walk: "
+                "`biped-pin optimize --design DESIGN --out DIR` makes one for this design",
+                path,
+                gait.design_hash,
+                made_for,
+            )
+        return gait
+    gait = default_gait()
+    if gait.design_hash == made_for:
+        return gait
+    if design_path is not None:
+        sibling = Path(design_path).parent / "gait.toml"
+        if sibling.is_file():
+            own = load_gait(sibling)
+            if own.design_hash == made_for:
+                log.info("using %s, the gait made for this design", sibling)
+                return own
+    where = design_path or getattr(design, "name", "this design")
+    raise GaitNeededError(
+        f"design {where} has no gait of its own (the default gait is the paper design's): "
+        f"make one with `biped-pin optimize --design {where} --out DIR`, then pass --gait DIR/gait.toml"
+    )
 
 
 def floats(values: object) -> list[float]:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from biped_pin import paper
@@ -54,7 +55,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from biped_pin.app.main_job import MainJobSettings, run_main_job
     from biped_pin.app.report import report_html, report_markdown
     from biped_pin.app.viewer import write_static_html
-    from biped_pin.io.design_toml import save_design
+    from biped_pin.io.design_toml import design_hash, save_design
     from biped_pin.io.gait_toml import save_gait
     from biped_pin.mechanism.target_gait import load_target_csv, winter_target
     from biped_pin.model.mjcf import write_mjcf
@@ -91,7 +92,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         write_model_files(optimized, stage.path / "urdf")
         write_mjcf(optimized, stage.path / "urdf" / f"{optimized.name}.xml")
         if job.optimization.gait is not None:
-            save_gait(job.optimization.gait, stage.path / "gait.toml")
+            save_gait(replace(job.optimization.gait, design_hash=design_hash(optimized)), stage.path / "gait.toml")
         job.synthesis_check.plot(stage.path / "fig3_synthesis.png")
         walk = job.verification.walk
         plot_joint_trajectories(walk, stage.path / "fig4_joint_angles.png")
@@ -108,7 +109,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 def _cmd_optimize(args: argparse.Namespace) -> int:
     from biped_pin.app.main_job import MainJobSettings, solve_gait
-    from biped_pin.io.design_toml import save_design
+    from biped_pin.io.design_toml import design_hash, save_design
     from biped_pin.io.gait_toml import save_gait
     from biped_pin.optimization.verify import verify
     from biped_pin.output import StagedDirectory, write_text_atomic
@@ -172,7 +173,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     with StagedDirectory(out, force=args.force) as stage:
         save_design(result.design(), stage.path / "design.toml")
         if result.gait is not None:
-            save_gait(result.gait, stage.path / "gait.toml")
+            save_gait(replace(result.gait, design_hash=design_hash(result.design())), stage.path / "gait.toml")
         write_text_atomic(stage.path / "optimization.json", json_dump(jsonable(summary)))
     for name in ("design.toml", "gait.toml", "optimization.json"):
         if (out / name).exists():

@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from biped_pin.app.cli._args import AddFn, load_design_or_paper, load_gait_or_default, log, positive_int
+from biped_pin.app.cli._args import AddFn, load_design_or_paper, load_gait_for, log, positive_int
 
 #: Steps walked when ``--steps`` is not given.
 DEFAULT_VIEW_STEPS: int = 4
@@ -65,7 +65,8 @@ def _common_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _inputs(args: argparse.Namespace) -> tuple[Any, Any]:
-    return load_design_or_paper(args.design), load_gait_or_default(args.gait)
+    design = load_design_or_paper(args.design)
+    return design, load_gait_for(args.gait, design, args.design)
 
 
 def simulate_gait(design: Any, gait: Any, steps: int) -> Any:

@@ -21,7 +21,7 @@ from biped_pin.app.cli._args import (
     json_dump,
     jsonable,
     load_design_or_paper,
-    load_gait_or_default,
+    load_gait_for,
     log,
     positive,
     positive_int,
@@ -76,7 +76,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from biped_pin.walking.trajectory import SimulationOptions
 
     design = load_design_or_paper(args.design)
-    gait = load_gait_or_default(args.gait)
+    gait = load_gait_for(args.gait, design, args.design)
     log.info("simulating %d step(s) of gait %s on design %s (mu = %g)", args.steps, gait.name, design.name, args.mu)
     start = time.perf_counter()
     analysis = analyse_gait(
@@ -187,7 +187,7 @@ def _cmd_stability(args: argparse.Namespace) -> int:
         if args.slope_deg not in (None, 0.0):
             raise BipedPinError("--slope-deg applies to --model compass-gait; the biped walks on level ground")
         design = load_design_or_paper(args.design)
-        gait = load_gait_or_default(args.gait)
+        gait = load_gait_for(args.gait, design, args.design)
         if args.passive:
             gait = replace(gait, controller=Passive())
         log.info(
