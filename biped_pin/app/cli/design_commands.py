@@ -11,10 +11,13 @@ import time
 from pathlib import Path
 
 from biped_pin.app.cli._args import (
+    PAPER_STEP_LENGTH,
     AddFn,
     json_dump,
+    jsonable,
     load_design_or_paper,
     log,
+    positive,
 )
 
 
@@ -35,11 +38,13 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 def _synthesis_outputs(args: argparse.Namespace, out_dir: Path) -> dict[str, Path]:
     """Runs synthesis and writes design.toml, synthesis.json and fig3_synthesis.png into out_dir."""
+    from biped_pin.errors import SynthesisError
     from biped_pin.io.design_toml import save_design
-    from biped_pin.mechanism.design import BipedDesign, paper_masses
+    from biped_pin.mechanism.design import BipedDesign, paper_geometry, paper_masses
     from biped_pin.mechanism.synthesis import synthesize
     from biped_pin.mechanism.synthesis_objectives import SynthesisSettings
     from biped_pin.mechanism.target_gait import load_target_csv, winter_target
+    from biped_pin.mechanism.walker_requirements import length_scaled_masses, requirements_summary, walker_requirements
     from biped_pin.output import write_text_atomic
 
     target = winter_target() if args.target is None else load_target_csv(args.target)
@@ -55,10 +60,33 @@ def _synthesis_outputs(args: argparse.Namespace, out_dir: Path) -> dict[str, Pat
         result.tibia_rms_deg,
         result.tibia_max_deg,
     )
-    design = BipedDesign(geometry=result.geometry, masses=paper_masses(), name="synthesized")
+    masses = length_scaled_masses(result.geometry, paper_geometry(), paper_masses())
+    design = BipedDesign(geometry=result.geometry, masses=masses, name="synthesized")
+    requirements = walker_requirements(result.geometry, args.step_length)
+    for r in requirements:
+        value = "none" if r.value is None else f"{r.value:.4g}"
+        log.info("  %-24s %s (limit %.4g): %s, %s", r.name, value, r.limit, "ok" if r.holds else "FAILS", r.note)
+    failing = [r for r in requirements if not r.holds]
+    if args.require_walker and failing:
+        raise SynthesisError(
+            "the synthesised leg is not a walker: "
+            + "; ".join(
+                f"{r.name} = {'none' if r.value is None else f'{r.value:.4g}'} (limit {r.limit:.4g})" for r in failing
+            )
+            + " (drop --require-walker to write it anyway, or try another --seed, --window or --step-length)"
+        )
+    summary = {
+        **result.summary(),
+        "masses_rule": "each link keeps the paper design's mass per unit length (uniform rods); body mass kept",
+        "masses_kg": {
+            k: getattr(masses, k)
+            for k in ("body", "crank", "crank_arm", "crank_web", "femur_coupler", "femur", "tibia_coupler", "tibia")
+        },
+        "walker_requirements": {"step_length_m": args.step_length, **requirements_summary(requirements)},
+    }
     paths = {
         "design": save_design(design, out_dir / "design.toml", force=args.force),
-        "summary": write_text_atomic(out_dir / "synthesis.json", json_dump(result.summary()), force=args.force),
+        "summary": write_text_atomic(out_dir / "synthesis.json", json_dump(jsonable(summary)), force=args.force),
     }
     paths["figure"] = result.plot(out_dir / "fig3_synthesis.png")
     return paths
@@ -110,4 +138,16 @@ def _add_synth(add: AddFn) -> None:
         help="fit the whole stride (stance + swing, default) or the stance step only (paper eq. 15)",
     )
     p.add_argument("--fast", action="store_true", help="cheaper global search (a preview)")
+    p.add_argument(
+        "--step-length",
+        type=positive,
+        default=PAPER_STEP_LENGTH,
+        help="step length at which the walker requirements are checked [m] (default: the paper's)",
+    )
+    p.add_argument(
+        "--require-walker",
+        action="store_true",
+        help="fail (nothing written) unless the leg meets every walker requirement (double support, clearance, "
+        "body pitch, transmission angles)",
+    )
     p.add_argument("--force", action="store_true", help="replace files biped_pin did not write")

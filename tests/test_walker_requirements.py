@@ -1,0 +1,68 @@
+"""Walker requirements of a leg and the length-scaled masses a synthesised design gets.
+
+References: the paper design's own double support and body pitch (README table: largest level
+step 0.2565 m, body pitch 4.8 deg) and the mass-per-length rule checked link by link.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+
+from biped_pin.app.cli.main import main
+from biped_pin.io.design_toml import load_design
+from biped_pin.mechanism.design import paper_geometry, paper_masses
+from biped_pin.mechanism.walker_requirements import length_scaled_masses, rod_lengths, walker_requirements
+
+
+def test_paper_leg_meets_every_requirement_at_its_step():
+    reqs = {r.name: r for r in walker_requirements(paper_geometry(), 0.245)}
+    assert all(r.holds for r in reqs.values()), reqs
+    assert abs(reqs["double_support"].value - 0.2565) < 5e-4  # README: largest level step
+    assert abs(reqs["body_pitch_deg"].value - 4.8) < 0.05  # README: +4.8 deg at double support
+
+
+def test_a_step_beyond_the_legs_reach_fails_double_support_without_raising():
+    reqs = walker_requirements(paper_geometry(), 0.30)
+    assert len(reqs) == 1 and reqs[0].name == "double_support" and not reqs[0].holds
+    assert reqs[0].value < 0.30
+
+
+def test_masses_keep_the_reference_mass_per_length():
+    ref = paper_geometry()
+    assert length_scaled_masses(ref, ref, paper_masses()) == paper_masses()
+    longer = replace(ref, femur_length=ref.femur_length * 1.2, tibia_length=ref.tibia_length * 0.9)
+    masses = length_scaled_masses(longer, ref, paper_masses())
+    new, old = rod_lengths(longer), rod_lengths(ref)
+    for link in new:
+        per_length = getattr(masses, link) / new[link], getattr(paper_masses(), link) / old[link]
+        if link == "body":
+            assert getattr(masses, link) == paper_masses().body
+        else:
+            assert math.isclose(*per_length, rel_tol=1e-12), link
+    assert math.isclose(masses.femur, paper_masses().femur * 1.2, rel_tol=1e-12)
+    web = math.dist(
+        (ref.crank_length, 0.0),
+        (ref.crank_arm_length * math.cos(ref.alpha_mech), ref.crank_arm_length * math.sin(ref.alpha_mech)),
+    )
+    assert math.isclose(old["crank_web"], web, rel_tol=1e-12)
+
+
+def test_synth_writes_scaled_masses_and_reports_each_requirement(tmp_path, capsys):
+    out = tmp_path / "s"
+    assert main(["-q", "synth", "--fast", "--out", str(out)]) == 0
+    summary = json.loads((out / "synthesis.json").read_text())
+    reqs = summary["walker_requirements"]
+    for name in ("double_support", "swing_clearance_m", "body_pitch_deg", "transmission_femur_deg"):
+        assert isinstance(reqs[name]["holds"], bool)
+    design = load_design(out / "design.toml")
+    expected = length_scaled_masses(design.geometry, paper_geometry(), paper_masses())
+    assert design.masses == expected and design.masses != paper_masses()
+    # measured: the Winter leg's body is mounted at ~123 deg (limit 15): --require-walker refuses it
+    assert not reqs["body_pitch_deg"]["holds"] and not reqs["all_hold"]
+    capsys.readouterr()
+    assert main(["-q", "synth", "--fast", "--require-walker", "--out", str(tmp_path / "r")]) == 1
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(err) == 1 and "body_pitch_deg" in err[0] and "limit 15" in err[0], err
+    assert not (tmp_path / "r").exists()
