@@ -171,8 +171,8 @@ def test_reproduce_failure_leaves_no_folder(tmp_path, capsys):
 def test_optimize_infeasible_request_names_the_violation_and_writes_nothing(tmp_path, capsys):
     out = tmp_path / "opt"
     assert main(["-q", "optimize", "--out", str(out), "--rate", "2.0"]) == 1
-    line = _one_line_error(capsys)
-    assert "no feasible gait" in line and "walking_rate" in line and "best point" in line
+    line = _one_line_error(capsys)  # 2 m/s at 2 steps/s needs 1 m steps; the leg reaches 0.2565 m (README)
+    assert "step length 1 m" in line and "largest level step 0.2565 m" in line and "--rate <= 0.513" in line
     assert not out.exists()
 
 

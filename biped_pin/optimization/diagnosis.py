@@ -1,0 +1,85 @@
+"""Why no gait exists: the binding constraint with its margin and the nearest feasible request.
+
+Everything in the message is measured: the violations of the best point the optimiser found
+(SI amounts), the step times of the design's zero-dynamics periodic gaits
+(:func:`~biped_pin.optimization.discovery.scan_family`) and the friction the best point needs.
+No optimiser's internal message is repeated.
+"""
+
+from __future__ import annotations
+
+import math
+
+from biped_pin.optimization.discovery import FamilyMember
+from biped_pin.optimization.problem import GaitProblem
+from biped_pin.optimization.solve import OptimizationResult
+
+#: SI unit of each constraint's residual or margin (for the message).
+UNITS: dict[str, str] = {
+    "step_time": "s",
+    "periodicity": "rad/s",
+    "normal_force": "N",
+    "friction": "",
+    "power": "W",
+    "clearance": "m",
+    "monotonicity": "",
+    "femur_mass": "kg",
+    "tibia_mass": "kg",
+    "theta_dot": "rad/s",
+    "impact_normal_impulse": "N s",
+    "impact_friction": "N s",
+    "impact_lift_off": "m/s",
+}
+
+
+def binding_constraint(result: OptimizationResult) -> tuple[str, float] | None:
+    """The most violated constraint of the best point (scaled) and its SI amount, or None."""
+    finite = {k: v for k, v in result.violations.items() if math.isfinite(v)}
+    if not finite:
+        return None
+    scales = result.problem.scales()
+    name = max(finite, key=lambda k: finite[k] / scales.get(k, 1.0))
+    return name, finite[name]
+
+
+def needed_mu(result: OptimizationResult) -> float:
+    """The friction coefficient the best point needs (stance and impact), NaN when not measured."""
+    ev = result.evaluation
+    ratios = [ev.max_friction_ratio]
+    f_t, f_n = ev.impulse
+    if math.isfinite(f_n) and f_n > 0.0:
+        ratios.append(abs(f_t) / f_n)
+    ratios = [r for r in ratios if math.isfinite(r)]
+    return max(ratios) if ratios else math.nan
+
+
+def explain_infeasible(problem: GaitProblem, result: OptimizationResult, members: tuple[FamilyMember, ...]) -> str:
+    """One line: the request, what binds (with its margin), and the nearest feasible request."""
+    request = f"{problem.walking_rate:g} m/s at {problem.steps_per_s:g} steps/s with mu {problem.mu:g}"
+    length = problem.step_length
+    parts = [f"no feasible gait for {request} (step {length:.3g} m)"]
+    binding = binding_constraint(result)
+    if binding is not None:
+        name, amount = binding
+        unit = UNITS.get(name, "")
+        parts.append(f"binding constraint {name}, violated by {amount:.3g}{' ' + unit if unit else ''}")
+    elif result.evaluation.failure is not None:
+        parts.append(f"no step of the family completes ({result.evaluation.failure_constraint})")
+    if members:
+        t_lo = min(m.step_time for m in members)
+        t_hi = max(m.step_time for m in members)
+        f_lo, f_hi = 1.0 / t_hi, 1.0 / t_lo
+        parts.append(
+            f"this leg's periodic gaits ({len(members)} of its zero-dynamics family) take {t_lo:.3g}-{t_hi:.3g} s "
+            f"per step: at {length:.3g} m per step it walks at {f_lo:.3g}-{f_hi:.3g} steps/s, "
+            f"{length * f_lo:.3g}-{length * f_hi:.3g} m/s"
+        )
+        f_near = min(max(problem.steps_per_s, f_lo), f_hi)
+        if f_near != problem.steps_per_s:
+            parts.append(f"nearest request to try: --rate {length * f_near:.3g} --steps-per-s {f_near:.3g}")
+    else:
+        parts.append("this leg has no periodic zero-dynamics gait at this step length")
+    mu = needed_mu(result)
+    if math.isfinite(mu) and mu > problem.mu:
+        parts.append(f"friction needs mu >= {mu:.3g} at the best point")
+    return "; ".join(parts)
