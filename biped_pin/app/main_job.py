@@ -308,13 +308,13 @@ def discover_gait(
         return result
     members = scan_family(problem)
     start = family_start(problem, members)
-    if start is not None:
-        second = optimize(problem, x0=start, progress=progress, max_iter=max_iter, starts=starts, seed=seed)
+    if start is not None and start.completes_a_step:
+        second = optimize(problem, x0=start.point, progress=progress, max_iter=max_iter, starts=starts, seed=seed)
         if second.success:
             return second
         if second.evaluation.max_violation(problem) < result.evaluation.max_violation(problem):
             result = second
-    raise OptimizationError(explain_infeasible(problem, result, members))
+    raise OptimizationError(explain_infeasible(problem, result, members, start))
 
 
 def run_main_job(

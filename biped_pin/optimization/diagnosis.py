@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from biped_pin.optimization.discovery import FamilyMember
+from biped_pin.optimization.discovery import FamilyMember, FamilyStart
 from biped_pin.optimization.problem import GaitProblem
 from biped_pin.optimization.solve import OptimizationResult
 
@@ -53,7 +53,12 @@ def needed_mu(result: OptimizationResult) -> float:
     return max(ratios) if ratios else math.nan
 
 
-def explain_infeasible(problem: GaitProblem, result: OptimizationResult, members: tuple[FamilyMember, ...]) -> str:
+def explain_infeasible(
+    problem: GaitProblem,
+    result: OptimizationResult,
+    members: tuple[FamilyMember, ...],
+    start: FamilyStart | None = None,
+) -> str:
     """One line: the request, what binds (with its margin), and the nearest feasible request."""
     request = f"{problem.walking_rate:g} m/s at {problem.steps_per_s:g} steps/s with mu {problem.mu:g}"
     length = problem.step_length
@@ -64,7 +69,11 @@ def explain_infeasible(problem: GaitProblem, result: OptimizationResult, members
         unit = UNITS.get(name, "")
         parts.append(f"binding constraint {name}, violated by {amount:.3g}{' ' + unit if unit else ''}")
     elif result.evaluation.failure is not None:
-        parts.append(f"no step of the family completes ({result.evaluation.failure_constraint})")
+        reason = result.evaluation.failure.split(" (")[0].removeprefix("the step failed: ")
+        parts.append(f"binding: no step completes ({reason})")
+    if start is not None and not start.completes_a_step:
+        counted = ", ".join(f"{n} x {r}" for r, n in start.failures.items())
+        parts.append(f"the {start.tries} family gaits nearest the step time all fail on the full model: {counted}")
     if members:
         t_lo = min(m.step_time for m in members)
         t_hi = max(m.step_time for m in members)
@@ -75,7 +84,7 @@ def explain_infeasible(problem: GaitProblem, result: OptimizationResult, members
             f"{length * f_lo:.3g}-{length * f_hi:.3g} m/s"
         )
         f_near = min(max(problem.steps_per_s, f_lo), f_hi)
-        if f_near != problem.steps_per_s:
+        if not math.isclose(f_near, problem.steps_per_s, rel_tol=1e-3):
             parts.append(f"nearest request to try: --rate {length * f_near:.3g} --steps-per-s {f_near:.3g}")
     else:
         parts.append("this leg has no periodic zero-dynamics gait at this step length")

@@ -21,17 +21,18 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from biped_pin.errors import BipedPinError
+from biped_pin.mechanism.composition import biped_kinematics
 from biped_pin.mechanism.design import BipedDesign, paper_geometry
 from biped_pin.mechanism.walker_requirements import rod_lengths
 from biped_pin.optimization.problem import GaitPoint, GaitProblem
-from biped_pin.optimization.shooting import _fit_progress, scaled_models
+from biped_pin.optimization.shooting import _fit_progress, evaluate, scaled_models
 from biped_pin.stability.zero_dynamics import zero_dynamics
-from biped_pin.walking.virtual_constraint import crank_progress_constraint
+from biped_pin.walking.virtual_constraint import VirtualConstraint, crank_progress_constraint
 
 #: Cubic crank-progress pairs of the scan (early to late crank motion within a step).
 SCAN_SHAPES: tuple[tuple[float, float], ...] = ((0.05, 0.3), (0.2, 0.5), (0.33, 0.67), (0.5, 0.8), (0.7, 0.95))
 #: Femur and tibia masses of the scan, as fractions of the way through the log of their bounds.
-SCAN_MASS_FRACTIONS: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
+SCAN_MASS_FRACTIONS: tuple[float, ...] = (0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0)
 
 
 def density_mass_bounds(
@@ -81,6 +82,8 @@ def scan_family(
     for shape in shapes:
         progress = _fit_progress(shape, problem.degree, problem.min_progress_gap)
         constraint = crank_progress_constraint(support, progress)
+        if swing_clearance_along(problem, constraint) <= problem.min_clearance:
+            continue  # the swing foot would scuff: no mass makes this shape walk
         for m_m, m_9 in masses:
             try:
                 walker, model = scaled_models(problem, GaitPoint(m_m, m_9, progress, -1.0))
@@ -92,13 +95,48 @@ def scan_family(
     return tuple(members)
 
 
-def family_start(problem: GaitProblem, members: tuple[FamilyMember, ...]) -> GaitPoint | None:
-    """The member nearest the requested step time as an optimiser start (None without members)."""
+def swing_clearance_along(problem: GaitProblem, constraint: VirtualConstraint, margin: float = 0.03) -> float:
+    """Lowest swing-foot height [m] over s in [margin, 1 - margin] with the crank on h_d."""
+    s = np.linspace(margin, 1.0 - margin, 200)
+    theta = constraint.theta_plus + s * constraint.span
+    kin = biped_kinematics(problem.design.geometry, constraint.values(theta), theta)
+    return float(kin.swing_foot[:, 1].min())
+
+
+def family_start(problem: GaitProblem, members: tuple[FamilyMember, ...], tries: int = 8) -> FamilyStart | None:
+    """The optimiser's start from the family (None without members).
+
+    The ``tries`` members nearest the requested step time (in log) are evaluated by one-step
+    shooting of the full model; the start is the least violating one (a completed step first),
+    and the reasons the others fail are counted for the diagnosis.
+    """
     if not members:
         return None
-    best = min(members, key=lambda m: abs(math.log(m.step_time * problem.steps_per_s)))
-    theta_dot = float(np.clip(best.theta_dot_minus, *problem.theta_dot_bounds))
-    return GaitPoint(best.femur_mass, best.tibia_mass, best.crank_progress, theta_dot)
+    ranked = sorted(members, key=lambda m: abs(math.log(m.step_time * problem.steps_per_s)))[:tries]
+    failures: dict[str, int] = {}
+    best: tuple[float, GaitPoint] | None = None
+    for m in ranked:
+        theta_dot = float(np.clip(m.theta_dot_minus, *problem.theta_dot_bounds))
+        point = GaitPoint(m.femur_mass, m.tibia_mass, m.crank_progress, theta_dot)
+        ev = evaluate(problem, point)
+        if ev.failure is not None:
+            reason = ev.failure.split(" (")[0].removeprefix("the step failed: ")
+            failures[reason] = failures.get(reason, 0) + 1
+        violation = ev.max_violation(problem)
+        if best is None or violation < best[0]:
+            best = (violation, point)
+    assert best is not None
+    return FamilyStart(best[1], math.isfinite(best[0]), len(ranked), failures)
+
+
+@dataclass(frozen=True)
+class FamilyStart:
+    """The start taken from the family and what the full-order step made of the tries."""
+
+    point: GaitPoint
+    completes_a_step: bool
+    tries: int
+    failures: dict[str, int]
 
 
 def with_design_bounds(problem: GaitProblem) -> GaitProblem:
