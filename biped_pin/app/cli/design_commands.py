@@ -7,6 +7,7 @@ errors stay fast (Pinocchio and SciPy load only for the command that runs).
 from __future__ import annotations
 
 import argparse
+import math
 import time
 from pathlib import Path
 
@@ -51,7 +52,10 @@ def _synthesis_outputs(args: argparse.Namespace, out_dir: Path) -> dict[str, Pat
     log.info("synthesising a leg for target %s (window: %s)", target.source, args.window)
     start = time.perf_counter()
     make = SynthesisSettings.fast if args.fast else SynthesisSettings
-    result = synthesize(target, make(seed=args.seed, window=args.window))
+    pitch = None if args.max_body_pitch_deg is None else math.radians(args.max_body_pitch_deg)
+    result = synthesize(
+        target, make(seed=args.seed, window=args.window, body_pitch_bounds=None if pitch is None else (-pitch, pitch))
+    )
     log.info(
         "synthesis done in %.1f s: femur RMS %.2f deg (max %.2f), tibia RMS %.2f deg (max %.2f)",
         time.perf_counter() - start,
@@ -143,6 +147,11 @@ def _add_synth(add: AddFn) -> None:
         type=positive,
         default=PAPER_STEP_LENGTH,
         help="step length at which the walker requirements are checked [m] (default: the paper's)",
+    )
+    p.add_argument(
+        "--max-body-pitch-deg",
+        type=positive,
+        help="bound the body's mounting pitch to +-this [deg] (the paper's body is level; default: free)",
     )
     p.add_argument(
         "--require-walker",
