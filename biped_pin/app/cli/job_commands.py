@@ -72,6 +72,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         speed_study=tuple(args.speeds),
         rotor_inertias=tuple(args.rotor_inertias),
         motor_mass=args.motor_mass,
+        max_iter=args.max_iter,
     )
     out = Path(args.out)
     started = time.perf_counter()
@@ -225,6 +226,7 @@ def _add_reproduce(add: AddFn) -> None:
     p.add_argument("--design", help="design TOML (default: the paper's example)")
     p.add_argument("--target", help="target gait CSV for the synthesis check (default: Winter 2009)")
     _gait_request_arguments(p)
+    p.add_argument("--max-iter", type=positive_int, default=40, help="SLSQP iterations per start of the gait search")
     p.add_argument("--no-studies", action="store_true", help="skip the speed-range and motor studies")
     p.add_argument(
         "--speeds",

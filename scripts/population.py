@@ -1,0 +1,52 @@
+"""Runs the design population of :mod:`biped_pin.app.population` and prints its outcomes.
+
+Usage: ``python scripts/population.py [--perturbed 17] [--seed 0] [--max-iter 4] [--json FILE]``.
+Prints one line per design (status, binding constraint, seconds) and the fraction certified;
+the README's population figures come from this script (a measurement, not a test; the
+slow test ``tests/test_population.py`` runs the same population with its own settings).
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import sys
+from dataclasses import asdict
+
+from biped_pin.app.main_job import MainJobSettings
+from biped_pin.app.population import (
+    paper_motion_target,
+    perturbed_designs,
+    run_population,
+    stiff_knee_target,
+    synthesized_designs,
+)
+from biped_pin.mechanism.target_gait import winter_target
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--perturbed", type=int, default=17, help="number of perturbed paper legs")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the perturbations and the syntheses")
+    parser.add_argument("--max-iter", type=int, default=4, help="SLSQP iterations per start")
+    parser.add_argument("--json", help="write the outcomes as JSON here")
+    args = parser.parse_args(argv)
+    cases = perturbed_designs(args.perturbed, args.seed)
+    cases += synthesized_designs([winter_target(), paper_motion_target(), stiff_knee_target()], args.seed)
+    settings = MainJobSettings(max_iter=args.max_iter)
+
+    def show(o) -> None:
+        print(f"{o.name:16s} {o.status:9s} {o.binding:24s} {o.wall_time:6.1f} s  {o.message[:160]}", flush=True)
+
+    outcomes = run_population(cases, settings, progress=show)
+    certified = sum(o.status == "certified" for o in outcomes)
+    print(f"certified {certified} of {len(outcomes)}; binding: {dict(collections.Counter(o.binding for o in outcomes))}")
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as f:
+            json.dump([asdict(o) for o in outcomes], f, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
