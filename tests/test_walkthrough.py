@@ -8,11 +8,13 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
-from biped_pin.io.design_toml import load_design, save_design
+from biped_pin.io.design_toml import design_hash, load_design, save_design
+from biped_pin.io.gait_toml import default_gait, save_gait
 from biped_pin.mechanism.design import paper_design
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -38,6 +40,8 @@ def test_readme_walkthrough_runs_as_written(tmp_path):
     lines = _walkthrough_lines()
     assert any("export" in line for line in lines) and any(" view " in f" {line} " for line in lines)
     save_design(paper_design(), tmp_path / "results" / "design.toml")  # what the README's first command writes
+    made_for = replace(default_gait(), design_hash=design_hash(paper_design()))
+    save_gait(made_for, tmp_path / "results" / "gait.toml")
     env = dict(os.environ, MPLBACKEND="Agg")
     for line in lines:
         command = _as_local(line)
