@@ -29,6 +29,7 @@ from biped_pin.optimization.problem import GaitProblem
 def test_density_bounds_are_the_paper_bounds_on_the_paper_leg_and_follow_the_lengths():
     paper = paper_design()
     assert density_mass_bounds(paper) == ((0.2, 4.0), (0.2, 4.0))
+    assert with_design_bounds(GaitProblem()) == GaitProblem()  # the paper's optimisation is unchanged
     g = paper.geometry
     longer = replace(paper, geometry=replace(g, femur_length=g.femur_length * 1.1))
     (f_lo, f_hi), tibia = density_mass_bounds(longer)
