@@ -98,3 +98,24 @@ def test_synth_then_reproduce_ends_certified_or_diagnosed(tmp_path, capsys, pitc
     # measured: the unbounded Winter leg (body at ~123 deg) scuffs on every family gait
     if pitch is None:
         assert outcome == "diagnosed"
+
+
+def test_the_diagnosis_names_the_binding_constraint_the_reachable_rates_and_the_friction():
+    from types import MappingProxyType, SimpleNamespace
+
+    from biped_pin.optimization.diagnosis import explain_infeasible
+    from biped_pin.optimization.discovery import FamilyMember
+
+    problem = GaitProblem()  # 0.49 m/s at 2 steps/s: 0.245 m steps, 0.5 s per step
+    evaluation = SimpleNamespace(failure=None, failure_constraint=None, margins={"friction": -0.1}, impulse=(0.3, 1.0))
+    result = SimpleNamespace(
+        problem=problem, violations=MappingProxyType({"step_time": 0.2, "friction": 0.1}), evaluation=evaluation
+    )
+    members = tuple(FamilyMember(1.0, 0.5, (0.3, 0.6, 0.8), t, -2.0) for t in (0.2, 0.25, 0.3))
+    line = explain_infeasible(problem, result, members)
+    # by hand: step_time 0.2/0.5 s outweighs friction 0.1/1; 1/0.3..1/0.2 = 3.33..5 steps/s; x 0.245 m
+    assert "binding constraint step_time, violated by 0.2 s" in line
+    assert "take 0.2-0.3 s per step" in line and "3.33-5 steps/s, 0.817-1.23 m/s" in line
+    assert "--rate 0.817 --steps-per-s 3.33" in line
+    assert "friction needs mu >= 0.75" in line  # 0.65 + 0.1 (stance) > 0.3 (impact |f_T|/f_N)
+    assert "\n" not in line

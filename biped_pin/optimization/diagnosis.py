@@ -43,13 +43,18 @@ def binding_constraint(result: OptimizationResult) -> tuple[str, float] | None:
 
 
 def needed_mu(result: OptimizationResult) -> float:
-    """The friction coefficient the best point needs (stance and impact), NaN when not measured."""
-    ev = result.evaluation
-    ratios = [ev.max_friction_ratio]
+    """The friction coefficient the best point needs (stance and impact), NaN when not measured.
+
+    From the margins: stance ``friction`` = mu - max |F_T/F_N|; the impact's |f_T| / f_N.
+    """
+    ev, mu = result.evaluation, result.problem.mu
+    ratios = []
+    stance = ev.margins.get("friction", math.nan)
+    if math.isfinite(stance):
+        ratios.append(mu - stance)
     f_t, f_n = ev.impulse
-    if math.isfinite(f_n) and f_n > 0.0:
+    if math.isfinite(f_t) and math.isfinite(f_n) and f_n > 0.0:
         ratios.append(abs(f_t) / f_n)
-    ratios = [r for r in ratios if math.isfinite(r)]
     return max(ratios) if ratios else math.nan
 
 
