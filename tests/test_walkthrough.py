@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import shlex
 import signal
@@ -20,9 +21,9 @@ from biped_pin.mechanism.design import paper_design
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def _walkthrough_lines() -> list[str]:
+def _walkthrough_lines(title: str = "## Walk-through") -> list[str]:
     text = (ROOT / "README.md").read_text()
-    section = text.split("## Walk-through", 1)[1]
+    section = text.split(title, 1)[1]
     block = section.split("```bash", 1)[1].split("```", 1)[0]
     return [line for line in block.strip().splitlines() if line.strip()]
 
@@ -32,6 +33,8 @@ def _as_local(line: str) -> list[str]:
     args = shlex.split(line)
     if args[0] == ".venv/bin/biped-pin":
         args = [sys.executable, "-m", "biped_pin.app.cli.main", *args[1:]]
+    elif args[0] == ".venv/bin/python":
+        args = [sys.executable, *args[1:]]
     return args
 
 
@@ -75,3 +78,17 @@ def test_readme_walkthrough_runs_as_written(tmp_path):
     assert (tmp_path / "my_model" / "paper_biped.xml").is_file()
     assert (tmp_path / "my_walk" / "trajectory.csv").is_file()
     assert (tmp_path / "my_walk.html").stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_readme_target_walkthrough_runs_as_written(tmp_path):
+    lines = _walkthrough_lines("### Walk-through: your own target gait")
+    assert [line.split()[1] for line in lines[1:]] == ["synth", "reproduce"]
+    env = dict(os.environ, MPLBACKEND="Agg")
+    for line in lines:
+        result = subprocess.run(_as_local(line), cwd=tmp_path, env=env, capture_output=True, text=True, timeout=1800)
+        assert result.returncode == 0, f"{line}\n{result.stdout}\n{result.stderr}"
+    results = json.loads((tmp_path / "my_results" / "results.json").read_text())
+    assert results["verdict"] == "stable"
+    assert abs(results["walking_rate_mps"] - 0.49) < 0.005 and abs(results["steps_per_s"] - 2.0) < 0.02
+    assert (tmp_path / "my_results" / "report.md").read_text().strip()
