@@ -66,3 +66,20 @@ def test_synth_writes_scaled_masses_and_reports_each_requirement(tmp_path, capsy
     err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
     assert len(err) == 1 and "body_pitch_deg" in err[0] and "limit 15" in err[0], err
     assert not (tmp_path / "r").exists()
+
+
+def test_a_stride_no_linkage_can_follow_is_refused_in_one_line(tmp_path, capsys):
+    import numpy as np
+
+    from biped_pin.mechanism.target_gait import TargetGait, save_target_csv
+
+    phase = np.arange(100) / 100  # femur sweeping 170 deg, knee oscillating twice per stride
+    femur = np.radians(-90 + 85 * np.sin(2 * np.pi * phase))
+    tibia = femur + np.radians(-20 + 60 * np.sin(4 * np.pi * phase))
+    target = save_target_csv(TargetGait(phase, femur, tibia, source="impossible"), tmp_path / "t.csv")
+    out = tmp_path / "s"
+    capsys.readouterr()
+    assert main(["-q", "synth", "--fast", "--target", str(target), "--out", str(out)]) == 1
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(err) == 1 and "RMS error" in err[0] and "limit 15 deg" in err[0], err
+    assert not out.exists()

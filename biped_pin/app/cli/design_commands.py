@@ -64,6 +64,13 @@ def _synthesis_outputs(args: argparse.Namespace, out_dir: Path) -> dict[str, Pat
         result.tibia_rms_deg,
         result.tibia_max_deg,
     )
+    worst = max(("femur", result.femur_rms_deg), ("tibia", result.tibia_rms_deg), key=lambda t: t[1])
+    if worst[1] > args.max_rms_deg:
+        raise SynthesisError(
+            f"no buildable linkage follows this stride: the best fit's {worst[0]} RMS error is {worst[1]:.3g} deg "
+            f"> the limit {args.max_rms_deg:g} deg (--max-rms-deg); check the target's angles (absolute, degrees) "
+            "or accept a looser fit with a larger --max-rms-deg"
+        )
     masses = length_scaled_masses(result.geometry, paper_geometry(), paper_masses())
     design = BipedDesign(geometry=result.geometry, masses=masses, name="synthesized")
     requirements = walker_requirements(result.geometry, args.step_length)
@@ -147,6 +154,12 @@ def _add_synth(add: AddFn) -> None:
         type=positive,
         default=PAPER_STEP_LENGTH,
         help="step length at which the walker requirements are checked [m] (default: the paper's)",
+    )
+    p.add_argument(
+        "--max-rms-deg",
+        type=positive,
+        default=15.0,
+        help="fail (nothing written) when the fit's femur or tibia RMS error exceeds this [deg] (default 15)",
     )
     p.add_argument(
         "--max-body-pitch-deg",
