@@ -26,6 +26,7 @@ class DesignError(BipedPinError, ValueError):
 
     def __init__(self, field: str, message: str) -> None:
         self.field = field
+        self.reason = message
         super().__init__(f"{field}: {message}")
 
 
@@ -143,3 +144,15 @@ class VirtualConstraintError(BipedPinError, ValueError):
 
 class UrdfExportError(BipedPinError, ValueError):
     """The URDF would be rejected or silently changed by a consumer (names the link and the bound)."""
+
+
+class OutputError(BipedPinError, OSError):
+    """An output path cannot be written (names the path, the reason and the remedy)."""
+
+
+class StateError(BipedPinError, ValueError):
+    """A state or an argument of a physics function is malformed (wrong shape, not finite, ...)."""
+
+
+class NonFiniteResultError(BipedPinError, ArithmeticError):
+    """A computed result is not a finite number (it is never printed or written as one)."""

@@ -11,14 +11,15 @@ import math
 import time
 from pathlib import Path
 
+from biped_pin import ranges
 from biped_pin.app.cli._args import (
     PAPER_STEP_LENGTH,
     AddFn,
+    in_range,
     json_dump,
     jsonable,
     load_design_or_paper,
     log,
-    positive,
 )
 
 
@@ -106,7 +107,8 @@ def _synthesis_outputs(args: argparse.Namespace, out_dir: Path) -> dict[str, Pat
 def _cmd_synth(args: argparse.Namespace) -> int:
     from biped_pin.output import StagedDirectory
 
-    with StagedDirectory(Path(args.out), force=args.force) as stage:
+    expect = [("design.toml", "design"), ("synthesis.json", None), ("fig3_synthesis.png", None)]
+    with StagedDirectory(Path(args.out), force=args.force, expect=expect) as stage:
         staged = _synthesis_outputs(args, stage.path)
     for path in staged.values():
         print(Path(args.out) / path.name)
@@ -141,7 +143,7 @@ def _add_synth(add: AddFn) -> None:
     )
     p.add_argument("--target", help="target gait CSV (default: Winter 2009 human stride)")
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--seed", type=int, default=0, help="random seed of the global search")
+    p.add_argument("--seed", type=in_range(ranges.SEED), default=0, help="random seed of the global search")
     p.add_argument(
         "--window",
         choices=("stride", "stance"),
@@ -151,19 +153,19 @@ def _add_synth(add: AddFn) -> None:
     p.add_argument("--fast", action="store_true", help="cheaper global search (a preview)")
     p.add_argument(
         "--step-length",
-        type=positive,
+        type=in_range(ranges.STEP_LENGTH),
         default=PAPER_STEP_LENGTH,
         help="step length at which the walker requirements are checked [m] (default: the paper's)",
     )
     p.add_argument(
         "--max-rms-deg",
-        type=positive,
+        type=in_range(ranges.FIT_ERROR_DEG),
         default=15.0,
         help="fail (nothing written) when the fit's femur or tibia RMS error exceeds this [deg] (default 15)",
     )
     p.add_argument(
         "--max-body-pitch-deg",
-        type=positive,
+        type=in_range(ranges.BODY_PITCH_DEG),
         help="bound the body's mounting pitch to +-this [deg] (the paper's body is level; default: free)",
     )
     p.add_argument(
