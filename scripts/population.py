@@ -41,7 +41,9 @@ def main(argv: list[str] | None = None) -> int:
 
     outcomes = run_population(cases, settings, progress=show)
     certified = sum(o.status == "certified" for o in outcomes)
-    print(f"certified {certified} of {len(outcomes)}; binding: {dict(collections.Counter(o.binding for o in outcomes))}")
+    print(
+        f"certified {certified} of {len(outcomes)}; binding: {dict(collections.Counter(o.binding for o in outcomes))}"
+    )
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:
             json.dump([asdict(o) for o in outcomes], f, indent=2)

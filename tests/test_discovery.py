@@ -66,9 +66,12 @@ def _certified_or_diagnosed(code: int, out, capsys) -> str:
         results = json.loads((out / "results.json").read_text())
         assert results["verdict"] == "stable"
         return "certified"
-    assert code == 1 and not out.exists()
-    assert len(err) == 1, err
+    assert code == 1 and len(err) == 1, err
     line = err[0]
+    if "not certified" in line:  # a gait was found but the full-order check refused it: report written
+        assert json.loads((out / "results.json").read_text())["verdict"] != "stable"
+        return "diagnosed"
+    assert not out.exists()
     assert "Traceback" not in line and "LSQ" not in line and "Singular matrix" not in line
     assert "binding" in line and ("steps/s" in line or "largest level step" in line), line
     return "diagnosed"

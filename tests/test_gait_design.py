@@ -48,7 +48,7 @@ def test_gait_file_round_trips_its_design_hash(tmp_path):
 
 @pytest.mark.parametrize("value", ['"abc"', "3", '"' + "G" * 64 + '"'])
 def test_malformed_design_hash_names_the_field(tmp_path, value):
-    text = gait_to_toml(default_gait()).replace('design_hash = "', "design_hash_was = \"")
+    text = gait_to_toml(default_gait()).replace('design_hash = "', 'design_hash_was = "')
     text = text.replace("design_hash_was = ", f"design_hash = {value} # ", 1)
     path = tmp_path / "g.toml"
     path.write_text(text, encoding="utf-8")

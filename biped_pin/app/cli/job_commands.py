@@ -7,6 +7,7 @@ errors stay fast (Pinocchio and SciPy load only for the command that runs).
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -116,6 +117,15 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         write_text_atomic(stage.path / "report.html", report_html(results, stage.path))
     log.info("main job done in %.0f s: verdict %s", time.perf_counter() - started, results["verdict"])
     print(out / "report.html")
+    if results["verdict"] != "stable":
+        check = job.verification
+        why = check.fixed_point_error or f"verification walk: {check.walk.reason.value}"
+        print(
+            f"biped-pin reproduce: the gait found is not certified ({results['verdict']}): {why}; "
+            f"the report in {out} has the details (try more --max-iter, or another request)",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 
