@@ -40,13 +40,16 @@ def test_kappa_is_one_over_pinocchios_angular_momentum_per_unit_theta_dot(paper_
     """kappa = theta_dot / sigma_2 on the surface; sigma_2 here from Pinocchio's centroidal
     momentum about the stance foot on the full tree (independent of the tabulated D)."""
     walker, model = paper_models
-    constraint, zd = paper_gait
+    constraint, _ = paper_gait
     for theta in np.linspace(constraint.theta_plus, constraint.theta_minus, 5):
         h, dh, _ = constraint.evaluate(float(theta))
         q_full = walker.configuration(h, float(theta), "right")
         _, v_full, _ = tangent_map(walker, q_full, np.array([dh, 1.0]), "right")
         sigma = angular_momentum_about(walker, q_full, v_full, (0.0, 0.0))
         assert kappa(model, constraint, float(theta), "right") == pytest.approx(1.0 / sigma, rel=1e-8)
+    # The same kappa as the zero dynamics' reference route (one implementation, bit for bit); the
+    # default compiled route is compared with this one in tests/test_kernel.py (1e-12).
+    zd = zero_dynamics(walker, model, constraint, "right", compiled=False)
     assert kappa(model, constraint, constraint.theta_plus, "right") == zd.kappa[0]
 
 

@@ -29,6 +29,9 @@ class StopReason(enum.StrEnum):
     SCUFF = "the swing foot scuffed the ground before touchdown"
     BASE_FALL = "the hip (base) fell below the minimum height"
     NO_TOUCHDOWN = "no touchdown within the maximum step time"
+    CONTROL = "the controller cannot act (singular decoupling)"
+    NON_FINITE = "a non-finite (overflowing) state, torque or ground reaction"
+    INTEGRATOR = "the integrator gave up (step size underflow or too many steps: a stiff or overflowing input)"
 
 
 @dataclass(frozen=True)
@@ -49,6 +52,11 @@ class SimulationOptions:
         atol: Integrator absolute tolerance.
         method: ``scipy.integrate.solve_ivp`` method (e.g. "DOP853", "Radau").
         sample_dt: Output sampling interval [s] (events are added exactly).
+        backend: ``"compiled"`` (default): the numba kernel of :mod:`biped_pin.walking.compiled_simulation`
+            (used when ``method`` is "DOP853" and the model comes from ``tabulate``);
+            ``"scipy"``: the reference route (scipy ``solve_ivp``, Pinocchio impact).
+        max_integrator_steps: Most integrator steps in one walking step before the walk stops
+            with INTEGRATOR (bounds the run time of a stiff input such as a huge gain).
     """
 
     steps: int = 3
@@ -63,10 +71,16 @@ class SimulationOptions:
     atol: float = 1e-11
     method: str = "DOP853"
     sample_dt: float = 0.002
+    backend: str = "compiled"
+    max_integrator_steps: int = 20000
 
     def __post_init__(self) -> None:
         if int(self.steps) < 1:
             raise BipedPinError(f"options.steps: must be >= 1, got {self.steps!r}")
+        if self.backend not in ("compiled", "scipy"):
+            raise BipedPinError(f"options.backend: must be 'compiled' or 'scipy', got {self.backend!r}")
+        if int(self.max_integrator_steps) < 1:
+            raise BipedPinError(f"options.max_integrator_steps: must be >= 1, got {self.max_integrator_steps!r}")
         for name in ("mu", "max_step_time", "rtol", "atol", "sample_dt"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
@@ -169,6 +183,47 @@ class Trajectory:
             "detail": self.detail,
             "steps": [s.as_dict() for s in self.steps],
         }
+
+
+def step_summary(k, stance, times, u, states, grf, length, impulse) -> StepSummary:
+    """The :class:`StepSummary` of one step's samples (shared by the scipy and compiled routes)."""
+    duration = float(times[-1] - times[0])
+    power = np.abs(u * states[:, 2])
+    ratio = np.abs(grf[:, 0]) / np.where(grf[:, 1] > 0.0, grf[:, 1], np.nan)
+    cost = float(np.trapezoid(u**4, times)) if times.size > 1 else 0.0
+    return StepSummary(
+        index=k,
+        stance=stance,
+        duration=duration,
+        length=length,
+        speed=length / duration if duration > 0.0 and math.isfinite(length) else math.nan,
+        peak_torque=float(np.nanmax(np.abs(u))) if np.any(np.isfinite(u)) else math.nan,
+        peak_power=float(np.nanmax(power)) if np.any(np.isfinite(power)) else math.nan,
+        max_friction_ratio=float(np.nanmax(ratio)) if np.any(np.isfinite(ratio)) else math.inf,
+        min_normal_force=float(np.nanmin(grf[:, 1])) if np.any(np.isfinite(grf[:, 1])) else math.nan,
+        cost_u4=cost,
+        impulse=impulse,
+    )
+
+
+def make_trajectory(t, states, u, grf, steps_idx, feet, summaries, reason, detail, post, pre, stances) -> Trajectory:
+    """The frozen Trajectory of a walk's samples and per-step lists (shared by both routes)."""
+    return Trajectory(
+        t=readonly(t),
+        q=readonly(states[:, :2]),
+        qd=readonly(states[:, 2:]),
+        u=readonly(u),
+        power=readonly(u * states[:, 2]),
+        grf=readonly(grf),
+        step=np.concatenate(steps_idx),
+        stance_foot_x=readonly(np.concatenate(feet)),
+        steps=tuple(summaries),
+        reason=reason,
+        detail=detail,
+        post_impact_states=readonly(np.array(post).reshape(-1, 4)),
+        pre_impact_states=readonly(np.array(pre).reshape(-1, 4)),
+        stances=tuple(stances),
+    )
 
 
 def output_error(constraint: VirtualConstraint, trajectory: Trajectory) -> FloatArray:
