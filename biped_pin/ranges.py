@@ -108,6 +108,11 @@ DEGREE = Range(1, 12, "", "Bezier degree of h_d", integer=True)
 #: TCP port of the live viewer.
 PORT = Range(1, 65535, "", "viewer web port", integer=True)
 
+#: Limit on a synthesis fit's RMS angle error (``synth --max-rms-deg``).
+FIT_ERROR_DEG = Range(0.0, 180.0, "deg", "synthesis RMS error limit", low_open=True)
+#: Bound on the body's mounting pitch in synthesis (``synth --max-body-pitch-deg``).
+BODY_PITCH_DEG = Range(0.0, 180.0, "deg", "body mounting pitch bound", low_open=True)
+
 #: Every range, in README order.
 ALL: dict[str, Range] = {
     name: value for name, value in dict(globals()).items() if isinstance(value, Range) and name.isupper()

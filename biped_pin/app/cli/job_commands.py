@@ -7,7 +7,9 @@ errors stay fast (Pinocchio and SciPy load only for the command that runs).
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from biped_pin import paper, ranges
@@ -65,7 +67,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from biped_pin.app.main_job import MainJobSettings, run_main_job
     from biped_pin.app.report import report_html, report_markdown
     from biped_pin.app.viewer import write_static_html
-    from biped_pin.io.design_toml import save_design
+    from biped_pin.io.design_toml import design_hash, save_design
     from biped_pin.io.gait_toml import save_gait
     from biped_pin.mechanism.target_gait import load_target_csv, winter_target
     from biped_pin.model.mjcf import write_mjcf
@@ -82,6 +84,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         speed_study=tuple(args.speeds),
         rotor_inertias=tuple(args.rotor_inertias),
         motor_mass=args.motor_mass,
+        max_iter=args.max_iter,
     )
     out = Path(args.out)
     started = time.perf_counter()
@@ -102,7 +105,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         write_model_files(optimized, stage.path / "urdf")
         write_mjcf(optimized, stage.path / "urdf" / f"{optimized.name}.xml")
         if job.optimization.gait is not None:
-            save_gait(job.optimization.gait, stage.path / "gait.toml")
+            save_gait(replace(job.optimization.gait, design_hash=design_hash(optimized)), stage.path / "gait.toml")
         job.synthesis_check.plot(stage.path / "fig3_synthesis.png")
         walk = job.verification.walk
         plot_joint_trajectories(walk, stage.path / "fig4_joint_angles.png")
@@ -114,12 +117,21 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         write_text_atomic(stage.path / "report.html", report_html(results, stage.path))
     log.info("main job done in %.0f s: verdict %s", time.perf_counter() - started, results["verdict"])
     print(out / "report.html")
+    if results["verdict"] != "stable":
+        check = job.verification
+        why = check.fixed_point_error or f"verification walk: {check.walk.reason.value}"
+        print(
+            f"biped-pin reproduce: the gait found is not certified ({results['verdict']}): {why}; "
+            f"the report in {out} has the details (try more --max-iter, or another request)",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 
 def _cmd_optimize(args: argparse.Namespace) -> int:
     from biped_pin.app.main_job import MainJobSettings, solve_gait
-    from biped_pin.io.design_toml import save_design
+    from biped_pin.io.design_toml import design_hash, save_design
     from biped_pin.io.gait_toml import save_gait
     from biped_pin.optimization.verify import verify
     from biped_pin.output import StagedDirectory, write_text_atomic
@@ -184,7 +196,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         }
         save_design(result.design(), stage.path / "design.toml")
         if result.gait is not None:
-            save_gait(result.gait, stage.path / "gait.toml")
+            save_gait(replace(result.gait, design_hash=design_hash(result.design())), stage.path / "gait.toml")
         write_text_atomic(stage.path / "optimization.json", json_dump(summary))
     for name in ("design.toml", "gait.toml", "optimization.json"):
         if (out / name).exists():
@@ -244,6 +256,9 @@ def _add_reproduce(add: AddFn) -> None:
     p.add_argument("--design", help="design TOML (default: the paper's example)")
     p.add_argument("--target", help="target gait CSV for the synthesis check (default: Winter 2009)")
     _gait_request_arguments(p)
+    p.add_argument(
+        "--max-iter", type=in_range(ranges.ITERATIONS), default=40, help="SLSQP iterations per start of the gait search"
+    )
     p.add_argument("--no-studies", action="store_true", help="skip the speed-range and motor studies")
     p.add_argument(
         "--speeds",

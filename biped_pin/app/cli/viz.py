@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from biped_pin import ranges
-from biped_pin.app.cli._args import AddFn, in_range, load_design_or_paper, load_gait_or_default, log
+from biped_pin.app.cli._args import AddFn, in_range, load_design_or_paper, load_gait_for, log
 
 #: Steps walked when ``--steps`` is not given.
 DEFAULT_VIEW_STEPS: int = 4
@@ -66,7 +66,8 @@ def _common_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _inputs(args: argparse.Namespace) -> tuple[Any, Any]:
-    return load_design_or_paper(args.design), load_gait_or_default(args.gait)
+    design = load_design_or_paper(args.design)
+    return design, load_gait_for(args.gait, design, args.design)
 
 
 def simulate_gait(design: Any, gait: Any, steps: int) -> Any:

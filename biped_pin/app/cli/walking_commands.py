@@ -20,7 +20,7 @@ from biped_pin.app.cli._args import (
     in_range,
     json_dump,
     load_design_or_paper,
-    load_gait_or_default,
+    load_gait_for,
     log,
 )
 from biped_pin.errors import BipedPinError
@@ -82,7 +82,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from biped_pin.walking.trajectory import SimulationOptions
 
     design = load_design_or_paper(args.design)
-    gait = load_gait_or_default(args.gait)
+    gait = load_gait_for(args.gait, design, args.design)
     out = Path(args.out)
     with StagedDirectory(out, force=args.force, expect=[(name, None) for name in SIMULATE_FILES]) as stage:
         log.info("simulating %d step(s) of gait %s on design %s (mu = %g)", args.steps, gait.name, design.name, args.mu)
@@ -195,7 +195,7 @@ def _cmd_stability(args: argparse.Namespace) -> int:
         if args.slope_deg not in (None, 0.0):
             raise BipedPinError("--slope-deg applies to --model compass-gait; the biped walks on level ground")
         design = load_design_or_paper(args.design)
-        gait = load_gait_or_default(args.gait)
+        gait = load_gait_for(args.gait, design, args.design)
         if args.passive:
             gait = replace(gait, controller=Passive())
         log.info(
