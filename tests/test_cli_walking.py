@@ -229,7 +229,7 @@ FILES = ["trajectory.csv", "steps.json", "fig4_joint_angles.png", "fig5_torque_p
 
 def _read_csv(path):
     with open(path, newline="") as f:
-        rows = list(csv.reader(f))
+        rows = [row for row in csv.reader(f) if not row[0].startswith("#")]  # the stamp is a '#' comment
     return rows[0], rows[1:]
 
 

@@ -72,8 +72,18 @@ def plot_synthesis(result: SynthesisResult, path: str | Path, *, dpi: int = 150)
     ax.legend(fontsize=8, loc="best")
     fig.tight_layout()
     out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=dpi, format="png")
+    return _write_png(fig, out, dpi)
+
+
+def _write_png(fig: Any, out: Path, dpi: int) -> Path:
+    """Saves ``fig`` as a PNG stamped as biped_pin's ``figure`` (the caller has checked ``out``)."""
+    import io
+
+    from biped_pin.output import generator_version, stamp_png, write_bytes_atomic
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, dpi=dpi, format="png", metadata={"Software": f"biped_pin {generator_version()}"})
+    write_bytes_atomic(out, stamp_png(buffer.getvalue(), f"biped_pin {generator_version()}", kind="figure"), force=True)
     return out
 
 
@@ -119,9 +129,7 @@ def _title(traj: Trajectory, what: str) -> str:
 def _save(fig: Any, path: str | Path, dpi: int) -> Path:
     fig.tight_layout()
     out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=dpi, format="png")
-    return out
+    return _write_png(fig, out, dpi)
 
 
 def _two_panels(height: float) -> tuple[Any, Any, Any]:

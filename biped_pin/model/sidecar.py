@@ -7,7 +7,6 @@ configuration in level double support travel in ``NAME.closures.json`` beside it
 
 from __future__ import annotations
 
-import hashlib
 import json
 from typing import Any
 
@@ -26,7 +25,7 @@ from biped_pin.mechanism.joint_map import (
     legs_of,
 )
 from biped_pin.model.urdf_tree import LEG_Y_OFFSET, Tree, generated_note, mechanism_tree
-from biped_pin.output import GENERATED_MARKER, generator_version
+from biped_pin.output import generator_version, stamp_json
 
 #: Version tag of the closures sidecar; bump the number on incompatible changes.
 SIDECAR_FORMAT: str = "biped_pin.closures/1"
@@ -148,10 +147,6 @@ def sidecar_json(sidecar: dict[str, Any]) -> str:
     if not sidecar:
         raise ValueError("a sidecar needs at least one key")
     text = json.dumps(sidecar, indent=2) + "\n"
-    rest = text.split("\n", 1)[1]
-    digest = hashlib.sha256(rest.encode("utf-8")).hexdigest()
     note = generated_note(str(sidecar.get("kind", "biped")), str(sidecar.get("robot", "?")))  # type: ignore[arg-type]
     note = note.replace("open tree of", "loop closures of").replace('"', "'")
-    return f'{{"_generated": "{GENERATED_MARKER} ({note}) kind=closures content-sha256={digest}",\n' + rest
-
-
+    return stamp_json(text, note, kind="closures")

@@ -158,3 +158,25 @@ def load_gait_or_default(path: str | None):
 def floats(values: object) -> list[float]:
     """A plain list of floats (for JSON) of an array or sequence."""
     return [float(x) for x in values]  # type: ignore[attr-defined]
+
+
+def json_file(data: object, kind: str) -> str:
+    """The text of a JSON output file: :func:`json_dump` with biped_pin's stamp as ``"_generated"``."""
+    from biped_pin.output import current_command, generator_version, stamp_json
+
+    return stamp_json(json_dump(data), f"biped_pin {generator_version()} {current_command()}", kind=kind)
+
+
+def model_file_kinds(name: str, folder: str = "") -> list[tuple[str, str]]:
+    """(path under the output folder, kind) of the URDFs, sidecars and MJCF of design ``name``.
+
+    The files :func:`~biped_pin.model.urdf.write_model_files` and
+    :func:`~biped_pin.model.mjcf.write_mjcf` write, for checking them before any work.
+    """
+    prefix = f"{folder}/" if folder else ""
+    files = [
+        (f"{name}{leg}.{ext}", kind)
+        for leg in ("", "_leg")
+        for ext, kind in (("urdf", "urdf"), ("closures.json", "closures"))
+    ]
+    return [(prefix + fname, kind) for fname, kind in [*files, (f"{name}.xml", "mjcf")]]

@@ -14,9 +14,10 @@ from biped_pin import ranges
 from biped_pin.app.cli._args import (
     AddFn,
     in_range,
-    json_dump,
+    json_file,
     load_design_or_paper,
     log,
+    model_file_kinds,
 )
 
 
@@ -27,7 +28,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
     design = load_design_or_paper(args.design)
     out = Path(args.out)
-    with StagedDirectory(out, force=args.force) as stage:  # all files or none
+    with StagedDirectory(out, force=args.force, expect=model_file_kinds(design.name)) as stage:  # all or none
         written = list(write_model_files(design, stage.path).values())
         written.append(write_mjcf(design, stage.path / f"{design.name}.xml"))
     for path in written:
@@ -60,7 +61,9 @@ def _synthesis_outputs(args: argparse.Namespace, out_dir: Path) -> dict[str, Pat
     design = BipedDesign(geometry=result.geometry, masses=paper_masses(), name="synthesized")
     paths = {
         "design": save_design(design, out_dir / "design.toml", force=args.force),
-        "summary": write_text_atomic(out_dir / "synthesis.json", json_dump(result.summary()), force=args.force),
+        "summary": write_text_atomic(
+            out_dir / "synthesis.json", json_file(result.summary(), "synthesis"), force=args.force
+        ),
     }
     paths["figure"] = result.plot(out_dir / "fig3_synthesis.png")
     return paths
@@ -69,7 +72,7 @@ def _synthesis_outputs(args: argparse.Namespace, out_dir: Path) -> dict[str, Pat
 def _cmd_synth(args: argparse.Namespace) -> int:
     from biped_pin.output import StagedDirectory
 
-    expect = [("design.toml", "design"), ("synthesis.json", None), ("fig3_synthesis.png", None)]
+    expect = [("design.toml", "design"), ("synthesis.json", "synthesis"), ("fig3_synthesis.png", "figure")]
     with StagedDirectory(Path(args.out), force=args.force, expect=expect) as stage:
         staged = _synthesis_outputs(args, stage.path)
     for path in staged.values():

@@ -14,9 +14,10 @@ from biped_pin import paper, ranges
 from biped_pin.app.cli._args import (
     AddFn,
     in_range,
-    json_dump,
+    json_file,
     load_design_or_paper,
     log,
+    model_file_kinds,
     number_list,
 )
 
@@ -25,11 +26,11 @@ REPRODUCE_FILES = (
     ("design.toml", "design"),
     ("gait.toml", "gait"),
     ("animation.html", "animation"),
-    ("results.json", None),
-    ("report.md", None),
-    ("report.html", None),
+    ("results.json", "results"),
+    ("report.md", "report"),
+    ("report.html", "report-html"),
     *(
-        (f"fig{k}_{name}.png", None)
+        (f"fig{k}_{name}.png", "figure")
         for k, name in ((3, "synthesis"), (4, "joint_angles"), (5, "torque_power"), (6, "grf"))
     ),
 )
@@ -70,7 +71,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from biped_pin.mechanism.target_gait import load_target_csv, winter_target
     from biped_pin.model.mjcf import write_mjcf
     from biped_pin.model.urdf import write_model_files
-    from biped_pin.output import StagedDirectory, write_text_atomic
+    from biped_pin.output import StagedDirectory, generator_version, stamp, write_text_atomic
 
     design = load_design_or_paper(args.design)
     target = winter_target() if args.target is None else load_target_csv(args.target)
@@ -85,7 +86,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     )
     out = Path(args.out)
     started = time.perf_counter()
-    with StagedDirectory(out, force=args.force, expect=REPRODUCE_FILES) as stage:
+    expect = [*REPRODUCE_FILES, *model_file_kinds(design.name, "urdf")]  # optimisation keeps the name
+    with StagedDirectory(out, force=args.force, expect=expect) as stage:  # checked before the job
         composition = _composition_summary(design, settings.walking_rate / settings.steps_per_s)
         job = run_main_job(
             design,
@@ -109,9 +111,11 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         plot_torque_power(walk, stage.path / "fig5_torque_power.png")
         plot_ground_reaction(walk, settings.mu, stage.path / "fig6_grf.png")
         write_static_html(optimized, walk, stage.path / "animation.html")
-        write_text_atomic(stage.path / "results.json", json_dump(results))
-        write_text_atomic(stage.path / "report.md", report_markdown(results))
-        write_text_atomic(stage.path / "report.html", report_html(results, stage.path))
+        write_text_atomic(stage.path / "results.json", json_file(results, "results"))
+        note = f"biped_pin {generator_version()} reproduce"
+        write_text_atomic(stage.path / "report.md", stamp(report_markdown(results), "<!--", note, "-->", kind="report"))
+        html = report_html(results, stage.path)
+        write_text_atomic(stage.path / "report.html", stamp(html, "<!--", note, "-->", kind="report-html"))
     log.info("main job done in %.0f s: verdict %s", time.perf_counter() - started, results["verdict"])
     print(out / "report.html")
     return 0
@@ -152,7 +156,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         )
 
     out = Path(args.out)
-    expect = [("design.toml", "design"), ("gait.toml", "gait"), ("optimization.json", None)]
+    expect = [("design.toml", "design"), ("gait.toml", "gait"), ("optimization.json", "optimization")]
     with StagedDirectory(out, force=args.force, expect=expect) as stage:  # checked before the optimisation
         result = solve_gait(design, settings, progress=progress, starts=args.starts, seed=args.seed)
         point = result.point.as_dict()
@@ -185,7 +189,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         save_design(result.design(), stage.path / "design.toml")
         if result.gait is not None:
             save_gait(result.gait, stage.path / "gait.toml")
-        write_text_atomic(stage.path / "optimization.json", json_dump(summary))
+        write_text_atomic(stage.path / "optimization.json", json_file(summary, "optimization"))
     for name in ("design.toml", "gait.toml", "optimization.json"):
         if (out / name).exists():
             print(out / name)

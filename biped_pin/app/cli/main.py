@@ -18,6 +18,7 @@ from collections.abc import Callable, Iterator, Sequence
 from biped_pin import __version__
 from biped_pin.app.cli import design_commands, job_commands, physics_commands, viz, walking_commands
 from biped_pin.errors import BipedPinError
+from biped_pin.output import writing_command
 
 #: Subcommand groups in pipeline order; each ``register(sub, add)`` adds its parsers.
 _GROUPS = (design_commands, physics_commands, walking_commands, job_commands, viz)
@@ -100,7 +101,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level=level, format="%(message)s", stream=sys.stderr)
     try:
         with _stopped_by_signals():
-            return int(args.func(args))
+            with writing_command(args.command):
+                return int(args.func(args))
     except BipedPinError as e:
         if args.verbose:
             raise

@@ -19,6 +19,7 @@ from biped_pin.app.cli._args import (
     floats,
     in_range,
     json_dump,
+    json_file,
     load_design_or_paper,
     load_gait_or_default,
     log,
@@ -42,7 +43,11 @@ TRAJECTORY_COLUMNS = (
 )
 
 #: Files ``biped-pin simulate`` writes into its output folder.
-SIMULATE_FILES = ("trajectory.csv", "steps.json", "fig4_joint_angles.png", "fig5_torque_power.png", "fig6_grf.png")
+SIMULATE_FILES = (
+    ("trajectory.csv", "trajectory"),
+    ("steps.json", "steps"),
+    *((f"fig{k}_{name}.png", "figure") for k, name in ((4, "joint_angles"), (5, "torque_power"), (6, "grf"))),
+)
 
 
 def _cell(value: float) -> str:
@@ -52,7 +57,12 @@ def _cell(value: float) -> str:
 
 
 def _trajectory_csv(traj) -> str:
-    """The sampled trajectory as CSV text (one header row of TRAJECTORY_COLUMNS, SI units)."""
+    """The sampled trajectory as CSV text (one header row of TRAJECTORY_COLUMNS, SI units).
+
+    The first line is biped_pin's stamp as a ``#`` comment (``comments='#'`` in numpy and pandas).
+    """
+    from biped_pin.output import generator_version, stamp
+
     lines = [",".join(TRAJECTORY_COLUMNS)]
     for k in range(traj.t.size):
         step = int(traj.step[k])
@@ -72,7 +82,7 @@ def _trajectory_csv(traj) -> str:
         )
         cells = [f"{float(traj.t[k]):.12g}", str(step), traj.stances[step]] + [_cell(v) for v in numbers]
         lines.append(",".join(cells))
-    return "\n".join(lines) + "\n"
+    return stamp("\n".join(lines) + "\n", "#", f"biped_pin {generator_version()} simulate", kind="trajectory")
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -84,7 +94,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     design = load_design_or_paper(args.design)
     gait = load_gait_or_default(args.gait)
     out = Path(args.out)
-    with StagedDirectory(out, force=args.force, expect=[(name, None) for name in SIMULATE_FILES]) as stage:
+    with StagedDirectory(out, force=args.force, expect=SIMULATE_FILES) as stage:
         log.info("simulating %d step(s) of gait %s on design %s (mu = %g)", args.steps, gait.name, design.name, args.mu)
         start = time.perf_counter()
         analysis = certificate.analyse_gait(
@@ -107,7 +117,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         }
         paths = [
             write_text_atomic(stage.path / "trajectory.csv", _trajectory_csv(traj)),
-            write_text_atomic(stage.path / "steps.json", json_dump(summary)),
+            write_text_atomic(stage.path / "steps.json", json_file(summary, "steps")),
             plot_joint_trajectories(traj, stage.path / "fig4_joint_angles.png"),
             plot_torque_power(traj, stage.path / "fig5_torque_power.png"),
             plot_ground_reaction(traj, args.mu, stage.path / "fig6_grf.png"),
