@@ -109,6 +109,7 @@ def stamp_json(text: str, note: str, *, kind: str) -> str:
         raise ValueError("stamp_json needs a non-empty JSON object whose first line is '{'")
     rest = text[2:]
     digest = hashlib.sha256(rest.encode("utf-8")).hexdigest()
+    note = note.replace("\\", "/").replace('"', "'")  # the header is a JSON string without escapes
     return '{"_generated": "' + _header(digest, "", note, "", kind).lstrip() + '",\n' + rest
 
 
@@ -132,7 +133,8 @@ def stamp_png(data: bytes, note: str, *, kind: str) -> bytes:
     """PNG bytes with the stamp in a ``tEXt`` chunk ``biped_pin`` (hash of the image data) before IEND."""
     if not data.startswith(_PNG_SIGNATURE):
         raise ValueError("stamp_png needs PNG bytes")
-    payload = _PNG_KEY + b"\0" + _header(_png_pixels_digest(data), "", note, "", kind).lstrip().encode("latin-1")
+    header = _header(_png_pixels_digest(data), "", note, "", kind).lstrip()
+    payload = _PNG_KEY + b"\0" + header.encode("latin-1", "replace")  # tEXt is Latin-1
     chunk = len(payload).to_bytes(4, "big") + b"tEXt" + payload
     chunk += zlib.crc32(b"tEXt" + payload).to_bytes(4, "big")
     iend = next(start for t, _, start, _ in _png_chunks(data) if t == b"IEND")
