@@ -151,3 +151,21 @@ def test_a_long_command_stops_on_a_signal_leaving_nothing(tmp_path, argv, marker
     time.sleep(0.5)  # well inside the work
     _finish(process, signum)
     assert sorted(p.name for p in tmp_path.iterdir()) == [], "partial or temporary output left behind"
+
+
+def test_a_stop_wrapped_in_a_system_error_is_still_a_clean_stop(tmp_path, monkeypatch, capsys):
+    """A signal that lands inside a C callback (numba's cache loader) surfaces as a SystemError."""
+    from biped_pin.app.cli import main as cli
+    from biped_pin.app.cli import walking_commands
+
+    def stopped_inside_a_callback(args):
+        try:
+            raise cli._Stopped(signal.SIGTERM)  # noqa: SLF001 (the handler's own exception)
+        except KeyboardInterrupt as e:
+            raise SystemError("<function _numba_unpickle> returned a result with an exception set") from e
+
+    monkeypatch.setattr(walking_commands, "_cmd_simulate", stopped_inside_a_callback)
+    code = cli.main(["simulate", "--steps", "1", "--out", str(tmp_path / "w")])
+    err = capsys.readouterr().err
+    assert code == 143 and "Traceback" not in err and err.strip() == "biped-pin simulate: stopped by SIGTERM"
+    assert not (tmp_path / "w").exists()

@@ -109,10 +109,29 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"biped-pin {args.command}: error: {e}", file=sys.stderr)
         return 1
     except KeyboardInterrupt as e:
-        signum = e.signum if isinstance(e, _Stopped) else signal.SIGINT
-        name = signal.Signals(signum).name
-        print(f"biped-pin {args.command}: stopped by {name}", file=sys.stderr)
-        return 128 + int(signum)
+        return _report_stop(args.command, e.signum if isinstance(e, _Stopped) else signal.SIGINT)
+    except SystemError as e:  # a stop raised inside a C callback (numba's cache loader) arrives wrapped
+        stop = _stop_in_chain(e)
+        if stop is None:
+            raise
+        return _report_stop(args.command, stop.signum if isinstance(stop, _Stopped) else signal.SIGINT)
+
+
+def _stop_in_chain(error: BaseException) -> KeyboardInterrupt | None:
+    """The KeyboardInterrupt (or _Stopped) among the causes of ``error``, if any."""
+    seen: set[int] = set()
+    cause: BaseException | None = error
+    while cause is not None and id(cause) not in seen:
+        if isinstance(cause, KeyboardInterrupt):
+            return cause
+        seen.add(id(cause))
+        cause = cause.__cause__ or cause.__context__
+    return None
+
+
+def _report_stop(command: str, signum: int) -> int:
+    print(f"biped-pin {command}: stopped by {signal.Signals(signum).name}", file=sys.stderr)
+    return 128 + int(signum)
 
 
 if __name__ == "__main__":  # pragma: no cover
