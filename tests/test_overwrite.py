@@ -260,3 +260,15 @@ def test_commands_without_output_files_take_no_output_option(command):
     sub = next(a for a in parser._actions if a.dest == "command")  # noqa: SLF001 (argparse has no public API)
     options = {o for action in sub.choices[command]._actions for o in action.option_strings}
     assert not options & {"--out", "--output", "-o"}, command
+
+
+def test_sweep_checks_its_table_and_figure_before_any_point(tmp_path, capsys, monkeypatch):
+    from biped_pin.studies import engine
+    from biped_pin.studies.spec import load_spec
+
+    spec_path = Path(__file__).resolve().parents[1] / "scripts" / "sweep_example.toml"
+    _forbid(monkeypatch, engine, "run_sweep")
+    user = _user_file(tmp_path / "s" / f"{load_spec(spec_path).name}.png")
+    code, _, err = run(["sweep", str(spec_path), "--serial", "--out", str(tmp_path / "s")], capsys)
+    assert code == 1 and str(user) in err, err
+    assert user.read_text() == "mine\n"

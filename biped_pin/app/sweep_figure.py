@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from biped_pin.app.figures import _new_figure
-from biped_pin.output import write_bytes_atomic
+from biped_pin.output import generator_version, stamp_png, write_bytes_atomic
 
 #: status -> (marker, colour, label, map level)
 _STYLE = {
@@ -111,4 +111,5 @@ def plot_sweep(
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, dpi=dpi, format="png")
-    return write_bytes_atomic(Path(path), buf.getvalue(), force=True)
+    data = stamp_png(buf.getvalue(), f"biped_pin {generator_version()} sweep figure", kind="figure")
+    return write_bytes_atomic(Path(path), data, force=True)  # the CLI checks the path before the sweep

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 
 from biped_pin.app.cli._args import AddFn, in_range, log
 from biped_pin.ranges import Range
@@ -38,11 +39,14 @@ class _SweepProgress:
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from biped_pin.app.sweep_figure import plot_sweep
+    from biped_pin.output import check_writable
     from biped_pin.studies.engine import check_scheduler_address, run_sweep
     from biped_pin.studies.gait_point import gait_point
     from biped_pin.studies.spec import load_spec
 
     spec = load_spec(args.spec, max_points=args.max_points)
+    for name, kind in ((f"{spec.name}.csv", "sweep"), (f"{spec.name}.png", "figure")):  # before any point
+        check_writable(Path(args.out) / name, False, kind)
     if args.scheduler is not None:
         check_scheduler_address(args.scheduler)
     if args.scheduler is not None or args.workers is not None:
