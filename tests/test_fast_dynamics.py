@@ -16,8 +16,9 @@ from biped_pin.dynamics.reduced import reduced_dynamics, reduced_dynamics_refere
 from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.mechanism.joint_map import biped_joint_coordinates_scalar, joint_coordinates
 from biped_pin.mechanism.kinematics import leg_kinematics, leg_kinematics_scalar
-from biped_pin.model.walker import analytical_tangent, analytical_tangent_grid, tangent_basis, tangent_map, with_motor
+from biped_pin.model.walker import tangent_basis, tangent_map, with_motor
 from biped_pin.model.walker_build import paper_walker
+from biped_pin.model.walker_tangent import analytical_tangent, analytical_tangent_grid
 
 FIELDS = ("mass_matrix", "coriolis", "gravity", "input_matrix", "q_full", "v_full", "tangent", "gamma")
 TOL = 1e-12

@@ -32,7 +32,8 @@ from numpy.typing import ArrayLike, NDArray
 from biped_pin._common import readonly
 from biped_pin.errors import StateError
 from biped_pin.model.constraints import foot_contact
-from biped_pin.model.walker import Walker, analytical_tangent, constraint_rows, mass_matrix, tangent_map
+from biped_pin.model.walker import Walker, constraint_rows, mass_matrix, tangent_map
+from biped_pin.model.walker_tangent import analytical_tangent
 
 FloatArray = NDArray[np.float64]
 

@@ -40,7 +40,8 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from biped_pin.conventions import rotate
-from biped_pin.model.walker import Walker, analytical_tangent_grid, mass_matrix, tangent_basis
+from biped_pin.model.walker import Walker, mass_matrix, tangent_basis
+from biped_pin.model.walker_tangent import analytical_tangent_grid
 
 FloatArray = NDArray[np.float64]
 
