@@ -31,6 +31,7 @@ the per-constraint scales of :meth:`GaitProblem.scales`.
 Modules: :mod:`~biped_pin.optimization.problem` (the problem and its decision vector),
 :mod:`~biped_pin.optimization.shooting` (one-step shooting, the default start),
 :mod:`~biped_pin.optimization.shooting_gradients` (its exact gradients, complex step),
+:mod:`~biped_pin.optimization.objective` (SLSQP's cached unit-box objective),
 :mod:`~biped_pin.optimization.solve` (SLSQP, restarts), :mod:`~biped_pin.optimization.verify`
 (the full-order check of the result).
 """

@@ -14,9 +14,9 @@ from scipy.optimize import minimize
 
 from biped_pin.errors import BipedPinError, OptimizationError
 from biped_pin.mechanism.design import BipedDesign
-from biped_pin.optimization.problem import EQUALITIES, INEQUALITIES, GaitPoint, GaitProblem
+from biped_pin.optimization.objective import _BOUND_MARGINS, _Objective
+from biped_pin.optimization.problem import GaitPoint, GaitProblem
 from biped_pin.optimization.shooting import Evaluation, default_start, evaluate, scaled_models, zero_dynamics_theta_dot
-from biped_pin.optimization.shooting_gradients import OUTPUTS, shooting_gradients
 from biped_pin.stability.zero_dynamics import kappa
 from biped_pin.walking.gait import Gait
 from biped_pin.walking.virtual_constraint import crank_progress_constraint
@@ -25,15 +25,8 @@ FloatArray = NDArray[np.float64]
 
 # -- optimisation -------------------------------------------------------------------------------
 
-#: Scaled margins and residuals handed to SLSQP are clipped to +-this (a failed step reports
-#: -inf; SLSQP needs finite numbers).
-_CLIP: float = 10.0
-
 #: Largest change of a unit-box variable asked by SLSQP's first (steepest-descent) step.
 _FIRST_STEP: float = 0.1
-
-#: Margins that are the variables' own bounds (SLSQP enforces them as bounds, not constraints).
-_BOUND_MARGINS: frozenset[str] = frozenset({"femur_mass", "tibia_mass", "theta_dot", "monotonicity"})
 
 
 def _surface_theta_dot(problem: GaitProblem, point: GaitPoint, post_impact_state: np.ndarray) -> float:
@@ -48,108 +41,6 @@ def _surface_theta_dot(problem: GaitProblem, point: GaitPoint, post_impact_state
     sigma = model.angular_momentum(x[:2], x[2:], problem.stance)
     constraint = crank_progress_constraint(problem.double_support(), point.crank_progress)
     return kappa(model, constraint, constraint.theta_plus, problem.stance) * float(sigma)
-
-
-class _Objective:
-    """Cached evaluations in the unit-box variables z = (x - lo) / (hi - lo), with gradients."""
-
-    def __init__(self, problem: GaitProblem, cost_scale: float, exact: bool = False) -> None:
-        self.problem = problem
-        self.exact = exact
-        self.lo, self.hi = problem.bounds()
-        self.scales = problem.scales()
-        self.cost_scale = cost_scale
-        self.cache: dict[bytes, Evaluation] = {}
-        self.grads: dict[bytes, tuple[FloatArray, FloatArray, FloatArray]] = {}
-        self.evaluations = 0
-        self.ineq_names = [
-            n for n in INEQUALITIES if n not in _BOUND_MARGINS and not (n == "power" and problem.max_power is None)
-        ]
-        self.n_progress = problem.degree - 1
-        self.first_progress = 0 if problem.fixed_masses is not None else 2
-
-    def x(self, z: np.ndarray) -> FloatArray:
-        return self.lo + np.clip(z, 0.0, 1.0) * (self.hi - self.lo)
-
-    def z(self, x: np.ndarray) -> FloatArray:
-        return (np.asarray(x, float) - self.lo) / (self.hi - self.lo)
-
-    def evaluation(self, z: np.ndarray) -> Evaluation:
-        key = np.asarray(z, float).tobytes()
-        if key not in self.cache:
-            self.evaluations += 1
-            self.cache[key] = evaluate(self.problem, self.x(z))
-        return self.cache[key]
-
-    def values(self, z: np.ndarray) -> tuple[float, FloatArray, FloatArray]:
-        """(scaled cost, scaled equality residuals, scaled inequality margins)."""
-        ev = self.evaluation(z)
-        cost = ev.cost / self.cost_scale if math.isfinite(ev.cost) else _CLIP * 10.0
-        eq = np.array([ev.residuals[n] / self.scales[n] for n in EQUALITIES])
-        eq = np.clip(np.nan_to_num(eq, nan=_CLIP), -_CLIP, _CLIP)
-        ineq = np.array([ev.margins[n] / self.scales[n] for n in self.ineq_names])
-        ineq = np.clip(np.nan_to_num(ineq, nan=-_CLIP), -_CLIP, _CLIP)
-        return cost, eq, np.concatenate([ineq, self._gaps(z)])
-
-    def _gaps(self, z: np.ndarray) -> FloatArray:
-        """Monotonicity between consecutive free crank_progress values (linear in z)."""
-        x = self.x(z)
-        f = x[self.first_progress : self.first_progress + self.n_progress]
-        return np.diff(f) - self.problem.min_progress_gap
-
-    def _exact_gradients(self, z: np.ndarray) -> tuple[FloatArray, FloatArray, FloatArray] | None:
-        """(cost, eq, ineq) gradients from :mod:`biped_pin.optimization.shooting_gradients`, scaled
-        and clipped like :meth:`values`; None where they do not apply (a failed or clipped evaluation)."""
-        ev = self.evaluation(z)
-        if ev.failure is not None or not math.isfinite(ev.cost):
-            return None
-        try:
-            _, jac = shooting_gradients(self.problem, ev.point)
-        except (BipedPinError, ValueError):
-            return None
-        dxdz = self.hi - self.lo
-        rows = {name: jac[OUTPUTS.index(name)] * dxdz for name in OUTPUTS}
-        _, eq, ineq = self.values(z)
-        g_eq = np.array([rows[n] / self.scales[n] for n in EQUALITIES])
-        g_in = np.array([rows[n] / self.scales[n] for n in self.ineq_names])
-        n_in = len(self.ineq_names)
-        if np.any(np.abs(eq) >= _CLIP) or np.any(np.abs(ineq[:n_in]) >= _CLIP):
-            return None  # a clipped value: its derivative is not the formula's
-        gaps = np.zeros((max(self.n_progress - 1, 0), z.size))
-        for k in range(self.n_progress - 1):
-            gaps[k, self.first_progress + k + 1] = dxdz[self.first_progress + k + 1]
-            gaps[k, self.first_progress + k] = -dxdz[self.first_progress + k]
-        return rows["cost"] / self.cost_scale, g_eq, np.vstack([g_in, gaps]) if gaps.size else g_in
-
-    def gradients(self, z: np.ndarray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Exact gradients (``exact``) where they apply, else forward differences of (cost, eq,
-        ineq) with step ``fd_step`` (backward at the upper bound)."""
-        z = np.asarray(z, float)
-        key = z.tobytes()
-        if key not in self.grads and self.exact:
-            exact = self._exact_gradients(z)
-            if exact is not None:
-                self.grads[key] = exact
-        if key not in self.grads:
-            c0, e0, i0 = self.values(z)
-            n = z.size
-            gc, ge, gi = np.zeros(n), np.zeros((e0.size, n)), np.zeros((i0.size, n))
-            for k in range(n):
-                h = self.problem.fd_step if z[k] + self.problem.fd_step <= 1.0 else -self.problem.fd_step
-                zk = z.copy()
-                zk[k] += h
-                c1, e1, i1 = self.values(zk)
-                gc[k], ge[:, k], gi[:, k] = (c1 - c0) / h, (e1 - e0) / h, (i1 - i0) / h
-            self.grads[key] = (gc, ge, gi)
-        return self.grads[key]
-
-    def best(self) -> Evaluation:
-        """The cheapest feasible evaluation so far, else the least violating one."""
-        evs = list(self.cache.values())
-        feasible = [e for e in evs if e.feasible(self.problem) and math.isfinite(e.cost)]
-        if feasible:
-            return min(feasible, key=lambda e: e.cost)
-        return min(evs, key=lambda e: (e.max_violation(self.problem), e.cost if math.isfinite(e.cost) else math.inf))
 
 
 @dataclass(frozen=True)
@@ -324,6 +215,39 @@ def _gait_of(problem: GaitProblem, best: Evaluation) -> Gait | None:
         return None
 
 
+def _iteration_callback(
+    problem: GaitProblem,
+    objective: _Objective,
+    history: list,
+    progress: Callable[[int, dict], None] | None,
+    j: int,
+    counter: dict,
+    t_begin: float,
+) -> Callable[[np.ndarray], None]:
+    """The SLSQP callback of start ``j``: counts iterations, records history, reports progress."""
+
+    def callback(zk: np.ndarray) -> None:
+        counter["k"] += 1
+        k = counter["offset"] + counter["k"]
+        ev = objective.evaluation(zk)
+        viol = ev.max_violation(problem)
+        history.append((k, objective.values(zk)[0], viol))
+        if progress is not None:
+            progress(
+                k,
+                {
+                    "start": j,
+                    "cost": ev.cost,
+                    "max_violation": viol,
+                    "point": ev.point.as_dict(),
+                    "evaluations": objective.evaluations,
+                    "elapsed_s": time.perf_counter() - t_begin,
+                },
+            )
+
+    return callback
+
+
 def optimize(
     problem: GaitProblem,
     x0: GaitPoint | Sequence[float] | None = None,
@@ -374,26 +298,7 @@ def optimize(
         start = first if j == 0 else _random_start(problem, first, rng, spread)
         z0 = np.clip(objective.z(start.vector(problem)), 0.0, 1.0)
         counter = {"k": 0, "offset": total_iter}
-
-        def callback(zk: np.ndarray, j: int = j, counter: dict = counter) -> None:
-            counter["k"] += 1
-            k = counter["offset"] + counter["k"]
-            ev = objective.evaluation(zk)
-            viol = ev.max_violation(problem)
-            history.append((k, objective.values(zk)[0], viol))
-            if progress is not None:
-                progress(
-                    k,
-                    {
-                        "start": j,
-                        "cost": ev.cost,
-                        "max_violation": viol,
-                        "point": ev.point.as_dict(),
-                        "evaluations": objective.evaluations,
-                        "elapsed_s": time.perf_counter() - t_begin,
-                    },
-                )
-
+        callback = _iteration_callback(problem, objective, history, progress, j, counter, t_begin)
         if first_eval.failure_constraint == "walking_rate":
             messages.append(f"start {j}: not run ({first_eval.failure})")
             break
