@@ -15,7 +15,8 @@ import pytest
 from biped_pin.dynamics.reduced import reduced_dynamics, reduced_dynamics_reference
 from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.mechanism.joint_map import biped_joint_coordinates_scalar, joint_coordinates
-from biped_pin.mechanism.kinematics import leg_kinematics, leg_kinematics_scalar
+from biped_pin.mechanism.kinematics import leg_kinematics
+from biped_pin.mechanism.kinematics_scalar import leg_kinematics_scalar
 from biped_pin.model.walker import tangent_basis, tangent_map, with_motor
 from biped_pin.model.walker_build import paper_walker
 from biped_pin.model.walker_tangent import analytical_tangent, analytical_tangent_grid

@@ -19,7 +19,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from biped_pin.conventions import LEG_NAMES, wrap_angle
 from biped_pin.mechanism.geometry import LegGeometry
-from biped_pin.mechanism.kinematics import leg_kinematics, leg_kinematics_scalar, stance_leg_kinematics
+from biped_pin.mechanism.kinematics import leg_kinematics, stance_leg_kinematics
+from biped_pin.mechanism.kinematics_scalar import leg_kinematics_scalar
 
 Kind = Literal["biped", "leg"]
 
@@ -135,7 +136,7 @@ def biped_joint_coordinates_scalar(
 ) -> ScalarJointMap:
     """:func:`joint_coordinates` (biped) at one state without arrays: the fast path of the exact dynamics.
 
-    Same formulas on :func:`~biped_pin.mechanism.kinematics.leg_kinematics_scalar`; complex
+    Same formulas on :func:`~biped_pin.mechanism.kinematics_scalar.leg_kinematics_scalar`; complex
     (q_i, q_m) give a complex step of the values and rates (``tests/test_fast_dynamics.py``
     compares both with :func:`joint_coordinates` to 1e-12).
     """
