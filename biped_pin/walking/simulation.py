@@ -93,10 +93,7 @@ def simulate(
         raise BipedPinError(f"initial state must be four finite numbers (q_i, q_m, dq_i, dq_m), got {x0!r}")
     if opts.backend == "compiled" and opts.method == "DOP853" and set(model.relabel) == set(model.tables):
         return simulate_compiled(walker, model, constraint, controller, x, stance, opts, progress)
-    if constraint is not None:
-        theta_plus, theta_minus = constraint.theta_plus, constraint.theta_minus
-    else:  # passive: theta_dot's initial sign gives the walking direction (CG1)
-        theta_plus, theta_minus = float(x[1]), float(x[1]) + (math.copysign(1.0, x[3]) if x[3] != 0.0 else -1.0)
+    theta_plus, theta_minus = _theta_range(constraint, x)
     t0, foot_x = 0.0, 0.0
     ts, xs, steps_idx, feet = [], [], [], []
     summaries, post, pre, stances = [], [], [], []
@@ -136,16 +133,38 @@ def simulate(
             t0 = t_end
             continue
         summaries.append(step_summary(k, stance, times, step_u, samples, grf, length, impulse))
-        reason = StopReason.NO_TOUCHDOWN if event is None else _EVENT_REASON[event]
-        if event is None and t_end < t0 + opts.max_step_time - 1e-9:
-            reason = StopReason.INTEGRATOR
-            detail = f"step {k}: integrator stopped at t = {t_end:.4f} s ({message})"
-        elif event in ("control", "nonfinite", "integrator"):
-            detail = f"step {k} at t = {t_end:.4f} s, state {np.array2string(x_end, precision=4)}: {message}"
-        else:
-            detail = f"step {k} at t = {t_end:.4f} s, state {np.array2string(x_end, precision=4)}"
+        reason, detail = _stop_without_touchdown(k, event, t0, t_end, x_end, message, opts)
         break
     return _trajectory(ctx, ts, xs, steps_idx, feet, summaries, reason, detail, post, pre, stances)
+
+
+def _theta_range(constraint: VirtualConstraint | None, x: np.ndarray) -> tuple[float, float]:
+    """(theta^+, theta^-) of a step: the constraint's, or for a passive walker from x's q_m and rate."""
+    if constraint is not None:
+        return constraint.theta_plus, constraint.theta_minus
+    # passive: theta_dot's initial sign gives the walking direction (CG1)
+    return float(x[1]), float(x[1]) + (math.copysign(1.0, x[3]) if x[3] != 0.0 else -1.0)
+
+
+def _stop_without_touchdown(
+    k: int,
+    event: str | None,
+    t0: float,
+    t_end: float,
+    x_end: np.ndarray,
+    message: str,
+    opts: SimulationOptions,
+) -> tuple[StopReason, str]:
+    """(reason, detail) of step ``k`` ending on ``event`` other than a touchdown (None: none)."""
+    reason = StopReason.NO_TOUCHDOWN if event is None else _EVENT_REASON[event]
+    if event is None and t_end < t0 + opts.max_step_time - 1e-9:
+        reason = StopReason.INTEGRATOR
+        detail = f"step {k}: integrator stopped at t = {t_end:.4f} s ({message})"
+    elif event in ("control", "nonfinite", "integrator"):
+        detail = f"step {k} at t = {t_end:.4f} s, state {np.array2string(x_end, precision=4)}: {message}"
+    else:
+        detail = f"step {k} at t = {t_end:.4f} s, state {np.array2string(x_end, precision=4)}"
+    return reason, detail
 
 
 def _sampled(
