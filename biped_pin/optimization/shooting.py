@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 from scipy.integrate import simpson
 
 from biped_pin._common import readonly
-from biped_pin.dynamics.impact import impact_map
+from biped_pin.dynamics.impact import ImpactResult, impact_map
 from biped_pin.dynamics.tabulated import TabulatedModel, scaled_inertias, tabulate
 from biped_pin.errors import BipedPinError, OptimizationError
 from biped_pin.mechanism.design import BipedDesign
@@ -274,6 +274,30 @@ def _step_measures(
     return cost, min_normal, max_ratio, peak_power, min_clear
 
 
+def _checked_point(problem: GaitProblem, point: GaitPoint | Sequence[float]) -> GaitPoint:
+    """``point`` as a GaitPoint with the problem's number of crank_progress values.
+
+    Raises:
+        OptimizationError: The wrong number of crank_progress values, or not a valid point.
+    """
+    if not isinstance(point, GaitPoint):
+        point = GaitPoint.from_vector(problem, point)
+    if len(point.crank_progress) != problem.degree - 1:
+        raise OptimizationError(
+            f"crank_progress: degree {problem.degree} needs {problem.degree - 1} values, got {point.crank_progress}"
+        )
+    return point
+
+
+def _impact_margins(problem: GaitProblem, imp: ImpactResult, margins: dict[str, float]) -> tuple[float, float]:
+    """Records the impact's margins (normal impulse, friction, lift-off) in ``margins``; returns its impulse."""
+    impulse = (float(imp.impulse[0]), float(imp.impulse[1]))
+    margins["impact_normal_impulse"] = impulse[1]
+    margins["impact_friction"] = problem.mu * impulse[1] - abs(impulse[0])
+    margins["impact_lift_off"] = float(imp.old_stance_foot_velocity[1])
+    return impulse
+
+
 def evaluate(problem: GaitProblem, point: GaitPoint | Sequence[float]) -> Evaluation:
     """One-step shooting evaluation of ``point`` (a GaitPoint or a decision vector).
 
@@ -284,12 +308,7 @@ def evaluate(problem: GaitProblem, point: GaitPoint | Sequence[float]) -> Evalua
         OptimizationError: ``point`` has the wrong number of crank_progress values for the
             problem's degree, or is not a valid point (non-finite, non-positive mass).
     """
-    if not isinstance(point, GaitPoint):
-        point = GaitPoint.from_vector(problem, point)
-    if len(point.crank_progress) != problem.degree - 1:
-        raise OptimizationError(
-            f"crank_progress: degree {problem.degree} needs {problem.degree - 1} values, got {point.crank_progress}"
-        )
+    point = _checked_point(problem, point)
     margins = _variable_margins(problem, point)
 
     def failed(reason: str, pre=_NAN4, post=_NAN4, impulse=(math.nan, math.nan), kind: str = "step") -> Evaluation:
@@ -316,10 +335,7 @@ def evaluate(problem: GaitProblem, point: GaitPoint | Sequence[float]) -> Evalua
         imp = impact_map(walker, pre[:2], pre[2:], swing_stance, mu=problem.mu)
     except BipedPinError as e:
         return failed(f"impact map failed at x- = {pre}: {e}", pre)
-    impulse = (float(imp.impulse[0]), float(imp.impulse[1]))
-    margins["impact_normal_impulse"] = impulse[1]
-    margins["impact_friction"] = problem.mu * impulse[1] - abs(impulse[0])
-    margins["impact_lift_off"] = float(imp.old_stance_foot_velocity[1])
+    impulse = _impact_margins(problem, imp, margins)
     post = readonly(np.concatenate([imp.q_after, imp.qd_after]))
     try:
         traj = simulate(walker, model, constraint, problem.controller, post, imp.stance_after, step_options(problem))
