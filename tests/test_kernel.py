@@ -196,7 +196,8 @@ def test_compiled_zero_dynamics_integrands_equal_the_python_loop(paper_models, p
 @pytest.mark.parametrize("change", [{"theta_dot_minus": -1e200}, {"femur_mass": 1e300}])
 def test_optimiser_reports_an_overflowing_point_as_infeasible_with_the_reason(change):
     from biped_pin.optimization.problem import GaitProblem
-    from biped_pin.optimization.shooting import default_start, evaluate
+    from biped_pin.optimization.shooting import evaluate
+    from biped_pin.optimization.start import default_start
 
     problem = GaitProblem()
     ev = evaluate(problem, replace(default_start(problem), **change))

@@ -15,8 +15,9 @@ from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.errors import OptimizationError
 from biped_pin.model.walker_build import paper_walker
 from biped_pin.optimization.problem import GaitPoint, GaitProblem
-from biped_pin.optimization.shooting import default_start, evaluate
+from biped_pin.optimization.shooting import evaluate
 from biped_pin.optimization.solve import optimize
+from biped_pin.optimization.start import default_start
 from biped_pin.optimization.verify import verify
 from biped_pin.stability.zero_dynamics import zero_dynamics
 from biped_pin.walking.control import Passive

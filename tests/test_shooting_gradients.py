@@ -9,9 +9,10 @@ import pytest
 
 from biped_pin.errors import OptimizationError
 from biped_pin.optimization.problem import GaitPoint, GaitProblem
-from biped_pin.optimization.shooting import default_start, evaluate
+from biped_pin.optimization.shooting import evaluate
 from biped_pin.optimization.shooting_gradients import OUTPUTS, shooting_gradients
 from biped_pin.optimization.solve import optimize
+from biped_pin.optimization.start import default_start
 
 # Tight inner tolerances so that central differences resolve 1e-6 relative.
 PROBLEM = GaitProblem(rtol=1e-12, atol=1e-12)

@@ -29,7 +29,8 @@ satisfied. Margins are in SI units; the optimiser and the feasibility test use t
 the per-constraint scales of :meth:`GaitProblem.scales`.
 
 Modules: :mod:`~biped_pin.optimization.problem` (the problem and its decision vector),
-:mod:`~biped_pin.optimization.shooting` (one-step shooting, the default start),
+:mod:`~biped_pin.optimization.shooting` (one-step shooting),
+:mod:`~biped_pin.optimization.start` (the default start),
 :mod:`~biped_pin.optimization.shooting_gradients` (its exact gradients, complex step),
 :mod:`~biped_pin.optimization.objective` (SLSQP's cached unit-box objective),
 :mod:`~biped_pin.optimization.solve` (SLSQP, restarts), :mod:`~biped_pin.optimization.verify`

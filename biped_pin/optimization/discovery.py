@@ -1,6 +1,6 @@
 """Design-agnostic gait discovery: the zero-dynamics family as the optimiser's start.
 
-The hand-tuned start of :func:`~biped_pin.optimization.shooting.default_start` suits the paper's
+The hand-tuned start of :func:`~biped_pin.optimization.start.default_start` suits the paper's
 linkage. For any other design a first periodic gait is found on the **zero-dynamics family**:
 for a grid of h_d shapes (cubic crank-progress pairs fitted to the problem's degree) and femur
 and tibia masses inside the problem's bounds, the restricted fixed point (eq. (12)) gives each
@@ -25,7 +25,8 @@ from biped_pin.mechanism.composition import biped_kinematics
 from biped_pin.mechanism.design import BipedDesign, paper_geometry
 from biped_pin.mechanism.walker_requirements import rod_lengths
 from biped_pin.optimization.problem import GaitPoint, GaitProblem
-from biped_pin.optimization.shooting import _fit_progress, evaluate, scaled_models
+from biped_pin.optimization.shooting import evaluate, scaled_models
+from biped_pin.optimization.start import _fit_progress
 from biped_pin.stability.zero_dynamics import zero_dynamics
 from biped_pin.walking.virtual_constraint import VirtualConstraint, crank_progress_constraint
 

@@ -16,7 +16,8 @@ from biped_pin.errors import BipedPinError, OptimizationError
 from biped_pin.mechanism.design import BipedDesign
 from biped_pin.optimization.objective import _BOUND_MARGINS, _Objective
 from biped_pin.optimization.problem import GaitPoint, GaitProblem
-from biped_pin.optimization.shooting import Evaluation, default_start, evaluate, scaled_models, zero_dynamics_theta_dot
+from biped_pin.optimization.shooting import Evaluation, evaluate, scaled_models
+from biped_pin.optimization.start import default_start, zero_dynamics_theta_dot
 from biped_pin.stability.zero_dynamics import kappa
 from biped_pin.walking.gait import Gait
 from biped_pin.walking.virtual_constraint import crank_progress_constraint
