@@ -40,8 +40,8 @@ _API: dict[str, str] = {
     "replace_geometry": "biped_pin.mechanism.design",
     # target gaits and synthesis
     "TargetGait": "biped_pin.mechanism.target_gait",
-    "winter_target": "biped_pin.mechanism.target_gait",
-    "load_target_csv": "biped_pin.mechanism.target_gait",
+    "winter_target": "biped_pin.mechanism.target_gait_csv",
+    "load_target_csv": "biped_pin.mechanism.target_gait_csv",
     "SynthesisSettings": "biped_pin.mechanism.synthesis_objectives",
     "synthesize": "biped_pin.mechanism.synthesis",
     "design_double_support": "biped_pin.mechanism.composition",

@@ -22,7 +22,7 @@ from biped_pin.app.population import (
     stiff_knee_target,
     synthesized_designs,
 )
-from biped_pin.mechanism.target_gait import winter_target
+from biped_pin.mechanism.target_gait_csv import winter_target
 
 
 def main(argv: list[str] | None = None) -> int:

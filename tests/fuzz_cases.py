@@ -191,7 +191,7 @@ def check_gait(data: dict) -> str:
 
 
 def _target_csv_bytes() -> bytes:
-    from biped_pin.mechanism.target_gait import save_target_csv, winter_target
+    from biped_pin.mechanism.target_gait_csv import save_target_csv, winter_target
 
     with tempfile.TemporaryDirectory() as tmp:
         return save_target_csv(winter_target(), Path(tmp) / "t.csv").read_bytes()
@@ -247,7 +247,7 @@ def mutations(draw) -> tuple[str, bytes]:
 
 def check_file(kind: str, data: bytes) -> str:
     """The loader of ``kind`` accepts the bytes (a valid object) or names the file."""
-    from biped_pin.mechanism.target_gait import load_target_csv
+    from biped_pin.mechanism.target_gait_csv import load_target_csv
 
     loader = {"design": load_design, "gait": load_gait, "target": load_target_csv}[kind]
     with tempfile.TemporaryDirectory() as tmp:

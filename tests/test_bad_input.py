@@ -317,7 +317,7 @@ def test_the_readme_table_of_ranges_is_biped_pin_ranges():
 def test_a_carriage_return_inside_a_target_row_is_a_named_error(tmp_path):
     # Found by scripts/fuzz.py: a bit flip turned a digit into "\r" and csv raised _csv.Error.
     from biped_pin.errors import TargetGaitError
-    from biped_pin.mechanism.target_gait import load_target_csv
+    from biped_pin.mechanism.target_gait_csv import load_target_csv
 
     path = tmp_path / "t.csv"
     path.write_bytes(b'phase,femur_deg,tibia_deg\n0.0,-70.4,-69.8\n0.5,-105.0000\r.0001,-132.8\n0.7,"1\n')

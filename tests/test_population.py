@@ -19,7 +19,7 @@ from biped_pin.app.population import (
     synthesized_designs,
 )
 from biped_pin.mechanism.design import BipedDesign, paper_geometry
-from biped_pin.mechanism.target_gait import winter_target
+from biped_pin.mechanism.target_gait_csv import winter_target
 
 INTERNAL_TEXT = ("LSQ", "Singular matrix", "Traceback", "Iteration limit", "Positive directional derivative")
 

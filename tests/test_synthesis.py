@@ -33,7 +33,8 @@ from biped_pin.mechanism.synthesis_objectives import (
     stride_crank_angle,
 )
 from biped_pin.mechanism.synthesis_result import SynthesisResult
-from biped_pin.mechanism.target_gait import TargetGait, winter_target
+from biped_pin.mechanism.target_gait import TargetGait
+from biped_pin.mechanism.target_gait_csv import winter_target
 
 LENGTH_TOL = 1e-4  # [m]
 ANGLE_FIT_TOL_DEG = 0.01

@@ -11,14 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from biped_pin.errors import TargetGaitError
-from biped_pin.mechanism.target_gait import (
-    MIN_SAMPLES,
-    TargetGait,
-    load_target_csv,
-    parse_target_csv,
-    save_target_csv,
-    winter_target,
-)
+from biped_pin.mechanism.target_gait import MIN_SAMPLES, TargetGait
+from biped_pin.mechanism.target_gait_csv import load_target_csv, parse_target_csv, save_target_csv, winter_target
 
 WINTER_CSV = Path(__file__).resolve().parents[1] / "biped_pin" / "data" / "winter2009_walking_stride.csv"
 

@@ -71,7 +71,8 @@ def test_synth_writes_scaled_masses_and_reports_each_requirement(tmp_path, capsy
 def test_a_stride_no_linkage_can_follow_is_refused_in_one_line(tmp_path, capsys):
     import numpy as np
 
-    from biped_pin.mechanism.target_gait import TargetGait, save_target_csv
+    from biped_pin.mechanism.target_gait import TargetGait
+    from biped_pin.mechanism.target_gait_csv import save_target_csv
 
     phase = np.arange(100) / 100  # femur sweeping 170 deg, knee oscillating twice per stride
     femur = np.radians(-90 + 85 * np.sin(2 * np.pi * phase))

@@ -26,7 +26,8 @@ from biped_pin.errors import BipedPinError
 from biped_pin.mechanism.design import BipedDesign, paper_geometry, paper_masses
 from biped_pin.mechanism.synthesis import synthesize
 from biped_pin.mechanism.synthesis_objectives import SynthesisSettings, generated_angles
-from biped_pin.mechanism.target_gait import TargetGait, winter_target
+from biped_pin.mechanism.target_gait import TargetGait
+from biped_pin.mechanism.target_gait_csv import winter_target
 from biped_pin.mechanism.walker_requirements import length_scaled_masses
 from biped_pin.optimization.verify import verify
 

@@ -45,7 +45,7 @@ def _synthesis_outputs(args: argparse.Namespace, out_dir: Path) -> dict[str, Pat
     from biped_pin.mechanism.design import BipedDesign, paper_geometry, paper_masses
     from biped_pin.mechanism.synthesis import synthesize
     from biped_pin.mechanism.synthesis_objectives import SynthesisSettings
-    from biped_pin.mechanism.target_gait import load_target_csv, winter_target
+    from biped_pin.mechanism.target_gait_csv import load_target_csv, winter_target
     from biped_pin.mechanism.walker_requirements import length_scaled_masses, requirements_summary, walker_requirements
     from biped_pin.output import write_text_atomic
 

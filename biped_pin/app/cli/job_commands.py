@@ -69,7 +69,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from biped_pin.app.viewer import write_static_html
     from biped_pin.io.design_toml import design_hash, save_design
     from biped_pin.io.gait_toml import save_gait
-    from biped_pin.mechanism.target_gait import load_target_csv, winter_target
+    from biped_pin.mechanism.target_gait_csv import load_target_csv, winter_target
     from biped_pin.model.mjcf import write_mjcf
     from biped_pin.model.urdf import write_model_files
     from biped_pin.output import StagedDirectory, write_text_atomic
