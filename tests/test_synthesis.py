@@ -24,7 +24,7 @@ from biped_pin.mechanism import synthesis_objectives as objectives
 from biped_pin.mechanism.assembly import check_assembly, closure_margins
 from biped_pin.mechanism.design import paper_geometry
 from biped_pin.mechanism.geometry import LegGeometry
-from biped_pin.mechanism.synthesis import fit_offsets, synthesize
+from biped_pin.mechanism.synthesis import synthesize
 from biped_pin.mechanism.synthesis_objectives import (
     PENALTY,
     SynthesisBounds,
@@ -32,6 +32,7 @@ from biped_pin.mechanism.synthesis_objectives import (
     generated_angles,
     stride_crank_angle,
 )
+from biped_pin.mechanism.synthesis_offsets import fit_offsets
 from biped_pin.mechanism.synthesis_result import SynthesisResult
 from biped_pin.mechanism.target_gait import TargetGait
 from biped_pin.mechanism.target_gait_csv import winter_target

@@ -3,7 +3,7 @@
 :func:`run_main_job` chains the pipeline on a design (default: the paper's example):
 
 1. synthesis check — how well the design's own linkage follows the target gait (best crank
-   phase and body pitch, :func:`biped_pin.mechanism.synthesis.fit_offsets`; the Fig. 3 equivalent);
+   phase and body pitch, :func:`biped_pin.mechanism.synthesis_offsets.fit_offsets`; the Fig. 3 equivalent);
 2. gait optimisation — min of the integral of u^4 (eq. 18) under EQ1, EQ2, IN1-IN3
    (:mod:`biped_pin.optimization.solve`);
 3. full-order verification — a walk with the contact checks on, the closed-loop fixed point
@@ -30,7 +30,7 @@ from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.errors import OptimizationError
 from biped_pin.mechanism.composition import upright_step_lengths
 from biped_pin.mechanism.design import BipedDesign
-from biped_pin.mechanism.synthesis import fit_offsets
+from biped_pin.mechanism.synthesis_offsets import fit_offsets
 from biped_pin.mechanism.synthesis_result import SynthesisResult
 from biped_pin.mechanism.target_gait import TargetGait
 from biped_pin.model.walker import with_motor

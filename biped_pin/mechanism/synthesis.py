@@ -75,7 +75,6 @@ from biped_pin.mechanism.synthesis_objectives import (
     SynthesisSettings,
     TibiaProblem,
     Window,
-    aligned,
     eval_grid,
     femur_body_angles,
     generated_angles,
@@ -291,7 +290,7 @@ def _curves(geometry: LegGeometry, phi0: float, pitch: float, target: TargetGait
     return SynthesisCurves(readonly(phase), readonly(femur), readonly(tibia), readonly(femur_t), readonly(tibia_t))
 
 
-def _result(
+def fit_result(
     geometry: LegGeometry,
     phi0: float,
     pitch: float,
@@ -300,6 +299,7 @@ def _result(
     stages: tuple[StageStats, ...],
     started: float,
 ) -> SynthesisResult:
+    """The result of a fitted leg: confirms it builds on a dense grid, measures the fit, draws its curves."""
     assembly = _confirm_buildable(geometry, 10 * settings.check_samples)
     phi0 = float(phi0 % TWO_PI)
     pitch = float(wrap_angle(pitch))
@@ -358,58 +358,4 @@ def synthesize(target: TargetGait, settings: SynthesisSettings | None = None) ->
         femur_branch=femur.branch,
         tibia_branch=tibia.branch,
     )
-    return _result(geometry, phi0, pitch, target, settings, (femur.stats, tibia.stats), started)
-
-
-def fit_offsets(
-    geometry: LegGeometry, target: TargetGait, settings: SynthesisSettings | None = None
-) -> SynthesisResult:
-    """Best crank phase ``phi0`` and body pitch ``body_pitch0`` of a *given* leg for ``target``.
-
-    Minimises ``f_fem + f_tib`` (eqs. (15) + (17)) over the two offsets only: a scan of ``phi0``
-    over a full turn with ``body_pitch0`` eliminated in closed form, then a least-squares polish.
-    Useful to ask how well an existing design (e.g. the paper's) follows a target.
-
-    Args:
-        geometry: The leg (must assemble over the whole turn).
-        target: The target gait.
-        settings: ``window``, ``samples``, ``eval_samples`` and ``polish_tol`` are used.
-
-    Returns:
-        A result with the unchanged geometry (``stages`` holds one ``"offsets"`` entry).
-    """
-    settings = settings if settings is not None else SynthesisSettings()
-    started = time.perf_counter()
-    check_assembly(geometry)
-    phase, weight = window_nodes(settings.window, settings.samples)
-    targets = np.concatenate([target.femur_at(phase), target.tibia_at(phase)])
-    w2 = np.concatenate([weight, weight])
-
-    def errors(phi0: np.ndarray) -> np.ndarray:
-        femur, tibia = generated_angles(geometry, 0.0, 0.0, phase[None, :] - phi0[:, None] / TWO_PI)
-        return aligned(targets[None, :] - np.concatenate([femur, tibia], axis=1))
-
-    scan = np.linspace(0.0, TWO_PI, 720, endpoint=False)
-    err = errors(scan)
-    err = err - (err @ w2 / w2.sum())[:, None]
-    k = int(np.argmin((err**2) @ w2))
-
-    def residuals(y: np.ndarray) -> np.ndarray:
-        return np.sqrt(w2) * (errors(np.array([y[0]]))[0] - y[1])
-
-    e0 = errors(scan[k : k + 1])[0]
-    y0 = np.array([scan[k], float(e0 @ w2 / w2.sum())])
-    tol = settings.polish_tol
-    sol = least_squares(residuals, y0, xtol=tol, ftol=tol, gtol=tol, method="lm")
-    cost = float(np.sum(sol.fun**2))
-    stats = StageStats(
-        stage="offsets",
-        branch=int(geometry.femur_branch),
-        cost=cost,
-        branch_costs=((int(geometry.femur_branch), cost),),
-        nfev=scan.size,
-        nit=1,
-        polish_nfev=int(sol.nfev),
-        message=str(sol.message),
-    )
-    return _result(geometry, float(sol.x[0]), float(sol.x[1]), target, settings, (stats,), started)
+    return fit_result(geometry, phi0, pitch, target, settings, (femur.stats, tibia.stats), started)

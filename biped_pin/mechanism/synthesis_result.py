@@ -68,7 +68,7 @@ class SynthesisCurves:
 
 @dataclass(frozen=True, eq=False)
 class SynthesisResult:
-    """Outcome of :func:`synthesize` (or :func:`fit_offsets`).
+    """Outcome of :func:`synthesize` (or :func:`~biped_pin.mechanism.synthesis_offsets.fit_offsets`).
 
     Attributes:
         geometry: The fitted leg (lengths [m], alpha_mech [rad], branches).
