@@ -250,3 +250,16 @@ def test_a_fixed_mass_point_keeps_its_masses_when_warm_started() -> None:
     row = gait_point({"femur_mass": 1.1, "tibia_mass": 0.468}, {"max_iter": 1}, warm, lambda: None)
     assert row["femur_mass_kg"] == pytest.approx(1.1, abs=1e-12)
     assert row["tibia_mass_kg"] == pytest.approx(0.468, abs=1e-12)
+
+
+def test_a_users_files_in_the_folder_are_refused_and_left_untouched(tmp_path: Path) -> None:
+    spec = parse_spec(TOY_SPEC)
+    users_files = (("sweep.json", "my notes, not JSON\n"), ("sweep.json", '["a", "list"]\n'), ("rows.jsonl", "x\n"))
+    for name, text in users_files:
+        out = tmp_path / f"{name}-{len(text)}"
+        out.mkdir()
+        (out / name).write_text(text)
+        with pytest.raises(SweepSpecError, match="choose another --out"):
+            run_sweep(spec, out, toy_point, "serial")
+        assert (out / name).read_text() == text
+        assert sorted(p.name for p in out.iterdir()) == [name]

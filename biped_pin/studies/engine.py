@@ -222,14 +222,23 @@ def _prepare_folder(spec: SweepSpec, out: Path) -> dict[int, dict]:
     meta_path = out / "sweep.json"
     meta = {"name": spec.name, "fingerprint": spec.fingerprint(), "points": spec.size(), "source": spec.source}
     if meta_path.exists():
-        old = json.loads(meta_path.read_text(encoding="utf-8"))
+        try:
+            old = json.loads(meta_path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+            raise SweepSpecError(
+                f"{meta_path} is not a sweep's record ({type(e).__name__}); choose another --out (it is left untouched)"
+            ) from e
+        if not isinstance(old, dict) or "fingerprint" not in old:
+            raise SweepSpecError(f"{meta_path} is not a sweep's record; choose another --out (it is left untouched)")
         if old.get("fingerprint") != meta["fingerprint"]:
             raise SweepSpecError(
                 f"{out} holds the rows of another sweep ({old.get('source')}); choose another --out to start this one"
             )
         return read_rows(out / "rows.jsonl")
+    if (out / "rows.jsonl").exists():  # a journal without its record: not ours to append to
+        raise SweepSpecError(f"{out / 'rows.jsonl'} exists without its sweep.json; choose another --out")
     out.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(meta_path, json.dumps(meta, indent=2) + "\n", force=True)
+    write_text_atomic(meta_path, json.dumps(meta, indent=2) + "\n", force=True)  # checked above: no file there
     return {}
 
 
