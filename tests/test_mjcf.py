@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -31,12 +30,9 @@ from biped_pin.output import was_generated
 
 
 def _mujoco():
-    try:
-        import mujoco
-    except ImportError as e:
-        if os.environ.get("CI", "").lower() == "true":
-            pytest.fail(f"mujoco is required in CI (pip install mujoco, part of the 'test' extra): {e}")
-        pytest.skip("mujoco is not installed (pip install mujoco)")
+    # mujoco is part of the 'test' extra: a missing package is a failure, as in test_interop.py.
+    import mujoco
+
     return mujoco
 
 

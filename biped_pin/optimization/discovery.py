@@ -26,7 +26,7 @@ from biped_pin.mechanism.design import BipedDesign, paper_geometry
 from biped_pin.mechanism.walker_requirements import rod_lengths
 from biped_pin.optimization.problem import GaitPoint, GaitProblem
 from biped_pin.optimization.shooting import evaluate, scaled_models
-from biped_pin.optimization.start import _fit_progress
+from biped_pin.optimization.start import fit_progress
 from biped_pin.stability.zero_dynamics import zero_dynamics
 from biped_pin.walking.virtual_constraint import VirtualConstraint, crank_progress_constraint
 
@@ -81,7 +81,7 @@ def scan_family(
         masses = [(a, b) for a in femurs for b in tibias]
     members = []
     for shape in shapes:
-        progress = _fit_progress(shape, problem.degree, problem.min_progress_gap)
+        progress = fit_progress(shape, problem.degree, problem.min_progress_gap)
         constraint = crank_progress_constraint(support, progress)
         if swing_clearance_along(problem, constraint) <= problem.min_clearance:
             continue  # the swing foot would scuff: no mass makes this shape walk

@@ -17,7 +17,7 @@ from biped_pin.walking.virtual_constraint import bernstein, crank_progress_const
 _SCAN_START: tuple[float, float, tuple[float, ...]] = (0.44, 0.14, (0.05, 0.3))
 
 
-def _fit_progress(progress: Sequence[float], degree: int, gap: float) -> tuple[float, ...]:
+def fit_progress(progress: Sequence[float], degree: int, gap: float) -> tuple[float, ...]:
     """crank_progress of degree ``degree`` closest (least squares in s) to the Bezier ``progress``.
 
     Exact (degree elevation) when ``degree`` >= the reference degree; the result is clipped to
@@ -68,5 +68,5 @@ def default_start(problem: GaitProblem) -> GaitPoint:
     else:
         m_m = float(np.clip(_SCAN_START[0], *problem.femur_mass_bounds))
         m_9 = float(np.clip(_SCAN_START[1], *problem.tibia_mass_bounds))
-    progress = _fit_progress(_SCAN_START[2], problem.degree, problem.min_progress_gap)
+    progress = fit_progress(_SCAN_START[2], problem.degree, problem.min_progress_gap)
     return GaitPoint(m_m, m_9, progress, zero_dynamics_theta_dot(problem, m_m, m_9, progress, -1.9))
