@@ -28,17 +28,16 @@ from biped_pin import paper
 from biped_pin.dynamics.impact import impact_map
 from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.errors import OptimizationError
-from biped_pin.mechanism.composition import upright_step_lengths
 from biped_pin.mechanism.design import BipedDesign
 from biped_pin.mechanism.synthesis_offsets import fit_offsets
 from biped_pin.mechanism.synthesis_result import SynthesisResult
 from biped_pin.mechanism.target_gait import TargetGait
 from biped_pin.model.walker import with_motor
 from biped_pin.model.walker_build import paper_walker
-from biped_pin.optimization.diagnosis import explain_infeasible
-from biped_pin.optimization.discovery import family_start, scan_family, with_design_bounds
+from biped_pin.optimization.discovery import with_design_bounds
+from biped_pin.optimization.find_gait import discover_gait
 from biped_pin.optimization.problem import GaitProblem
-from biped_pin.optimization.solve import OptimizationResult, optimize
+from biped_pin.optimization.solve import OptimizationResult
 from biped_pin.optimization.verify import Verification, verify
 from biped_pin.stability.certificate import certify_orbit
 from biped_pin.stability.poincare import ReturnMap
@@ -280,41 +279,6 @@ def solve_gait(
         degree=s.degree,
     )
     return discover_gait(with_design_bounds(problem), progress, s.max_iter, starts, seed)
-
-
-def discover_gait(
-    problem: GaitProblem,
-    progress: Callable[[int, dict], None] | None = None,
-    max_iter: int = 40,
-    starts: int = 1,
-    seed: int = 0,
-) -> OptimizationResult:
-    """eq. (18) from the default start, then from the zero-dynamics family's member nearest the
-    requested step time (:mod:`biped_pin.optimization.discovery`) when the first finds nothing.
-
-    Raises:
-        OptimizationError: the step is beyond the leg's reach (names the largest level step), or
-            no feasible gait (the binding constraint with its margin and the nearest request).
-    """
-    reach = float(upright_step_lengths(problem.design.geometry).max())
-    if problem.step_length > reach:
-        raise OptimizationError(
-            f"step length {problem.step_length:.4g} m (walking rate / step rate) is beyond this leg's largest "
-            f"level step {reach:.4g} m: ask for --rate <= {reach * problem.steps_per_s:.3g} m/s at "
-            f"{problem.steps_per_s:g} steps/s, or design longer legs"
-        )
-    result = optimize(problem, progress=progress, max_iter=max_iter, starts=starts, seed=seed)
-    if result.success:
-        return result
-    members = scan_family(problem)
-    start = family_start(problem, members)
-    if start is not None and start.completes_a_step:
-        second = optimize(problem, x0=start.point, progress=progress, max_iter=max_iter, starts=starts, seed=seed)
-        if second.success:
-            return second
-        if second.evaluation.max_violation(problem) < result.evaluation.max_violation(problem):
-            result = second
-    raise OptimizationError(explain_infeasible(problem, result, members, start))
 
 
 def run_main_job(

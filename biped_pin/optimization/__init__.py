@@ -34,5 +34,7 @@ Modules: :mod:`~biped_pin.optimization.problem` (the problem and its decision ve
 :mod:`~biped_pin.optimization.shooting_gradients` (its exact gradients, complex step),
 :mod:`~biped_pin.optimization.objective` (SLSQP's cached unit-box objective),
 :mod:`~biped_pin.optimization.solve` (SLSQP, restarts), :mod:`~biped_pin.optimization.verify`
-(the full-order check of the result).
+(the full-order check of the result), :mod:`~biped_pin.optimization.discovery` (a start from the
+zero-dynamics family), :mod:`~biped_pin.optimization.diagnosis` (why no gait exists) and
+:mod:`~biped_pin.optimization.find_gait` (the one entry point that chains them).
 """
