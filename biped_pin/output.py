@@ -6,7 +6,8 @@ with a header line holding :data:`GENERATED_MARKER`, the file's kind (``design``
 ``urdf``, ...), the ``biped-pin`` subcommand that wrote it (:func:`writing_command`; ``api``
 from Python) and the SHA-256 of the rest of the file (:func:`stamp`; JSON carries it as the
 top-level field ``"_generated"``, :func:`stamp_json`; PNG as a ``tEXt`` chunk hashing the image
-data, :func:`stamp_png`); an edited copy no longer matches and counts as the user's, a design
+data, :func:`stamp_png`; Parquet in its footer's key-value metadata, hashing the column data,
+:func:`stamp_parquet_header`); an edited copy no longer matches and counts as the user's, a design
 is never replaced by, say, an animation, and a design from ``optimize`` is not replaced by one
 from ``synth``. A symbolic link at the
 output path is never replaced without ``force``. Every write goes to a temporary file in the
@@ -49,6 +50,11 @@ _COMMAND: contextvars.ContextVar[str] = contextvars.ContextVar("biped_pin_comman
 
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _PNG_KEY = b"biped_pin"
+
+_PARQUET_MAGIC = b"PAR1"
+
+#: Key of the stamp in a Parquet file's key-value metadata (:func:`stamp_parquet_header`).
+PARQUET_STAMP_KEY = "biped_pin"
 
 
 @contextlib.contextmanager
@@ -141,6 +147,37 @@ def stamp_png(data: bytes, note: str, *, kind: str) -> bytes:
     return data[:iend] + chunk + data[iend:]
 
 
+def parquet_data(data: bytes) -> bytes | None:
+    """The bytes of a Parquet file before its footer (the column data), or None if not Parquet."""
+    if len(data) < 12 or not (data.startswith(_PARQUET_MAGIC) and data.endswith(_PARQUET_MAGIC)):
+        return None
+    end = len(data) - 8 - int.from_bytes(data[-8:-4], "little")
+    return data[:end] if end >= 4 else None
+
+
+def stamp_parquet_header(data: bytes, note: str, *, kind: str) -> str:
+    """The stamp of a Parquet file, to store under :data:`PARQUET_STAMP_KEY` in its footer.
+
+    Args:
+        data: The file written without the stamp: the stamp hashes its bytes before the footer
+            (:func:`parquet_data`), which adding key-value metadata to the footer leaves alone.
+        note: Human-readable note.
+        kind: What the file is (see :func:`stamp`).
+    """
+    body = parquet_data(data)
+    if body is None:
+        raise ValueError("stamp_parquet_header needs the bytes of a Parquet file")
+    return _header(hashlib.sha256(body).hexdigest(), "", note, "", kind).lstrip()
+
+
+def _parquet_origin(data: bytes) -> tuple[str, str | None] | None:
+    body = parquet_data(data)
+    match = None if body is None else _STAMP.search(data[len(body) :])
+    if body is None or match is None or match.group(3).decode() != hashlib.sha256(body).hexdigest():
+        return None
+    return match.group(1).decode(), match.group(2).decode() if match.group(2) else None
+
+
 def _png_origin(data: bytes) -> tuple[str, str | None] | None:
     for chunk_type, payload, _, _ in _png_chunks(data):
         key, _, text = payload.partition(b"\0")
@@ -160,6 +197,8 @@ def stamped_origin(data: bytes) -> tuple[str, str | None] | None:
     """
     if data.startswith(_PNG_SIGNATURE):
         return _png_origin(data)
+    if data.startswith(_PARQUET_MAGIC):
+        return _parquet_origin(data)
     first, _, rest = data.partition(b"\n")
     match = _STAMP.search(first)
     if not match or hashlib.sha256(rest).hexdigest().encode() != match.group(3):

@@ -1,12 +1,24 @@
-"""Parallel efficiency of the sweep engine: a 32-point sweep on 1 and on 2 workers.
+"""Parallel efficiency and cost of the sweep engine: one 32-point sweep serial, on 1 and on 2 workers.
 
 Usage: ``python scripts/benchmark_sweep.py [--points 32] [--work 1.0] [--executor processes|dask]
-[--real]``. By default every point is :func:`biped_pin.studies.toy_point.toy_point` burning
-``--work`` CPU seconds (points are independent, so this measures what the engine adds:
-scheduling, warm-start waits, pickling, the journal and the CSV); ``--real`` runs real gait
-points instead (a walking-rate grid, masses fixed at the optimised design's, 3 SLSQP
-iterations). Efficiency = T(1 worker) / (2 T(2 workers)), wall times including the pool or
-cluster start. Headless; writes into a temporary folder that it removes.
+[--real] [--start fork|spawn] [--no-warmup] [--json PATH]``.
+
+By default every point is :func:`biped_pin.studies.toy_point.toy_point` burning ``--work`` CPU
+seconds (points are independent, so this measures what the engine adds: scheduling,
+warm-start waits, pickling, the journal and the CSV). ``--real`` runs real gait points
+instead: a walking rate x mu grid (``--points / 4`` rates in [0.46, 0.54] m/s x mu in
+{0.5, 0.6, 0.65, 0.8}) on the paper's design, masses optimised, 3 SLSQP iterations and a
+one-step verification per point (the cheapest real point, so the engine's own cost shows
+most), warmed by :func:`biped_pin.studies.gait_warmup.warm_gait_point`.
+
+The same spec runs three times into fresh folders: in this process (``serial``), then the
+``--executor`` with 1 and with 2 workers. Efficiency = T(1 worker) / (2 T(2 workers)), and
+also T(serial) / (2 T(2 workers)); wall times include starting the pool or cluster and the
+warm-up. It also reports the serial sum, mean and p95 of the point times, the workers' peak
+RSS and the bytes per row of the CSV and of the Parquet file (the README's cost section).
+``--start spawn`` forces the spawn start of local workers (what the engine did before), and
+``--no-warmup`` skips the warm-up: to measure what each contributes. Headless; writes into a
+temporary folder that it removes.
 """
 
 from __future__ import annotations
@@ -15,24 +27,33 @@ import argparse
 import functools
 import json
 import os
+import statistics
 import tempfile
 import time
 from pathlib import Path
 
+from biped_pin.studies import engine
 from biped_pin.studies.engine import run_sweep
 from biped_pin.studies.gait_point import gait_point
+from biped_pin.studies.gait_warmup import warm_gait_point
 from biped_pin.studies.spec import parse_spec
 from biped_pin.studies.toy_point import toy_point
 
+#: mu values of the real benchmark (the paper's 0.65 among them).
+REAL_MU = (0.5, 0.6, 0.65, 0.8)
 
-def _spec(points: int, real: bool):
+
+def bench_spec(points: int, real: bool):
+    """The benchmark's spec (see the module docstring)."""
     if real:
-        base = {"masses": "free", "max_iter": 3, "verify_steps": 1}
+        if points % len(REAL_MU):
+            raise SystemExit(f"--real needs --points a multiple of {len(REAL_MU)}, got {points}")
+        rates = {"grid": {"start": 0.46, "stop": 0.54, "num": points // len(REAL_MU)}}
         return parse_spec(
             {
                 "sweep": {"name": "bench"},
-                "base": base,
-                "parameters": {"walking_rate": {"grid": {"start": 0.46, "stop": 0.54, "num": points}}},
+                "base": {"masses": "free", "max_iter": 3, "verify_steps": 1},
+                "parameters": {"walking_rate": rates, "mu": {"values": list(REAL_MU)}},
             }
         )
     return parse_spec(
@@ -40,34 +61,86 @@ def _spec(points: int, real: bool):
     )
 
 
-def time_sweep(points: int, work: float, executor: str, workers: int, real: bool) -> float:
-    """Wall time [s] of one sweep into a fresh folder."""
-    fn = gait_point if real else functools.partial(toy_point, work=work)
+def time_sweep(spec, point_fn, executor: str, workers: int | None, warmup) -> dict:
+    """Wall time [s] and measurements of one sweep into a fresh folder."""
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        result = run_sweep(_spec(points, real), Path(tmp) / "out", fn, executor=executor, workers=workers)
+        result = run_sweep(spec, Path(tmp) / "out", point_fn, executor=executor, workers=workers, warmup=warmup)
         elapsed = time.perf_counter() - t0
-    if len(result.rows) != points:
-        raise SystemExit(f"the sweep returned {len(result.rows)} rows, expected {points}")
-    return elapsed
+        parquet = Path(tmp) / "out" / "rows.parquet"
+        sizes = {
+            "csv_bytes": result.csv_path.stat().st_size,
+            "parquet_bytes": parquet.stat().st_size if parquet.exists() else None,
+        }
+    rows = list(result.rows.values())
+    if len(rows) != spec.size():
+        raise SystemExit(f"the sweep returned {len(rows)} rows, expected {spec.size()}")
+    times = sorted(float(r["elapsed_s"]) for r in rows)
+    rss: dict[str, float] = {}
+    for r in rows:
+        rss[str(r["worker"])] = max(rss.get(str(r["worker"]), 0.0), float(r["peak_rss_mb"]))
+    return {
+        "wall_s": elapsed,
+        "sum_point_s": sum(times),
+        "mean_point_s": statistics.fmean(times),
+        "p95_point_s": times[min(len(times) - 1, int(0.95 * len(times)))],
+        "workers": len(rss),
+        "peak_rss_mb": max(rss.values()),
+        "statuses": {s: sum(r["status"] == s for r in rows) for s in sorted({str(r["status"]) for r in rows})},
+        **sizes,
+    }
 
 
 def main_benchmark(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__)
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--points", type=int, default=32)
     parser.add_argument("--work", type=float, default=1.0, help="CPU seconds per toy point")
     parser.add_argument("--executor", choices=("processes", "dask"), default="processes")
     parser.add_argument("--real", action="store_true", help="real gait points instead of the toy")
+    parser.add_argument("--start", choices=("fork", "spawn"), default=None, help="force the local start method")
+    parser.add_argument("--no-warmup", action="store_true", help="do not warm this process before forking")
+    parser.add_argument("--json", help="also write the measurements to this JSON file")
     args = parser.parse_args(argv)
-    t1 = time_sweep(args.points, args.work, args.executor, 1, args.real)
-    t2 = time_sweep(args.points, args.work, args.executor, 2, args.real)
-    efficiency = t1 / (2.0 * t2)
+    if args.start is not None:
+        engine.start_method = lambda: args.start  # type: ignore[assignment]  # a benchmark's A/B switch
+    spec = bench_spec(args.points, args.real)
+    fn = gait_point if args.real else functools.partial(toy_point, work=args.work)
+    warmup = None if args.no_warmup or not args.real else warm_gait_point
+    load = os.getloadavg()
+    serial = time_sweep(spec, fn, "serial", None, None)
+    one = time_sweep(spec, fn, args.executor, 1, warmup)
+    two = time_sweep(spec, fn, args.executor, 2, warmup)
+    t0, t1, t2 = serial["wall_s"], one["wall_s"], two["wall_s"]
     what = "real gait points" if args.real else f"toy points of {args.work:g} CPU s"
+    start = args.start or engine.start_method()
     print(
-        f"{args.points} {what}, {args.executor}: 1 worker {t1:.1f} s, 2 workers {t2:.1f} s, "
-        f"speed-up {t1 / t2:.2f}, parallel efficiency {100 * efficiency:.0f} % ({os.cpu_count()} cores, shared)"
+        f"{args.points} {what}, {args.executor} ({start} start, warm-up {'on' if warmup else 'off'}): "
+        f"serial {t0:.1f} s (sum of point times {serial['sum_point_s']:.1f} s), 1 worker {t1:.1f} s, "
+        f"2 workers {t2:.1f} s; speed-up {t1 / t2:.2f}, parallel efficiency {100 * t1 / (2 * t2):.0f} % vs 1 worker, "
+        f"{100 * t0 / (2 * t2):.0f} % vs serial; load average before {load[0]:.2f} ({os.cpu_count()} cores, shared)"
     )
-    print(json.dumps({"points": args.points, "t1_s": t1, "t2_s": t2, "efficiency": efficiency}))
+    print(
+        f"point time mean {serial['mean_point_s']:.3f} s, p95 {serial['p95_point_s']:.3f} s (serial); "
+        f"peak RSS of a worker {two['peak_rss_mb']:.0f} MB (2 workers), of the serial process {serial['peak_rss_mb']:.0f} MB; "
+        f"CSV {serial['csv_bytes'] / args.points:.0f} B/row"
+        + (f", Parquet {serial['parquet_bytes'] / args.points:.0f} B/row" if serial["parquet_bytes"] else "")
+    )
+    report = {
+        "points": args.points,
+        "real": args.real,
+        "executor": args.executor,
+        "start": start,
+        "warmup": warmup is not None,
+        "load_average": load,
+        "serial": serial,
+        "one_worker": one,
+        "two_workers": two,
+        "efficiency_vs_1_worker": t1 / (2 * t2),
+        "efficiency_vs_serial": t0 / (2 * t2),
+    }
+    print(json.dumps(report))
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
     return 0
 
 

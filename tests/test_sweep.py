@@ -137,6 +137,9 @@ def test_interrupted_sweep_resumes_without_recomputing(tmp_path: Path) -> None:
         )
     csv_lines = [ln for ln in (tmp_path / "out" / "toy.csv").read_text().splitlines() if not ln.startswith("#")]
     assert len(csv_lines) == 1 + 5  # the finished points are on disk
+    import pyarrow.parquet as pq
+
+    assert pq.read_table(tmp_path / "out" / "rows.parquet").num_rows == 5  # the Parquet file too
     resumed = run_sweep(spec, tmp_path / "out", functools.partial(toy_point, log_dir=str(log2)), "serial")
     assert resumed.computed == 19 and len(resumed.rows) == 24
     first = {json.dumps(json.loads(p.read_text()), sort_keys=True) for p in log1.iterdir()}
@@ -263,3 +266,54 @@ def test_a_users_files_in_the_folder_are_refused_and_left_untouched(tmp_path: Pa
             run_sweep(spec, out, toy_point, "serial")
         assert (out / name).read_text() == text
         assert sorted(p.name for p in out.iterdir()) == [name]
+
+
+def _csv_rows(path: Path) -> list[dict[str, str]]:
+    return list(csv.DictReader(ln for ln in path.read_text().splitlines() if not ln.startswith("#")))
+
+
+def test_parquet_has_the_csv_columns_types_and_values(tmp_path: Path) -> None:
+    """rows.parquet read back with pyarrow equals the CSV parsed here (floats exactly: the CSV
+    writes repr(float), which round-trips, so no tolerance is needed), and a resumed sweep
+    rewrites it (its stamp verifies)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from biped_pin.output import stamped_origin
+
+    spec = parse_spec(TOY_SPEC)
+    out = tmp_path / "out"
+    run_sweep(spec, out, functools.partial(toy_point, fail_on=1), "serial")
+    table = pq.read_table(out / "rows.parquet")
+    text = _csv_rows(out / "toy.csv")
+    assert table.column_names == list(text[0]) and table.num_rows == len(text) == 24
+    expected = {"point": pa.int64(), "attempts": pa.int64(), "feasible": pa.bool_(), "stable": pa.bool_()}
+    expected |= dict.fromkeys(("status", "reason", "warm_from", "solution", "worker"), pa.string())
+    for name in table.column_names:
+        assert table.schema.field(name).type == expected.get(name, pa.float64()), name
+    parse = {pa.int64(): int, pa.bool_(): lambda s: {"True": True, "False": False}[s], pa.float64(): float}
+    for name in table.column_names:
+        kind = table.schema.field(name).type
+        for got, cell in zip(table.column(name).to_pylist(), (r[name] for r in text), strict=True):
+            if kind == pa.string():
+                assert got == cell, name
+            elif kind == pa.float64() and cell == "nan":
+                assert math.isnan(got), name
+            else:
+                assert got == parse[kind](cell), (name, got, cell)
+    assert {r["status"] for r in text} >= {"failed", "stable"}  # NaN rows and numbers both covered
+    assert stamped_origin((out / "rows.parquet").read_bytes())[0] == "sweep"
+    data = bytearray((out / "rows.parquet").read_bytes())
+    data[10] ^= 0xFF  # an edited file is no longer biped_pin's: never replaced without force
+    assert stamped_origin(bytes(data)) is None
+    run_sweep(spec, out, toy_point, "serial")  # resumed: nothing computed, both tables rewritten
+    assert pq.read_table(out / "rows.parquet").num_rows == 24
+
+
+def test_without_pyarrow_only_the_csv_is_written(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from biped_pin.studies import table
+
+    monkeypatch.setattr(table, "parquet_available", lambda: False)
+    run_sweep(parse_spec(TOY_SPEC), tmp_path / "out", toy_point, "serial")
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["rows.jsonl", "sweep.json", "toy.csv"]
+    assert len(_csv_rows(tmp_path / "out" / "toy.csv")) == 24

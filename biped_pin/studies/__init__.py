@@ -4,7 +4,9 @@
   seeded random samples, and the points they make (with their warm-start parents);
 * :mod:`~biped_pin.studies.gait_point` — the real point: optimise the gait warm-started from a
   neighbour, certify it on the full-order map, one row of results;
-* :mod:`~biped_pin.studies.table` — the row columns, the journal and the atomic CSV;
+* :mod:`~biped_pin.studies.gait_warmup` — loads the kernels and the design's model once, before
+  local workers are forked from this process;
+* :mod:`~biped_pin.studies.table` — the row columns, the journal, the atomic CSV and Parquet;
 * :mod:`~biped_pin.studies.engine` — serial, local processes or a Dask cluster; timeouts,
   dead workers, resume.
 """

@@ -15,16 +15,26 @@ finished, each point warm-started from the nearest solved coarser one. Fault tol
   (up to :data:`MAX_ATTEMPTS` times); Dask reruns a dead worker's task itself;
 * the rows go to a journal as they finish: running the same spec into the same folder again
   skips every recorded point.
+
+Local processes start by ``fork`` (Linux, macOS) when this process runs no other Python thread
+(a thread holding a lock at the fork would leave the child deadlocked), else by ``spawn``. A
+forked worker starts in milliseconds with everything this process has imported and loaded; a
+*warm-up* ``warmup(base)`` given to :func:`run_sweep` runs here once before the workers are
+forked (for gait points :func:`biped_pin.studies.gait_warmup.warm_gait_point`: the compiled
+kernels and the [base] design's tabulated model), so no worker pays the ~1-3 s of importing
+pinocchio, loading numba's cache and tabulating the model that a spawned worker pays.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
 import json
+import math
 import multiprocessing
 import os
 import signal
 import socket
+import sys
 import threading
 import time
 from collections import deque
@@ -36,15 +46,18 @@ from biped_pin.errors import SchedulerError, SweepSpecError
 from biped_pin.output import write_text_atomic
 from biped_pin.studies.schedule import NearestSolved, levels, scaled_coordinates
 from biped_pin.studies.spec import SweepSpec
-from biped_pin.studies.table import FAILED_STATUSES, append_row, empty_outcome, read_rows, write_csv
+from biped_pin.studies.table import FAILED_STATUSES, append_row, empty_outcome, read_rows, write_tables
 
 #: Attempts of a point whose worker process died before it is recorded as "worker died".
 MAX_ATTEMPTS = 3
 
-#: Seconds between two rewrites of the CSV while points finish.
+#: Seconds between two rewrites of the CSV (and Parquet) while points finish.
 CSV_INTERVAL = 1.0
 
 PointFn = Callable[[Mapping[str, float], Mapping[str, object], "tuple[float, ...] | None", Callable[[], None]], dict]
+
+#: ``warmup(base)``: loads what the points need into this process before workers are forked.
+WarmupFn = Callable[[Mapping[str, object]], object]
 
 
 class PointTimeout(Exception):
@@ -105,8 +118,29 @@ def run_point(point_fn: PointFn, index: int, params: dict, base: dict, warm, tim
     for column, value in empty_outcome("", "").items():
         row.setdefault(column, value)  # a point function may leave columns out: NaN / empty
     row.update({"point": index, **params})
-    row.update(elapsed_s=time.perf_counter() - t0, worker=f"{socket.gethostname()}:{os.getpid()}")
+    row.update(
+        elapsed_s=time.perf_counter() - t0,
+        worker=f"{socket.gethostname()}:{os.getpid()}",
+        peak_rss_mb=peak_rss_mb(),
+    )
     return row
+
+
+def peak_rss_mb() -> float:
+    """Peak resident set size of this process so far [MB] (NaN where ``resource`` is missing)."""
+    try:
+        import resource
+    except ImportError:  # pragma: no cover - Windows
+        return math.nan
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux, bytes on macOS
+    return peak / 2**20 if sys.platform == "darwin" else peak / 2**10
+
+
+def start_method() -> str:
+    """``"fork"`` where it exists and only the main Python thread runs, else ``"spawn"``."""
+    if "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 1:
+        return "fork"
+    return "spawn"
 
 
 class _SerialExecutor:
@@ -123,17 +157,25 @@ class _SerialExecutor:
     def rebuild(self) -> None:  # pragma: no cover - nothing can break
         pass
 
-    def close(self) -> None:
+    def close(self, wait: bool = False) -> None:
         pass
 
 
 class _ProcessExecutor:
+    """A local process pool; its workers are forked at the first submit (see the module docstring)."""
+
     def __init__(self, workers: int) -> None:
         self.capacity = workers
+        self.method = ""
         self._pool = self._new()
 
     def _new(self) -> cf.ProcessPoolExecutor:
-        return cf.ProcessPoolExecutor(self.capacity, mp_context=multiprocessing.get_context("spawn"))
+        self.method = start_method()
+        if self.method == "fork":  # the children would write this process's unflushed output again
+            sys.stdout.flush()
+            sys.stderr.flush()
+        # With "fork", Python >= 3.11 starts every worker at the first submit, before the pool's own thread.
+        return cf.ProcessPoolExecutor(self.capacity, mp_context=multiprocessing.get_context(self.method))
 
     def submit(self, *args) -> cf.Future:
         return self._pool.submit(run_point, *args)
@@ -145,8 +187,10 @@ class _ProcessExecutor:
         self._pool.shutdown(wait=False, cancel_futures=True)
         self._pool = self._new()
 
-    def close(self) -> None:
-        self._pool.shutdown(wait=False, cancel_futures=True)
+    def close(self, wait: bool = False) -> None:
+        """Stops the pool; ``wait`` (a sweep that ended normally) joins its thread and workers, so
+        that a next sweep in this process may fork again."""
+        self._pool.shutdown(wait=wait, cancel_futures=True)
 
 
 class _DaskExecutor:
@@ -184,7 +228,8 @@ class _DaskExecutor:
     def rebuild(self) -> None:  # pragma: no cover - Dask reschedules by itself
         pass
 
-    def close(self) -> None:
+    def close(self, wait: bool = False) -> None:
+        del wait
         if getattr(self, "client", None) is not None:
             self.client.close()
         if self._cluster is not None:
@@ -251,18 +296,23 @@ def run_sweep(
     scheduler: str | None = None,
     point_timeout: float | None = None,
     progress: Callable[[int, int, int, float], None] | None = None,
+    warmup: WarmupFn | None = None,
 ) -> SweepResult:
     """Computes the points of ``spec`` not yet in ``out`` and writes the rows (see the module docstring).
 
     Args:
         spec: The sweep.
-        out: Output folder (``sweep.json``, ``rows.jsonl``, ``<name>.csv``).
+        out: Output folder (``sweep.json``, ``rows.jsonl``, ``<name>.csv``, ``rows.parquet`` with pyarrow).
         point_fn: The point function (picklable for processes and Dask).
         executor: ``"serial"``, ``"processes"`` or ``"dask"``.
         workers: Local processes (default all cores), or workers of a local Dask cluster.
         scheduler: Address of an existing Dask scheduler (``tcp://HOST:PORT``).
         point_timeout: Limit per point [s], or None.
         progress: Called as ``progress(done, total, failures, eta_s)`` after every point.
+        warmup: Called as ``warmup(spec.base)`` in this process before local workers are forked
+            (only with ``"processes"``, points left to compute and the ``fork`` start); what it
+            loads, every worker has from its start. One that raises is ignored: the points
+            then meet, and report, the same failure.
 
     Raises:
         SweepSpecError: ``out`` holds another spec's rows.
@@ -276,14 +326,21 @@ def run_sweep(
     if executor == "dask" and scheduler is not None:
         check_scheduler_address(scheduler)  # before the folder is touched
     rows = _prepare_folder(spec, out)
+    if warmup is not None and executor == "processes" and len(rows) < len(points) and start_method() == "fork":
+        try:
+            warmup(spec.base)
+        except Exception:  # noqa: BLE001 - see the docstring: the points report it
+            pass
     engine = _executor(executor, workers, scheduler)
     run = _Run(spec, out, point_fn, engine, points, level, rows, point_timeout, progress)
+    finished = False
     try:
         run.loop()
+        finished = True
     finally:
-        engine.close()
+        engine.close(wait=finished)
         if rows:
-            write_csv(run.csv_path, rows.values(), spec.parameter_names, spec.name)
+            write_tables(out, rows, spec.parameter_names, spec.name)
     return SweepResult(dict(sorted(rows.items())), run.csv_path, run.computed, time.perf_counter() - t0)
 
 
@@ -317,7 +374,7 @@ class _Run:
         self.failures += row.get("status") in FAILED_STATUSES
         now = time.perf_counter()
         if now - self.last_csv > max(CSV_INTERVAL, 10.0 * self.csv_cost):  # a big table: rewrite it less often
-            write_csv(self.csv_path, self.rows.values(), self.spec.parameter_names, self.spec.name)
+            write_tables(self.csv_path.parent, self.rows, self.spec.parameter_names, self.spec.name)
             self.last_csv = time.perf_counter()
             self.csv_cost = self.last_csv - now
         if self.progress is not None:

@@ -1,15 +1,19 @@
-"""The rows of a sweep: columns, the append-only journal and the atomic CSV.
+"""The rows of a sweep: columns, the append-only journal, the atomic CSV and Parquet files.
 
 Every finished point is one JSON line appended to ``rows.jsonl`` (flushed and fsynced; a
 half-written last line, left by a killed run, is ignored when the sweep resumes). The CSV
 ``<name>.csv`` is rewritten from the rows with :func:`biped_pin.output.write_text_atomic`, so a
 reader always sees a complete table (its first line is biped_pin's ``#`` header: read it with
-``pandas.read_csv(path, comment="#")``).
+``pandas.read_csv(path, comment="#")``). Where ``pyarrow`` is installed (the ``cluster`` and
+``test`` extras), ``rows.parquet`` is written beside it the same way, with the same columns
+typed by :func:`column_types` (a missing number is null there and an empty cell in the CSV).
+The CSV stays the primary file: a core install writes only the CSV.
 """
 
 from __future__ import annotations
 
 import csv
+import importlib.util
 import io
 import json
 import math
@@ -19,7 +23,14 @@ from pathlib import Path
 from typing import Any
 
 from biped_pin import __version__
-from biped_pin.output import stamp, write_text_atomic
+from biped_pin.output import (
+    PARQUET_STAMP_KEY,
+    parquet_data,
+    stamp,
+    stamp_parquet_header,
+    write_bytes_atomic,
+    write_text_atomic,
+)
 
 #: Result columns of every row, after the point index and the parameters.
 OUTCOME_COLUMNS: tuple[str, ...] = (
@@ -42,7 +53,7 @@ OUTCOME_COLUMNS: tuple[str, ...] = (
 )
 
 #: Columns that record how a point ran, not what it computed (they differ between runs).
-RUN_COLUMNS: tuple[str, ...] = ("attempts", "elapsed_s", "worker")
+RUN_COLUMNS: tuple[str, ...] = ("attempts", "elapsed_s", "worker", "peak_rss_mb")
 
 #: Statuses that count as failures in the progress line.
 FAILED_STATUSES = frozenset({"failed", "timeout", "worker died"})
@@ -55,9 +66,28 @@ def empty_outcome(status: str, reason: str) -> dict[str, Any]:
     return row
 
 
+#: Type of every column that is not a float (``int``, ``bool`` or ``str``); the others are floats.
+_NON_FLOAT: Mapping[str, type] = {
+    "point": int,
+    "attempts": int,
+    "status": str,
+    "feasible": bool,
+    "stable": bool,
+    "reason": str,
+    "warm_from": str,
+    "solution": str,
+    "worker": str,
+}
+
+
 def columns(parameter_names: Sequence[str]) -> tuple[str, ...]:
     """All columns of a sweep over ``parameter_names``."""
     return ("point", *parameter_names, *OUTCOME_COLUMNS, *RUN_COLUMNS)
+
+
+def column_types(parameter_names: Sequence[str]) -> dict[str, type]:
+    """Column -> ``int``, ``bool``, ``str`` or ``float`` (the parameters are floats)."""
+    return {c: _NON_FLOAT.get(c, float) for c in columns(parameter_names)}
 
 
 def append_row(path: Path, row: Mapping[str, Any]) -> None:
@@ -104,3 +134,48 @@ def csv_text(rows: Iterable[Mapping[str, Any]], parameter_names: Sequence[str], 
 def write_csv(path: Path, rows: Iterable[Mapping[str, Any]], parameter_names: Sequence[str], name: str) -> Path:
     """Writes the CSV completely or not at all (replaces only a file biped_pin wrote)."""
     return write_text_atomic(path, csv_text(rows, parameter_names, name))
+
+
+def parquet_available() -> bool:
+    """True when ``pyarrow`` is installed (then the sweep writes ``rows.parquet`` too)."""
+    return importlib.util.find_spec("pyarrow") is not None
+
+
+def _typed(value: object, kind: type) -> object:
+    if kind is str:
+        return _cell(value)  # the CSV's text of it
+    if value is None or value == "":
+        return None
+    return kind(value)  # type: ignore[call-arg]
+
+
+def parquet_bytes(rows: Iterable[Mapping[str, Any]], parameter_names: Sequence[str], name: str) -> bytes:
+    """The stamped Parquet file of ``rows`` (sorted by point index; see the module docstring)."""
+    import pyarrow as pa  # type: ignore[import-untyped]
+    import pyarrow.parquet as pq  # type: ignore[import-untyped]
+
+    arrow = {int: pa.int64(), bool: pa.bool_(), str: pa.string(), float: pa.float64()}
+    types = column_types(parameter_names)
+    ordered = sorted(rows, key=lambda r: int(r["point"]))
+    table = pa.table({c: pa.array([_typed(r.get(c), t) for r in ordered], type=arrow[t]) for c, t in types.items()})
+
+    def encoded(metadata: dict[str, str] | None) -> bytes:
+        buf = io.BytesIO()
+        pq.write_table(table.replace_schema_metadata(metadata), buf)
+        return buf.getvalue()
+
+    plain = encoded(None)
+    header = stamp_parquet_header(plain, f"biped_pin {__version__} sweep {name}", kind="sweep")
+    stamped = encoded({PARQUET_STAMP_KEY: header})
+    if parquet_data(stamped) != parquet_data(plain):  # the stamp would not verify: a later rewrite is refused
+        raise RuntimeError("pyarrow encoded the same columns differently twice; cannot stamp rows.parquet")
+    return stamped
+
+
+def write_tables(
+    folder: Path, rows: Mapping[int, Mapping[str, Any]], parameter_names: Sequence[str], name: str
+) -> None:
+    """Writes ``<name>.csv`` and, with pyarrow, ``rows.parquet``, each completely or not at all."""
+    write_csv(folder / f"{name}.csv", rows.values(), parameter_names, name)
+    if parquet_available():
+        write_bytes_atomic(folder / "rows.parquet", parquet_bytes(rows.values(), parameter_names, name))

@@ -42,10 +42,15 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from biped_pin.output import check_writable
     from biped_pin.studies.engine import check_scheduler_address, run_sweep
     from biped_pin.studies.gait_point import gait_point
+    from biped_pin.studies.gait_warmup import warm_gait_point
     from biped_pin.studies.spec import load_spec
+    from biped_pin.studies.table import parquet_available
 
     spec = load_spec(args.spec, max_points=args.max_points)
-    for name, kind in ((f"{spec.name}.csv", "sweep"), (f"{spec.name}.png", "figure")):  # before any point
+    outputs = [(f"{spec.name}.csv", "sweep"), (f"{spec.name}.png", "figure")] + [("rows.parquet", "sweep")] * (
+        parquet_available()
+    )
+    for name, kind in outputs:  # before any point
         check_writable(Path(args.out) / name, False, kind)
     if args.scheduler is not None:
         check_scheduler_address(args.scheduler)
@@ -63,6 +68,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         point_timeout=args.point_timeout,
         progress=progress,
+        warmup=warm_gait_point,
     )
     marks = []
     if spec.parameter_names[:2] == ("femur_mass", "tibia_mass"):
