@@ -54,6 +54,8 @@ def _same_rows(a: dict, b: dict) -> None:
         ({"parameters": {"speed": {"values": [1.0]}}}, "parameters.speed: unknown parameter"),
         ({"parameters": {"mu": {"grid": {"start": 0.7, "stop": 0.3, "num": 3}}}}, "empty or inverted range"),
         ({"parameters": {"mu": {"values": []}}}, "non-empty list"),
+        ({"parameters": {"mu": {"grid": {"start": 0.7, "stop": 0.3, "num": 1}}}}, "empty or inverted range"),
+        ({"parameters": {"mu": {"grid": {"start": 0.5, "stop": 0.5, "num": 4}}}}, "empty or inverted range"),
         ({"parameters": {"mu": {"random": {"low": 0.5, "high": 0.5}}}, "sweep": {"samples": 3}}, "inverted range"),
         ({"parameters": {"mu": {"random": {"low": 0.1, "high": 0.5}}}}, "need [sweep] samples"),
         ({"parameters": {"mu": {"values": [0.5]}}, "base": {"speed": 1.0}}, "base.speed: unknown setting"),
@@ -71,9 +73,15 @@ def test_bad_specs_are_one_line_errors(data: dict, message: str) -> None:
 
 def test_grid_over_max_points_is_refused() -> None:
     data = {"parameters": {"mu": {"grid": {"start": 0.1, "stop": 1.0, "num": 101}}}}
-    with pytest.raises(SweepSpecError, match="101 points is more than --max-points 100"):
+    with pytest.raises(SweepSpecError, match="num = 101 is more than --max-points 100"):
         parse_spec(data, max_points=100)
     assert parse_spec(data, max_points=101).size() == 101
+    product = {"parameters": {"mu": {"values": [0.1, 0.2, 0.3]}, "walking_rate": {"values": [0.4, 0.5]}}}
+    with pytest.raises(SweepSpecError, match="6 points is more than --max-points 5"):
+        parse_spec(product, max_points=5)
+    huge = {"parameters": {"mu": {"grid": {"start": 0.1, "stop": 1.0, "num": 10**12}}}}
+    with pytest.raises(SweepSpecError, match="grid.num = 1000000000000 is more than --max-points 100"):
+        parse_spec(huge, max_points=100)  # refused before a 10**12-value grid is built
 
 
 def test_points_are_the_product_and_the_samples_are_seeded() -> None:
@@ -181,7 +189,18 @@ def test_cli_bad_input_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture
     assert main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9"]) == 1
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "cannot reach the Dask scheduler" in err
-    assert not (tmp_path / "o").exists()
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--scheduler", "127.0.0.1:8786"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "expected tcp://HOST:PORT" in err
+    spec.write_text("[parameters.leg_length]\nvalues = [0.5]\n")
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "o")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "parameters.leg_length: unknown parameter" in err
+    spec.write_text("[parameters.mu]\ngrid = { start = 0.3, stop = 0.9, num = 20 }\n")
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--max-points", "10"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "more than --max-points 10" in err
+    assert not (tmp_path / "o").exists()  # nothing was started
 
 
 @pytest.mark.slow

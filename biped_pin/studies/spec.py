@@ -201,7 +201,7 @@ def _number(where: str, value: object) -> float:
     return float(value)
 
 
-def _axis(name: str, table: object) -> Axis:
+def _axis(name: str, table: object, max_points: int | None = None) -> Axis:
     where = f"parameters.{name}"
     if name in UNSUPPORTED_PARAMETERS:
         raise SweepSpecError(f"{where}: not supported yet: {UNSUPPORTED_PARAMETERS[name]}")
@@ -233,9 +233,14 @@ def _axis(name: str, table: object) -> Axis:
     num = body["num"]
     if isinstance(num, bool) or not isinstance(num, int) or num < 1:
         raise SweepSpecError(f"{where}.grid.num: must be an integer >= 1, got {num!r}")
-    if num > 1 and not start < stop:
+    if max_points is not None and num > max_points:  # before the grid is built: num = 10**12 is no MemoryError
         raise SweepSpecError(
-            f"{where}.grid: empty or inverted range start = {start:g} >= stop = {stop:g}; need start < stop"
+            f"{where}.grid.num = {num} is more than --max-points {max_points}; coarsen the grid or raise --max-points"
+        )
+    if start > stop or (num > 1 and start == stop):
+        raise SweepSpecError(
+            f"{where}.grid: empty or inverted range start = {start:g} >= stop = {stop:g}; "
+            "need start < stop (start = stop only with num = 1)"
         )
     _check_range(f"{where}.grid", name, (start, stop))
     values = tuple(float(v) for v in np.linspace(start, stop, num))
@@ -284,7 +289,7 @@ def parse_spec(data: Mapping[str, Any], source: str = "<dict>", max_points: int 
         raise SweepSpecError(
             f"{source}: no [parameters.NAME] table; name at least one of {', '.join(known_parameters())}"
         )
-    axes = tuple(_axis(str(n), t) for n, t in params.items())
+    axes = tuple(_axis(str(n), t, max_points) for n, t in params.items())
     has_random = any(a.kind == "random" for a in axes)
     samples = sweep.get("samples", 1 if not has_random else None)
     if has_random and (isinstance(samples, bool) or not isinstance(samples, int) or samples < 1):
