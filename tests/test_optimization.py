@@ -200,3 +200,12 @@ def test_benchmark_script_smoke(capsys):
     module.main(["--quick", "--max-iter", "1", "--no-verify"])
     out = capsys.readouterr().out
     assert "optimum (one-step shooting)" in out and "peak torque" in out and "3.6" in out
+
+
+def test_fixed_masses_override_an_explicit_starts_masses():
+    """A start carrying other masses (e.g. a neighbour's optimum) is evaluated with the problem's
+    fixed masses: the result and its design report the masses the problem holds."""
+    start = GaitPoint(1.0, 0.9, (0.33, 0.67), -1.5)
+    result = optimize(REDUCED, x0=start, max_iter=1)
+    assert (result.start.femur_mass, result.start.tibia_mass) == REDUCED.fixed_masses
+    assert (result.point.femur_mass, result.point.tibia_mass) == REDUCED.fixed_masses

@@ -148,11 +148,16 @@ def _random_start(problem: GaitProblem, base: GaitPoint, rng: np.random.Generato
 
 
 def _first_point(problem: GaitProblem, x0: GaitPoint | Sequence[float] | None) -> GaitPoint:
-    """The first start: ``x0`` (a point or a decision vector) or :func:`default_start`."""
+    """The first start: ``x0`` (a point or a decision vector) or :func:`default_start`; a problem's
+    fixed masses replace the start's own."""
     if x0 is None:
         first = default_start(problem)
     else:
         first = x0 if isinstance(x0, GaitPoint) else GaitPoint.from_vector(problem, x0)
+    if problem.fixed_masses is not None and (first.femur_mass, first.tibia_mass) != problem.fixed_masses:
+        # The problem holds the masses: a start's own masses (e.g. a neighbour's optimum) would
+        # otherwise be evaluated and reported while the decision vector ignores them.
+        first = replace(first, femur_mass=problem.fixed_masses[0], tibia_mass=problem.fixed_masses[1])
     if len(first.crank_progress) != problem.degree - 1:
         raise OptimizationError(
             f"x0: degree {problem.degree} needs {problem.degree - 1} crank_progress values, got {first.crank_progress}"
