@@ -76,7 +76,9 @@ class ReducedDynamics:
 
     def acceleration(self, u: float = 0.0) -> FloatArray:
         """qdd (2,) [rad/s^2] for the motor torque ``u`` [N m]."""
-        return np.linalg.solve(self.mass_matrix, self.input_matrix * u - self.coriolis - self.gravity)
+        return np.asarray(
+            np.linalg.solve(self.mass_matrix, self.input_matrix * u - self.coriolis - self.gravity), dtype=np.float64
+        )
 
     def kinetic_energy(self) -> float:
         """1/2 qd^T D qd [J]."""
@@ -344,6 +346,7 @@ def angular_momentum_about(walker: Walker, q_full: ArrayLike, v_full: ArrayLike,
     q_full, v_full = np.asarray(q_full, float), np.asarray(v_full, float)
     h = pin.computeCentroidalMomentum(model, data, q_full, v_full)
     com = data.com[0]
-    p = np.array([point_xz[0], com[1], point_xz[1]], float)
+    xz = np.asarray(point_xz, dtype=np.float64)
+    p = np.array([xz[0], com[1], xz[1]], dtype=np.float64)
     l_p = h.angular + np.cross(com - p, h.linear)
     return -float(l_p[1])

@@ -72,12 +72,12 @@ class BipedDesign:
 
 def replace_geometry(design: BipedDesign, **changes: float) -> BipedDesign:
     """Copy of ``design`` with geometry fields changed, e.g. ``femur_length=0.25`` [m] (validated)."""
-    return dataclasses.replace(design, geometry=dataclasses.replace(design.geometry, **changes))
+    return dataclasses.replace(design, geometry=dataclasses.replace(design.geometry, **changes))  # type: ignore[arg-type]
 
 
 def paper_geometry() -> LegGeometry:
     """Leg geometry of the paper's example design (Sec. IV-B)."""
-    return LegGeometry(**paper.GEOMETRY)
+    return LegGeometry(**paper.GEOMETRY)  # type: ignore[arg-type]  # the branch signs are ints
 
 
 def paper_masses() -> LinkMasses:

@@ -96,7 +96,7 @@ class LinkInertial:
 def combine_inertials(parts: list[LinkInertial]) -> LinkInertial:
     """Combines rigidly attached parts given in one frame (parallel-axis theorem)."""
     mass = sum(p.mass for p in parts)
-    com = sum(p.mass * np.asarray(p.com) for p in parts) / mass
+    com = np.asarray(sum(p.mass * np.asarray(p.com) for p in parts), dtype=np.float64) / mass
     inertia = sum(p.inertia + p.mass * float(np.sum((np.asarray(p.com) - com) ** 2)) for p in parts)
     return LinkInertial(mass, (float(com[0]), float(com[1])), float(inertia))
 

@@ -149,7 +149,7 @@ def _parse_winter(source: str, rows: list[tuple[int, dict[str, str]]]) -> Target
         )
     first, last = hcr[0], hcr[1]
     _check_count(source, last - first, "between the two HCR events")
-    times = []
+    times: list[float] = []
     for line_no, row in rows[first : last + 1]:
         t = _number(source, line_no, "time_s", row["time_s"])
         if times and t <= times[-1]:
@@ -226,7 +226,7 @@ def load_target_csv(path: str | os.PathLike[str]) -> TargetGait:
             fewer than :data:`MIN_SAMPLES` rows. The message names the file and the row.
     """
     source = os.fspath(path)
-    text = read_text(path, TargetGaitError, "the target-gait file", encoding="utf-8-sig")
+    text = read_text(source, TargetGaitError, "the target-gait file", encoding="utf-8-sig")
     return parse_target_csv(text, source)
 
 

@@ -92,7 +92,7 @@ def parse_urdf(urdf_text: str) -> tuple[dict[str, UrdfLink], dict[str, UrdfJoint
     links: dict[str, UrdfLink] = {}
     for el in root.findall("link"):
         name = el.get("name", "")
-        inertial = None
+        inertial: dict[str, Any] | None = None
         if (ie := el.find("inertial")) is not None:
             pose = _pose(ie.find("origin"), f"link {name!r} inertial")
             i = ie.find("inertia")
@@ -146,7 +146,8 @@ def parse_urdf(urdf_text: str) -> tuple[dict[str, UrdfLink], dict[str, UrdfJoint
         if el.get("type") != "fixed" and not norm > 0.0:
             raise MjcfError(f"URDF: joint {name!r} has a zero axis")
         limit = el.find("limit")
-        effort = float(limit.get("effort")) if limit is not None and limit.get("effort") is not None else None
+        effort_text = limit.get("effort") if limit is not None else None
+        effort = float(effort_text) if effort_text is not None else None
         joints[child.get("link", "")] = UrdfJoint(
             name,
             el.get("type", ""),

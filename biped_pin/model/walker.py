@@ -307,7 +307,7 @@ def _tangent_system(walker: Walker, q: FloatArray, stance: str, data: pin.Data) 
         )
     rhs = np.zeros((model.nv, 2))
     rhs[-2:] = np.eye(2)
-    return np.linalg.solve(a_mat, rhs), a_mat
+    return np.asarray(np.linalg.solve(a_mat, rhs), dtype=np.float64), a_mat
 
 
 def project_to_coordinates(

@@ -102,7 +102,7 @@ def analytical_tangent(
     both routes to 1e-12 at random states of both stance legs.
     """
     layout = _layout(walker)
-    if layout is None:
+    if layout is None or walker.design is None:  # _layout is None without a design
         return None
     h = COMPLEX_STEP
     jm = biped_joint_coordinates_scalar(
@@ -137,7 +137,7 @@ def analytical_tangent_grid(
     ``joint_coordinates`` raises (an open loop, a toggle).
     """
     layout = _layout(walker)
-    if layout is None:
+    if layout is None or walker.design is None:  # _layout is None without a design
         return None
     q_i = np.asarray(q_i, dtype=float)
     values, rates = joint_coordinates(walker.design.geometry, q_i, q_m, stance=stance)

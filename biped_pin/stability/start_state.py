@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -91,7 +92,7 @@ def initial_state(
     """
     if stance not in model.tables:
         raise StabilityError(f"stance: must be one of {tuple(model.tables)}, got {stance!r}")
-    value = getattr(gait_or_theta_dot, "initial_theta_dot", gait_or_theta_dot)
+    value: Any = getattr(gait_or_theta_dot, "initial_theta_dot", gait_or_theta_dot)
     if value is not None and np.ndim(value) == 1:
         return check_on_surface(constraint, value)
     if value is None:

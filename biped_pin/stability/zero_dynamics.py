@@ -47,12 +47,8 @@ def impact_matrix(walker: Walker, q_minus: np.ndarray, stance: str) -> tuple[Flo
         (Delta (2, 2), q+ (2,)): the impact is linear in the velocity, so two unit velocities
         give it exactly.
     """
-    cols, q_plus = [], None
-    for e in np.eye(2):
-        r = impact_map(walker, q_minus, e, stance)
-        cols.append(r.qd_after)
-        q_plus = r.q_after
-    return readonly(np.column_stack(cols)), readonly(q_plus)
+    maps = [impact_map(walker, q_minus, e, stance) for e in np.eye(2)]
+    return readonly(np.column_stack([r.qd_after for r in maps])), readonly(maps[-1].q_after)
 
 
 def invariant_start_slope(walker: Walker, q_minus: np.ndarray, end_slope: float, stance: str) -> float:

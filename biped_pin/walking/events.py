@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -51,7 +52,7 @@ class Segments:
     """Dense outputs of consecutive integration phases of one step."""
 
     def __init__(self) -> None:
-        self.parts: list[tuple[float, float, object]] = []
+        self.parts: list[tuple[float, float, Callable[[float], np.ndarray]]] = []
 
     def add(self, sol) -> None:
         self.parts.append((float(sol.t[0]), float(sol.t[-1]), sol.sol))
@@ -107,7 +108,7 @@ def integrate_step(ctx: StepContext, t0: float, x0: np.ndarray, stance: str, the
     for events in phases:
         funcs = []
         for name, fn in events.items():
-            wrapped = (lambda f: lambda t, x: f(t, x))(fn)
+            wrapped: Any = (lambda f: lambda t, x: f(t, x))(fn)
             wrapped.terminal = True
             wrapped.direction = 1.0 if name == "armed" else -1.0
             funcs.append(wrapped)
