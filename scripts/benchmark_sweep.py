@@ -1,15 +1,16 @@
 """Parallel efficiency and cost of the sweep engine: one 32-point sweep serial, on 1 and on 2 workers.
 
 Usage: ``python scripts/benchmark_sweep.py [--points 32] [--work 1.0] [--executor processes|dask]
-[--real] [--start fork|spawn] [--no-warmup] [--json PATH]``.
+[--real [--max-iter 3] [--verify-steps 1]] [--start fork|spawn] [--no-warmup] [--json PATH]``.
 
 By default every point is :func:`biped_pin.studies.toy_point.toy_point` burning ``--work`` CPU
 seconds (points are independent, so this measures what the engine adds: scheduling,
 warm-start waits, pickling, the journal and the CSV). ``--real`` runs real gait points
 instead: a walking rate x mu grid (``--points / 4`` rates in [0.46, 0.54] m/s x mu in
-{0.5, 0.6, 0.65, 0.8}) on the paper's design, masses optimised, 3 SLSQP iterations and a
-one-step verification per point (the cheapest real point, so the engine's own cost shows
-most), warmed by :func:`biped_pin.studies.gait_warmup.warm_gait_point`.
+{0.5, 0.6, 0.65, 0.8}) on the paper's design, masses optimised, by default 3 SLSQP
+iterations and a one-step verification per point (the cheapest real point, so the engine's
+own cost shows most; ``--max-iter 10 --verify-steps 2`` are the spec's defaults), warmed by
+:func:`biped_pin.studies.gait_warmup.warm_gait_point`.
 
 The same spec runs three times into fresh folders: in this process (``serial``), then the
 ``--executor`` with 1 and with 2 workers. Efficiency = T(1 worker) / (2 T(2 workers)), and
@@ -26,6 +27,7 @@ from __future__ import annotations
 import argparse
 import functools
 import json
+import multiprocessing
 import os
 import statistics
 import tempfile
@@ -43,7 +45,7 @@ from biped_pin.studies.toy_point import toy_point
 REAL_MU = (0.5, 0.6, 0.65, 0.8)
 
 
-def bench_spec(points: int, real: bool):
+def bench_spec(points: int, real: bool, max_iter: int = 3, verify_steps: int = 1):
     """The benchmark's spec (see the module docstring)."""
     if real:
         if points % len(REAL_MU):
@@ -52,13 +54,33 @@ def bench_spec(points: int, real: bool):
         return parse_spec(
             {
                 "sweep": {"name": "bench"},
-                "base": {"masses": "free", "max_iter": 3, "verify_steps": 1},
+                "base": {"masses": "free", "max_iter": max_iter, "verify_steps": verify_steps},
                 "parameters": {"walking_rate": rates, "mu": {"values": list(REAL_MU)}},
             }
         )
     return parse_spec(
         {"sweep": {"name": "bench"}, "parameters": {"mu": {"grid": {"start": 0.05, "stop": 0.95, "num": points}}}}
     )
+
+
+def _burn(seconds: float) -> float:
+    t0, c0 = time.perf_counter(), time.process_time()
+    while time.perf_counter() - t0 < seconds:
+        sum(i * i for i in range(10_000))
+    return time.process_time() - c0
+
+
+def cores_available(seconds: float = 1.0) -> float:
+    """CPU seconds per wall second that two busy processes get now: 2.0 on an idle 2-core machine.
+
+    On a shared machine the scheduler shares the CPU between sessions, so a load average alone
+    does not say what this run got; an efficiency is meaningful only when this is near 2.
+    """
+    with multiprocessing.get_context("fork").Pool(2) as pool:
+        pool.map(_burn, [0.0, 0.0])  # both started
+        t0 = time.perf_counter()
+        cpu = sum(pool.map(_burn, [seconds, seconds]))
+        return cpu / (time.perf_counter() - t0)
 
 
 def time_sweep(spec, point_fn, executor: str, workers: int | None, warmup) -> dict:
@@ -97,27 +119,32 @@ def main_benchmark(argv: list[str] | None = None) -> int:
     parser.add_argument("--work", type=float, default=1.0, help="CPU seconds per toy point")
     parser.add_argument("--executor", choices=("processes", "dask"), default="processes")
     parser.add_argument("--real", action="store_true", help="real gait points instead of the toy")
+    parser.add_argument("--max-iter", type=int, default=3, help="SLSQP iterations per real point")
+    parser.add_argument("--verify-steps", type=int, default=1, help="verification steps per real point")
     parser.add_argument("--start", choices=("fork", "spawn"), default=None, help="force the local start method")
     parser.add_argument("--no-warmup", action="store_true", help="do not warm this process before forking")
     parser.add_argument("--json", help="also write the measurements to this JSON file")
     args = parser.parse_args(argv)
     if args.start is not None:
         engine.start_method = lambda: args.start  # type: ignore[assignment]  # a benchmark's A/B switch
-    spec = bench_spec(args.points, args.real)
+    spec = bench_spec(args.points, args.real, args.max_iter, args.verify_steps)
     fn = gait_point if args.real else functools.partial(toy_point, work=args.work)
     warmup = None if args.no_warmup or not args.real else warm_gait_point
     load = os.getloadavg()
+    cores_before = cores_available()
     serial = time_sweep(spec, fn, "serial", None, None)
     one = time_sweep(spec, fn, args.executor, 1, warmup)
     two = time_sweep(spec, fn, args.executor, 2, warmup)
+    cores_after = cores_available()
     t0, t1, t2 = serial["wall_s"], one["wall_s"], two["wall_s"]
-    what = "real gait points" if args.real else f"toy points of {args.work:g} CPU s"
+    what = f"real gait points ({args.max_iter} SLSQP iterations)" if args.real else f"toy points of {args.work:g} CPU s"
     start = args.start or engine.start_method()
     print(
         f"{args.points} {what}, {args.executor} ({start} start, warm-up {'on' if warmup else 'off'}): "
         f"serial {t0:.1f} s (sum of point times {serial['sum_point_s']:.1f} s), 1 worker {t1:.1f} s, "
         f"2 workers {t2:.1f} s; speed-up {t1 / t2:.2f}, parallel efficiency {100 * t1 / (2 * t2):.0f} % vs 1 worker, "
-        f"{100 * t0 / (2 * t2):.0f} % vs serial; load average before {load[0]:.2f} ({os.cpu_count()} cores, shared)"
+        f"{100 * t0 / (2 * t2):.0f} % vs serial; load average before {load[0]:.2f}, "
+        f"CPU that 2 busy processes got before / after: {cores_before:.2f} / {cores_after:.2f} of {os.cpu_count()} cores"
     )
     print(
         f"point time mean {serial['mean_point_s']:.3f} s, p95 {serial['p95_point_s']:.3f} s (serial); "
@@ -128,10 +155,13 @@ def main_benchmark(argv: list[str] | None = None) -> int:
     report = {
         "points": args.points,
         "real": args.real,
+        "base": dict(spec.base),
         "executor": args.executor,
         "start": start,
         "warmup": warmup is not None,
         "load_average": load,
+        "cores_available_before": cores_before,
+        "cores_available_after": cores_after,
         "serial": serial,
         "one_worker": one,
         "two_workers": two,
