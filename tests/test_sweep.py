@@ -11,6 +11,8 @@ import csv
 import functools
 import json
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -336,3 +338,51 @@ def test_without_pyarrow_only_the_csv_is_written(tmp_path: Path, monkeypatch: py
     run_sweep(parse_spec(TOY_SPEC), tmp_path / "out", toy_point, "serial")
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["rows.jsonl", "sweep.json", "toy.csv"]
     assert len(_csv_rows(tmp_path / "out" / "toy.csv")) == 24
+
+
+_FORK_SCRIPT = """
+import json, os, sys
+from biped_pin.studies.engine import run_sweep, start_method
+from biped_pin.studies.spec import parse_spec
+
+WARM = {}
+
+
+def warm(base):
+    WARM["pid"] = os.getpid()
+
+
+def point(params, base, warm_start, check):
+    return {"status": "stable", "reason": str(WARM.get("pid", "cold"))}
+
+
+def broken(base):
+    raise RuntimeError("a warm-up that fails")
+
+
+spec = parse_spec({"sweep": {"name": "w"}, "parameters": {"mu": {"values": [0.2, 0.4, 0.6, 0.8]}}})
+before = start_method()
+a = run_sweep(spec, sys.argv[1] + "/a", point, "processes", workers=2, warmup=warm)
+after = start_method()  # the first pool was joined: the second sweep forks again
+b = run_sweep(spec, sys.argv[1] + "/b", point, "processes", workers=2, warmup=broken)
+print(json.dumps({"pid": os.getpid(), "methods": [before, after], "a": list(a.rows.values()),
+                  "b": [r["status"] for r in b.rows.values()]}))
+"""
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="Windows has no fork: its workers are spawned (checked above)")
+def test_forked_workers_start_from_the_warmed_parent(tmp_path: Path) -> None:
+    """In a fresh single-threaded process the pool forks after warmup(base): every worker sees what
+    the warm-up loaded in the parent; a warm-up that raises does not stop the sweep."""
+    script = tmp_path / "fork_check.py"
+    script.write_text(_FORK_SCRIPT)
+    done = subprocess.run([sys.executable, str(script), str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    out = json.loads(done.stdout.strip().splitlines()[-1])
+    assert out["methods"] == ["fork", "fork"]
+    rows = out["a"]
+    assert [r["reason"] for r in rows] == [str(out["pid"])] * 4  # the parent's warm state, in the workers
+    workers = {r["worker"].rsplit(":", 1)[1] for r in rows}
+    assert str(out["pid"]) not in workers and len(workers) >= 1  # computed in child processes
+    assert all(r["peak_rss_mb"] > 1.0 for r in rows)
+    assert out["b"] == ["stable"] * 4
