@@ -93,6 +93,7 @@ def time_sweep(spec, point_fn, executor: str, workers: int | None, warmup) -> di
         sizes = {
             "csv_bytes": result.csv_path.stat().st_size,
             "parquet_bytes": parquet.stat().st_size if parquet.exists() else None,
+            "journal_bytes": (Path(tmp) / "out" / "rows.jsonl").stat().st_size,
         }
     rows = list(result.rows.values())
     if len(rows) != spec.size():
@@ -151,6 +152,7 @@ def main_benchmark(argv: list[str] | None = None) -> int:
         f"peak RSS of a worker {two['peak_rss_mb']:.0f} MB (2 workers), of the serial process {serial['peak_rss_mb']:.0f} MB; "
         f"CSV {serial['csv_bytes'] / args.points:.0f} B/row"
         + (f", Parquet {serial['parquet_bytes'] / args.points:.0f} B/row" if serial["parquet_bytes"] else "")
+        + f", journal {serial['journal_bytes'] / args.points:.0f} B/row"
     )
     report = {
         "points": args.points,
