@@ -386,3 +386,41 @@ def test_forked_workers_start_from_the_warmed_parent(tmp_path: Path) -> None:
     assert str(out["pid"]) not in workers and len(workers) >= 1  # computed in child processes
     assert all(r["peak_rss_mb"] > 1.0 for r in rows)
     assert out["b"] == ["stable"] * 4
+
+
+def test_settled_parents_are_the_parents_whatever_the_pending_points_give() -> None:
+    """Brute force: for every way the pending coarser points may end (solved or not), the
+    nearest solved coarser point is the settled parent; and on a grid some parents do settle."""
+    import itertools
+
+    import numpy as np
+
+    from biped_pin.studies.schedule import settled_parents
+
+    spec = parse_spec(
+        {
+            "parameters": {
+                "mu": {"grid": {"start": 0.1, "stop": 0.9, "num": 9}},
+                "walking_rate": {"grid": {"start": 0.2, "stop": 0.6, "num": 5}},
+            }
+        }
+    )
+    points = spec.points()
+    level, scaled = levels(points), scaled_coordinates(points)
+    rng = np.random.default_rng(3)
+    settled_any = 0
+    for lev in (1, 2, 3):
+        coarser = [i for i in range(len(points)) if level[i] < lev]
+        nxt = [i for i in range(len(points)) if level[i] == lev]
+        for _ in range(20):
+            pending = sorted(rng.choice(coarser, size=min(3, len(coarser) - 1), replace=False).tolist())
+            done = [i for i in coarser if i not in pending]
+            solved = sorted(i for i in done if rng.random() < 0.8)
+            settled = settled_parents(scaled, nxt, solved, pending)
+            settled_any += len(settled)
+            for outcome in itertools.product((False, True), repeat=len(pending)):
+                final = sorted(solved + [p for p, ok in zip(pending, outcome, strict=True) if ok])
+                nearest = NearestSolved(scaled, final)
+                for i, parent in settled.items():
+                    assert nearest(i) == parent, (lev, i, parent, final)
+    assert settled_any > 50  # not vacuous: many points may start before their level

@@ -44,7 +44,7 @@ from pathlib import Path
 
 from biped_pin.errors import SchedulerError, SweepSpecError
 from biped_pin.output import write_text_atomic
-from biped_pin.studies.schedule import NearestSolved, levels, scaled_coordinates
+from biped_pin.studies.schedule import NearestSolved, levels, scaled_coordinates, settled_parents
 from biped_pin.studies.spec import SweepSpec
 from biped_pin.studies.table import FAILED_STATUSES, append_row, empty_outcome, read_rows, write_tables
 
@@ -356,6 +356,12 @@ class _Run:
         self.attempts = dict.fromkeys(self.waiting, 0)
         self.scaled = scaled_coordinates(points)
         self.levels_left = deque(sorted({level[i] for i in self.waiting}))
+        self.by_level: dict[int, list[int]] = {}
+        for i in sorted(self.waiting):
+            self.by_level.setdefault(level[i], []).append(i)
+        self.current = -1
+        self.parent: dict[int, int | None] = {}  # decided once: a rerun keeps its warm start
+        self.early_seen = -1
         self.ready: deque[int] = deque()
         self.nearest = NearestSolved(self.scaled, ())
         self.inflight: dict = {}
@@ -383,7 +389,9 @@ class _Run:
             self.progress(done, total, self.failures, rate * (total - done))
 
     def submit(self, i: int) -> None:
-        j = self.nearest(i)
+        if i not in self.parent:
+            self.parent[i] = self.nearest(i)
+        j = self.parent[i]
         warm = None if j is None else tuple(json.loads(str(self.rows[j]["solution"])))
         warm_from = "" if j is None else str(j)
         self.attempts[i] += 1
@@ -393,17 +401,40 @@ class _Run:
 
     def next_level(self) -> None:
         """Every coarser point is done: queue the next level, warm-started from the solved ones."""
-        lev = self.levels_left.popleft()
+        lev = self.current = self.levels_left.popleft()
         solved = sorted(j for j, r in self.rows.items() if self.level[j] < lev and r.get("solution"))
         self.nearest = NearestSolved(self.scaled, solved)
-        self.ready.extend(sorted(i for i in self.waiting if self.level[i] == lev))
+        running = {i for i, _ in self.inflight.values()}  # started early (start_early)
+        self.ready.extend(i for i in self.by_level[lev] if i in self.waiting and i not in running)
+
+    def start_early(self) -> None:
+        """While the last points of a level run, starts the next level's points whose warm-start
+        parent those points cannot change (:func:`~biped_pin.studies.schedule.settled_parents`)."""
+        if self.early_seen == len(self.rows):  # nothing finished since the last look
+            return
+        self.early_seen = len(self.rows)
+        nxt, free = self.levels_left[0], 2 * self.engine.capacity - len(self.inflight)
+        running = {i for i, _ in self.inflight.values()}
+        todo = [i for i in self.by_level[nxt] if i in self.waiting and i not in running][: 4 * free]
+        solved = sorted(j for j, r in self.rows.items() if self.level[j] < nxt and r.get("solution"))
+        settled = settled_parents(self.scaled, todo, solved, [i for i in running if self.level[i] < nxt])
+        for i in todo:
+            if i in settled and len(self.inflight) < 2 * self.engine.capacity:
+                self.parent[i] = settled[i]
+                self.submit(i)
+
+    def level_done(self) -> bool:
+        """No point of the current level (or a coarser one) waits or runs."""
+        return not self.ready and all(self.level[i] > self.current for i, _ in self.inflight.values())
 
     def loop(self) -> None:
         while self.levels_left or self.ready or self.inflight:
-            if not self.ready and not self.inflight:
+            if self.levels_left and self.level_done():
                 self.next_level()
             while self.ready and len(self.inflight) < 2 * self.engine.capacity:
                 self.submit(self.ready.popleft())
+            if self.levels_left and not self.ready and len(self.inflight) < 2 * self.engine.capacity:
+                self.start_early()
             for future in self.engine.wait(list(self.inflight), timeout=0.5):
                 if future in self.inflight:  # else dropped with a broken pool, already queued again
                     self.collect(future)

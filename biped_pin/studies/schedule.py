@@ -90,3 +90,41 @@ class NearestSolved:
             return None
         _, k = self._tree.query(self._scaled[i], k=1)
         return self._candidates[int(k)]
+
+
+def settled_parents(
+    scaled: np.ndarray,
+    points: Sequence[int],
+    solved: Sequence[int],
+    pending: Sequence[int],
+    margin: float = 1e-9,
+) -> dict[int, int]:
+    """The points of the next level whose warm-start parent is known before their level starts.
+
+    Once every coarser point is done, a point's parent is the nearest *solved* coarser point
+    (:class:`NearestSolved`); a coarser point still running (``pending``) can only add a
+    candidate. So when the nearest of the ``solved`` ones is unique (nearer than the second
+    by the relative ``margin``, which also covers rounding) and nearer than every pending
+    point by the same margin, it is the parent whatever the pending points turn out to be,
+    and the point may start now without changing any row.
+
+    Args:
+        scaled: :func:`scaled_coordinates` of all points.
+        points: Candidates to start (indices of the next level).
+        solved: Coarser points done with a solution.
+        pending: Coarser points not done yet.
+        margin: Relative distance margin.
+
+    Returns:
+        Point -> parent, for the candidates whose parent is settled.
+    """
+    if not len(points) or not len(solved):
+        return {}
+    k = min(2, len(solved))
+    dist, idx = cKDTree(scaled[list(solved)]).query(scaled[list(points)], k=k)
+    dist, idx = np.reshape(dist, (len(points), k)), np.reshape(idx, (len(points), k))
+    ok = np.ones(len(points), bool) if k == 1 else dist[:, 0] < dist[:, 1] * (1.0 - margin)
+    if len(pending):
+        near_pending, _ = cKDTree(scaled[list(pending)]).query(scaled[list(points)], k=1)
+        ok &= dist[:, 0] < np.reshape(near_pending, len(points)) * (1.0 - margin)
+    return {int(p): int(solved[int(idx[n, 0])]) for n, p in enumerate(points) if ok[n]}
