@@ -42,12 +42,22 @@ _COLUMNS = (
     "slowest",
     "fastest",
     "rate",
+    "rate_status",
     "delta_zero_sq",
     "zeta2_star",
     "peak_torque",
     "peak_power",
     "spectral_radius",
     "family_rates",
+    "default_gait.verdict",
+    "default_gait.walking_rate",
+    "default_gait.delta_zero_sq",
+    "default_gait.zeta2_star",
+    "default_gait.spectral_radius",
+    "default_gait.peak_torque",
+    "default_gait.peak_power",
+    "default_gait.max_friction_ratio",
+    "default_gait.reason",
     "femur_inertia_hip",
     "tibia_inertia_knee",
     "total_mass",
@@ -71,12 +81,20 @@ def _fmt(value: object) -> str:
     return str(value)
 
 
+def _cell(result: ReadingResult, column: str) -> str:
+    if column == "description":
+        return result.description
+    if column.startswith("default_gait."):
+        return _fmt(result.default_gait.get(column.split(".", 1)[1], math.nan))
+    return _fmt(getattr(result, column))
+
+
 def _csv(results: list[ReadingResult]) -> str:
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(_COLUMNS)
     for r in results:
-        writer.writerow([_fmt(getattr(r, c)) if c != "description" else r.description for c in _COLUMNS])
+        writer.writerow([_cell(r, c) for c in _COLUMNS])
     return stamp(buf.getvalue(), "#", f"biped_pin {generator_version()} reading study", kind="readings")
 
 
@@ -97,11 +115,16 @@ def _figure(results: list[ReadingResult]) -> bytes:
         for row in r.rows:
             color, marker = styles.get(str(row.get("status")), ("tab:red", "x"))
             ax.scatter(float(row["walking_rate"]), y, color=color, marker=marker, s=18, zorder=3)
+        rate = r.default_gait.get("walking_rate")
+        if isinstance(rate, float) and math.isfinite(rate):
+            stable = r.default_gait.get("verdict") == "stable"
+            ax.scatter(rate, y + 0.25, color="tab:green" if stable else "tab:red", marker="*", s=60, zorder=4)
     ax.axvline(paper.REFERENCE["walking_rate_mps"], color="k", ls="--", lw=1)
     ax.set_yticks(range(len(results)), [r.name for r in results])
     ax.set_xlabel("walking rate [m/s] (step 0.245 m)")
     ax.set_title(
-        "Readings at the paper's masses: evaluated rates (x infeasible, o stable), band; grey: zero-dynamics family"
+        "Readings at the paper's masses: optimised points (x infeasible, square unstable, o stable), band (green line),"
+        " zero-dynamics family (grey); star: the default gait (green: certified stable)"
     )
     ax.title.set_fontsize(8)
     fig.tight_layout()

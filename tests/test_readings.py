@@ -91,6 +91,18 @@ def test_leg_inertia_about_its_joint_follows_the_closed_form(name):
     assert tibia == pytest.approx(rods[1] if tibia_ref is None else tibia_ref, rel=1e-12), name
 
 
+def test_rods_reading_is_the_default_model():
+    """The explicit slender-rod override gives the model of the design without one (1e-12)."""
+    q = np.array([2.0 * math.pi * 7 / 32, -1.5])
+    default = tabulate(paper_walker(paper_design()), samples=32)
+    rods = tabulate(paper_walker(reading("rods").design), samples=32)
+    assert reading("rods").design.inertials is not None
+    for stance in ("right", "left"):
+        a, b = default.tables[stance].evaluate(q[0]), rods.tables[stance].evaluate(q[0])
+        np.testing.assert_allclose(a.mass_matrix, b.mass_matrix, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(default.com_from_foot(q, stance), rods.com_from_foot(q, stance), atol=1e-14)
+
+
 @pytest.mark.parametrize("name", list(_COMS))
 def test_lumped_mass_sits_at_its_joint(name):
     link, x = _COMS[name]

@@ -13,8 +13,11 @@ and thetadot^- optimised by eq. (18), the optimum certified on the full-order ma
 3. from the stable rate nearest 0.49 m/s, each end of the band by bisection to +-``tol``
    (:func:`~biped_pin.studies.speed_band.band_end`), with what limits it; past a grid rate that
    is still stable the search goes on to the next one;
-4. at the stable rate nearest 0.49 m/s: delta_zero^2 and zeta_2* (eq. (9), (12)) of its h_d,
-   and the peak torque and power of its full-order orbit.
+4. at the stable rate nearest 0.49 m/s (else the nearest solved one): delta_zero^2 and
+   zeta_2* (eq. (9), (12)) of its h_d, and the peak torque and power of its full-order orbit;
+5. the shipped default gait (its h_d and stiff controller, no optimisation) certified on the
+   reading (:func:`default_gait_check`): the optimisation's controller (the gait problem's
+   computed torque, kp = 400 s^-2) is softer than that gait's (2500 s^-2).
 
 A rate the grid finds infeasible means "no feasible gait in ``max_iter`` SLSQP iterations
 from that start", not a proof that none exists.
@@ -35,9 +38,11 @@ from biped_pin import paper
 from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.errors import BipedPinError
 from biped_pin.io.design_toml import save_design
+from biped_pin.io.gait_toml import default_gait
 from biped_pin.model.walker_build import paper_walker
 from biped_pin.optimization.discovery import family_start, scan_family
 from biped_pin.optimization.problem import GaitPoint
+from biped_pin.stability.certificate import analyse_gait, stability_report
 from biped_pin.stability.zero_dynamics import zero_dynamics
 from biped_pin.studies.engine import run_point
 from biped_pin.studies.gait_point import gait_point, point_problem
@@ -66,7 +71,9 @@ class ReadingResult:
         slowest_limit: What fails below it (or why no band).
         fastest: Upper end [m/s].
         fastest_limit: What fails above it.
-        rate: The stable rate nearest 0.49 m/s [m/s].
+        rate: The stable rate nearest 0.49 m/s [m/s]; without one, the nearest rate with a
+            solved (feasible, not certified stable) gait; NaN without either.
+        rate_status: That gait's status and reason.
         delta_zero_sq: delta_zero^2 there [-].
         zeta2_star: zeta_2^{*-} there ((kg m^2/s)^2 / 2).
         peak_torque: Peak actuator torque there [N m] (at 0.49 m/s, of the best infeasible
@@ -74,6 +81,7 @@ class ReadingResult:
         peak_power: Peak actuator power there [W] (likewise).
         spectral_radius: Of the full-order return map there [-].
         at_paper_rate: Status and reason of the point at 0.49 m/s.
+        default_gait: :func:`default_gait_check` of the reading's design.
         rows: Every evaluation's row.
         wall_time: [s].
     """
@@ -90,12 +98,14 @@ class ReadingResult:
     fastest: float
     fastest_limit: str
     rate: float
+    rate_status: str
     delta_zero_sq: float
     zeta2_star: float
     peak_torque: float
     peak_power: float
     spectral_radius: float
     at_paper_rate: str
+    default_gait: Mapping[str, Any]
     rows: tuple[Mapping[str, Any], ...]
     wall_time: float
 
@@ -105,6 +115,8 @@ class ReadingResult:
         for key, value in self.__dict__.items():
             if key == "rows":
                 continue
+            if key == "default_gait":
+                value = {k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in value.items()}
             if isinstance(value, tuple):
                 value = [None if isinstance(v, float) and not math.isfinite(v) else v for v in value]
             elif isinstance(value, float) and not math.isfinite(value):
@@ -179,6 +191,31 @@ def _zero_dynamics_at(base: dict, row: Mapping[str, Any]) -> tuple[float, float]
     return zd.delta_zero_sq, zd.zeta2_star
 
 
+def default_gait_check(design) -> dict[str, Any]:
+    """The shipped default gait (cubic h_d, computed torque kp = 2500 s^-2, made for the rods
+    reading of the paper's design) walked and certified on ``design``: verdict, walking rate
+    [m/s], delta_zero^2, zeta_2*, spectral radius, peak torque [N m] and power [W], max
+    |F_T/F_N|, and why the walk stopped. No optimisation: the same h_d and controller in every
+    reading."""
+    try:
+        analysis = analyse_gait(design, default_gait(), steps=2)
+    except BipedPinError as e:
+        return {"verdict": "failed", "reason": " ".join(str(e).split())[:200]}
+    report, step = stability_report(analysis), analysis.orbit_step
+    nan = math.nan
+    return {
+        "verdict": report["verdict"],
+        "walking_rate": report["walking_rate_mps"] if step else report["zero_dynamics_walking_rate_mps"],
+        "delta_zero_sq": report["delta_zero_sq"],
+        "zeta2_star": report["zeta2_star"],
+        "spectral_radius": report["spectral_radius"],
+        "peak_torque": step.peak_torque if step else nan,
+        "peak_power": step.peak_power if step else nan,
+        "max_friction_ratio": step.max_friction_ratio if step else nan,
+        "reason": "" if step else f"{report['simulation']['reason']}: {report['simulation']['detail']}",
+    }
+
+
 def _status(row: Mapping[str, Any]) -> str:
     """A row's status with its reason ("stable", "infeasible: friction by 0.3, ...")."""
     status, reason = str(row.get("status")), str(row.get("reason") or "")
@@ -189,7 +226,7 @@ def _no_design(reading: Reading) -> ReadingResult:
     nan = math.nan
     return ReadingResult(
         reading.name, reading.description, reading.note, nan, nan, nan, (nan, nan), nan,
-        reading.note, nan, reading.note, nan, nan, nan, nan, nan, nan, reading.note, (), 0.0,
+        reading.note, nan, reading.note, nan, "", nan, nan, nan, nan, nan, reading.note, {}, (), 0.0,
     )  # fmt: skip
 
 
@@ -232,7 +269,8 @@ def measure_reading(
             lower = _band_end(base, seed, below, tol, timeout, log)
             upper = _band_end(base, seed, sorted(r for r in rates if r > rate0), tol, timeout, log)
             limit = ""
-        best = [row for row in rows if row.get("status") == "stable"]
+        # The stable rows, else the solved (unstable) ones: the gait nearest 0.49 m/s among them.
+        best = [row for row in rows if row.get("status") == "stable"] or [r for r in rows if _solution(r)]
         nearest = min(best, key=lambda row: abs(float(row["walking_rate"]) - ref)) if best else paper_row
         dz2, zeta = _zero_dynamics_at(base, nearest) if best else (math.nan, math.nan)
     inertials = design.leg_inertials()
@@ -250,12 +288,14 @@ def measure_reading(
         fastest=upper.rate if upper else nan,
         fastest_limit=upper.limit if upper else limit,
         rate=float(nearest["walking_rate"]) if best else nan,
+        rate_status=_status(nearest) if best else "",
         delta_zero_sq=dz2,
         zeta2_star=zeta,
         peak_torque=float(nearest["peak_torque_Nm"]),
         peak_power=float(nearest["peak_power_W"]),
         spectral_radius=float(nearest["spectral_radius"]),
         at_paper_rate=_status(paper_row),
+        default_gait=default_gait_check(design),
         rows=tuple(rows),
         wall_time=time.perf_counter() - t0,
     )
