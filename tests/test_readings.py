@@ -184,13 +184,13 @@ def test_script_refuses_an_unknown_reading_before_any_work(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_measure_reading_end_to_end_on_a_design_that_walks():
-    """The optimised light legs (stable at 0.49 m/s in the default reading) with the body at O:
+    """The optimised light legs (stable at 0.49 m/s in the default reading), as rods:
     both band ends bracketed to +-tol around 0.49 m/s, each with a named limit, and the restricted
     analysis of the gait at 0.49 m/s stable by (11) and (13)."""
     from biped_pin.studies.reading_study import measure_reading
 
     light = paper_design().replace(masses=LinkMasses(**{**paper.MASSES, "femur": 0.329, "tibia": 0.2}))
-    r = measure_reading(reading("body_at_O", light), grid=(0.39, 0.49, 0.59), tol=0.02, max_iter=10)
+    r = measure_reading(reading("rods", light), grid=(0.39, 0.49, 0.59), tol=0.02, max_iter=10)
     assert r.total_mass == pytest.approx(light.total_mass(), abs=1e-12)
     assert r.rate == pytest.approx(0.49, abs=1e-12), r.at_paper_rate
     assert r.slowest <= r.rate <= r.fastest

@@ -6,5 +6,8 @@
   neighbour, certify it on the full-order map, one row of results;
 * :mod:`~biped_pin.studies.table` — the row columns, the journal and the atomic CSV;
 * :mod:`~biped_pin.studies.engine` — serial, local processes or a Dask cluster; timeouts,
-  dead workers, resume.
+  dead workers, resume;
+* :mod:`~biped_pin.studies.readings` and :mod:`~biped_pin.studies.reading_study` — readings of
+  the paper's mechanism (where the masses sit, the mirror lever) and their speed band, zero
+  dynamics and torque at the paper's masses.
 """
