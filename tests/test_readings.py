@@ -19,7 +19,7 @@ import pytest
 
 from biped_pin import paper
 from biped_pin.dynamics.tabulated import tabulate
-from biped_pin.errors import DesignError
+from biped_pin.errors import DesignError, SweepSpecError
 from biped_pin.io.design_toml import load_design, save_design
 from biped_pin.mechanism.design import paper_design
 from biped_pin.mechanism.inertia import LinkMasses
@@ -180,6 +180,14 @@ def test_script_refuses_an_unknown_reading_before_any_work(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "unknown reading 'nope'" in err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("grid", [(), (0.49, -0.1), (0.49, math.nan)])
+def test_measure_reading_refuses_a_bad_grid_before_any_work(grid):
+    from biped_pin.studies.reading_study import measure_reading
+
+    with pytest.raises(SweepSpecError, match="grid must be positive walking rates"):
+        measure_reading(reading("rods"), grid=grid)
 
 
 @pytest.mark.slow

@@ -34,11 +34,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from biped_pin import paper
 from biped_pin.dynamics.tabulated import tabulate
-from biped_pin.errors import BipedPinError
+from biped_pin.errors import BipedPinError, SweepSpecError
 from biped_pin.io.design_toml import save_design
 from biped_pin.io.gait_toml import default_gait
+from biped_pin.mechanism.design import BipedDesign
 from biped_pin.model.walker_build import paper_walker
 from biped_pin.optimization.discovery import family_start, scan_family
 from biped_pin.optimization.problem import GaitPoint
@@ -186,12 +189,15 @@ def _zero_dynamics_at(base: dict, row: Mapping[str, Any]) -> tuple[float, float]
     assert solution is not None
     point = GaitPoint(solution[0], solution[1], tuple(solution[2:-1]), solution[-1])
     constraint = crank_progress_constraint(problem.double_support(), point.crank_progress)
-    walker = paper_walker(problem.design)
-    zd = zero_dynamics(walker, tabulate(walker, samples=problem.samples), constraint, problem.stance)
+    try:
+        walker = paper_walker(problem.design)
+        zd = zero_dynamics(walker, tabulate(walker, samples=problem.samples), constraint, problem.stance)
+    except (BipedPinError, ValueError, np.linalg.LinAlgError):
+        return math.nan, math.nan
     return zd.delta_zero_sq, zd.zeta2_star
 
 
-def default_gait_check(design) -> dict[str, Any]:
+def default_gait_check(design: BipedDesign) -> dict[str, Any]:
     """The shipped default gait (cubic h_d, computed torque kp = 2500 s^-2, made for the rods
     reading of the paper's design) walked and certified on ``design``: verdict, walking rate
     [m/s], delta_zero^2, zeta_2*, spectral radius, peak torque [N m] and power [W], max
@@ -237,8 +243,15 @@ def measure_reading(
     max_iter: int = 10,
     timeout: float | None = 120.0,
 ) -> ReadingResult:
-    """Measures ``reading`` (see the module docstring); never raises for a failing point."""
+    """Measures ``reading`` (see the module docstring); never raises for a failing point.
+
+    Raises:
+        SweepSpecError: ``grid`` is empty or holds a rate that is not a positive number [m/s]
+            (``tol`` not positive is refused by the bisection).
+    """
     t0 = time.perf_counter()
+    if not grid or not all(isinstance(r, (int, float)) and math.isfinite(r) and r > 0.0 for r in grid):
+        raise SweepSpecError(f"reading study: the grid must be positive walking rates [m/s], got {grid!r}")
     if reading.design is None:
         return _no_design(reading)
     design = reading.design
@@ -259,7 +272,7 @@ def measure_reading(
         stable = [r for r, row in scanned.items() if row.get("status") == "stable"]
         paper_row = scanned[min(scanned, key=lambda r: abs(r - ref))]
         if not stable:
-            limit = "no stable rate on the grid; at 0.49 m/s: " + limit_of(paper_row)
+            limit = f"no stable rate on the grid; at {paper_row['walking_rate']:g} m/s: {limit_of(paper_row)}"
             lower = upper = None
         else:
             seed = scanned[min(stable, key=lambda r: abs(r - ref))]
