@@ -34,7 +34,7 @@ from biped_pin.output import (
     write_bytes_atomic,
     write_text_atomic,
 )
-from biped_pin.studies.reading_study import ReadingResult, measure_reading
+from biped_pin.studies.reading_study import ReadingResult, measure_named
 from biped_pin.studies.readings import READING_NAMES, reading
 
 _COLUMNS = (
@@ -69,8 +69,15 @@ _COLUMNS = (
 )
 
 
-def _measure(name: str, max_iter: int, tol: float) -> ReadingResult:
-    return measure_reading(reading(name), tol=tol, max_iter=max_iter)
+def _json_safe(value: object) -> object:
+    """``value`` with every non-finite float as None (JSON has no NaN)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    return value
 
 
 def _fmt(value: object) -> str:
@@ -152,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
         with StagedDirectory(args.out, force=args.force, expect=expect) as staged:
             t0 = time.perf_counter()
             with cf.ProcessPoolExecutor(max_workers=args.processes) as pool:
-                results = list(pool.map(_measure, names, [args.max_iter] * len(names), [args.tol] * len(names)))
+                results = list(pool.map(measure_named, names, [args.max_iter] * len(names), [args.tol] * len(names)))
             wall = time.perf_counter() - t0
             for r in readings:
                 if r.design is not None:
@@ -160,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
             write_text_atomic(staged.path / "readings.csv", _csv(results))
             payload = {"wall_time_s": wall, "processes": args.processes, "max_iter": args.max_iter, "tol": args.tol}
             payload["readings"] = [{**r.summary(), "rows": list(r.rows)} for r in results]
-            text = json.dumps(payload, indent=1, default=str).replace("NaN", "null")
+            text = json.dumps(_json_safe(payload), indent=1, default=str, allow_nan=False)
             write_text_atomic(staged.path / "readings.json", stamp_json(text, "reading study", kind="readings"))
             write_bytes_atomic(staged.path / "readings.png", _figure(results))
     except BipedPinError as e:

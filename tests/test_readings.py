@@ -10,6 +10,7 @@ point reflection of the default knee through the hip.
 from __future__ import annotations
 
 import importlib.util
+import json
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -214,3 +215,15 @@ def test_measure_reading_end_to_end_on_a_design_that_walks():
         inside = [v for v, s in rates.items() if s == "stable" and 0.0 <= side * (end - v) <= 0.02 + 1e-9]
         outside = [v for v, s in rates.items() if s != "stable" and 0.0 <= side * (v - end) <= 0.02 + 1e-9]
         assert inside and (outside or end in (0.39, 0.59)), (end, rates)
+
+
+def test_script_writes_table_json_and_figure(tmp_path, capsys):
+    """The output path, on the one reading that needs no gait search (the mirror lever)."""
+    out = tmp_path / "out"
+    assert _script().main(["--out", str(out), "--readings", MIRROR_LEVER, "--processes", "1"]) == 0
+    lines = [line for line in (out / "readings.csv").read_text().splitlines() if not line.startswith("#")]
+    assert len(lines) == 2 and lines[1].startswith(f"{MIRROR_LEVER},") and "tibia loop opens" in lines[1]
+    data = json.loads((out / "readings.json").read_text())
+    assert [r["name"] for r in data["readings"]] == [MIRROR_LEVER] and data["readings"][0]["rate"] is None
+    assert (out / "readings.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert MIRROR_LEVER in capsys.readouterr().out

@@ -49,7 +49,7 @@ from biped_pin.stability.certificate import analyse_gait, stability_report
 from biped_pin.stability.zero_dynamics import zero_dynamics
 from biped_pin.studies.engine import run_point
 from biped_pin.studies.gait_point import gait_point, point_problem
-from biped_pin.studies.readings import Reading, leg_inertia_about
+from biped_pin.studies.readings import Reading, leg_inertia_about, reading
 from biped_pin.studies.speed_band import BandEnd, band_end, limit_of
 from biped_pin.walking.virtual_constraint import crank_progress_constraint
 
@@ -312,3 +312,8 @@ def measure_reading(
         rows=tuple(rows),
         wall_time=time.perf_counter() - t0,
     )
+
+
+def measure_named(name: str, max_iter: int = 10, tol: float = 0.01) -> ReadingResult:
+    """:func:`measure_reading` of the paper design's reading ``name`` (a picklable task for a pool)."""
+    return measure_reading(reading(name), tol=tol, max_iter=max_iter)
