@@ -98,6 +98,9 @@ class GaitProblem:
         tolerance: Feasibility tolerance on the scaled residuals and margins
             (:meth:`scales`); also SLSQP's ``ftol``.
         samples: q_i samples of the model tabulation.
+        rotor_inertia: The motor's reflected rotor inertia J N^2 on the crank joint [kg m^2]
+            (armature; :func:`biped_pin.model.walker.with_motor`); 0 = no motor.
+        motor_mass: Motor + gearhead mass at the body origin O (the crank pivot) [kg]; 0 = none.
     """
 
     design: BipedDesign = field(default_factory=paper_design)
@@ -122,6 +125,8 @@ class GaitProblem:
     fd_step: float = 1e-5
     tolerance: float = 1e-6
     samples: int = 128
+    rotor_inertia: float = 0.0
+    motor_mass: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.design, BipedDesign):
@@ -132,6 +137,11 @@ class GaitProblem:
             raise OptimizationError(f"min_normal_force: must be >= 0 N, got {self.min_normal_force!r}")
         if self.max_power is not None:
             _positive("max_power", self.max_power)
+        for name, unit in (("rotor_inertia", "kg m^2"), ("motor_mass", "kg")):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value >= 0):
+                raise OptimizationError(f"{name}: must be a finite number >= 0 {unit} (0 = no motor), got {value!r}")
+            object.__setattr__(self, name, float(value))
         object.__setattr__(self, "femur_mass_bounds", _interval("femur_mass_bounds", self.femur_mass_bounds, True))
         object.__setattr__(self, "tibia_mass_bounds", _interval("tibia_mass_bounds", self.tibia_mass_bounds, True))
         if self.fixed_masses is not None:
@@ -182,6 +192,11 @@ class GaitProblem:
         return self.walking_rate / self.steps_per_s
 
     @property
+    def total_mass(self) -> float:
+        """The design's mass plus the motor's [kg] (the masses of the design, not of a point)."""
+        return self.design.total_mass() + self.motor_mass
+
+    @property
     def step_time(self) -> float:
         """EQ1: 1 / steps_per_s [s]."""
         return 1.0 / self.steps_per_s
@@ -209,8 +224,8 @@ class GaitProblem:
 
     def scales(self) -> Mapping[str, float]:
         """Per-constraint scale: a residual or margin divided by it is dimensionless."""
-        weight = self.design.total_mass() * self.design.gravity
-        impulse = self.design.total_mass() * self.walking_rate
+        weight = self.total_mass * self.design.gravity
+        impulse = self.total_mass * self.walking_rate
         return MappingProxyType(
             {
                 "step_time": self.step_time,

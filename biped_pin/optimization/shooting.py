@@ -17,7 +17,7 @@ from biped_pin.dynamics.impact import ImpactResult, impact_map
 from biped_pin.dynamics.tabulated import TabulatedModel, scaled_inertias, tabulate
 from biped_pin.errors import BipedPinError, OptimizationError
 from biped_pin.mechanism.design import BipedDesign
-from biped_pin.model.walker import Walker
+from biped_pin.model.walker import Walker, with_motor
 from biped_pin.model.walker_build import paper_walker
 from biped_pin.optimization.problem import EQUALITIES, INEQUALITIES, MASS_GROUPS, GaitPoint, GaitProblem
 from biped_pin.walking.control import output
@@ -151,16 +151,29 @@ _NO_FRICTION_LIMIT: float = 1e6
 # -- models -------------------------------------------------------------------------------------
 
 
-@functools.lru_cache(maxsize=4)
-def base_models(design: BipedDesign, samples: int) -> tuple[Walker, TabulatedModel]:
-    """The walker of ``design`` and its model with the femur/tibia groups (tabulated once)."""
+def problem_walker(design: BipedDesign, rotor_inertia: float = 0.0, motor_mass: float = 0.0) -> Walker:
+    """The walker of ``design``, with the motor when either of its numbers is not 0
+    (:func:`~biped_pin.model.walker.with_motor`: armature on the crank, point mass at O)."""
     walker = paper_walker(design)
+    if rotor_inertia or motor_mass:
+        walker = with_motor(walker, rotor_inertia, motor_mass)
+    return walker
+
+
+@functools.lru_cache(maxsize=4)
+def base_models(
+    design: BipedDesign, samples: int, rotor_inertia: float = 0.0, motor_mass: float = 0.0
+) -> tuple[Walker, TabulatedModel]:
+    """The walker of ``design`` (with the motor, see :func:`problem_walker`) and its model with the
+    femur/tibia groups (tabulated once)."""
+    walker = problem_walker(design, rotor_inertia, motor_mass)
     return walker, tabulate(walker, samples=samples, mass_groups=dict(MASS_GROUPS))
 
 
 def scaled_models(problem: GaitProblem, point: GaitPoint) -> tuple[Walker, TabulatedModel]:
-    """The walker and model with m_m and m_9 of ``point`` (exact rescaling of the groups)."""
-    walker, model = base_models(problem.design, problem.samples)
+    """The walker and model with m_m and m_9 of ``point`` (exact rescaling of the groups) and the
+    problem's motor."""
+    walker, model = base_models(problem.design, problem.samples, problem.rotor_inertia, problem.motor_mass)
     f_femur = point.femur_mass / problem.design.masses.femur
     f_tibia = point.tibia_mass / problem.design.masses.tibia
     scales = {j: f_femur for j in MASS_GROUPS["femur"]} | {j: f_tibia for j in MASS_GROUPS["tibia"]}

@@ -109,7 +109,7 @@ def shooting_gradients(problem: GaitProblem, point: GaitPoint) -> tuple[FloatArr
     ds = problem.double_support()
     constraint = crank_progress_constraint(ds, point.crank_progress)
     walker, model = scaled_models(problem, point)
-    _, base = base_models(problem.design, problem.samples)
+    _, base = base_models(problem.design, problem.samples, problem.rotor_inertia, problem.motor_mass)
     swing_stance = walker.other(problem.stance)
     h, dh, _ = constraint.evaluate(constraint.theta_minus)
     td = point.theta_dot_minus

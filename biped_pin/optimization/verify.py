@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 
 from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.errors import OptimizationError
-from biped_pin.model.walker_build import paper_walker
+from biped_pin.optimization.shooting import problem_walker
 from biped_pin.optimization.solve import OptimizationResult
 from biped_pin.stability.certificate import certify_orbit
 from biped_pin.stability.poincare import ReturnMap
@@ -28,8 +28,8 @@ FloatArray = NDArray[np.float64]
 class Verification:
     """Independent checks of an optimised gait on a freshly built model of ``result.design()``.
 
-    The walker and its table are rebuilt from the optimised design (not rescaled), so the
-    mass-scaling route of the optimisation is checked too.
+    The walker (with the problem's motor) and its table are rebuilt from the optimised design
+    (not rescaled), so the mass-scaling route of the optimisation is checked too.
 
     Attributes:
         walk: ``steps`` steps from the optimum's post-impact state with the contact checks on
@@ -70,7 +70,7 @@ def verify(result: OptimizationResult, steps: int = 3, tol: float = 1e-10) -> Ve
     x0 = np.asarray(result.post_impact_state, float)
     if not np.all(np.isfinite(x0)):
         raise OptimizationError("verify: the result has no post-impact state (its step failed); nothing to verify")
-    walker = paper_walker(result.design())
+    walker = problem_walker(result.design(), problem.rotor_inertia, problem.motor_mass)
     model = tabulate(walker, samples=problem.samples)
     constraint = crank_progress_constraint(problem.double_support(), result.point.crank_progress)
     opts = SimulationOptions(steps=int(steps), mu=problem.mu, check_contact=True, rtol=1e-12, atol=1e-12)

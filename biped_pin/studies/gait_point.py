@@ -2,7 +2,8 @@
 
 The point's design is the [base] design (default the paper's) with its ``geometry.*`` and
 ``masses.*`` parameters replaced; the request is [base]'s with the point's walking rate, step
-rate, mu and power limit (a swept walking rate keeps [base]'s step length unless the step rate
+rate, mu, power limit and motor (``rotor_inertia`` [kg m^2] on the crank, ``motor_mass`` [kg]
+at O; default none) (a swept walking rate keeps [base]'s step length unless the step rate
 is swept too). The femur and tibia masses are held fixed (at the point's ``femur_mass`` /
 ``tibia_mass`` or the design's) unless [base] says ``masses = "free"`` and neither is swept.
 The optimisation starts from the warm start (the nearest solved neighbour's
@@ -60,6 +61,8 @@ def point_problem(params: Mapping[str, float], base: Mapping[str, Any]) -> GaitP
         max_power=None if max_power is None else float(max_power),
         degree=int(base.get("degree", 4)),
         fixed_masses=fixed,
+        rotor_inertia=float(params.get("rotor_inertia", 0.0)),
+        motor_mass=float(params.get("motor_mass", 0.0)),
     )
 
 

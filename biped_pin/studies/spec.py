@@ -60,13 +60,8 @@ SCALAR_PARAMETERS: Mapping[str, str] = {
     "max_power": "W",
     "femur_mass": "kg",
     "tibia_mass": "kg",
-}
-
-#: Named in the issue but not yet computable: the gait problem carries no motor.
-UNSUPPORTED_PARAMETERS: Mapping[str, str] = {
-    "rotor_inertia": "the gait optimisation has no motor model yet (biped_pin.model.walker.with_motor is "
-    "applied after the optimisation only); sweep it once GaitProblem carries a motor",
-    "motor_mass": "same as rotor_inertia",
+    "rotor_inertia": "kg m^2",
+    "motor_mass": "kg",
 }
 
 _BASE_KEYS = {
@@ -89,6 +84,8 @@ _SCALAR_RANGES: Mapping[str, ranges.Range] = {
     "max_power": ranges.POWER,
     "femur_mass": ranges.MASS,
     "tibia_mass": ranges.MASS,
+    "rotor_inertia": ranges.ROTOR_INERTIA,
+    "motor_mass": ranges.MOTOR_MASS,
 }
 
 
@@ -203,8 +200,6 @@ def _number(where: str, value: object) -> float:
 
 def _axis(name: str, table: object) -> Axis:
     where = f"parameters.{name}"
-    if name in UNSUPPORTED_PARAMETERS:
-        raise SweepSpecError(f"{where}: not supported yet: {UNSUPPORTED_PARAMETERS[name]}")
     if name not in known_parameters():
         raise SweepSpecError(f"{where}: unknown parameter; use one of {', '.join(known_parameters())}")
     if not isinstance(table, Mapping) or len(set(table) & {"grid", "values", "random"}) != 1 or len(table) != 1:

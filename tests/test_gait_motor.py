@@ -1,0 +1,104 @@
+"""The motor in the gait problem: reflected rotor inertia on the crank, motor mass at O.
+
+Independent references: Pinocchio's ``crba`` on :func:`biped_pin.model.walker.with_motor`'s
+walker (the armature adds exactly J on the crank joint's diagonal), the design's mass sum, and
+today's motor-free evaluation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from biped_pin.errors import OptimizationError
+from biped_pin.model.walker import with_motor
+from biped_pin.model.walker_build import paper_walker
+from biped_pin.optimization.problem import GaitProblem
+from biped_pin.optimization.shooting import base_models, evaluate, scaled_models
+from biped_pin.optimization.shooting_gradients import OUTPUTS, shooting_gradients
+from biped_pin.optimization.start import default_start
+
+J, M = 0.004, 0.3
+PROBLEM = GaitProblem(rtol=1e-12, atol=1e-12)
+MOTOR = GaitProblem(rtol=1e-12, atol=1e-12, rotor_inertia=J, motor_mass=M)
+
+
+@pytest.mark.parametrize("name", ["rotor_inertia", "motor_mass"])
+@pytest.mark.parametrize("value", [-1e-3, float("nan"), float("inf"), "0.1", True])
+def test_motor_numbers_must_be_finite_and_not_negative(name, value):
+    with pytest.raises(OptimizationError, match=f"{name}: must be a finite number >= 0"):
+        GaitProblem(**{name: value})
+
+
+def test_zero_motor_reproduces_the_motor_free_evaluation():
+    point = default_start(PROBLEM)
+    bare = evaluate(PROBLEM, point)
+    zero = evaluate(GaitProblem(rtol=1e-12, atol=1e-12, rotor_inertia=0.0, motor_mass=0.0), point)
+    assert zero.cost == pytest.approx(bare.cost, rel=1e-12)
+    for name, value in bare.residuals.items():
+        assert zero.residuals[name] == pytest.approx(value, rel=1e-12, abs=1e-12)
+
+
+def test_rotor_inertia_adds_exactly_j_to_the_crank_diagonal_of_the_mass_matrix():
+    """Reference: crba of the with_motor walker minus crba of the bare one is J at the crank only,
+    and the tabulated reduced matrix's crank diagonal D_ii rises by J (its other entries stay)."""
+    point = default_start(MOTOR)
+    walker, _ = scaled_models(MOTOR, point)
+    bare_walker, _ = scaled_models(PROBLEM, point)
+    ref = with_motor(bare_walker, J, 0.0)  # the armature alone
+    q = bare_walker.configuration(0.3, 0.0, "right", (0.0, 0.0))
+    diff = pin.crba(ref.model, ref.model.createData(), q) - pin.crba(bare_walker.model, bare_walker.model.createData(), q)
+    crank = ref.model.joints[ref.model.getJointId(ref.actuated_joint)].idx_v
+    expected = np.zeros_like(diff)
+    expected[crank, crank] = J
+    assert np.abs(np.triu(diff) - np.triu(expected)).max() < 1e-12
+    assert np.array_equal(walker.model.armature, ref.model.armature)
+    assert np.array_equal(with_motor(paper_walker(PROBLEM.design), J, M).model.armature, walker.model.armature)
+    _, mass_only = base_models(MOTOR.design, MOTOR.samples, 0.0, M)  # the same motor mass, no rotor
+    _, with_rotor = base_models(MOTOR.design, MOTOR.samples, J, M)
+    for q_i in (0.0, 1.0, 2.5, 4.0):
+        d, d_bare = (m.tables["right"].evaluate(q_i).mass_matrix for m in (with_rotor, mass_only))
+        assert d - d_bare == pytest.approx(np.array([[J, 0.0], [0.0, 0.0]]), abs=1e-12)
+
+
+def test_motor_mass_adds_exactly_m_to_the_total_mass_and_its_weight_to_the_scales():
+    _, model = base_models(MOTOR.design, MOTOR.samples, J, M)
+    _, bare = base_models(PROBLEM.design, PROBLEM.samples)
+    assert model.total_mass - bare.total_mass == pytest.approx(M, abs=1e-12)
+    assert MOTOR.total_mass == pytest.approx(PROBLEM.design.total_mass() + M, abs=1e-12)
+    g = PROBLEM.design.gravity
+    assert MOTOR.scales()["normal_force"] - PROBLEM.scales()["normal_force"] == pytest.approx(M * g, rel=1e-12)
+
+
+def test_motor_changes_the_step_and_its_exact_gradients_match_central_differences():
+    point = default_start(MOTOR)
+    bare, motor = evaluate(PROBLEM, point), evaluate(MOTOR, point)
+    assert motor.step_time != pytest.approx(bare.step_time, rel=1e-6)  # the motor is in the step
+    values, jac = shooting_gradients(MOTOR, point)
+    rows = [k for k, name in enumerate(OUTPUTS) if name != "power"]
+    x = point.vector(MOTOR)
+
+    def outputs(v):
+        ev = evaluate(MOTOR, v)
+        merged = {"cost": ev.cost, **ev.residuals, **ev.margins}
+        return np.array([merged[OUTPUTS[k]] for k in rows])
+
+    assert np.abs(values[rows] - outputs(x)).max() <= 1e-9 * max(1.0, np.abs(outputs(x)).max())
+    for j in range(x.size):
+        h = 1e-5 * max(abs(x[j]), 0.1)
+        e = np.zeros(x.size)
+        e[j] = h
+        fd = (outputs(x + e) - outputs(x - e)) / (2 * h)
+        scale = np.abs(jac[rows]).max(axis=1)
+        assert np.all(np.abs(jac[rows, j] - fd) <= 1e-6 * np.maximum(scale, 1e-12)), j
+
+
+def test_a_sweep_point_carries_the_motor_into_its_gait_problem():
+    from biped_pin.studies.gait_point import point_problem
+    from biped_pin.studies.spec import parse_spec
+
+    spec = parse_spec({"parameters": {"rotor_inertia": {"values": [0.0, J]}, "motor_mass": {"values": [M]}}})
+    problems = [point_problem(p, spec.base) for p in spec.points()]
+    assert [(p.rotor_inertia, p.motor_mass) for p in problems] == [(0.0, M), (J, M)]
+    assert point_problem({}, {}).rotor_inertia == 0.0 and point_problem({}, {}).motor_mass == 0.0
