@@ -48,7 +48,8 @@ def test_rotor_inertia_adds_exactly_j_to_the_crank_diagonal_of_the_mass_matrix()
     bare_walker, _ = scaled_models(PROBLEM, point)
     ref = with_motor(bare_walker, J, 0.0)  # the armature alone
     q = bare_walker.configuration(0.3, 0.0, "right", (0.0, 0.0))
-    diff = pin.crba(ref.model, ref.model.createData(), q) - pin.crba(bare_walker.model, bare_walker.model.createData(), q)
+    bare = bare_walker.model
+    diff = pin.crba(ref.model, ref.model.createData(), q) - pin.crba(bare, bare.createData(), q)
     crank = ref.model.joints[ref.model.getJointId(ref.actuated_joint)].idx_v
     expected = np.zeros_like(diff)
     expected[crank, crank] = J

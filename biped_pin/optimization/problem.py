@@ -139,7 +139,8 @@ class GaitProblem:
             _positive("max_power", self.max_power)
         for name, unit in (("rotor_inertia", "kg m^2"), ("motor_mass", "kg")):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value >= 0):
+            number = isinstance(value, (int, float)) and not isinstance(value, bool)
+            if not (number and math.isfinite(value) and value >= 0.0):
                 raise OptimizationError(f"{name}: must be a finite number >= 0 {unit} (0 = no motor), got {value!r}")
             object.__setattr__(self, name, float(value))
         object.__setattr__(self, "femur_mass_bounds", _interval("femur_mass_bounds", self.femur_mass_bounds, True))
