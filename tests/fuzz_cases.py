@@ -286,7 +286,7 @@ _OPTIONS = {
     "simulate": ["--steps", "--mu", "--design", "--gait"],
     "stability": ["--steps", "--mu", "--slope-deg", "--model", "--design", "--gait"],
     "optimize": ["--rate", "--steps-per-s", "--mu", "--max-power", "--degree", "--max-iter", "--starts", "--seed"],
-    "reproduce": ["--rate", "--steps-per-s", "--mu", "--max-power", "--speeds", "--rotor-inertias", "--motor-mass"],
+    "reproduce": ["--rate", "--steps-per-s", "--mu", "--max-power", "--speed-bounds", "--rotor-inertias", "--motor-mass"],
     "view": ["--steps", "--port", "--design", "--gait"],
     "animate": ["--steps", "--design", "--gait"],
 }
@@ -296,7 +296,7 @@ _ALWAYS_BAD = {
     "simulate": ["--steps", "0"],
     "stability": ["--mu", "nan"],
     "optimize": ["--rate", "-0.49"],
-    "reproduce": ["--speeds=-0.45"],
+    "reproduce": ["--speed-bounds=-0.45"],
     "view": ["--port", "70000"],
     "animate": ["--steps", "1e9"],
 }

@@ -121,7 +121,7 @@ def test_an_unwritable_output_folder_is_a_one_line_error(tmp_path, capsys, monke
         (["dynamics", "--q-i", "2", "--q-m", "-1.6", "--qd-i", "1e200", "--qd-m", "1e200"], "--qd-i"),
         (["impact", "--step-length", "1e9"], "--step-length"),
         (["simulate", "--steps", "100000000", "--out", "{tmp}/w"], "--steps"),
-        (["reproduce", "--speeds=-0.45", "--out", "{tmp}/r"], "--speeds"),
+        (["reproduce", "--speed-bounds=-0.45", "--out", "{tmp}/r"], "--speed-bounds"),
         (["reproduce", "--motor-mass", "-3", "--out", "{tmp}/r"], "--motor-mass"),
         (["stability", "--model", "compass-gait", "--passive", "--slope-deg", "89"], "--slope-deg"),
         (["view", "--port", "0"], "--port"),

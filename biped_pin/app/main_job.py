@@ -8,9 +8,10 @@
    (:mod:`biped_pin.optimization.solve`);
 3. full-order verification — a walk with the contact checks on, the closed-loop fixed point
    and its eigenvalues, and the restricted (zero-dynamics) numbers;
-4. beyond the paper — the walking speeds near the design speed at which the same mechanism
-   (masses fixed) still walks stably with a re-optimised h_d, and the effect of a motor:
-   reflected rotor inertia on the crank and the motor's mass at the crank pivot (footnote 4).
+4. beyond the paper (:mod:`biped_pin.app.main_studies`, on local processes) — both ends of
+   the stable speed band with what limits each (masses fixed, and re-optimised per speed), the
+   gait re-optimised with a motor (reflected rotor inertia on the crank and the motor's mass at
+   the crank pivot, footnote 4), and a femur x tibia mass map at the design speed.
 
 Everything is computed; the paper's numbers appear only in :mod:`biped_pin.paper` as references.
 File output is the CLI's job (``biped-pin reproduce``).
@@ -19,30 +20,27 @@ File output is the CLI's job (``biped-pin reproduce``).
 from __future__ import annotations
 
 import math
+import tempfile
+import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
-
-import numpy as np
+from dataclasses import dataclass, field
+from pathlib import Path
 
 from biped_pin import paper
-from biped_pin.dynamics.impact import impact_map
-from biped_pin.dynamics.tabulated import tabulate
+from biped_pin.app.main_studies import PendingStudies, StudyPlan, StudyResults, log_grid, marked_points
+from biped_pin.app.study_pool import PointPool
 from biped_pin.errors import OptimizationError
-from biped_pin.mechanism.design import BipedDesign
+from biped_pin.io.design_toml import save_design
+from biped_pin.mechanism.design import BipedDesign, paper_design
 from biped_pin.mechanism.synthesis_offsets import fit_offsets
 from biped_pin.mechanism.synthesis_result import SynthesisResult
 from biped_pin.mechanism.target_gait import TargetGait
-from biped_pin.model.walker import with_motor
-from biped_pin.model.walker_build import paper_walker
 from biped_pin.optimization.discovery import with_design_bounds
 from biped_pin.optimization.find_gait import discover_gait
 from biped_pin.optimization.problem import GaitProblem
 from biped_pin.optimization.solve import OptimizationResult
 from biped_pin.optimization.verify import Verification, verify
-from biped_pin.stability.certificate import certify_orbit
-from biped_pin.stability.poincare import ReturnMap
-from biped_pin.walking.simulation import simulate
-from biped_pin.walking.trajectory import SimulationOptions
+from biped_pin.studies.gait_point import gait_point
 
 
 @dataclass(frozen=True)
@@ -57,10 +55,17 @@ class MainJobSettings:
         degree: Bezier degree of h_d.
         max_iter: SLSQP iterations.
         verify_steps: Steps of the verification walk.
-        speed_study: Walking rates of the speed-range study [m/s] (same step length).
-        study_max_iter: SLSQP iterations per speed of the study.
-        rotor_inertias: Reflected rotor inertias J N^2 on the crank of the motor study [kg m^2].
-        motor_mass: Motor + gearhead mass at the crank pivot in the motor study [kg].
+        speed_bounds: Search bracket (low, high) of the stable speed band [m/s] (same step length).
+        speed_tol: The band's ends are found to +- this [m/s].
+        study_max_iter: SLSQP iterations per study point.
+        rotor_inertias: Reflected rotor inertias J N^2 on the crank of the motor study [kg m^2];
+            the case J = 0 has no motor mass either (the bare design, re-optimised the same way).
+        motor_mass: Motor + gearhead mass at the crank pivot O in the motor study [kg].
+        femur_map: (lightest, heaviest) femur mass m_m of the mass map [kg] (log-spaced).
+        tibia_map: (lightest, heaviest) tibia mass m_9 of the mass map [kg] (log-spaced).
+        map_points: Grid points per mass axis of the map.
+        study_workers: Processes of the studies (None: all cores; 0: in this process).
+        study_point_timeout: Limit per study point [s] (a row with the reason past it).
     """
 
     walking_rate: float = paper.REFERENCE["walking_rate_mps"]
@@ -70,41 +75,32 @@ class MainJobSettings:
     degree: int = 4
     max_iter: int = 40
     verify_steps: int = 3
-    speed_study: tuple[float, ...] = (0.45, 0.53)
+    speed_bounds: tuple[float, float] = (0.30, 0.70)
+    speed_tol: float = 0.01
     study_max_iter: int = 10
     rotor_inertias: tuple[float, ...] = (0.0, 0.002, 0.01)
     motor_mass: float = 0.3
+    femur_map: tuple[float, float] = (0.2, 2.0)
+    tibia_map: tuple[float, float] = (0.2, 1.0)
+    map_points: int = 3
+    study_workers: int | None = None
+    study_point_timeout: float = 60.0
 
-
-@dataclass(frozen=True)
-class SpeedCase:
-    """One walking rate of the speed study (masses fixed, h_d re-optimised)."""
-
-    walking_rate: float
-    feasible: bool
-    stable: bool
-    spectral_radius: float
-    peak_torque: float
-    peak_power: float
-    max_friction_ratio: float
-    note: str
-
-
-@dataclass(frozen=True)
-class MotorCase:
-    """The optimised gait (same h_d and controller) with a motor added."""
-
-    rotor_inertia: float
-    motor_mass: float
-    walked: bool
-    verdict: str
-    spectral_radius: float
-    walking_rate: float
-    peak_torque: float
-    peak_power: float
-    max_friction_ratio: float
-    crank_velocity_jump: float
-    note: str
+    def __post_init__(self) -> None:
+        bounds = tuple(self.speed_bounds)
+        low, high = (float(v) for v in bounds) if len(bounds) == 2 else (math.nan, math.nan)
+        if not (math.isfinite(low) and math.isfinite(high) and 0.0 < low < self.walking_rate < high):
+            raise OptimizationError(
+                f"speed_bounds: need 0 < low < walking_rate {self.walking_rate:g} < high m/s, got {self.speed_bounds!r}"
+            )
+        if not (math.isfinite(self.speed_tol) and self.speed_tol > 0.0):
+            raise OptimizationError(f"speed_tol: must be > 0 m/s, got {self.speed_tol!r}")
+        for name in ("femur_map", "tibia_map"):
+            lo, hi = getattr(self, name)
+            if not (0.0 < lo < hi and math.isfinite(hi)):
+                raise OptimizationError(f"{name}: need 0 < lightest < heaviest kg, got {getattr(self, name)!r}")
+        if self.map_points < 2:
+            raise OptimizationError(f"map_points: need >= 2 per axis, got {self.map_points!r}")
 
 
 @dataclass(frozen=True)
@@ -116,8 +112,7 @@ class MainJobResult:
     synthesis_check: SynthesisResult
     optimization: OptimizationResult
     verification: Verification
-    speed_cases: tuple[SpeedCase, ...] = field(default=())
-    motor_cases: tuple[MotorCase, ...] = field(default=())
+    studies: StudyResults | None = field(default=None)
 
     @property
     def optimized_design(self) -> BipedDesign:
@@ -130,7 +125,7 @@ class MainJobResult:
         zd, fp = check.zero_dynamics, check.fixed_point
         orbit = check.orbit.steps[0] if check.orbit is not None and check.orbit.steps else None
         point = opt.point
-        return {
+        out = {
             "design": self.design.name,
             "total_mass_kg": self.optimized_design.total_mass(),
             "step_length_m": orbit.length if orbit else math.nan,
@@ -172,86 +167,38 @@ class MainJobResult:
                 "tibia_rms_deg": self.synthesis_check.tibia_rms_deg,
                 "tibia_max_deg": self.synthesis_check.tibia_max_deg,
             },
-            "speed_study": [vars(c) for c in self.speed_cases],
-            "motor_study": [vars(c) for c in self.motor_cases],
             "paper": paper.reference(),
         }
+        if self.studies is not None:
+            out.update(self.studies.as_dict())
+        return out
 
 
-def _speed_case(result: OptimizationResult, rate: float, settings: MainJobSettings) -> SpeedCase:
-    """Re-optimise h_d (masses fixed) for ``rate`` at the same step length, then verify."""
-    base = result.problem
-    masses = (result.point.femur_mass, result.point.tibia_mass)
-    step = base.step_length
-    problem = replace(base, design=result.design(), walking_rate=rate, steps_per_s=rate / step, fixed_masses=masses)
-    try:
-        res = discover_gait(problem, max_iter=settings.study_max_iter)
-    except OptimizationError as e:
-        return SpeedCase(rate, False, False, math.nan, math.nan, math.nan, math.nan, f"infeasible: {e}")
-    check = verify(res, steps=2)
-    fp = check.fixed_point
-    ev = res.evaluation
-    stable = bool(check.stable and check.walked)
-    note = "walks stably" if stable else (check.fixed_point_error or f"walk: {check.walk.reason.name}")
-    radius = fp.spectral_radius if fp is not None else math.nan
-    return SpeedCase(rate, True, stable, radius, ev.peak_torque, ev.peak_power, ev.max_friction_ratio, note)
-
-
-def _motor_case(result: OptimizationResult, rotor_inertia: float, motor_mass: float) -> MotorCase:
-
-    problem = result.problem
-    walker = with_motor(paper_walker(result.design()), rotor_inertia, motor_mass)
-    model = tabulate(walker, samples=problem.samples)
-    constraint = result.gait.virtual_constraint(result.design().geometry)
-    x0 = np.asarray(result.post_impact_state, float)
-    opts = SimulationOptions(steps=12, mu=problem.mu, rtol=1e-10, atol=1e-10, sample_dt=0.005)
-    walk = simulate(walker, model, constraint, problem.controller, x0, problem.stance, opts)
-    h, dh, _ = constraint.evaluate(constraint.theta_minus)
-    jump = impact_map(walker, [h, constraint.theta_minus], [dh * -1.0, -1.0], "left")
-    crank_jump = float(jump.qd_after[0] - jump.qd_before[0])  # per unit theta_dot^- [rad/s per rad/s]
-    if not walk.completed or not walk.post_impact_states.size:
-        return MotorCase(
-            rotor_inertia,
-            motor_mass,
-            False,
-            "no fixed point",
-            math.nan,
-            math.nan,
-            math.nan,
-            math.nan,
-            math.nan,
-            crank_jump,
-            f"walk stopped: {walk.reason.value}",
-        )
-    last = walk.post_impact_states[-1]
-    pmap = ReturnMap(
-        walker,
-        model,
-        constraint,
-        problem.controller,
-        walker.other(walk.stances[-1]),
-        replace(opts, steps=1, rtol=1e-12, atol=1e-12, sample_dt=0.1),
-        float(last[1]),
-    )
-    cert = certify_orbit(pmap, np.array([last[0], last[2], last[3]]), walk_orbit=False)
-    if cert.fixed_point is not None:
-        fp = cert.fixed_point
-        verdict, radius, note = fp.verdict, fp.spectral_radius, "gait kept, not re-optimised"
-    else:
-        verdict, radius, note = "no fixed point", math.nan, cert.error
-    step = walk.steps[-1]
-    return MotorCase(
-        rotor_inertia,
-        motor_mass,
-        True,
-        verdict,
-        radius,
-        step.speed,
-        step.peak_torque,
-        step.peak_power,
-        step.max_friction_ratio,
-        crank_jump,
-        note,
+def _study_plan(design: BipedDesign, result: OptimizationResult, s: MainJobSettings, design_path: str | None):
+    point = result.point
+    base: dict = {
+        "walking_rate": s.walking_rate,
+        "steps_per_s": s.steps_per_s,
+        "mu": s.mu,
+        "degree": s.degree,
+        "max_iter": s.study_max_iter,
+        "verify_steps": 2,
+    }
+    if s.max_power is not None:
+        base["max_power"] = s.max_power
+    if design_path is not None:
+        base["design"] = design_path
+    motors = tuple((j, s.motor_mass if j > 0.0 else 0.0) for j in s.rotor_inertias)
+    return StudyPlan(
+        base=base,
+        rate=s.walking_rate,
+        solution=(point.femur_mass, point.tibia_mass, *point.crank_progress, point.theta_dot_minus),
+        bounds=(float(s.speed_bounds[0]), float(s.speed_bounds[1])),
+        tol=s.speed_tol,
+        motors=motors,
+        femur_grid=log_grid(s.femur_map, s.map_points),
+        tibia_grid=log_grid(s.tibia_map, s.map_points),
+        marked=marked_points((point.femur_mass, point.tibia_mass)),
     )
 
 
@@ -290,26 +237,34 @@ def run_main_job(
 ) -> MainJobResult:
     """Runs the whole pipeline on ``design`` (see the module docstring); never prints.
 
+    The studies' worker processes start first (their imports overlap the optimisation); their
+    points are submitted once the optimum is known and run while this process verifies it.
+
     Raises:
         OptimizationError: the optimisation found no feasible gait (the message names the best
             point and the violated constraints).
     """
     s = settings or MainJobSettings()
     say = progress or (lambda _msg: None)
-    say("synthesis check: the design's linkage against the target gait")
-    synthesis_check = fit_offsets(design.geometry, target)
-    say("gait optimisation (min of the integral of u^4, eq. 18)")
-    result = solve_gait(design, s)
-    say("full-order verification: walk, closed-loop fixed point, eigenvalues")
-    check = verify(result, steps=s.verify_steps)
-    speed_cases: list[SpeedCase] = []
-    motor_cases: list[MotorCase] = []
-    if studies:
-        for rate in s.speed_study:
-            say(f"speed study: {rate:g} m/s")
-            speed_cases.append(_speed_case(result, rate, s))
-        for inertia in s.rotor_inertias:
-            mass = s.motor_mass if inertia > 0.0 else 0.0  # the first case is the bare design
-            say(f"motor study: rotor inertia {inertia:g} kg m^2, motor mass {mass:g} kg")
-            motor_cases.append(_motor_case(result, inertia, mass))
-    return MainJobResult(design, s, synthesis_check, result, check, tuple(speed_cases), tuple(motor_cases))
+    pool = PointPool(gait_point, s.study_workers, s.study_point_timeout) if studies else None
+    with tempfile.TemporaryDirectory(prefix="biped_pin_studies_") as tmp:
+        try:
+            say("synthesis check: the design's linkage against the target gait")
+            synthesis_check = fit_offsets(design.geometry, target)
+            say("gait optimisation (min of the integral of u^4, eq. 18)")
+            result = solve_gait(design, s)
+            pending = None
+            if pool is not None:
+                path = None if design == paper_design() else str(save_design(design, Path(tmp) / "design.toml"))
+                say(f"studies: speed band, motor, mass map on {pool.workers or 'no'} worker process(es)")
+                pending = PendingStudies(pool, _study_plan(design, result, s, path), time.perf_counter)
+            say("full-order verification: walk, closed-loop fixed point, eigenvalues")
+            check = verify(result, steps=s.verify_steps)
+            study_results = None
+            if pending is not None:
+                say("studies: waiting for the last points")
+                study_results = pending.collect(bool(check.stable and check.walked))
+        finally:
+            if pool is not None:
+                pool.close()
+    return MainJobResult(design, s, synthesis_check, result, check, study_results)

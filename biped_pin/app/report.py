@@ -11,6 +11,8 @@ import html
 import math
 from pathlib import Path
 
+from biped_pin.app.study_figures import STUDY_FIGURES
+
 #: (key in results, label, unit, paper key or None, explanation of a difference)
 _TABLE = [
     ("walking_rate_mps", "walking rate", "m/s", "walking_rate_mps", "EQ1, imposed"),
@@ -94,37 +96,128 @@ def _md_table(header: list[str], rows: list[list[str]]) -> str:
 
 Section = tuple[str, str, list[str], list[list[str]]]
 
-_SPEED_COLUMNS = (
+_BAND_COLUMNS = (
+    ("masses", "masses"),
     ("walking rate [m/s]", "walking_rate"),
-    ("feasible", "feasible"),
-    ("stable", "stable"),
+    ("status", "status"),
     ("spectral radius", "spectral_radius"),
-    ("peak torque [N m]", "peak_torque"),
-    ("peak power [W]", "peak_power"),
+    ("peak torque [N m]", "peak_torque_Nm"),
     ("max |F_T/F_N|", "max_friction_ratio"),
-    ("note", "note"),
+    ("femur, tibia [kg]", "masses_kg"),
+    ("what limits it", "limit"),
 )
 
 _MOTOR_COLUMNS = (
     ("rotor inertia [kg m^2]", "rotor_inertia"),
     ("motor mass [kg]", "motor_mass"),
-    ("walks", "walked"),
-    ("verdict", "verdict"),
+    ("status", "status"),
     ("spectral radius", "spectral_radius"),
-    ("rate [m/s]", "walking_rate"),
-    ("peak torque [N m]", "peak_torque"),
-    ("peak power [W]", "peak_power"),
+    ("peak torque [N m]", "peak_torque_Nm"),
+    ("peak power [W]", "peak_power_W"),
     ("max |F_T/F_N|", "max_friction_ratio"),
-    ("crank jump", "crank_velocity_jump"),
-    ("note", "note"),
+    ("cost [N^4 m^4 s]", "cost_int_u4"),
+    ("cost / motor-free", "cost_vs_bare"),
+    ("femur, tibia [kg]", "masses_kg"),
+    ("what limits it", "limit"),
 )
+
+_MAP_COLUMNS = (
+    ("point", "role"),
+    ("femur m_m [kg]", "femur_mass"),
+    ("tibia m_9 [kg]", "tibia_mass"),
+    ("status", "status"),
+    ("step time [s]", "step_time_s"),
+    ("spectral radius", "spectral_radius"),
+    ("what limits it", "limit"),
+    ("largest violations", "reason"),
+)
+
+_TEXT = {"masses", "status", "limit", "role", "reason", "masses_kg"}
 
 
 def _study_table(cases: list[dict], columns: tuple[tuple[str, str], ...]) -> tuple[list[str], list[list[str]]]:
-    """Header and rows of a study: text columns (note, verdict) as they are, numbers formatted."""
-    text = {"note", "verdict"}
-    rows = [[c[key] if key in text else _fmt(c[key]) for _, key in columns] for c in cases]
+    """Header and rows of a study: text columns as they are, numbers formatted."""
+    rows = []
+    for c in cases:
+        c = {**c, "masses_kg": f"{_fmt(c.get('femur_mass_kg'), 3)}, {_fmt(c.get('tibia_mass_kg'), 3)}"}
+        rows.append([str(c.get(key, "")) if key in _TEXT else _fmt(c.get(key)) for _, key in columns])
     return [title for title, _ in columns], rows
+
+
+def _end_text(end: dict | None, side: str) -> str:
+    if end is None:
+        return f"{side} end: not computed"
+    failing = (
+        "the search bound is still stable"
+        if end["failing_rate_mps"] is None
+        else (f"fails at {_fmt(end['failing_rate_mps'])}: {end['limit']}")
+    )
+    return f"{side} end {_fmt(end['rate_mps'])} m/s (stable at {_fmt(end['stable_rate_mps'])}, {failing})"
+
+
+def _band_section(results: dict) -> Section:
+    band = results["speed_band"]
+    parts = []
+    rows = []
+    for key, label in (("masses_fixed", "masses fixed at the optimum"), ("masses_optimised", "masses re-optimised")):
+        data = band.get(key, {})
+        parts.append(
+            f"With the {label}: {_end_text(data.get('lower'), 'lower')}; {_end_text(data.get('upper'), 'upper')}."
+        )
+        rows += [{**r, "masses": key.split("_")[1]} for r in data.get("points", [])]
+    note = f" {band['note']}." if band.get("note") else ""
+    text = (
+        "Both ends of the stable band at the optimum's step length, by bisection (each end within "
+        f"{_fmt(band['tol_mps'])} m/s of the middle of its last bracket); h_d and "
+        "theta_dot^- re-optimised at every rate. " + " ".join(parts) + note
+    )
+    return ("Beyond the paper: stable speed band", text, *_study_table(rows, _BAND_COLUMNS))
+
+
+def _motor_section(results: dict) -> Section:
+    text = (
+        "The gait re-optimised (masses free) with a reflected rotor inertia J N^2 on the crank (armature) and the "
+        "motor's mass at the crank pivot O, both in the gait problem and in the full-order certificate; the "
+        "motor-free case is computed the same way."
+    )
+    return (
+        "Beyond the paper: motor and gearhead (footnote 4)",
+        text,
+        *_study_table(results["motor_study"], _MOTOR_COLUMNS),
+    )
+
+
+def _map_section(results: dict) -> Section:
+    points = results["mass_map"]["points"]
+    marked = []
+    for row in points:
+        if row.get("role") != "grid":
+            why = "passes (stable)" if row["status"] == "stable" else f"fails: {row['limit']}"
+            marked.append(
+                f"the {row['role']} masses {_fmt(row['femur_mass'], 3)}/{_fmt(row['tibia_mass'], 3)} kg {why}"
+            )
+    counts: dict[str, int] = {}
+    for row in points:
+        key = "stable" if row["status"] == "stable" else row["limit"]
+        counts[key] = counts.get(key, 0) + 1
+    tally = ", ".join(f"{n} {k}" for k, n in sorted(counts.items(), key=lambda kv: -kv[1]))
+    text = (
+        "A log-spaced femur x tibia grid at the design speed, masses fixed per point, h_d and theta_dot^- "
+        f"re-optimised: {'; '.join(marked)}. Points by outcome: {tally}. An infeasible point means no feasible gait "
+        "found within the study's iterations from the optimum's h_d, not a proof that none exists."
+    )
+    return ("Beyond the paper: femur x tibia mass map", text, *_study_table(points, _MAP_COLUMNS))
+
+
+def _timing_section(results: dict) -> Section:
+    t = results["studies"]
+    text = (
+        f"{t['points']} study points on {t['workers']} worker process(es): {_fmt(t['wall_time_s'], 3)} s wall, "
+        f"{_fmt(t['point_seconds_sum'], 3)} s summed over the points in their workers, "
+        f"{_fmt(t['point_cpu_seconds_sum'], 3)} CPU s (serial-equivalent ratio "
+        f"{_fmt(t['serial_equivalent_ratio'], 3)}: summed point time / wall)."
+    )
+    return ("Beyond the paper: how the studies ran", text, [], [])
 
 
 def _certificate_text(results: dict) -> str:
@@ -153,16 +246,7 @@ def _sections(results: dict) -> list[Section]:
         f"{_fmt(syn['femur_rms_deg'])} deg RMS ({_fmt(syn['femur_max_deg'])} max), tibia {_fmt(syn['tibia_rms_deg'])} "
         "deg RMS (" + _fmt(syn["tibia_max_deg"]) + " max)."
     )
-    speed_text = (
-        "The same mechanism (masses fixed at the optimum) with h_d re-optimised for other walking rates at the same "
-        "step length."
-    )
-    motor_text = (
-        "The optimised gait (same h_d and controller, not re-optimised) with a reflected rotor inertia on the crank "
-        "and the motor's mass at the crank pivot. The crank's velocity jump at impact (per unit theta_dot^-) shrinks "
-        "as the reflected inertia grows."
-    )
-    return [
+    sections: list[Section] = [
         (
             "Ours vs the paper",
             "Every number of ours is computed by this run; the paper's are references.",
@@ -183,13 +267,10 @@ def _sections(results: dict) -> list[Section]:
             variables,
         ),
         ("Synthesis check", synthesis_text, [], []),
-        ("Beyond the paper: speed range", speed_text, *_study_table(results.get("speed_study", []), _SPEED_COLUMNS)),
-        (
-            "Beyond the paper: motor and gearhead (footnote 4)",
-            motor_text,
-            *_study_table(results.get("motor_study", []), _MOTOR_COLUMNS),
-        ),
     ]
+    if "speed_band" in results:
+        sections += [_band_section(results), _motor_section(results), _map_section(results), _timing_section(results)]
+    return sections
 
 
 FIGURES = [
@@ -200,6 +281,10 @@ FIGURES = [
 ]
 
 
+def _figures(results: dict) -> list[tuple[str, str]]:
+    return FIGURES + (list(STUDY_FIGURES) if "speed_band" in results else [])
+
+
 def report_markdown(results: dict) -> str:
     """report.md text (figures referenced by file name)."""
     parts = [f"# biped_pin report: {results['design']}", ""]
@@ -208,7 +293,7 @@ def report_markdown(results: dict) -> str:
         if header:
             parts += [_md_table(header, rows), ""]
     parts += ["## Figures", ""]
-    parts += [f"![{caption}]({name})" for name, caption in FIGURES]
+    parts += [f"![{caption}]({name})" for name, caption in _figures(results)]
     return "\n".join(parts) + "\n"
 
 
@@ -223,7 +308,7 @@ def report_html(results: dict, figure_dir: Path) -> str:
             body += ["<tr>" + "".join(f"<td>{esc(c)}</td>" for c in row) + "</tr>" for row in rows]
             body.append("</table>")
     body.append("<h2>Figures</h2>")
-    for name, caption in FIGURES:
+    for name, caption in _figures(results):
         path = Path(figure_dir) / name
         if path.is_file():
             data = base64.b64encode(path.read_bytes()).decode("ascii")

@@ -35,6 +35,7 @@ REPRODUCE_FILES = (
         (f"fig{k}_{name}.png", "figure")
         for k, name in ((3, "synthesis"), (4, "joint_angles"), (5, "torque_power"), (6, "grf"))
     ),
+    *((f"fig_{name}.png", "figure") for name in ("speed_band", "motor", "mass_map")),
 )
 
 
@@ -67,6 +68,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from biped_pin.app.figures import plot_ground_reaction, plot_joint_trajectories, plot_torque_power
     from biped_pin.app.main_job import MainJobSettings, run_main_job
     from biped_pin.app.report import report_html, report_markdown
+    from biped_pin.app.study_figures import write_study_figures
     from biped_pin.app.viewer import write_static_html
     from biped_pin.io.design_toml import design_hash, save_design
     from biped_pin.io.gait_toml import save_gait
@@ -82,10 +84,11 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         steps_per_s=args.steps_per_s,
         mu=args.mu,
         max_power=args.max_power,
-        speed_study=tuple(args.speeds),
+        speed_bounds=tuple(args.speed_bounds),
         rotor_inertias=tuple(args.rotor_inertias),
         motor_mass=args.motor_mass,
         max_iter=args.max_iter,
+        study_workers=args.study_workers,
     )
     out = Path(args.out)
     started = time.perf_counter()
@@ -113,6 +116,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         plot_joint_trajectories(walk, stage.path / "fig4_joint_angles.png")
         plot_torque_power(walk, stage.path / "fig5_torque_power.png")
         plot_ground_reaction(walk, settings.mu, stage.path / "fig6_grf.png")
+        write_study_figures(results, stage.path)
         write_static_html(optimized, walk, stage.path / "animation.html")
         write_text_atomic(stage.path / "results.json", json_file(results, "results"))
         note = f"biped_pin {generator_version()} reproduce"
@@ -249,6 +253,10 @@ def _add_optimize(add: AddFn) -> None:
     p.add_argument("--force", action="store_true", help="replace files biped_pin did not write")
 
 
+#: Study processes of ``reproduce`` (0: in the calling process).
+_STUDY_WORKERS = ranges.Range(0, 4096, "", "study worker processes", integer=True)
+
+
 def _add_reproduce(add: AddFn) -> None:
     p = add(
         "reproduce",
@@ -263,12 +271,18 @@ def _add_reproduce(add: AddFn) -> None:
     p.add_argument(
         "--max-iter", type=in_range(ranges.ITERATIONS), default=40, help="SLSQP iterations per start of the gait search"
     )
-    p.add_argument("--no-studies", action="store_true", help="skip the speed-range and motor studies")
+    p.add_argument("--no-studies", action="store_true", help="skip the studies (speed band, motor, mass map)")
     p.add_argument(
-        "--speeds",
+        "--speed-bounds",
         type=number_list(ranges.SPEED),
-        default=(0.45, 0.53),
-        help="walking rates of the speed study [m/s], comma-separated (default 0.45,0.53)",
+        default=(0.30, 0.70),
+        help="search bracket LOW,HIGH of the stable speed band [m/s] (default 0.30,0.70)",
+    )
+    p.add_argument(
+        "--study-workers",
+        type=in_range(_STUDY_WORKERS),
+        default=None,
+        help="processes of the studies (default: all cores; 0: in the calling process)",
     )
     p.add_argument(
         "--rotor-inertias",

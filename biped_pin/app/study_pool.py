@@ -1,0 +1,102 @@
+"""Runs the main job's study points on local processes: the sweep engine's point runner on a pool.
+
+Every study point is one :func:`biped_pin.studies.engine.run_point` call (a row, never an
+exception) of a point function (the real one: :func:`biped_pin.studies.gait_point.gait_point`),
+on a pool of spawned processes like the sweep engine's local executor (default: one per core),
+or in one worker thread when ``workers`` is 0. The pool is started before the main gait
+optimisation so that the workers' imports overlap it. :meth:`PointPool.remote` is a point
+function that runs on the pool and waits, so sequential searches (the speed band's bisection)
+run side by side in threads and share the pool. The pool counts each point's own compute time
+(``elapsed_s``, wall time in the worker, and ``cpu_s``, its CPU time), so a study reports its
+serial-equivalent work.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import functools
+import math
+import multiprocessing
+import os
+import threading
+import time
+from collections.abc import Callable, Mapping
+from typing import Any
+
+from biped_pin.studies.engine import PointFn, run_point
+
+
+def _warm_up() -> int:
+    """Imports the gait point's modules in a fresh worker (the first point pays no import)."""
+    import biped_pin.studies.gait_point  # noqa: F401
+
+    return os.getpid()
+
+
+def _cpu_timed(point_fn: PointFn, params, base, warm, check) -> dict:
+    """``point_fn``'s row with ``cpu_s``, the CPU time of this process spent on it [s]."""
+    t0 = time.process_time()
+    row = dict(point_fn(params, base, warm, check))
+    row["cpu_s"] = time.process_time() - t0
+    return row
+
+
+class PointPool:
+    """A pool of study points (see the module docstring).
+
+    Args:
+        point_fn: The point function (picklable: a module-level function).
+        workers: Processes (None: all cores; 0: one worker thread in this process).
+        timeout: Limit per point [s] (:func:`run_point`'s), or None.
+    """
+
+    def __init__(self, point_fn: PointFn, workers: int | None = None, timeout: float | None = None) -> None:
+        self.point_fn, self.timeout = functools.partial(_cpu_timed, point_fn), timeout
+        self.workers = (os.cpu_count() or 1) if workers is None else int(workers)
+        self._lock = threading.Lock()
+        self._seconds: list[tuple[float, float]] = []
+        if self.workers > 0:
+            context = multiprocessing.get_context("spawn")
+            self._executor: cf.Executor = cf.ProcessPoolExecutor(self.workers, mp_context=context)
+            for _ in range(self.workers):
+                self._executor.submit(_warm_up)
+        else:
+            self._executor = cf.ThreadPoolExecutor(1)
+
+    def submit(self, params: Mapping[str, float], base: Mapping[str, Any], warm: tuple[float, ...] | None) -> cf.Future:
+        """Runs one point; the future's result is its row (with ``elapsed_s``, its compute time)."""
+        future = self._executor.submit(run_point, self.point_fn, 0, dict(params), dict(base), warm, self.timeout)
+        future.add_done_callback(self._count)
+        return future
+
+    def _count(self, future: cf.Future) -> None:
+        if not future.cancelled() and future.exception() is None:
+            with self._lock:
+                row = future.result()
+                self._seconds.append((float(row["elapsed_s"]), float(row.get("cpu_s", math.nan))))
+
+    def remote(self) -> Callable[..., dict]:
+        """A point function that computes on the pool and waits (``compute_s``: the point's own time)."""
+
+        def point(params, base, warm, check) -> dict:
+            check()
+            row = self.submit(params, base, warm).result()
+            return {**row, "compute_s": row["elapsed_s"]}
+
+        return point
+
+    @property
+    def point_seconds(self) -> tuple[float, ...]:
+        """The compute (wall) time of every finished point in its worker [s]."""
+        with self._lock:
+            return tuple(wall for wall, _ in self._seconds)
+
+    @property
+    def point_cpu_seconds(self) -> tuple[float, ...]:
+        """The CPU time of every finished point in its worker [s] (NaN when a point raised)."""
+        with self._lock:
+            return tuple(cpu for _, cpu in self._seconds)
+
+    def close(self) -> None:
+        """Waits for the running points and stops the workers."""
+        self._executor.shutdown(wait=True, cancel_futures=True)
