@@ -188,3 +188,21 @@ def test_the_real_main_job_runs_its_studies(tmp_path, capsys):
     assert (out / "report.html").read_text().count("data:image/png;base64,") == 7
     for name, _ in STUDY_FIGURES:
         assert (out / name).is_file()
+
+
+@pytest.mark.parametrize(
+    ("bounds", "message"),
+    [
+        ("0.5,0.4", "need 0 < low < high"),
+        ("0.3,0.4,0.7", "need 0 < low < high"),
+        ("0.5,0.7", "must contain the walking rate 0.49"),
+    ],
+)
+def test_a_bad_speed_bracket_is_a_one_line_error_before_any_work(tmp_path, capsys, bounds, message):
+    from biped_pin.app.cli.main import main
+
+    out = tmp_path / "r"
+    assert main(["-q", "reproduce", "--out", str(out), "--speed-bounds", bounds]) == 1
+    err = capsys.readouterr().err.strip()
+    assert message in err and "speed_bounds" in err and "\n" not in err
+    assert not out.exists()

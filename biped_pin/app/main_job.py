@@ -89,10 +89,8 @@ class MainJobSettings:
     def __post_init__(self) -> None:
         bounds = tuple(self.speed_bounds)
         low, high = (float(v) for v in bounds) if len(bounds) == 2 else (math.nan, math.nan)
-        if not (math.isfinite(low) and math.isfinite(high) and 0.0 < low < self.walking_rate < high):
-            raise OptimizationError(
-                f"speed_bounds: need 0 < low < walking_rate {self.walking_rate:g} < high m/s, got {self.speed_bounds!r}"
-            )
+        if not (math.isfinite(low) and math.isfinite(high) and 0.0 < low < high):
+            raise OptimizationError(f"speed_bounds: need 0 < low < high m/s, got {self.speed_bounds!r}")
         if not (math.isfinite(self.speed_tol) and self.speed_tol > 0.0):
             raise OptimizationError(f"speed_tol: must be > 0 m/s, got {self.speed_tol!r}")
         for name in ("femur_map", "tibia_map"):
@@ -246,6 +244,12 @@ def run_main_job(
     """
     s = settings or MainJobSettings()
     say = progress or (lambda _msg: None)
+    low, high = s.speed_bounds
+    if studies and not low < s.walking_rate < high:
+        raise OptimizationError(
+            f"speed_bounds: the band's search bracket ({low:g}, {high:g}) m/s must contain the walking rate "
+            f"{s.walking_rate:g} m/s; pass --speed-bounds LOW,HIGH around it, or --no-studies"
+        )
     pool = PointPool(gait_point, s.study_workers, s.study_point_timeout) if studies else None
     with tempfile.TemporaryDirectory(prefix="biped_pin_studies_") as tmp:
         try:
