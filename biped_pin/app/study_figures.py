@@ -94,6 +94,10 @@ def plot_mass_map(mass_map: dict, path: str | Path, *, dpi: int = 120) -> Path:
         )
     ax.set_xscale("log")
     ax.set_yscale("log")
+    ax.margins(0.15)
+    for axis, grid in ((ax.xaxis, mass_map.get("femur_mass_kg", [])), (ax.yaxis, mass_map.get("tibia_mass_kg", []))):
+        axis.set_ticks(grid, [f"{v:.3g}" for v in grid])
+        axis.set_minor_formatter("")
     ax.set_xlabel("femur mass m_m [kg]")
     ax.set_ylabel("tibia mass m_9 [kg]")
     ax.set_title("green stable, orange unstable, red infeasible; star: paper, diamond: optimum", fontsize=9)
