@@ -206,3 +206,15 @@ def test_a_bad_speed_bracket_is_a_one_line_error_before_any_work(tmp_path, capsy
     err = capsys.readouterr().err.strip()
     assert message in err and "speed_bounds" in err and "\n" not in err
     assert not out.exists()
+
+
+def test_a_point_whose_worker_dies_is_a_row_saying_so(tmp_path):
+    import functools
+
+    pool = PointPool(functools.partial(toy_point, die_once=str(tmp_path / "died")), workers=1)
+    try:
+        row = pool.row(pool.submit({"walking_rate": 0.1}, {}, None))
+    finally:
+        pool.close()
+    assert row["status"] == "worker died" and "BrokenProcessPool" in row["reason"]
+    assert (tmp_path / "died").is_file()

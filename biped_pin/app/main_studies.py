@@ -155,7 +155,7 @@ class _Band:
             t.join()
         if not keep:
             return SpeedBand(self.masses, None, None, tuple(self.rows))
-        return SpeedBand(self.masses, self.ends[bounds[0]], self.ends[bounds[1]], tuple(self.rows))
+        return SpeedBand(self.masses, self.ends.get(bounds[0]), self.ends.get(bounds[1]), tuple(self.rows))
 
 
 @dataclass(frozen=True)
@@ -234,13 +234,13 @@ class PendingStudies:
     def collect(self, design_stable: bool) -> StudyResults:
         """Waits for every point; the bands are kept only when the design speed is ``design_stable``."""
         bands = tuple(b.result(self.plan.bounds, design_stable) for b in self.bands)
-        motor = [trim(f.result()) for f in self.motor]
+        motor = [trim(self.pool.row(f)) for f in self.motor]
         bare = motor[0].get("cost_int_u4") if motor else None
         for row in motor:
             cost = row.get("cost_int_u4")
             row["cost_vs_bare"] = cost / bare if bare and cost is not None else None
         roles = [role for role, _, _ in self.map_points]
-        mass_map = [{**trim(f.result()), "role": role} for f, role in zip(self.map, roles, strict=True)]
+        mass_map = [{**trim(self.pool.row(f)), "role": role} for f, role in zip(self.map, roles, strict=True)]
         note = "" if design_stable else "the design speed itself is not certified stable: no band"
         return StudyResults(
             bands,

@@ -24,6 +24,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from biped_pin.studies.engine import PointFn, run_point
+from biped_pin.studies.table import empty_outcome
 
 
 def _warm_up() -> int:
@@ -75,12 +76,20 @@ class PointPool:
                 row = future.result()
                 self._seconds.append((float(row["elapsed_s"]), float(row.get("cpu_s", math.nan))))
 
+    @staticmethod
+    def row(future: cf.Future) -> dict:
+        """The point's row; a point whose worker died (the pool broke) is a row saying so."""
+        try:
+            return future.result()
+        except Exception as e:  # noqa: BLE001 - run_point never raises: this is the pool failing
+            return {**empty_outcome("worker died", f"{type(e).__name__}: {e}"), "elapsed_s": 0.0}
+
     def remote(self) -> Callable[..., dict]:
         """A point function that computes on the pool and waits (``compute_s``: the point's own time)."""
 
         def point(params, base, warm, check) -> dict:
             check()
-            row = self.submit(params, base, warm).result()
+            row = self.row(self.submit(params, base, warm))
             return {**row, "compute_s": row["elapsed_s"]}
 
         return point
