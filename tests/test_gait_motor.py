@@ -103,3 +103,22 @@ def test_a_sweep_point_carries_the_motor_into_its_gait_problem():
     problems = [point_problem(p, spec.base) for p in spec.points()]
     assert [(p.rotor_inertia, p.motor_mass) for p in problems] == [(0.0, M), (J, M)]
     assert point_problem({}, {}).rotor_inertia == 0.0 and point_problem({}, {}).motor_mass == 0.0
+
+
+def test_verify_certifies_a_motored_optimum_on_the_motored_walker():
+    """The optimum of the motored problem is a periodic orbit of the motored walker: verify's
+    fixed point sits on the optimum's post-impact state; the same gait on the bare walker
+    (the motor dropped from the problem) is not periodic there."""
+    from dataclasses import replace
+
+    from biped_pin.optimization.solve import optimize
+    from biped_pin.optimization.verify import verify
+
+    problem = GaitProblem(fixed_masses=(0.333, 0.2), degree=3, rotor_inertia=0.01, motor_mass=0.3)
+    result = optimize(problem, max_iter=30)
+    assert result.success
+    motored = verify(result, steps=2)
+    assert motored.stable and motored.walked
+    assert motored.shooting_offset < 1e-3  # the scalar shooting's orbit is the full-order one
+    bare = verify(replace(result, problem=replace(problem, rotor_inertia=0.0, motor_mass=0.0)), steps=2)
+    assert not (bare.fixed_point is not None and bare.shooting_offset < 1e-2)
