@@ -83,7 +83,7 @@ def test_results_sections_report_and_figures(toy_studies, tmp_path):
     for title in ("stable speed band", "motor and gearhead", "femur x tibia mass map", "how the studies ran"):
         assert f"## Beyond the paper: {title}" in md
     assert f"upper end {results['speed_band']['masses_fixed']['upper']['rate_mps']:.4g} m/s" in md
-    assert "the paper masses 0.9/0.6 kg fails" in md and "the optimised masses 0.1/0.1 kg passes" in md
+    assert "paper masses 0.9/0.6 kg: fails, infeasible" in md and "optimised masses 0.1/0.1 kg: passes" in md
     written = write_study_figures(results, tmp_path)
     assert [p.name for p in written] == [name for name, _ in STUDY_FIGURES]
     assert all(p.stat().st_size > 1000 for p in written)

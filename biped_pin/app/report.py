@@ -192,10 +192,9 @@ def _map_section(results: dict) -> Section:
     marked = []
     for row in points:
         if row.get("role") != "grid":
-            why = "passes (stable)" if row["status"] == "stable" else f"fails: {row['limit']}"
-            marked.append(
-                f"the {row['role']} masses {_fmt(row['femur_mass'], 3)}/{_fmt(row['tibia_mass'], 3)} kg {why}"
-            )
+            why = "passes (stable)" if row["status"] == "stable" else f"fails, {row['limit']}"
+            masses = f"{_fmt(row['femur_mass'])}/{_fmt(row['tibia_mass'])} kg"
+            marked.append(f"{row['role']} masses {masses}: {why}")
     counts: dict[str, int] = {}
     for row in points:
         key = "stable" if row["status"] == "stable" else row["limit"]

@@ -16,7 +16,7 @@ _COLOURS = {"stable": "C2", "unstable": "C1", "infeasible": "C3"}
 
 #: (file name, caption) of the studies' figures (the report embeds them).
 STUDY_FIGURES = (
-    ("fig_speed_band.png", "Stable speed band: spectral radius of each evaluated rate, ends by bisection"),
+    ("fig_speed_band.png", "Stable speed band: every evaluated rate by status, the ends found by bisection"),
     ("fig_motor.png", "Motor study: the gait re-optimised with a rotor inertia and motor mass"),
     ("fig_mass_map.png", "Femur x tibia mass map at the design speed (masses fixed, h_d re-optimised)"),
 )
