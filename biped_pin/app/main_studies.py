@@ -129,7 +129,9 @@ class _Band:
     """Both ends of one band, each bisection in its own thread on the pool."""
 
     def __init__(self, pool: PointPool, plan: StudyPlan, masses: str) -> None:
-        self.masses, self.rows, self.ends = masses, [], {}
+        self.masses = masses
+        self.rows: list[dict] = []
+        self.ends: dict[float, BandEnd] = {}
         self._lock = threading.Lock()
         base = {**plan.base, "masses": "free" if masses == "optimised" else "fixed"}
         params = {} if masses == "optimised" else {"femur_mass": plan.solution[0], "tibia_mass": plan.solution[1]}
