@@ -218,3 +218,18 @@ def test_a_point_whose_worker_dies_is_a_row_saying_so(tmp_path):
         pool.close()
     assert row["status"] == "worker died" and "BrokenProcessPool" in row["reason"]
     assert (tmp_path / "died").is_file()
+
+
+@pytest.mark.slow
+def test_the_main_job_benchmark_script_runs_headless():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "benchmark_main_job.py"
+    done = subprocess.run(
+        [sys.executable, str(script), "--no-studies"], capture_output=True, text=True, timeout=600, check=False
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "main job wall time over 1 run(s)" in done.stdout and "verdict stable" in done.stdout
+    assert "CPU over all runs" in done.stdout and "studies (last run)" not in done.stdout
