@@ -286,7 +286,15 @@ _OPTIONS = {
     "simulate": ["--steps", "--mu", "--design", "--gait"],
     "stability": ["--steps", "--mu", "--slope-deg", "--model", "--design", "--gait"],
     "optimize": ["--rate", "--steps-per-s", "--mu", "--max-power", "--degree", "--max-iter", "--starts", "--seed"],
-    "reproduce": ["--rate", "--steps-per-s", "--mu", "--max-power", "--speed-bounds", "--rotor-inertias", "--motor-mass"],
+    "reproduce": [
+        "--rate",
+        "--steps-per-s",
+        "--mu",
+        "--max-power",
+        "--speed-bounds",
+        "--rotor-inertias",
+        "--motor-mass",
+    ],
     "view": ["--steps", "--port", "--design", "--gait"],
     "animate": ["--steps", "--design", "--gait"],
 }
