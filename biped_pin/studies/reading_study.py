@@ -42,9 +42,9 @@ from biped_pin.errors import BipedPinError, SweepSpecError
 from biped_pin.io.design_toml import save_design
 from biped_pin.io.gait_toml import default_gait
 from biped_pin.mechanism.design import BipedDesign
-from biped_pin.model.walker_build import paper_walker
 from biped_pin.optimization.discovery import family_start, scan_family
 from biped_pin.optimization.problem import GaitPoint
+from biped_pin.optimization.shooting import problem_walker
 from biped_pin.stability.certificate import analyse_gait, stability_report
 from biped_pin.stability.zero_dynamics import zero_dynamics
 from biped_pin.studies.engine import run_point
@@ -190,7 +190,7 @@ def _zero_dynamics_at(base: dict, row: Mapping[str, Any]) -> tuple[float, float]
     point = GaitPoint(solution[0], solution[1], tuple(solution[2:-1]), solution[-1])
     constraint = crank_progress_constraint(problem.double_support(), point.crank_progress)
     try:
-        walker = paper_walker(problem.design)
+        walker = problem_walker(problem.design, problem.rotor_inertia, problem.motor_mass)
         zd = zero_dynamics(walker, tabulate(walker, samples=problem.samples), constraint, problem.stance)
     except (BipedPinError, ValueError, np.linalg.LinAlgError):
         return math.nan, math.nan
