@@ -131,7 +131,7 @@ def _figure(results: list[ReadingResult]) -> bytes:
     ax.set_xlabel("walking rate [m/s] (step 0.245 m)")
     ax.set_title(
         "Readings at the paper's masses: optimised points (x infeasible, square unstable, o stable), band (green line),"
-        " zero-dynamics family (grey); star: the default gait (green: certified stable)"
+        "\nzero-dynamics family (grey); star: the default gait (green: certified stable)"
     )
     ax.title.set_fontsize(8)
     fig.tight_layout()
