@@ -59,13 +59,25 @@ def test_synth_writes_scaled_masses_and_reports_each_requirement(tmp_path, capsy
     design = load_design(out / "design.toml")
     expected = length_scaled_masses(design.geometry, paper_geometry(), paper_masses())
     assert design.masses == expected and design.masses != paper_masses()
-    # measured: the Winter leg's body is mounted at ~123 deg (limit 15): --require-walker refuses it
+    # measured: the unconstrained Winter leg's body is mounted at ~123 deg (limit 15)
     assert not reqs["body_pitch_deg"]["holds"] and not reqs["all_hold"]
+    assert reqs["constrained_fit"] is False
+    # --require-walker makes them constraints of the fit: recomputed here from the written design
+    assert main(["-q", "synth", "--fast", "--require-walker", "--out", str(tmp_path / "r")]) == 0
+    walker = load_design(tmp_path / "r" / "design.toml").geometry
+    recomputed = walker_requirements(walker, 0.245, reach_margin=0.02)
+    assert all(r.holds for r in recomputed), recomputed
+    written = json.loads((tmp_path / "r" / "synthesis.json").read_text())["walker_requirements"]
+    assert written["all_hold"] and written["constrained_fit"]
+
+
+def test_a_step_no_leg_within_the_bounds_makes_is_refused_in_one_line(tmp_path, capsys):
+    out = tmp_path / "s"
     capsys.readouterr()
-    assert main(["-q", "synth", "--fast", "--require-walker", "--out", str(tmp_path / "r")]) == 1
+    assert main(["-q", "synth", "--fast", "--require-walker", "--step-length", "1.8", "--out", str(out)]) == 1
     err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
-    assert len(err) == 1 and "body_pitch_deg" in err[0] and "limit 15" in err[0], err
-    assert not (tmp_path / "r").exists()
+    assert len(err) == 1 and "step length 1.8 m" in err[0] and "1.6 m" in err[0], err
+    assert not out.exists()
 
 
 def test_a_stride_no_linkage_can_follow_is_refused_in_one_line(tmp_path, capsys):

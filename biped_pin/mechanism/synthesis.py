@@ -71,6 +71,7 @@ from biped_pin.mechanism.geometry import LegGeometry
 from biped_pin.mechanism.synthesis_objectives import (
     PENALTY,
     TWO_PI,
+    WALKER_SPAN,
     FemurProblem,
     SynthesisSettings,
     TibiaProblem,
@@ -82,6 +83,8 @@ from biped_pin.mechanism.synthesis_objectives import (
     window_nodes,
 )
 from biped_pin.mechanism.synthesis_result import StageStats, SynthesisCurves, SynthesisResult
+from biped_pin.mechanism.synthesis_walker import grid as walker_grid
+from biped_pin.mechanism.synthesis_walker_checks import check_walker, no_walker_error, walker_fit_settings
 from biped_pin.mechanism.target_gait import TargetGait
 
 FloatArray = NDArray[np.float64]
@@ -145,7 +148,12 @@ def _global_then_polish(
     assert best is not None
     cost, branch, x_de, problem = best
     if cost >= PENALTY:
-        raise _no_linkage(stage, branch_costs, x_de)
+        if isinstance(problem, TibiaProblem) and problem.walker is not None:
+            walker_error = no_walker_error(problem, x_de)
+            if walker_error is not None:
+                raise walker_error
+        offset = WALKER_SPAN if isinstance(problem, TibiaProblem) and problem.walker is not None else 0.0
+        raise _no_linkage(stage, [(b, c - offset) for b, c in branch_costs], x_de)
     y0 = to_polish(problem, x_de)
     lo, hi = polish_bounds
     y0 = np.clip(y0, lo, hi)
@@ -222,10 +230,26 @@ def _tibia_setup(
     rm_bounds = (max(b.femur_length[0], r_4), max(b.femur_length[1], r_4 * (1.0 + 1e-9)))
     de_bounds = [rm_bounds, b.crank_arm_length, b.tibia_coupler_length, b.tibia_lever_length, b.alpha_mech]
     target_body = target.tibia_at(phase) - pitch
+    walker = settings.walker
+    q_walker = theta_m_walker = None
+    if walker is not None:
+        q_walker = walker_grid(walker)
+        theta_m_walker = femur_body_angles(settings.body_length, *one, q_walker[None, :], femur_branch)[0]
 
     def make(branch: int) -> TibiaProblem:
         return TibiaProblem(
-            theta_m_window, theta_m_check, q_window, q_check, settings.body_length, branch, weight, target_body, cos_min
+            theta_m_window,
+            theta_m_check,
+            q_window,
+            q_check,
+            settings.body_length,
+            branch,
+            weight,
+            target_body,
+            cos_min,
+            walker,
+            theta_m_walker,
+            q_walker,
         )
 
     lo = np.array([rm_bounds[0], b.crank_arm_length[0], b.tibia_coupler_length[0], b.tibia_lever_length[0], -np.inf])
@@ -338,6 +362,9 @@ def synthesize(target: TargetGait, settings: SynthesisSettings | None = None) ->
             minimum) within the bounds; the message gives the least-violating point.
     """
     settings = settings if settings is not None else SynthesisSettings()
+    requested = settings
+    if settings.walker is not None:
+        settings = walker_fit_settings(settings)
     started = time.perf_counter()
     rng = np.random.default_rng(settings.seed)
     femur = _femur_stage(target, settings, rng)
@@ -358,4 +385,7 @@ def synthesize(target: TargetGait, settings: SynthesisSettings | None = None) ->
         femur_branch=femur.branch,
         tibia_branch=tibia.branch,
     )
-    return fit_result(geometry, phi0, pitch, target, settings, (femur.stats, tibia.stats), started)
+    result = fit_result(geometry, phi0, pitch, target, requested, (femur.stats, tibia.stats), started)
+    if requested.walker is not None:
+        check_walker(result.geometry, requested)
+    return result

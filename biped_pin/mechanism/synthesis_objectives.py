@@ -17,6 +17,12 @@ from biped_pin.mechanism.kinematics import (
     circle_intersection,
     leg_kinematics,
 )
+from biped_pin.mechanism.synthesis_walker import (
+    WalkerConstraints,
+    WalkerMeasures,
+    walker_measures,
+    walker_violations,
+)
 
 FloatArray = NDArray[np.float64]
 Window = Literal["stride", "stance"]
@@ -24,6 +30,11 @@ Window = Literal["stride", "stance"]
 #: Cost given to an unbuildable candidate, plus its constraint violation [rad^2]. Any buildable
 #: candidate costs less than pi^2.
 PENALTY: float = 1.0e3
+
+#: With walker constraints: an unbuildable tibia candidate costs PENALTY + WALKER_SPAN + its
+#: violation, a buildable one that is no walker PENALTY + its walker violation (capped below
+#: WALKER_SPAN), so the search moves from unbuildable to buildable to walker.
+WALKER_SPAN: float = 100.0
 
 #: One crank turn [rad].
 TWO_PI = 2.0 * math.pi
@@ -95,6 +106,10 @@ class SynthesisSettings:
         restarts: Independent differential-evolution runs per stage and branch (best kept).
         seed: Seed of the :class:`numpy.random.Generator` of the global search.
         polish_tol: ``xtol = ftol = gtol`` of the least-squares polish.
+        walker: Walker requirements the tibia stage must meet (level double support at the
+            step length with a reach margin, swing clearance, body pitch at double support; see
+            :mod:`~biped_pin.mechanism.synthesis_walker`), or None: the unconstrained fit (the
+            reference route). With them, ``body_pitch_bounds`` None means +-``walker.max_body_pitch``.
     """
 
     window: Window = "stride"
@@ -114,6 +129,7 @@ class SynthesisSettings:
     restarts: int = 2
     seed: int = 0
     polish_tol: float = 1e-14
+    walker: WalkerConstraints | None = None
 
     def __post_init__(self) -> None:
         if self.window not in ("stride", "stance"):
@@ -132,6 +148,8 @@ class SynthesisSettings:
                     f"settings.body_pitch_bounds: need -pi <= min < max <= pi [rad], got {self.body_pitch_bounds!r}"
                 )
             object.__setattr__(self, "body_pitch_bounds", (lo, hi))
+        if self.walker is not None and not isinstance(self.walker, WalkerConstraints):
+            raise SynthesisError(f"settings.walker: must be a WalkerConstraints or None, got {self.walker!r}")
         if not 0.0 <= self.min_transmission_deg < 90.0:
             raise SynthesisError(
                 f"settings.min_transmission_deg: must be in [0, 90), got {self.min_transmission_deg!r}"
@@ -302,6 +320,9 @@ class TibiaProblem:
     weight: FloatArray
     target_body: FloatArray  # target tibia minus body_pitch0 (N,)
     cos_min: float
+    walker: WalkerConstraints | None = None
+    femur_angle_walker: FloatArray | None = None  # theta_m on the walker grid (W,)
+    q_walker: FloatArray | None = None  # the walker grid's crank angles (W,)
 
     def _knee(self, r_m: np.ndarray, theta_m: np.ndarray) -> np.ndarray:
         unit = np.stack([np.cos(theta_m), np.sin(theta_m)], axis=-1)
@@ -342,10 +363,39 @@ class TibiaProblem:
         theta, _ = tibia_body_angles(knee, r_5, r_6, r_7, alpha, q, self.branch)
         return theta
 
+    def walker_measures(
+        self, r_m: np.ndarray, r_5: np.ndarray, r_6: np.ndarray, r_7: np.ndarray, alpha: np.ndarray
+    ) -> WalkerMeasures:
+        """Largest level step, clearance and double-support pitch (S,) of buildable candidates."""
+        if self.walker is None or self.femur_angle_walker is None or self.q_walker is None:
+            raise SynthesisError("this tibia problem has no walker constraints")
+        knee = self._knee(r_m, self.femur_angle_walker)
+        q = np.broadcast_to(self.q_walker, (r_m.size, self.q_walker.size))
+        theta, _ = tibia_body_angles(knee, r_5, r_6, r_7, alpha, q, self.branch)
+        foot = knee + r_m[:, None, None] * np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+        return walker_measures(self.r_b, self.femur_angle_walker, foot, self.walker.step_length)
+
+    def walker_violations(
+        self, r_m: np.ndarray, r_5: np.ndarray, r_6: np.ndarray, r_7: np.ndarray, alpha: np.ndarray
+    ) -> dict[str, np.ndarray]:
+        """Violation (S,) of each walker requirement of buildable candidates (all 0 without walker)."""
+        if self.walker is None:
+            return {"none": np.zeros(r_m.size)}
+        return walker_violations(self.walker_measures(r_m, r_5, r_6, r_7, alpha), self.walker)
+
     def population_cost(self, x: np.ndarray) -> np.ndarray:
         """Cost (S,) of candidates x = (r_m, r_5, r_6, r_7, alpha_mech) as rows (5, S)."""
         r_m, r_5, r_6, r_7, alpha = (np.atleast_1d(v) for v in x)
         violation = self._violation(r_m, r_5, r_6, r_7, alpha)
+        if self.walker is not None:
+            # Buildable non-walkers rank below every unbuildable candidate (which gets +WALKER_SPAN).
+            built = violation <= 0.0
+            violation[~built] += WALKER_SPAN
+            if np.any(built):
+                walk = sum(
+                    self.walker_violations(r_m[built], r_5[built], r_6[built], r_7[built], alpha[built]).values()
+                )
+                violation[built] = np.minimum(walk, 0.5 * WALKER_SPAN)
         ok = violation <= 0.0
         cost = PENALTY + violation
         if np.any(ok):
@@ -355,9 +405,7 @@ class TibiaProblem:
 
     def residuals(self, y: np.ndarray) -> np.ndarray:
         cols = [np.array([v]) for v in y]
-        if self._violation(*cols)[0] > 0.0:
+        if self._violation(*cols)[0] > 0.0 or sum(self.walker_violations(*cols).values())[0] > 0.0:
             return np.full(self.weight.size, math.sqrt(PENALTY / self.weight.size))
         err = aligned(self.target_body[None, :] - self.angles(*cols))[0]
         return np.sqrt(self.weight) * err
-
-

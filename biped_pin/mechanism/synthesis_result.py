@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -152,6 +152,7 @@ class SynthesisResult:
                 "seed": self.settings.seed,
                 "samples": self.settings.samples,
                 "min_transmission_deg": self.settings.min_transmission_deg,
+                "walker": None if self.settings.walker is None else asdict(self.settings.walker),
             },
         }
 
@@ -162,5 +163,3 @@ class SynthesisResult:
         from biped_pin.app.figures import plot_synthesis
 
         return plot_synthesis(self, path)
-
-

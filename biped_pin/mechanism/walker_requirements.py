@@ -71,19 +71,26 @@ def walker_requirements(
     min_clearance: float = MIN_CLEARANCE,
     max_body_pitch: float = MAX_BODY_PITCH,
     min_transmission_deg: float = MIN_TRANSMISSION_DEG,
+    reach_margin: float = 0.0,
 ) -> tuple[Requirement, ...]:
-    """The walker requirements of a leg at ``step_length`` [m], each evaluated (never raises)."""
-    largest = float(upright_step_lengths(geometry).max())
+    """The walker requirements of a leg at ``step_length`` [m], each evaluated (never raises).
+
+    ``double_support`` holds when a level double support of that length exists (with the swing
+    foot above the ground) and the largest upright level step is at least
+    ``step_length (1 + reach_margin)`` (its limit).
+    """
+    lengths = upright_step_lengths(geometry)
+    largest = float(lengths.max()) if lengths.size else 0.0
+    reach = step_length * (1.0 + reach_margin)
     try:
         support = design_double_support(geometry, step_length)
     except BipedPinError as e:
-        return (Requirement("double_support", largest, step_length, False, f"none at {step_length:.4g} m: {e}"),)
-    out = [
-        Requirement("double_support", largest, step_length, True, f"largest level step {largest:.4g} m"),
-    ]
+        return (Requirement("double_support", largest, reach, False, f"none at {step_length:.4g} m: {e}"),)
+    note = f"largest level step {largest:.4g} m" + (f" (>= step x {1.0 + reach_margin:.4g})" if reach_margin else "")
+    out = [Requirement("double_support", largest, reach, largest >= reach, note)]
     clearance = swing_clearance(geometry, support).min_interior_height
     out.append(
-        Requirement("swing_clearance_m", clearance, min_clearance, clearance >= min_clearance, "s in [0.1, 0.9]")
+        Requirement("swing_clearance_m", clearance, min_clearance, clearance >= min_clearance, "s in [0.05, 0.95]")
     )
     pitch = math.degrees(support.body_pitch)
     limit = math.degrees(max_body_pitch)

@@ -45,8 +45,15 @@ def _synthesis_outputs(args: argparse.Namespace, out_dir: Path) -> dict[str, Pat
     from biped_pin.mechanism.design import BipedDesign, paper_geometry, paper_masses
     from biped_pin.mechanism.synthesis import synthesize
     from biped_pin.mechanism.synthesis_objectives import SynthesisSettings
+    from biped_pin.mechanism.synthesis_walker import WalkerConstraints
+    from biped_pin.mechanism.synthesis_walker_checks import exact_requirements
     from biped_pin.mechanism.target_gait_csv import load_target_csv, winter_target
-    from biped_pin.mechanism.walker_requirements import length_scaled_masses, requirements_summary, walker_requirements
+    from biped_pin.mechanism.walker_requirements import (
+        MAX_BODY_PITCH,
+        length_scaled_masses,
+        requirements_summary,
+        walker_requirements,
+    )
     from biped_pin.output import write_text_atomic
 
     target = winter_target() if args.target is None else load_target_csv(args.target)
@@ -54,9 +61,16 @@ def _synthesis_outputs(args: argparse.Namespace, out_dir: Path) -> dict[str, Pat
     start = time.perf_counter()
     make = SynthesisSettings.fast if args.fast else SynthesisSettings
     pitch = None if args.max_body_pitch_deg is None else math.radians(args.max_body_pitch_deg)
-    result = synthesize(
-        target, make(seed=args.seed, window=args.window, body_pitch_bounds=None if pitch is None else (-pitch, pitch))
+    walker = None
+    if args.require_walker:  # the requirements are constraints of the fit; else only reported
+        walker = WalkerConstraints(step_length=args.step_length, max_body_pitch=pitch or MAX_BODY_PITCH)
+    settings = make(
+        seed=args.seed,
+        window=args.window,
+        body_pitch_bounds=None if pitch is None else (-pitch, pitch),
+        walker=walker,
     )
+    result = synthesize(target, settings)
     log.info(
         "synthesis done in %.1f s: femur RMS %.2f deg (max %.2f), tibia RMS %.2f deg (max %.2f)",
         time.perf_counter() - start,
@@ -74,19 +88,13 @@ def _synthesis_outputs(args: argparse.Namespace, out_dir: Path) -> dict[str, Pat
         )
     masses = length_scaled_masses(result.geometry, paper_geometry(), paper_masses())
     design = BipedDesign(geometry=result.geometry, masses=masses, name="synthesized")
-    requirements = walker_requirements(result.geometry, args.step_length)
+    if walker is not None:
+        requirements = exact_requirements(result.geometry, settings)  # synthesize has checked they hold
+    else:
+        requirements = walker_requirements(result.geometry, args.step_length)
     for r in requirements:
         value = "none" if r.value is None else f"{r.value:.4g}"
         log.info("  %-24s %s (limit %.4g): %s, %s", r.name, value, r.limit, "ok" if r.holds else "FAILS", r.note)
-    failing = [r for r in requirements if not r.holds]
-    if args.require_walker and failing:
-        raise SynthesisError(
-            "the synthesised leg is not a walker: "
-            + "; ".join(
-                f"{r.name} = {'none' if r.value is None else f'{r.value:.4g}'} (limit {r.limit:.4g})" for r in failing
-            )
-            + " (drop --require-walker to write it anyway, or try another --seed, --window or --step-length)"
-        )
     summary = {
         **result.summary(),
         "masses_rule": "each link keeps the paper design's mass per unit length (uniform rods); body mass kept",
@@ -94,7 +102,11 @@ def _synthesis_outputs(args: argparse.Namespace, out_dir: Path) -> dict[str, Pat
             k: getattr(masses, k)
             for k in ("body", "crank", "crank_arm", "crank_web", "femur_coupler", "femur", "tibia_coupler", "tibia")
         },
-        "walker_requirements": {"step_length_m": args.step_length, **requirements_summary(requirements)},
+        "walker_requirements": {
+            "step_length_m": args.step_length,
+            "constrained_fit": walker is not None,
+            **requirements_summary(requirements),
+        },
     }
     paths = {
         "design": save_design(design, out_dir / "design.toml", force=args.force),
@@ -171,7 +183,9 @@ def _add_synth(add: AddFn) -> None:
     p.add_argument(
         "--require-walker",
         action="store_true",
-        help="fail (nothing written) unless the leg meets every walker requirement (double support, clearance, "
-        "body pitch, transmission angles)",
+        help="make the walker requirements constraints of the fit (a level double support at --step-length with "
+        "a 2 %% reach margin, swing clearance >= 5 mm, body pitch within --max-body-pitch-deg or 15 deg, transmission "
+        "angles >= 20 deg); fails in one line (nothing written) when no buildable leg meets them. Without it the fit "
+        "is unconstrained and the requirements are only reported",
     )
     p.add_argument("--force", action="store_true", help="replace files biped_pin did not write")
