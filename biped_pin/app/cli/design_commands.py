@@ -21,10 +21,6 @@ from biped_pin.app.cli._args import (
     log,
     model_file_kinds,
 )
-from biped_pin.ranges import Range
-
-#: ``synth --min-transmission-deg`` (the synthesis accepts [0, 90)).
-_TRANSMISSION_DEG = Range(0.0, 89.0, "deg", "minimum transmission angle")
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
@@ -71,7 +67,6 @@ def _synthesis_outputs(args: argparse.Namespace, out_dir: Path) -> dict[str, Pat
     settings = make(
         seed=args.seed,
         window=args.window,
-        min_transmission_deg=args.min_transmission_deg,
         body_pitch_bounds=None if pitch is None else (-pitch, pitch),
         walker=walker,
     )
@@ -96,9 +91,7 @@ def _synthesis_outputs(args: argparse.Namespace, out_dir: Path) -> dict[str, Pat
     if walker is not None:
         requirements = exact_requirements(result.geometry, settings)  # synthesize has checked they hold
     else:
-        requirements = walker_requirements(
-            result.geometry, args.step_length, min_transmission_deg=args.min_transmission_deg
-        )
+        requirements = walker_requirements(result.geometry, args.step_length)
     for r in requirements:
         value = "none" if r.value is None else f"{r.value:.4g}"
         log.info("  %-24s %s (limit %.4g): %s, %s", r.name, value, r.limit, "ok" if r.holds else "FAILS", r.note)
@@ -188,17 +181,11 @@ def _add_synth(add: AddFn) -> None:
         help="bound the body's mounting pitch to +-this [deg] (the paper's body is level; default: free)",
     )
     p.add_argument(
-        "--min-transmission-deg",
-        type=in_range(_TRANSMISSION_DEG),
-        default=20.0,
-        help="smallest transmission angle of either loop over the crank turn [deg] (default 20)",
-    )
-    p.add_argument(
         "--require-walker",
         action="store_true",
         help="make the walker requirements constraints of the fit (a level double support at --step-length with "
         "a 2 %% reach margin, swing clearance >= 5 mm, body pitch within --max-body-pitch-deg or 15 deg, transmission "
-        "angles >= --min-transmission-deg); fails in one line (nothing written) when no buildable leg meets "
+        "angles >= 20 deg); fails in one line (nothing written) when no buildable leg meets "
         "them. Without it the fit is unconstrained and the requirements are only reported",
     )
     p.add_argument("--force", action="store_true", help="replace files biped_pin did not write")
