@@ -328,7 +328,7 @@ class TibiaProblem:
         unit = np.stack([np.cos(theta_m), np.sin(theta_m)], axis=-1)
         return np.array([self.r_b, 0.0]) + r_m[:, None, None] * unit[None, :, :]
 
-    def _violation(
+    def buildability_violation(
         self, r_m: np.ndarray, r_5: np.ndarray, r_6: np.ndarray, r_7: np.ndarray, alpha: np.ndarray
     ) -> np.ndarray:
         """Transmission-angle violation (S,) of the tibia loop on the full-turn grid (0 = buildable).
@@ -386,7 +386,7 @@ class TibiaProblem:
     def population_cost(self, x: np.ndarray) -> np.ndarray:
         """Cost (S,) of candidates x = (r_m, r_5, r_6, r_7, alpha_mech) as rows (5, S)."""
         r_m, r_5, r_6, r_7, alpha = (np.atleast_1d(v) for v in x)
-        violation = self._violation(r_m, r_5, r_6, r_7, alpha)
+        violation = self.buildability_violation(r_m, r_5, r_6, r_7, alpha)
         if self.walker is not None:
             # Buildable non-walkers rank below every unbuildable candidate (which gets +WALKER_SPAN).
             built = violation <= 0.0
@@ -405,7 +405,7 @@ class TibiaProblem:
 
     def residuals(self, y: np.ndarray) -> np.ndarray:
         cols = [np.array([v]) for v in y]
-        if self._violation(*cols)[0] > 0.0 or sum(self.walker_violations(*cols).values())[0] > 0.0:
+        if self.buildability_violation(*cols)[0] > 0.0 or sum(self.walker_violations(*cols).values())[0] > 0.0:
             return np.full(self.weight.size, math.sqrt(PENALTY / self.weight.size))
         err = aligned(self.target_body[None, :] - self.angles(*cols))[0]
         return np.sqrt(self.weight) * err

@@ -69,7 +69,7 @@ def no_walker_error(problem: TibiaProblem, x: np.ndarray) -> SynthesisError | No
     """
     walker = problem.walker
     cols = [np.array([float(v)]) for v in x]
-    if walker is None or problem._violation(*cols)[0] > 0.0:
+    if walker is None or problem.buildability_violation(*cols)[0] > 0.0:
         return None
     violations = {k: float(v[0]) for k, v in problem.walker_violations(*cols).items()}
     worst = max(violations, key=lambda k: violations[k])
