@@ -143,3 +143,23 @@ def test_the_unconstrained_fit_stays_the_default() -> None:
     assert SynthesisSettings().walker is None and SynthesisSettings.fast().walker is None
     with pytest.raises(SynthesisError, match="settings.walker"):
         SynthesisSettings(walker=0.245)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("step", [0.245, 0.30])
+def test_the_penalty_ranks_unbuildable_above_non_walkers_above_walkers(step: float) -> None:
+    from biped_pin.mechanism.synthesis import _tibia_setup
+    from biped_pin.mechanism.synthesis_objectives import PENALTY, WALKER_SPAN
+
+    g = paper_geometry()
+    femur_x = (g.crank_length, g.femur_coupler_length, g.femur_lever_length, 2.5, 0.0)
+    settings = SynthesisSettings.fast(walker=WalkerConstraints(step))
+    make, _, _ = _tibia_setup(_paper_motion(), settings, femur_x, g.femur_branch)
+    problem = make(g.tibia_branch)
+    paper = [g.femur_length, g.crank_arm_length, g.tibia_coupler_length, g.tibia_lever_length, g.alpha_mech]
+    unbuildable = [g.femur_length, g.crank_arm_length, 0.01, 0.01, g.alpha_mech]  # the tibia loop cannot close
+    cost = problem.population_cost(np.array([paper, unbuildable]).T)
+    assert cost[1] >= PENALTY + WALKER_SPAN
+    if step == 0.245:  # the paper leg is a walker at its own step: it costs its fit error (~0)
+        assert cost[0] < 1e-12
+    else:  # it reaches 0.2565 m < 0.30 m: penalised, but below every unbuildable candidate
+        assert PENALTY < cost[0] < PENALTY + WALKER_SPAN
