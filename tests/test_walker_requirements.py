@@ -21,6 +21,18 @@ def test_paper_leg_meets_every_requirement_at_its_step():
     assert all(r.holds for r in reqs.values()), reqs
     assert abs(reqs["double_support"].value - 0.2565) < 5e-4  # README: largest level step
     assert abs(reqs["body_pitch_deg"].value - 4.8) < 0.05  # README: +4.8 deg at double support
+    # margins: how far inside the limit (a lower bound: value - limit; the pitch bound: limit - |value|)
+    assert abs(reqs["body_pitch_deg"].margin - (15.0 - 4.8)) < 0.05
+    assert abs(reqs["double_support"].margin - (0.2565 - 0.245)) < 5e-4
+    assert all(r.margin > 0 for r in reqs.values())
+
+
+def test_the_reach_margin_raises_the_double_support_limit():
+    # the paper leg reaches 0.2565 m: 0.25 m with a 2 % margin needs 0.255 m (holds), 3 % 0.2575 m (fails)
+    ok = walker_requirements(paper_geometry(), 0.25, reach_margin=0.02)[0]
+    short = walker_requirements(paper_geometry(), 0.25, reach_margin=0.03)[0]
+    assert ok.holds and abs(ok.limit - 0.255) < 1e-12
+    assert not short.holds and short.margin < 0
 
 
 def test_a_step_beyond_the_legs_reach_fails_double_support_without_raising():

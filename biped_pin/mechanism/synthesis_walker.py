@@ -63,7 +63,8 @@ class WalkerConstraints:
         pitch_margin: Extra body-pitch margin the fit asks for (the grid's error) [rad].
         transmission_margin_deg: Extra transmission angle the fit asks for over the settings'
             ``min_transmission_deg`` (the tibia loop is checked on a grid there) [deg].
-        samples: Crank angles of the evaluation grid over one turn (even).
+        samples: Crank angles of the evaluation grid over one turn (even; a multiple of 40 puts
+            the clearance window's ends s = 0.05, 0.95 on the grid).
     """
 
     step_length: float

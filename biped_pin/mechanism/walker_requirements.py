@@ -63,6 +63,17 @@ class Requirement:
     limit: float
     holds: bool
     note: str
+    upper: bool = False
+
+    @property
+    def margin(self) -> float | None:
+        """How far the value is inside its limit (negative: violated), in its units; None if no value.
+
+        ``value - limit`` for a lower bound, ``limit - |value|`` for an upper bound (``upper``).
+        """
+        if self.value is None:
+            return None
+        return self.limit - abs(self.value) if self.upper else self.value - self.limit
 
 
 def walker_requirements(
@@ -94,7 +105,7 @@ def walker_requirements(
     )
     pitch = math.degrees(support.body_pitch)
     limit = math.degrees(max_body_pitch)
-    out.append(Requirement("body_pitch_deg", pitch, limit, abs(pitch) <= limit, "at double support"))
+    out.append(Requirement("body_pitch_deg", pitch, limit, abs(pitch) <= limit, "at double support", upper=True))
     report = check_assembly(geometry)
     for loop, sin in (("femur", report.min_transmission_sin_femur), ("tibia", report.min_transmission_sin_tibia)):
         deg = math.degrees(math.asin(min(1.0, max(0.0, sin))))
@@ -107,8 +118,11 @@ def walker_requirements(
 
 
 def requirements_summary(requirements: tuple[Requirement, ...]) -> dict:
-    """JSON-ready dict: every requirement by name, and ``all_hold``."""
+    """JSON-ready dict: every requirement by name (value, limit, margin, holds, note), and ``all_hold``."""
     return {
         "all_hold": all(r.holds for r in requirements),
-        **{r.name: {"value": r.value, "limit": r.limit, "holds": r.holds, "note": r.note} for r in requirements},
+        **{
+            r.name: {"value": r.value, "limit": r.limit, "margin": r.margin, "holds": r.holds, "note": r.note}
+            for r in requirements
+        },
     }

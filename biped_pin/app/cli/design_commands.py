@@ -94,7 +94,10 @@ def _synthesis_outputs(args: argparse.Namespace, out_dir: Path) -> dict[str, Pat
         requirements = walker_requirements(result.geometry, args.step_length)
     for r in requirements:
         value = "none" if r.value is None else f"{r.value:.4g}"
-        log.info("  %-24s %s (limit %.4g): %s, %s", r.name, value, r.limit, "ok" if r.holds else "FAILS", r.note)
+        margin = "" if r.margin is None else f", margin {r.margin:+.3g}"
+        log.info(
+            "  %-24s %s (limit %.4g%s): %s, %s", r.name, value, r.limit, margin, "ok" if r.holds else "FAILS", r.note
+        )
     summary = {
         **result.summary(),
         "masses_rule": "each link keeps the paper design's mass per unit length (uniform rods); body mass kept",
