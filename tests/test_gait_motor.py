@@ -122,3 +122,44 @@ def test_verify_certifies_a_motored_optimum_on_the_motored_walker():
     assert motored.shooting_offset < 1e-3  # the scalar shooting's orbit is the full-order one
     bare = verify(replace(result, problem=replace(problem, rotor_inertia=0.0, motor_mass=0.0)), steps=2)
     assert not (bare.fixed_point is not None and bare.shooting_offset < 1e-2)
+
+
+def test_a_motored_step_obeys_the_work_energy_theorem():
+    """The motor's work over a simulated step, the integral of u dq_i, equals the change of the
+    mechanical energy E = KE + PE from Pinocchio's energy functions on the full tree.
+
+    This is independent of the tabulated reduced D(q) that the simulation integrates. It covers
+    the rotor, whose kinetic energy Pinocchio counts as 1/2 J v_crank^2 (checked first), and the
+    motor mass at O. The discrepancy with J = 0.01 kg m^2 is below 1e-4 J, against about 1.2 J
+    of work."""
+    from biped_pin.model.walker import tangent_map
+    from biped_pin.walking.simulation import simulate
+    from biped_pin.walking.trajectory import SimulationOptions
+    from biped_pin.walking.virtual_constraint import crank_progress_constraint
+
+    problem = GaitProblem(rtol=1e-12, atol=1e-12, rotor_inertia=0.01, motor_mass=M)
+    point = default_start(problem)
+    walker, model = scaled_models(problem, point)
+    bare, _ = scaled_models(PROBLEM, point)
+    constraint = crank_progress_constraint(problem.double_support(), point.crank_progress)
+    opts = SimulationOptions(steps=1, mu=1e6, rtol=1e-12, atol=1e-12, sample_dt=0.0005)
+    start = evaluate(problem, point).post_impact_state
+    walk = simulate(walker, model, constraint, problem.controller, start, problem.stance, opts)
+    assert walk.completed
+    tree, data = walker.model, walker.model.createData()
+    crank = tree.joints[tree.getJointId(walker.actuated_joint)].idx_v
+    energy = []
+    for k in np.flatnonzero(walk.step == 0):
+        q = walker.configuration(walk.q[k, 0], walk.q[k, 1], problem.stance, (walk.stance_foot_x[k], 0.0))
+        _, v, _ = tangent_map(walker, q, walk.qd[k], problem.stance)
+        if k == 0:  # the rotor's kinetic energy is in Pinocchio's (the armature, 1/2 J v^2)
+            with_rotor_only = with_motor(bare, 0.01, 0.0).model
+            rotor = pin.computeKineticEnergy(with_rotor_only, with_rotor_only.createData(), q, v)
+            rotor -= pin.computeKineticEnergy(bare.model, bare.model.createData(), q, v)
+            assert rotor == pytest.approx(0.5 * 0.01 * v[crank] ** 2, rel=1e-12)
+        energy.append(pin.computeKineticEnergy(tree, data, q, v) + pin.computePotentialEnergy(tree, data, q))
+    sel = walk.step == 0
+    t, power = walk.t[sel], walk.power[sel]
+    work = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(t))])  # trapezoid
+    assert work[-1] > 0.5  # the motor does real work over the step [J]
+    assert np.abs(np.asarray(energy) - energy[0] - work).max() < 1e-3 * abs(work[-1])
