@@ -8,5 +8,8 @@
   local workers are forked from this process;
 * :mod:`~biped_pin.studies.table` — the row columns, the journal, the atomic CSV and Parquet;
 * :mod:`~biped_pin.studies.engine` — serial, local processes or a Dask cluster; timeouts,
-  dead workers, resume.
+  dead workers, resume;
+* :mod:`~biped_pin.studies.readings` and :mod:`~biped_pin.studies.reading_study` — readings of
+  the paper's mechanism (where the masses sit, the mirror lever) and their speed band, zero
+  dynamics and torque at the paper's masses.
 """
