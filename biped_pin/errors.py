@@ -91,6 +91,19 @@ class OptimizationError(BipedPinError, ValueError):
     """A gait problem or point is malformed (names the field and the remedy)."""
 
 
+class NoFeasibleGaitError(OptimizationError):
+    """No feasible gait was found for a request (the message is the measured diagnosis).
+
+    Attributes:
+        best: The least violating optimisation result found (an
+            :class:`~biped_pin.optimization.solve.OptimizationResult`), or None when none ran.
+    """
+
+    def __init__(self, message: str, best: object = None) -> None:
+        self.best = best
+        super().__init__(message)
+
+
 class MjcfError(BipedPinError, ValueError):
     """The model cannot be written as MJCF that MuJoCo would accept (names the link or closure)."""
 

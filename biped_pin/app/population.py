@@ -9,6 +9,12 @@ goes through :func:`~biped_pin.app.main_job.solve_gait` and
 :func:`~biped_pin.optimization.verify.verify`: **certified** when the full-order fixed point is
 stable, else **diagnosed** with the one-line reason (the binding constraint of
 :mod:`biped_pin.optimization.diagnosis`, an unbuildable design, or the verification's verdict).
+
+The request is the settings' (the paper's 0.49 m/s at 2 steps/s), except for a leg whose
+largest level step is shorter than the requested step: a designer of that leg asks for a step
+it can make, so (with ``fit_reach``) the request keeps the step rate and takes the step that is
+the same fraction of this leg's largest level step as the paper's request is of the paper
+leg's (0.245 / 0.2565 m); the outcome's ``request`` says which was asked.
 """
 
 from __future__ import annotations
@@ -21,8 +27,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from biped_pin import paper
 from biped_pin.app.main_job import MainJobSettings, solve_gait
 from biped_pin.errors import BipedPinError
+from biped_pin.mechanism.composition import upright_step_lengths
 from biped_pin.mechanism.design import BipedDesign, paper_geometry, paper_masses
 from biped_pin.mechanism.synthesis import synthesize
 from biped_pin.mechanism.synthesis_objectives import SynthesisSettings, generated_angles
@@ -54,6 +62,28 @@ class Outcome:
     binding: str  # the binding constraint or the kind of diagnosis ("" when certified)
     message: str
     wall_time: float
+    request: str = ""  # what was asked ("0.49 m/s at 2 steps/s", "adapted: ..." for a short leg)
+
+
+def fitted_request(design: BipedDesign, settings: MainJobSettings) -> tuple[MainJobSettings, str]:
+    """``settings`` with a step inside ``design``'s reach when the requested one is beyond it.
+
+    The step becomes the fraction of the leg's largest level step that the paper's request
+    takes of the paper leg's; the step rate is kept. Returns the settings and a description.
+    """
+    asked = f"{settings.walking_rate:.4g} m/s at {settings.steps_per_s:g} steps/s"
+    reach = float(upright_step_lengths(design.geometry).max())
+    step = settings.walking_rate / settings.steps_per_s
+    if step <= reach:
+        return settings, asked
+    paper_step = paper.REFERENCE["walking_rate_mps"] / paper.REFERENCE["steps_per_s"]
+    fraction = paper_step / float(upright_step_lengths(paper_geometry()).max())
+    rate = fraction * reach * settings.steps_per_s
+    fitted = replace(settings, walking_rate=rate)
+    return fitted, (
+        f"adapted: {rate:.4g} m/s at {settings.steps_per_s:g} steps/s (step {fraction * reach:.4g} m = "
+        f"{fraction:.3g} x this leg's largest level step {reach:.4g} m; {asked} asked a step beyond it)"
+    )
 
 
 def perturbed_designs(count: int, seed: int = 0, spread: float = 0.15) -> list[tuple[str, str, BipedDesign | str]]:
@@ -109,16 +139,22 @@ def synthesized_designs(
     return out
 
 
-def run_case(name: str, provenance: str, design: BipedDesign | str, settings: MainJobSettings) -> Outcome:
-    """One design through gait discovery and the full-order certificate."""
+def run_case(
+    name: str, provenance: str, design: BipedDesign | str, settings: MainJobSettings, fit_reach: bool = True
+) -> Outcome:
+    """One design through gait discovery and the full-order certificate (``fit_reach``: a step
+    beyond the leg's reach is replaced by :func:`fitted_request`'s)."""
     start = time.perf_counter()
+    request = f"{settings.walking_rate:.4g} m/s at {settings.steps_per_s:g} steps/s"
 
     def done(status: str, binding: str, message: str) -> Outcome:
-        return Outcome(name, provenance, status, binding, message, time.perf_counter() - start)
+        return Outcome(name, provenance, status, binding, message, time.perf_counter() - start, request)
 
     if isinstance(design, str):
         return done("diagnosed", "not buildable", design)
     try:
+        if fit_reach:
+            settings, request = fitted_request(design, settings)
         result = solve_gait(design, settings)
         check = verify(result, steps=2)
     except BipedPinError as e:
@@ -138,11 +174,12 @@ def run_population(
     cases: list[tuple[str, str, BipedDesign | str]],
     settings: MainJobSettings,
     progress: Callable[[Outcome], None] | None = None,
+    fit_reach: bool = True,
 ) -> list[Outcome]:
     """Every case through :func:`run_case` (never raises for a design's own failure)."""
     outcomes = []
     for name, provenance, design in cases:
-        outcome = run_case(name, provenance, design, settings)
+        outcome = run_case(name, provenance, design, settings, fit_reach)
         if progress is not None:
             progress(outcome)
         outcomes.append(outcome)

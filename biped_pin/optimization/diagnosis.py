@@ -2,17 +2,23 @@
 
 Everything in the message is measured: the violations of the best point the optimiser found
 (SI amounts), the step times of the design's zero-dynamics periodic gaits
-(:func:`~biped_pin.optimization.discovery.scan_family`) and the friction the best point needs.
-No optimiser's internal message is repeated.
+(:func:`~biped_pin.optimization.discovery.scan_family`), how far the continuation in the step
+rate got (:mod:`biped_pin.optimization.continuation`; its last feasible stage is the nearest
+request when it ran, else the nearest end of the family's range) and the friction the best
+point needs. No optimiser's internal message is repeated.
 """
 
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 from biped_pin.optimization.discovery import FamilyMember, FamilyStart
 from biped_pin.optimization.problem import GaitProblem
 from biped_pin.optimization.solve import OptimizationResult
+
+if TYPE_CHECKING:  # continuation imports this module
+    from biped_pin.optimization.continuation import Continuation
 
 #: SI unit of each constraint's residual or margin (for the message).
 UNITS: dict[str, str] = {
@@ -63,6 +69,7 @@ def explain_infeasible(
     result: OptimizationResult,
     members: tuple[FamilyMember, ...],
     start: FamilyStart | None = None,
+    continued: tuple[Continuation, ...] = (),
 ) -> str:
     """One line: the request, what binds (with its margin), and the nearest feasible request."""
     request = f"{problem.walking_rate:g} m/s at {problem.steps_per_s:g} steps/s with mu {problem.mu:g}"
@@ -88,11 +95,22 @@ def explain_infeasible(
             f"per step: at {length:.3g} m per step it walks at {f_lo:.3g}-{f_hi:.3g} steps/s, "
             f"{length * f_lo:.3g}-{length * f_hi:.3g} m/s"
         )
+    else:
+        parts.append("this leg has no periodic zero-dynamics gait at this step length")
+    nearest = None
+    for run in continued:
+        parts.append(run.diagnosis())
+        nearest = nearest or run.nearest_request()
+    if nearest is not None:
+        rate, steps, mu = nearest
+        at_mu = f" --mu {mu:.3g}" if mu > problem.mu else ""
+        parts.append(
+            f"nearest request to try (a feasible gait there): --rate {rate:.4g} --steps-per-s {steps:.4g}{at_mu}"
+        )
+    elif members:
         f_near = min(max(problem.steps_per_s, f_lo), f_hi)
         if not math.isclose(f_near, problem.steps_per_s, rel_tol=1e-3):
             parts.append(f"nearest request to try: --rate {length * f_near:.3g} --steps-per-s {f_near:.3g}")
-    else:
-        parts.append("this leg has no periodic zero-dynamics gait at this step length")
     mu = needed_mu(result)
     if math.isfinite(mu) and mu > problem.mu:
         parts.append(f"friction needs mu >= {mu:.3g} at the best point")

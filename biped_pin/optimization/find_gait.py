@@ -3,20 +3,32 @@
 :func:`discover_gait` is what ``optimize``, ``reproduce``, the main job's studies and the sweep
 call: the reach check (a step longer than the leg's largest level step is refused with the
 largest one), SLSQP from the default start, then from the zero-dynamics family
-(:mod:`biped_pin.optimization.discovery`) when the first finds nothing, and the measured
-one-line diagnosis (:mod:`biped_pin.optimization.diagnosis`) when no gait exists.
+(:mod:`biped_pin.optimization.discovery`) when the first finds nothing, then continuations
+(:mod:`biped_pin.optimization.continuation`: the paper's walker morphed into the design, and the
+step rate from the family's gaits' own step times to the request), and the measured one-line diagnosis
+(:mod:`biped_pin.optimization.diagnosis`) when no gait exists.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 
-from biped_pin.errors import OptimizationError
+from biped_pin.errors import NoFeasibleGaitError, OptimizationError
 from biped_pin.mechanism.composition import upright_step_lengths
+from biped_pin.mechanism.design import paper_design
+from biped_pin.optimization.continuation import (
+    Continuation,
+    MarchSettings,
+    continue_from_design,
+    continue_from_family,
+)
 from biped_pin.optimization.diagnosis import explain_infeasible
 from biped_pin.optimization.discovery import family_start, scan_family
 from biped_pin.optimization.problem import GaitPoint, GaitProblem
 from biped_pin.optimization.solve import OptimizationResult, optimize
+
+#: Step control of the continuations of :func:`discover_gait`.
+DEFAULT_MARCH = MarchSettings()
 
 
 def check_reach(problem: GaitProblem) -> None:
@@ -41,13 +53,19 @@ def discover_gait(
     starts: int = 1,
     seed: int = 0,
     x0: GaitPoint | None = None,
+    continuation: MarchSettings | None = DEFAULT_MARCH,
 ) -> OptimizationResult:
     """eq. (18) from ``x0`` (default: the default start), then from the zero-dynamics family's
-    member nearest the requested step time when the first finds nothing.
+    member nearest the requested step time, then the continuations
+    (:mod:`biped_pin.optimization.continuation`): from the paper's design solved at this request
+    morphed into this design, then in the step rate from the family's gaits at their own step
+    times (``continuation`` None skips both).
 
     Raises:
-        OptimizationError: the step is beyond the leg's reach (names the largest level step), or
-            no feasible gait (the binding constraint with its margin and the nearest request).
+        OptimizationError: the step is beyond the leg's reach (names the largest level step).
+        NoFeasibleGaitError: no feasible gait (the binding constraint with its margin and the
+            nearest request, measured by the continuation when it ran); ``best`` is the least
+            violating result at the request.
     """
     check_reach(problem)
     result = optimize(problem, x0=x0, progress=progress, max_iter=max_iter, starts=starts, seed=seed)
@@ -61,4 +79,13 @@ def discover_gait(
             return second
         if second.evaluation.max_violation(problem) < result.evaluation.max_violation(problem):
             result = second
-    raise OptimizationError(explain_infeasible(problem, result, members, start))
+    runs: list[Continuation] = []
+    if continuation is not None:
+        morphed = continue_from_design(problem, paper_design(), continuation, progress)
+        if morphed is not None and morphed.reached and morphed.result is not None:
+            return morphed.result
+        stepped = continue_from_family(problem, members, settings=continuation, progress=progress)
+        if stepped is not None and stepped.reached and stepped.result is not None:
+            return stepped.result
+        runs = [run for run in (stepped, morphed) if run is not None]
+    raise NoFeasibleGaitError(explain_infeasible(problem, result, members, start, tuple(runs)), result)

@@ -5,9 +5,14 @@ The point's design is the [base] design (default the paper's) with its ``geometr
 rate, mu and power limit (a swept walking rate keeps [base]'s step length unless the step rate
 is swept too). The femur and tibia masses are held fixed (at the point's ``femur_mass`` /
 ``tibia_mass`` or the design's) unless [base] says ``masses = "free"`` and neither is swept.
-The optimisation starts from the warm start (the nearest solved neighbour's
-(m_m, m_9, crank_progress..., thetadot^-)) or from the problem's default start; a feasible
-optimum is certified by :func:`biped_pin.optimization.verify.verify` on the full-order map.
+The gait is found by :func:`biped_pin.optimization.find_gait.discover_gait`: first from the
+warm start (the nearest solved neighbour's (m_m, m_9, crank_progress..., thetadot^-)) or the
+problem's default start (mass bounds per rod length of the design,
+:func:`~biped_pin.optimization.discovery.with_design_bounds`), then from the design's
+zero-dynamics family and the continuation in the step rate. A point with no feasible gait is
+a row with status ``infeasible`` whose reason lists the best point's violations (constraint
+and amount, largest first) and then the one-line diagnosis. A feasible optimum is certified by
+:func:`biped_pin.optimization.verify.verify` on the full-order map.
 """
 
 from __future__ import annotations
@@ -19,10 +24,13 @@ from dataclasses import replace
 from typing import Any
 
 from biped_pin import paper
+from biped_pin.errors import NoFeasibleGaitError, OptimizationError
 from biped_pin.io.design_toml import load_design
 from biped_pin.mechanism.design import BipedDesign, paper_design
+from biped_pin.optimization.discovery import with_design_bounds
+from biped_pin.optimization.find_gait import discover_gait
 from biped_pin.optimization.problem import GaitPoint, GaitProblem
-from biped_pin.optimization.solve import optimize
+from biped_pin.optimization.solve import OptimizationResult
 from biped_pin.optimization.verify import verify
 
 
@@ -63,9 +71,37 @@ def point_problem(params: Mapping[str, float], base: Mapping[str, Any]) -> GaitP
     )
 
 
-def _reason(violations: Mapping[str, float]) -> str:
+def _reason(violations: Mapping[str, float], diagnosis: str = "") -> str:
     worst = sorted(violations.items(), key=lambda kv: -kv[1] if math.isfinite(kv[1]) else -math.inf)
-    return "infeasible: " + ", ".join(f"{k} by {v:.3g}" for k, v in worst)
+    listed = ", ".join(f"{k} by {v:.3g}" for k, v in worst)
+    return "infeasible: " + "; ".join(part for part in (listed, diagnosis) if part)
+
+
+def _outcome_columns(res: OptimizationResult | None) -> dict[str, Any]:
+    """The row's measured columns of the best point (NaN when no optimisation ran)."""
+    nan = math.nan
+    if res is None:
+        measured = dict.fromkeys(
+            ("cost_int_u4", "peak_torque_Nm", "peak_power_W", "max_friction_ratio", "min_normal_grf_N"), nan
+        )
+        measured |= {"step_time_s": nan, "walking_rate_mps": nan, "femur_mass_kg": nan, "tibia_mass_kg": nan}
+        return {"feasible": False, "stable": False, "spectral_radius": nan, **measured, "solution": ""}
+    ev, point = res.evaluation, res.point
+    return {
+        "feasible": bool(res.success),
+        "stable": False,
+        "spectral_radius": nan,
+        "cost_int_u4": ev.cost,
+        "peak_torque_Nm": ev.peak_torque,
+        "peak_power_W": ev.peak_power,
+        "max_friction_ratio": ev.max_friction_ratio,
+        "min_normal_grf_N": ev.min_normal_force,
+        "step_time_s": ev.step_time,
+        "walking_rate_mps": ev.speed,
+        "femur_mass_kg": point.femur_mass,
+        "tibia_mass_kg": point.tibia_mass,
+        "solution": "",
+    }
 
 
 def gait_point(
@@ -84,25 +120,18 @@ def gait_point(
             m_m, m_9 = problem.fixed_masses
         if len(progress) == problem.degree - 1:
             x0 = GaitPoint(m_m, m_9, tuple(progress), theta_dot)
-    res = optimize(problem, x0=x0, max_iter=int(base.get("max_iter", 10)), progress=lambda _k, _info: check())
-    ev, point = res.evaluation, res.point
-    row: dict[str, Any] = {
-        "feasible": bool(res.success),
-        "stable": False,
-        "spectral_radius": math.nan,
-        "cost_int_u4": ev.cost,
-        "peak_torque_Nm": ev.peak_torque,
-        "peak_power_W": ev.peak_power,
-        "max_friction_ratio": ev.max_friction_ratio,
-        "min_normal_grf_N": ev.min_normal_force,
-        "step_time_s": ev.step_time,
-        "walking_rate_mps": ev.speed,
-        "femur_mass_kg": point.femur_mass,
-        "tibia_mass_kg": point.tibia_mass,
-        "solution": "",
-    }
-    if not res.success:
-        return {**row, "status": "infeasible", "reason": _reason(res.violations)}
+    try:
+        res = discover_gait(
+            with_design_bounds(problem), max_iter=int(base.get("max_iter", 10)), x0=x0, progress=lambda _k, _i: check()
+        )
+    except NoFeasibleGaitError as e:
+        best = e.best if isinstance(e.best, OptimizationResult) else None
+        violations = best.violations if best is not None else {}
+        return {**_outcome_columns(best), "status": "infeasible", "reason": _reason(violations, str(e))}
+    except OptimizationError as e:  # a step beyond the leg's reach: nothing was optimised
+        return {**_outcome_columns(None), "status": "infeasible", "reason": _reason({}, str(e))}
+    point = res.point
+    row = _outcome_columns(res)
     check()
     checked: Any = verify(res, steps=int(base.get("verify_steps", 2)))  # Verification types its parts as object
     fp = checked.fixed_point
