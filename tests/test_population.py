@@ -58,3 +58,22 @@ def test_population_each_design_ends_certified_or_diagnosed():
         assert not any(t in o.message for t in INTERNAL_TEXT), o
         if o.status == "diagnosed":
             assert o.binding, o
+
+
+def test_a_short_leg_is_asked_for_a_step_inside_its_reach_and_says_so():
+    from biped_pin.app.population import fitted_request
+    from biped_pin.mechanism.composition import upright_step_lengths
+    from biped_pin.mechanism.design import paper_design
+
+    settings = MainJobSettings()  # 0.49 m/s at 2 steps/s: 0.245 m steps
+    same, asked = fitted_request(paper_design(), settings)  # the paper leg reaches 0.2565 m
+    assert same == settings and not asked.startswith("adapted")
+    short = next(d for n, _, d in perturbed_designs(17, seed=0) if n == "perturbed_8")
+    reach = float(upright_step_lengths(short.geometry).max())
+    assert reach < 0.245  # README: perturbed_8 reaches 0.178 m
+    fitted, text = fitted_request(short, settings)
+    step = fitted.walking_rate / fitted.steps_per_s
+    paper_fraction = 0.245 / float(upright_step_lengths(paper_geometry()).max())
+    assert fitted.steps_per_s == settings.steps_per_s
+    assert abs(step - paper_fraction * reach) < 1e-12 and step < reach
+    assert text.startswith("adapted") and f"{reach:.4g} m" in text

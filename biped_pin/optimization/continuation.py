@@ -18,7 +18,8 @@ halves after a failure; the march stops at the request, when the step falls belo
 
   The start's step rate is measured by one full-model step from it
   (:func:`~biped_pin.optimization.shooting.evaluate`), mu_0 is the larger of the request's
-  and ``friction_margin`` times the friction that step needs. A march that stops short
+  and ``friction_margin`` times the friction that step needs (raised once, and the first stage
+  solved again, when the first stage's best point needs more). A march that stops short
   measures what the leg can do: "at this step length it walks at <= Y steps/s".
 - **design** (:func:`continue_from_design`, from a known walker, the paper's design solved at
   the same request): every link length and mass (and the IN3 mass bounds) moves linearly from
@@ -44,6 +45,7 @@ from biped_pin.optimization.discovery import FamilyMember, density_mass_bounds
 from biped_pin.optimization.problem import GaitPoint, GaitProblem
 from biped_pin.optimization.shooting import Evaluation, evaluate
 from biped_pin.optimization.solve import OptimizationResult, optimize
+from biped_pin.optimization.start import default_start
 
 
 @dataclass(frozen=True)
@@ -128,7 +130,7 @@ class Continuation:
         f = self.reached_steps_per_s
         bound = "<=" if p.steps_per_s > self.start_steps_per_s else ">="
         mu = self.result.problem.mu
-        at_mu = f" with mu {mu:.3g}" if mu > p.mu else ""
+        at_mu = f" with mu {mu:.3g}" if mu > p.mu * (1.0 + 1e-6) else ""
         text = (
             f"{head} reached {f:.4g} steps/s ({p.step_length * f:.4g} m/s){at_mu}, not {p.steps_per_s:g}: "
             f"at {p.step_length:.3g} m per step this leg walks at {bound} {f:.4g} steps/s{at_mu}"
@@ -156,6 +158,9 @@ class MarchSettings:
         max_step: Largest step in lambda.
         min_step: The march stops when a failure halves the step below this.
         max_stages: Largest number of stages solved (the first included).
+        polish_below: A failed stage whose largest scaled violation is below this is solved
+            once more from its best point (the budget ran out close to a gait) before the step
+            is halved.
     """
 
     max_iter: int = 8
@@ -163,7 +168,8 @@ class MarchSettings:
     first_step: float = 0.25
     max_step: float = 0.5
     min_step: float = 1.0 / 16.0
-    max_stages: int = 10
+    max_stages: int = 12
+    polish_below: float = 0.02
 
 
 def _stage_record(fraction: float, res: OptimizationResult) -> Stage:
@@ -174,6 +180,23 @@ def _stage_record(fraction: float, res: OptimizationResult) -> Stage:
 
 def _violation(res: OptimizationResult) -> float:
     return res.evaluation.max_violation(res.problem)
+
+
+def _solve(
+    problem: GaitProblem,
+    x0: GaitPoint,
+    max_iter: int,
+    settings: MarchSettings,
+    progress: Callable[[int, dict], None] | None,
+) -> OptimizationResult:
+    """SLSQP from ``x0``; once more from its best point when it stopped close to a gait."""
+    res = optimize(problem, x0=x0, max_iter=max_iter, progress=progress)
+    if not res.success and _violation(res) < settings.polish_below:
+        again = optimize(problem, x0=res.point, max_iter=max_iter, progress=progress)
+        if again.success or _violation(again) < _violation(res):
+            spent = {"iterations": res.iterations + again.iterations, "wall_time": res.wall_time + again.wall_time}
+            res = replace(again, **spent)
+    return res
 
 
 def _march(
@@ -196,7 +219,7 @@ def _march(
         stage = stage_of(target)
         res = None
         if stage is not None:
-            res = optimize(stage, x0=last.point, max_iter=settings.max_iter, progress=progress)
+            res = _solve(stage, last.point, settings.max_iter, settings, progress)
             stages.append(_stage_record(target, res))
         if res is not None and res.success:
             last, done, blocked = res, target, None
@@ -204,7 +227,7 @@ def _march(
             continue
         if res is not None and (blocked is None or _violation(res) < _violation(blocked)):
             blocked = res
-        step /= 2.0
+        step = (target - done) / 2.0  # the tried step, halved (it was clipped at the request)
         if step < settings.min_step:
             break
     reached = done >= 1.0
@@ -239,6 +262,11 @@ def friction_needed(evaluation: Evaluation) -> float:
         ratios.append(abs(f_t) / f_n)
     finite = [r for r in ratios if math.isfinite(r)]
     return max(finite) if finite else math.nan
+
+
+def _start_mu(mu: float, needed: float, margin: float, largest: float) -> float:
+    """The first stage's mu: ``mu``, raised to ``margin`` x ``needed`` (at most ``largest``)."""
+    return min(max(mu, margin * needed), max(largest, mu)) if math.isfinite(needed) else mu
 
 
 def anchors(
@@ -292,9 +320,7 @@ def continue_to_request(
             problem, "step rate", origin, math.nan, math.nan, (), False, None, None, time.perf_counter() - t_begin
         )
     f0, f1 = 1.0 / step_time, problem.steps_per_s
-    needed = friction_needed(first)
-    mu0 = min(max(problem.mu, friction_margin * needed), max_mu) if math.isfinite(needed) else problem.mu
-    origin = f"the start's own {f0:.3g} steps/s" + (f" and mu {mu0:.3g}" if mu0 > problem.mu else "")
+    mu0 = _start_mu(problem.mu, friction_needed(first), friction_margin, max_mu)
 
     def stage_of(fraction: float) -> GaitProblem:
         if fraction >= 1.0:
@@ -302,7 +328,12 @@ def continue_to_request(
         f = math.exp((1.0 - fraction) * math.log(f0) + fraction * math.log(f1))
         return stage_problem(problem, f, (1.0 - fraction) * mu0 + fraction * problem.mu)
 
-    res0 = optimize(stage_of(0.0), x0=start, max_iter=settings.first_iter, progress=progress)
+    res0 = _solve(stage_of(0.0), start, settings.first_iter, settings, progress)
+    raised = _start_mu(mu0, friction_needed(res0.evaluation), friction_margin, max_mu)
+    if not res0.success and raised > mu0:  # the first stage's optimum slips: once more with its friction
+        mu0 = raised
+        res0 = _solve(stage_of(0.0), res0.point, settings.first_iter, settings, progress)
+    origin = f"the start's own {f0:.3g} steps/s" + (f" and mu {mu0:.3g}" if mu0 > problem.mu * (1.0 + 1e-6) else "")
     stages, last, blocked, reached = _march(res0, stage_of, settings, progress)
     return Continuation(
         problem, "step rate", origin, f0, mu0, tuple(stages), reached, last, blocked, time.perf_counter() - t_begin
@@ -388,7 +419,7 @@ def continue_from_design(
     assert first is not None  # the reference itself
     origin = f"{name} walking at this request"
     try:
-        res0 = optimize(first, max_iter=max(settings.first_iter, 40), progress=progress)
+        res0 = _solve(first, default_start(first), settings.first_iter, settings, progress)
     except BipedPinError:
         return None
     stages, last, blocked, reached = _march(res0, stage_of, settings, progress)

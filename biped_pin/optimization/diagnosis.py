@@ -103,7 +103,7 @@ def explain_infeasible(
         nearest = nearest or run.nearest_request()
     if nearest is not None:
         rate, steps, mu = nearest
-        at_mu = f" --mu {mu:.3g}" if mu > problem.mu else ""
+        at_mu = f" --mu {mu:.3g}" if mu > problem.mu * (1.0 + 1e-6) else ""
         parts.append(
             f"nearest request to try (a feasible gait there): --rate {rate:.4g} --steps-per-s {steps:.4g}{at_mu}"
         )

@@ -12,6 +12,7 @@ step rate from the family's gaits' own step times to the request), and the measu
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 
 from biped_pin.errors import NoFeasibleGaitError, OptimizationError
 from biped_pin.mechanism.composition import upright_step_lengths
@@ -59,7 +60,7 @@ def discover_gait(
     member nearest the requested step time, then the continuations
     (:mod:`biped_pin.optimization.continuation`): from the paper's design solved at this request
     morphed into this design, then in the step rate from the family's gaits at their own step
-    times (``continuation`` None skips both).
+    times (``continuation`` None skips both; no stage gets more than ``max_iter`` iterations).
 
     Raises:
         OptimizationError: the step is beyond the leg's reach (names the largest level step).
@@ -81,6 +82,9 @@ def discover_gait(
             result = second
     runs: list[Continuation] = []
     if continuation is not None:
+        # no stage gets more SLSQP iterations than a start
+        cap = {"max_iter": min(continuation.max_iter, max_iter), "first_iter": min(continuation.first_iter, max_iter)}
+        continuation = replace(continuation, **cap)
         morphed = continue_from_design(problem, paper_design(), continuation, progress)
         if morphed is not None and morphed.reached and morphed.result is not None:
             return morphed.result
