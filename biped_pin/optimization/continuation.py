@@ -35,6 +35,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
+from typing import Any
 
 import numpy as np
 
@@ -194,8 +195,9 @@ def _solve(
     if not res.success and _violation(res) < settings.polish_below:
         again = optimize(problem, x0=res.point, max_iter=max_iter, progress=progress)
         if again.success or _violation(again) < _violation(res):
-            spent = {"iterations": res.iterations + again.iterations, "wall_time": res.wall_time + again.wall_time}
-            res = replace(again, **spent)
+            res = replace(
+                again, iterations=res.iterations + again.iterations, wall_time=res.wall_time + again.wall_time
+            )
     return res
 
 
@@ -370,7 +372,7 @@ def morph_design(reference: BipedDesign, target: BipedDesign, fraction: float) -
     if reference.inertials is not None or target.inertials is not None:
         return None
 
-    def lerp(a: object, b: object, names: list[str]) -> dict[str, float]:
+    def lerp(a: object, b: object, names: list[str]) -> dict[str, Any]:
         return {n: (1.0 - fraction) * getattr(a, n) + fraction * getattr(b, n) for n in names}
 
     lengths = [f.name for f in fields(g1) if f.name not in ("femur_branch", "tibia_branch")]
@@ -408,8 +410,8 @@ def continue_from_design(
         if design is None:
             return None
         (f0, f1), (t0, t1) = ref_bounds, target_bounds
-        femur = tuple((1.0 - fraction) * a + fraction * b for a, b in zip(f0, f1, strict=True))
-        tibia = tuple((1.0 - fraction) * a + fraction * b for a, b in zip(t0, t1, strict=True))
+        femur = ((1.0 - fraction) * f0[0] + fraction * f1[0], (1.0 - fraction) * f0[1] + fraction * f1[1])
+        tibia = ((1.0 - fraction) * t0[0] + fraction * t1[0], (1.0 - fraction) * t0[1] + fraction * t1[1])
         try:
             return replace(problem, design=design, femur_mass_bounds=femur, tibia_mass_bounds=tibia)
         except BipedPinError:
