@@ -76,3 +76,27 @@ def test_a_continuation_that_stops_short_says_how_far_it_got_measured():
     assert named and float(named.group(1)) == pytest.approx(last.steps_per_s, rel=1e-3), line
     assert f"walks at >= {float(named.group(1)):.4g} steps/s" in line
     assert "binds, by" in line and "\n" not in line
+
+
+@pytest.mark.slow
+def test_the_nearest_request_the_continuation_names_is_a_gait_when_asked():
+    """The paper leg with its masses fixed at 0.329 / 0.2 kg: its family's step times
+    (0.37-0.54 s) put 2.7 steps/s inside its range, but no gait exists there (measured: the
+    step-rate march stops near 2.46 steps/s, step_time binding). The request the diagnosis names
+    is then asked by an independent route (no continuation) and is a feasible gait of eq. (18)
+    (measured: its full-order walk then slips, CG3, so it is not certified: the diagnosis
+    promises a feasible gait, not a stable one)."""
+    from biped_pin.errors import NoFeasibleGaitError
+    from biped_pin.optimization.find_gait import discover_gait
+
+    fixed = (0.329, 0.2)
+    with pytest.raises(NoFeasibleGaitError) as err:
+        discover_gait(GaitProblem(walking_rate=0.245 * 2.7, steps_per_s=2.7, fixed_masses=fixed), max_iter=12)
+    line = str(err.value)
+    assert "this leg walks at <= " in line and "\n" not in line, line
+    named = re.search(r"a feasible gait there\): --rate ([0-9.]+) --steps-per-s ([0-9.]+)", line)
+    assert named, line
+    rate, steps = float(named.group(1)), float(named.group(2))
+    assert 2.0 < steps < 2.7 and rate == pytest.approx(0.245 * steps, rel=1e-3)
+    found = discover_gait(GaitProblem(walking_rate=rate, steps_per_s=steps, fixed_masses=fixed), continuation=None)
+    assert found.success and evaluate(found.problem, found.point).feasible(found.problem)
