@@ -21,9 +21,9 @@ from biped_pin.optimization.continuation import (
     MarchSettings,
     anchors,
     continue_to_request,
-    morph_design,
     stage_problem,
 )
+from biped_pin.optimization.continuation_design import morph_design
 from biped_pin.optimization.discovery import scan_family, with_design_bounds
 from biped_pin.optimization.problem import GaitProblem
 from biped_pin.optimization.shooting import evaluate

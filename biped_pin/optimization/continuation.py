@@ -21,9 +21,10 @@ halves after a failure; the march stops at the request, when the step falls belo
   and ``friction_margin`` times the friction that step needs (raised once, and the first stage
   solved again, when the first stage's best point needs more). A march that stops short
   measures what the leg can do: "at this step length it walks at <= Y steps/s".
-- **design** (:func:`continue_from_design`, from a known walker, the paper's design solved at
-  the same request): every link length and mass (and the IN3 mass bounds) moves linearly from
-  the walker's to the user's design at the fixed request.
+- **design** (:func:`~biped_pin.optimization.continuation_design.continue_from_design`, from
+  a known walker, the paper's design solved at the same request): every link length and mass
+  (and the IN3 mass bounds) moves linearly from the walker's to the user's design at the fixed
+  request.
 
 :meth:`Continuation.diagnosis` says how far a march got and what binds at the least violating
 failed stage beyond its last feasible one.
@@ -34,19 +35,15 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, fields, replace
-from typing import Any
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from biped_pin.errors import BipedPinError
-from biped_pin.mechanism.design import BipedDesign
 from biped_pin.optimization.diagnosis import UNITS, binding_constraint
-from biped_pin.optimization.discovery import FamilyMember, density_mass_bounds
+from biped_pin.optimization.discovery import FamilyMember
 from biped_pin.optimization.problem import GaitPoint, GaitProblem
 from biped_pin.optimization.shooting import Evaluation, evaluate
 from biped_pin.optimization.solve import OptimizationResult, optimize
-from biped_pin.optimization.start import default_start
 
 
 @dataclass(frozen=True)
@@ -173,6 +170,10 @@ class MarchSettings:
     polish_below: float = 0.02
 
 
+#: The step control the continuations use by default.
+DEFAULT_MARCH = MarchSettings()
+
+
 def _stage_record(fraction: float, res: OptimizationResult) -> Stage:
     p = res.problem
     violation = res.evaluation.max_violation(p)
@@ -183,7 +184,7 @@ def _violation(res: OptimizationResult) -> float:
     return res.evaluation.max_violation(res.problem)
 
 
-def _solve(
+def solve_stage(
     problem: GaitProblem,
     x0: GaitPoint,
     max_iter: int,
@@ -201,13 +202,15 @@ def _solve(
     return res
 
 
-def _march(
+def march(
     first: OptimizationResult,
     stage_of: Callable[[float], GaitProblem | None],
     settings: MarchSettings,
     progress: Callable[[int, dict], None] | None,
 ) -> tuple[list[Stage], OptimizationResult | None, OptimizationResult | None, bool]:
     """From the solved first stage ``first`` to lambda = 1: (stages, last feasible, blocked, reached).
+
+    The march of every continuation (step control in ``settings``, module docstring).
 
     ``stage_of(lambda)`` is the stage's problem (None: it cannot be built, a failed stage).
     """
@@ -221,7 +224,7 @@ def _march(
         stage = stage_of(target)
         res = None
         if stage is not None:
-            res = _solve(stage, last.point, settings.max_iter, settings, progress)
+            res = solve_stage(stage, last.point, settings.max_iter, settings, progress)
             stages.append(_stage_record(target, res))
         if res is not None and res.success:
             last, done, blocked = res, target, None
@@ -297,7 +300,7 @@ def anchors(
 def continue_to_request(
     problem: GaitProblem,
     start: GaitPoint,
-    settings: MarchSettings = MarchSettings(),
+    settings: MarchSettings = DEFAULT_MARCH,
     friction_margin: float = 1.1,
     max_mu: float = 1.5,
     progress: Callable[[int, dict], None] | None = None,
@@ -330,13 +333,13 @@ def continue_to_request(
         f = math.exp((1.0 - fraction) * math.log(f0) + fraction * math.log(f1))
         return stage_problem(problem, f, (1.0 - fraction) * mu0 + fraction * problem.mu)
 
-    res0 = _solve(stage_of(0.0), start, settings.first_iter, settings, progress)
+    res0 = solve_stage(stage_of(0.0), start, settings.first_iter, settings, progress)
     raised = _start_mu(mu0, friction_needed(res0.evaluation), friction_margin, max_mu)
     if not res0.success and raised > mu0:  # the first stage's optimum slips: once more with its friction
         mu0 = raised
-        res0 = _solve(stage_of(0.0), res0.point, settings.first_iter, settings, progress)
+        res0 = solve_stage(stage_of(0.0), res0.point, settings.first_iter, settings, progress)
     origin = f"the start's own {f0:.3g} steps/s" + (f" and mu {mu0:.3g}" if mu0 > problem.mu * (1.0 + 1e-6) else "")
-    stages, last, blocked, reached = _march(res0, stage_of, settings, progress)
+    stages, last, blocked, reached = march(res0, stage_of, settings, progress)
     return Continuation(
         problem, "step rate", origin, f0, mu0, tuple(stages), reached, last, blocked, time.perf_counter() - t_begin
     )
@@ -346,7 +349,7 @@ def continue_from_family(
     problem: GaitProblem,
     members: tuple[FamilyMember, ...],
     count: int = 3,
-    settings: MarchSettings = MarchSettings(),
+    settings: MarchSettings = DEFAULT_MARCH,
     progress: Callable[[int, dict], None] | None = None,
 ) -> Continuation | None:
     """:func:`continue_to_request` from each of the family's :func:`anchors` until one reaches
@@ -359,73 +362,3 @@ def continue_from_family(
         if run.reached:
             break
     return best
-
-
-def morph_design(reference: BipedDesign, target: BipedDesign, fraction: float) -> BipedDesign | None:
-    """The design a ``fraction`` of the way from ``reference`` to ``target``: every link length,
-    alpha_mech and link mass linear in ``fraction`` (``target``'s name, branches and gravity);
-    None when the two cannot be joined (other assembly branches, explicit inertials) or the
-    morph does not assemble."""
-    g0, g1 = reference.geometry, target.geometry
-    if (g0.femur_branch, g0.tibia_branch) != (g1.femur_branch, g1.tibia_branch):
-        return None
-    if reference.inertials is not None or target.inertials is not None:
-        return None
-
-    def lerp(a: object, b: object, names: list[str]) -> dict[str, Any]:
-        return {n: (1.0 - fraction) * getattr(a, n) + fraction * getattr(b, n) for n in names}
-
-    lengths = [f.name for f in fields(g1) if f.name not in ("femur_branch", "tibia_branch")]
-    masses = [f.name for f in fields(target.masses)]
-    try:
-        return replace(
-            target,
-            geometry=replace(g1, **lerp(g0, g1, lengths)),
-            masses=replace(target.masses, **lerp(reference.masses, target.masses, masses)),
-        )
-    except BipedPinError:
-        return None
-
-
-def continue_from_design(
-    problem: GaitProblem,
-    reference: BipedDesign,
-    settings: MarchSettings = MarchSettings(),
-    progress: Callable[[int, dict], None] | None = None,
-    name: str = "the paper's design",
-) -> Continuation | None:
-    """The design continuation from ``reference`` solved at ``problem``'s request to
-    ``problem``'s design (module docstring); None when the designs cannot be joined or are the
-    same. The reference starts from the default start with its own density mass bounds."""
-    if reference == problem.design or morph_design(reference, problem.design, 0.5) is None:
-        return None
-    t_begin = time.perf_counter()
-    ref_bounds = density_mass_bounds(reference)
-    target_bounds = (problem.femur_mass_bounds, problem.tibia_mass_bounds)
-
-    def stage_of(fraction: float) -> GaitProblem | None:
-        if fraction >= 1.0:
-            return problem
-        design = morph_design(reference, problem.design, fraction)
-        if design is None:
-            return None
-        (f0, f1), (t0, t1) = ref_bounds, target_bounds
-        femur = ((1.0 - fraction) * f0[0] + fraction * f1[0], (1.0 - fraction) * f0[1] + fraction * f1[1])
-        tibia = ((1.0 - fraction) * t0[0] + fraction * t1[0], (1.0 - fraction) * t0[1] + fraction * t1[1])
-        try:
-            return replace(problem, design=design, femur_mass_bounds=femur, tibia_mass_bounds=tibia)
-        except BipedPinError:
-            return None
-
-    first = stage_of(0.0)
-    assert first is not None  # the reference itself
-    origin = f"{name} walking at this request"
-    try:
-        res0 = _solve(first, default_start(first), settings.first_iter, settings, progress)
-    except BipedPinError:
-        return None
-    stages, last, blocked, reached = _march(res0, stage_of, settings, progress)
-    f0 = problem.steps_per_s
-    return Continuation(
-        problem, "design", origin, f0, problem.mu, tuple(stages), reached, last, blocked, time.perf_counter() - t_begin
-    )

@@ -17,19 +17,12 @@ from dataclasses import replace
 from biped_pin.errors import NoFeasibleGaitError, OptimizationError
 from biped_pin.mechanism.composition import upright_step_lengths
 from biped_pin.mechanism.design import paper_design
-from biped_pin.optimization.continuation import (
-    Continuation,
-    MarchSettings,
-    continue_from_design,
-    continue_from_family,
-)
+from biped_pin.optimization.continuation import DEFAULT_MARCH, Continuation, MarchSettings, continue_from_family
+from biped_pin.optimization.continuation_design import continue_from_design
 from biped_pin.optimization.diagnosis import explain_infeasible
 from biped_pin.optimization.discovery import family_start, scan_family
 from biped_pin.optimization.problem import GaitPoint, GaitProblem
 from biped_pin.optimization.solve import OptimizationResult, optimize
-
-#: Step control of the continuations of :func:`discover_gait`.
-DEFAULT_MARCH = MarchSettings()
 
 
 def check_reach(problem: GaitProblem) -> None:
