@@ -47,3 +47,17 @@ def test_a_point_without_a_gait_names_the_constraint_and_amount_then_the_diagnos
     assert "friction needs mu >=" in diagnosis
     assert limit_of(row) != f"infeasible: {reason}"  # the sweep's limit classes still read it
     assert math.isfinite(row["step_time_s"])  # the best point's measured columns are kept
+
+
+def test_a_sweep_may_skip_the_continuations_and_says_so_in_its_spec():
+    from biped_pin.errors import SweepSpecError
+    from biped_pin.studies.spec import parse_spec
+
+    base = {"sweep": {"name": "s"}, "parameters": {"mu": {"values": [0.05]}}}
+    spec = parse_spec(base | {"base": {"continuation": False, "max_iter": 2}})
+    assert spec.base["continuation"] is False
+    with pytest.raises(SweepSpecError, match="base.continuation: must be true or false"):
+        parse_spec(base | {"base": {"continuation": "no"}})
+    row = gait_point({"mu": 0.05}, spec.base, None, lambda: None)
+    reason = _assert_clean_infeasible_row(row)
+    assert "continuation from" not in reason and "binding constraint" in reason, reason

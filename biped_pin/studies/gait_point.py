@@ -9,7 +9,9 @@ The gait is found by :func:`biped_pin.optimization.find_gait.discover_gait`: fir
 warm start (the nearest solved neighbour's (m_m, m_9, crank_progress..., thetadot^-)) or the
 problem's default start (mass bounds per rod length of the design,
 :func:`~biped_pin.optimization.discovery.with_design_bounds`), then from the design's
-zero-dynamics family and the continuation in the step rate. A point with no feasible gait is
+zero-dynamics family and the continuations (the paper's walker morphed into the design, the
+step rate; [base] ``continuation = false`` skips them: an infeasible point then costs one
+family scan instead of up to a minute of marching). A point with no feasible gait is
 a row with status ``infeasible`` whose reason lists the best point's violations (constraint
 and amount, largest first) and then the one-line diagnosis. A feasible optimum is certified by
 :func:`biped_pin.optimization.verify.verify` on the full-order map.
@@ -27,6 +29,7 @@ from biped_pin import paper
 from biped_pin.errors import NoFeasibleGaitError, OptimizationError
 from biped_pin.io.design_toml import load_design
 from biped_pin.mechanism.design import BipedDesign, paper_design
+from biped_pin.optimization.continuation import DEFAULT_MARCH
 from biped_pin.optimization.discovery import with_design_bounds
 from biped_pin.optimization.find_gait import discover_gait
 from biped_pin.optimization.problem import GaitPoint, GaitProblem
@@ -122,7 +125,11 @@ def gait_point(
             x0 = GaitPoint(m_m, m_9, tuple(progress), theta_dot)
     try:
         res = discover_gait(
-            with_design_bounds(problem), max_iter=int(base.get("max_iter", 10)), x0=x0, progress=lambda _k, _i: check()
+            with_design_bounds(problem),
+            max_iter=int(base.get("max_iter", 10)),
+            x0=x0,
+            progress=lambda _k, _i: check(),
+            continuation=DEFAULT_MARCH if base.get("continuation", True) else None,
         )
     except NoFeasibleGaitError as e:
         best = e.best if isinstance(e.best, OptimizationResult) else None

@@ -18,6 +18,7 @@ A spec has three tables (a commented example: ``scripts/sweep_example.toml``)::
     max_iter = 10         # SLSQP iterations per point
     degree = 4            # Bezier degree of h_d
     verify_steps = 2      # steps of the full-order verification walk
+    continuation = true   # false: no continuations when the starts find no gait (faster, cruder diagnosis)
 
     [parameters.walking_rate]
     grid = { start = 0.40, stop = 0.60, num = 5 }   # num points, both ends included
@@ -79,6 +80,7 @@ _BASE_KEYS = {
     "max_iter": int,
     "degree": int,
     "verify_steps": int,
+    "continuation": bool,
 }
 
 
@@ -258,6 +260,8 @@ def _base(table: object) -> dict[str, Any]:
             raise SweepSpecError(f"base.{key}: must be an integer >= 1, got {value!r}")
         elif kind is str and not isinstance(value, str):
             raise SweepSpecError(f"base.{key}: must be a string, got {value!r}")
+        elif kind is bool and not isinstance(value, bool):
+            raise SweepSpecError(f"base.{key}: must be true or false, got {value!r}")
         out[key] = value
     if out.get("masses", "fixed") not in ("fixed", "free"):
         raise SweepSpecError(f'base.masses: must be "fixed" or "free", got {out["masses"]!r}')
