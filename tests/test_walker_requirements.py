@@ -21,6 +21,18 @@ def test_paper_leg_meets_every_requirement_at_its_step():
     assert all(r.holds for r in reqs.values()), reqs
     assert abs(reqs["double_support"].value - 0.2565) < 5e-4  # README: largest level step
     assert abs(reqs["body_pitch_deg"].value - 4.8) < 0.05  # README: +4.8 deg at double support
+    # margins: how far inside the limit (a lower bound: value - limit; the pitch bound: limit - |value|)
+    assert abs(reqs["body_pitch_deg"].margin - (15.0 - 4.8)) < 0.05
+    assert abs(reqs["double_support"].margin - (0.2565 - 0.245)) < 5e-4
+    assert all(r.margin > 0 for r in reqs.values())
+
+
+def test_the_reach_margin_raises_the_double_support_limit():
+    # the paper leg reaches 0.2565 m: 0.25 m with a 2 % margin needs 0.255 m (holds), 3 % 0.2575 m (fails)
+    ok = walker_requirements(paper_geometry(), 0.25, reach_margin=0.02)[0]
+    short = walker_requirements(paper_geometry(), 0.25, reach_margin=0.03)[0]
+    assert ok.holds and abs(ok.limit - 0.255) < 1e-12
+    assert not short.holds and short.margin < 0
 
 
 def test_a_step_beyond_the_legs_reach_fails_double_support_without_raising():
@@ -59,13 +71,25 @@ def test_synth_writes_scaled_masses_and_reports_each_requirement(tmp_path, capsy
     design = load_design(out / "design.toml")
     expected = length_scaled_masses(design.geometry, paper_geometry(), paper_masses())
     assert design.masses == expected and design.masses != paper_masses()
-    # measured: the Winter leg's body is mounted at ~123 deg (limit 15): --require-walker refuses it
+    # measured: the unconstrained Winter leg's body is mounted at ~123 deg (limit 15)
     assert not reqs["body_pitch_deg"]["holds"] and not reqs["all_hold"]
+    assert reqs["constrained_fit"] is False
+    # --require-walker makes them constraints of the fit: recomputed here from the written design
+    assert main(["-q", "synth", "--fast", "--require-walker", "--out", str(tmp_path / "r")]) == 0
+    walker = load_design(tmp_path / "r" / "design.toml").geometry
+    recomputed = walker_requirements(walker, 0.245, reach_margin=0.02)
+    assert all(r.holds for r in recomputed), recomputed
+    written = json.loads((tmp_path / "r" / "synthesis.json").read_text())["walker_requirements"]
+    assert written["all_hold"] and written["constrained_fit"]
+
+
+def test_a_step_no_leg_within_the_bounds_makes_is_refused_in_one_line(tmp_path, capsys):
+    out = tmp_path / "s"
     capsys.readouterr()
-    assert main(["-q", "synth", "--fast", "--require-walker", "--out", str(tmp_path / "r")]) == 1
+    assert main(["-q", "synth", "--fast", "--require-walker", "--step-length", "1.8", "--out", str(out)]) == 1
     err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
-    assert len(err) == 1 and "body_pitch_deg" in err[0] and "limit 15" in err[0], err
-    assert not (tmp_path / "r").exists()
+    assert len(err) == 1 and "step length 1.8 m" in err[0] and "1.6 m" in err[0], err
+    assert not out.exists()
 
 
 def test_a_stride_no_linkage_can_follow_is_refused_in_one_line(tmp_path, capsys):
