@@ -37,7 +37,7 @@ def test_a_step_beyond_reach_is_an_infeasible_row_naming_the_largest_level_step(
 @pytest.mark.slow
 def test_a_point_without_a_gait_names_the_constraint_and_amount_then_the_diagnosis():
     """mu = 0.05: the paper leg's gaits need far more friction (measured: mu >= ~1.1 at the best point)."""
-    row = gait_point({"mu": 0.05}, {"max_iter": 3}, None, lambda: None)
+    row = gait_point({"mu": 0.05}, {"max_iter": 3, "continuation": True}, None, lambda: None)
     reason = _assert_clean_infeasible_row(row)
     listed, diagnosis = reason.removeprefix("infeasible: ").split("; ", 1)
     first = listed.split(",")[0]
@@ -49,13 +49,14 @@ def test_a_point_without_a_gait_names_the_constraint_and_amount_then_the_diagnos
     assert math.isfinite(row["step_time_s"])  # the best point's measured columns are kept
 
 
-def test_a_sweep_may_skip_the_continuations_and_says_so_in_its_spec():
+def test_a_sweep_runs_the_continuations_only_when_its_spec_asks():
     from biped_pin.errors import SweepSpecError
     from biped_pin.studies.spec import parse_spec
 
     base = {"sweep": {"name": "s"}, "parameters": {"mu": {"values": [0.05]}}}
-    spec = parse_spec(base | {"base": {"continuation": False, "max_iter": 2}})
-    assert spec.base["continuation"] is False
+    spec = parse_spec(base | {"base": {"max_iter": 2}})
+    assert "continuation" not in spec.base  # off by default
+    assert parse_spec(base | {"base": {"continuation": True}}).base["continuation"] is True
     with pytest.raises(SweepSpecError, match="base.continuation: must be true or false"):
         parse_spec(base | {"base": {"continuation": "no"}})
     row = gait_point({"mu": 0.05}, spec.base, None, lambda: None)

@@ -10,9 +10,10 @@ The gait is found by :func:`biped_pin.optimization.find_gait.discover_gait`: fir
 warm start (the nearest solved neighbour's (m_m, m_9, crank_progress..., thetadot^-)) or the
 problem's default start (mass bounds per rod length of the design,
 :func:`~biped_pin.optimization.discovery.with_design_bounds`), then from the design's
-zero-dynamics family and the continuations (the paper's walker morphed into the design, the
-step rate; [base] ``continuation = false`` skips them: an infeasible point then costs one
-family scan instead of up to a minute of marching). A point with no feasible gait is
+zero-dynamics family, and with [base] ``continuation = true`` the continuations (the paper's
+walker morphed into the design, the step rate; off by default: a sweep's bisections walk into
+infeasible points on purpose, and each would march for up to a minute). A point with no
+feasible gait is
 a row with status ``infeasible`` whose reason lists the best point's violations (constraint
 and amount, largest first) and then the one-line diagnosis. A feasible optimum is certified by
 :func:`biped_pin.optimization.verify.verify` on the full-order map.
@@ -132,7 +133,7 @@ def gait_point(
             max_iter=int(base.get("max_iter", 10)),
             x0=x0,
             progress=lambda _k, _i: check(),
-            continuation=DEFAULT_MARCH if base.get("continuation", True) else None,
+            continuation=DEFAULT_MARCH if base.get("continuation", False) else None,
         )
     except NoFeasibleGaitError as e:
         best = e.best if isinstance(e.best, OptimizationResult) else None

@@ -18,7 +18,7 @@ A spec has three tables (a commented example: ``scripts/sweep_example.toml``)::
     max_iter = 10         # SLSQP iterations per point
     degree = 4            # Bezier degree of h_d
     verify_steps = 2      # steps of the full-order verification walk
-    continuation = true   # false: no continuations when the starts find no gait (faster, cruder diagnosis)
+    continuation = false  # true: continuations when the starts find no gait (slower, measured bounds)
 
     [parameters.walking_rate]
     grid = { start = 0.40, stop = 0.60, num = 5 }   # num points, both ends included
