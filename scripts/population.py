@@ -1,6 +1,6 @@
 """Runs the design population of :mod:`biped_pin.app.population` and prints its outcomes.
 
-Usage: ``python scripts/population.py [--perturbed 17] [--seed 0] [--max-iter 40] [--json FILE] [--no-fit-reach]``.
+Usage: ``python scripts/population.py [--perturbed 17] [--seed 0] [--max-iter 40] [--json FILE] [--no-fit-reach] [--unconstrained-synthesis]``.
 Prints one line per design (status, binding constraint, seconds) and the fraction certified;
 the README's population figures come from this script (a measurement, not a test; the
 slow test ``tests/test_population.py`` runs the same population with its own settings).
@@ -34,10 +34,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--no-fit-reach", action="store_true", help="ask every leg for the settings' step, even beyond its reach"
     )
+    parser.add_argument(
+        "--unconstrained-synthesis",
+        action="store_true",
+        help="synthesise the legs without the walker requirements as constraints (only the body pitch bounded)",
+    )
     args = parser.parse_args(argv)
     cases = perturbed_designs(args.perturbed, args.seed)
-    cases += synthesized_designs([winter_target(), paper_motion_target(), stiff_knee_target()], args.seed)
     settings = MainJobSettings(max_iter=args.max_iter)
+    step = None if args.unconstrained_synthesis else settings.walking_rate / settings.steps_per_s
+    targets = [winter_target(), paper_motion_target(), stiff_knee_target()]
+    cases += synthesized_designs(targets, args.seed, step_length=step)
 
     def show(o) -> None:
         adapted = " [adapted request]" if o.request.startswith("adapted") else ""

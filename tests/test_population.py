@@ -48,9 +48,11 @@ def test_the_stiff_knee_target_scales_the_knee_flexion():
 @pytest.mark.slow
 def test_population_each_design_ends_certified_or_diagnosed():
     cases = perturbed_designs(17, seed=0)
-    cases += synthesized_designs([winter_target(), paper_motion_target(), stiff_knee_target()], seed=0)
+    settings = MainJobSettings(max_iter=2)
+    step = settings.walking_rate / settings.steps_per_s
+    cases += synthesized_designs([winter_target(), paper_motion_target(), stiff_knee_target()], 0, step_length=step)
     assert len(cases) >= 20 and len({p for _, p, _ in cases if p.startswith("synth")}) == 3
-    outcomes = run_population(cases, MainJobSettings(max_iter=2))
+    outcomes = run_population(cases, settings)
     assert len(outcomes) == len(cases)
     for o in outcomes:
         assert o.status in ("certified", "diagnosed"), o

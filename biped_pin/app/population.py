@@ -2,10 +2,10 @@
 
 The population (seeded): the paper's link lengths each perturbed uniformly by up to +-15 %
 (masses scaled to the lengths, :func:`~biped_pin.mechanism.walker_requirements.length_scaled_masses`),
-and legs synthesised (fast settings, body pitch bounded) from three targets: Winter's 2009 human
-stride, the paper linkage's own motion, and Winter's stride with the knee flexion scaled by 0.8
-about its mean (a stiffer-kneed stride; derived here, provenance in its ``source``). Each design
-goes through :func:`~biped_pin.app.main_job.solve_gait` and
+and legs synthesised (fast settings, the walker-constrained fit at the request's step) from
+three targets: Winter's 2009 human stride, the paper linkage's own motion, and Winter's stride
+with the knee flexion scaled by 0.8 about its mean (a stiffer-kneed stride; derived here,
+provenance in its ``source``). Each design goes through :func:`~biped_pin.app.main_job.solve_gait` and
 :func:`~biped_pin.optimization.verify.verify`: **certified** when the full-order fixed point is
 stable, else **diagnosed** with the one-line reason (the binding constraint of
 :mod:`biped_pin.optimization.diagnosis`, an unbuildable design, or the verification's verdict).
@@ -34,6 +34,7 @@ from biped_pin.mechanism.composition import upright_step_lengths
 from biped_pin.mechanism.design import BipedDesign, paper_geometry, paper_masses
 from biped_pin.mechanism.synthesis import synthesize
 from biped_pin.mechanism.synthesis_objectives import SynthesisSettings, generated_angles
+from biped_pin.mechanism.synthesis_walker import WalkerConstraints
 from biped_pin.mechanism.target_gait import TargetGait
 from biped_pin.mechanism.target_gait_csv import winter_target
 from biped_pin.mechanism.walker_requirements import length_scaled_masses
@@ -124,18 +125,29 @@ def paper_motion_target(n: int = 200) -> TargetGait:
 
 
 def synthesized_designs(
-    targets: list[TargetGait], seed: int = 0, max_body_pitch: float = math.radians(15.0)
+    targets: list[TargetGait],
+    seed: int = 0,
+    max_body_pitch: float = math.radians(15.0),
+    step_length: float | None = None,
 ) -> list[tuple[str, str, BipedDesign | str]]:
-    """A leg per target (fast synthesis, body pitch bounded), masses scaled to its lengths."""
+    """A leg per target (fast synthesis, body pitch bounded), masses scaled to its lengths.
+
+    With ``step_length`` [m] the fit is the walker-constrained one (``synth --require-walker``:
+    reach, clearance, body pitch and transmission as constraints,
+    :class:`~biped_pin.mechanism.synthesis_walker.WalkerConstraints`), as a designer asks it for a
+    leg that walks at that step; without, only the body pitch is bounded.
+    """
     out: list[tuple[str, str, BipedDesign | str]] = []
+    walker = None if step_length is None else WalkerConstraints(step_length, max_body_pitch=max_body_pitch)
+    how = "synth --fast" if walker is None else f"synth --fast --require-walker --step-length {step_length:.4g}"
     for k, target in enumerate(targets):
-        settings = SynthesisSettings.fast(seed=seed, body_pitch_bounds=(-max_body_pitch, max_body_pitch))
+        settings = SynthesisSettings.fast(seed=seed, body_pitch_bounds=(-max_body_pitch, max_body_pitch), walker=walker)
         try:
             g = synthesize(target, settings).geometry
             design: BipedDesign | str = BipedDesign(g, length_scaled_masses(g, paper_geometry(), paper_masses()))
         except BipedPinError as e:
             design = str(e)
-        out.append((f"synthesized_{k}", f"synth --fast from {target.source}", design))
+        out.append((f"synthesized_{k}", f"{how} from {target.source}", design))
     return out
 
 
