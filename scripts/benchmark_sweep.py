@@ -170,9 +170,9 @@ def main_benchmark(argv: list[str] | None = None) -> int:
         "efficiency_vs_1_worker": t1 / (2 * t2),
         "efficiency_vs_serial": t0 / (2 * t2),
     }
-    print(json.dumps(report))
-    if args.json:
+    if args.json:  # before the line below, which a closed pipe (| head) may refuse
         Path(args.json).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+    print(json.dumps(report))
     return 0
 
 
