@@ -14,6 +14,7 @@ clockwise (q_i decreasing by pi) and ``theta`` decreasing for forward (+x) walki
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -144,9 +145,14 @@ def double_support(geometry: LegGeometry, crank_angle_minus: float) -> DoubleSup
     )
 
 
+@functools.lru_cache(maxsize=64)
 def upright_step_lengths(geometry: LegGeometry, samples: int = 720) -> FloatArray:
     """Step lengths [m] of the upright level double supports (hip and crank pivot above the
-    ground) at ``samples`` crank angles over one turn (:func:`double_support` at each)."""
+    ground) at ``samples`` crank angles over one turn (:func:`double_support` at each).
+
+    Memoised per (frozen) geometry: every gait search asks for its design's reach first (about
+    0.2 s a call), and a study asks again for every point. The result is read-only.
+    """
     supports = (double_support(geometry, q) for q in np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False))
     return readonly([d.step_length for d in supports if d.hip_height > 0.0 and d.crank_height > 0.0])
 
