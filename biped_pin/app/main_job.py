@@ -236,7 +236,7 @@ def run_main_job(
     """Runs the whole pipeline on ``design`` (see the module docstring); never prints.
 
     The studies' worker processes start first (their imports overlap the optimisation); their
-    points are submitted once the optimum is known and run while this process verifies it.
+    points are submitted once the optimum is known and verified.
 
     Raises:
         OptimizationError: the optimisation found no feasible gait (the message names the best
@@ -257,13 +257,16 @@ def run_main_job(
             synthesis_check = fit_offsets(design.geometry, target)
             say("gait optimisation (min of the integral of u^4, eq. 18)")
             result = solve_gait(design, s)
+            # Verified before the studies start: the verification compiles (or loads) the last
+            # numba kernels the points need, so no two processes compile into the on-disk cache
+            # at once (numba's cache is not safe for concurrent writers; numba issue #4807).
+            say("full-order verification: walk, closed-loop fixed point, eigenvalues")
+            check = verify(result, steps=s.verify_steps)
             pending = None
             if pool is not None:
                 path = None if design == paper_design() else str(save_design(design, Path(tmp) / "design.toml"))
                 say(f"studies: speed band, motor, mass map on {pool.workers or 'no'} worker process(es)")
                 pending = PendingStudies(pool, _study_plan(design, result, s, path), time.perf_counter)
-            say("full-order verification: walk, closed-loop fixed point, eigenvalues")
-            check = verify(result, steps=s.verify_steps)
             study_results = None
             if pending is not None:
                 say("studies: waiting for the last points")
