@@ -7,6 +7,7 @@ sum(x) < 1 over its parameters, so its bands have known edges: walking_rate alon
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -233,3 +234,28 @@ def test_the_main_job_benchmark_script_runs_headless():
     assert done.returncode == 0, done.stderr[-2000:]
     assert "main job wall time over 1 run(s)" in done.stdout and "verdict stable" in done.stdout
     assert "CPU over all runs" in done.stdout and "studies (last run)" not in done.stdout
+
+
+def test_the_masses_optimised_band_searches_its_own_bracket():
+    plan = dataclasses.replace(PLAN, free_bounds=(-1.5, 1.5))
+    pool = PointPool(toy_point, workers=0)
+    try:
+        study = PendingStudies(pool, plan, clock=iter(range(100)).__next__).collect(design_stable=True)
+    finally:
+        pool.close()
+    bands = {b.masses: b.as_dict() for b in study.bands}
+    assert bands["fixed"]["search_bounds_mps"] == [-2.0, 2.0]
+    assert bands["optimised"]["search_bounds_mps"] == [-1.5, 1.5]
+    rates = [r["walking_rate"] for r in bands["optimised"]["points"]]
+    assert rates and all(-1.5 <= r <= 1.5 for r in rates) and min(rates) == -1.5  # the bound is evaluated
+    assert min(r["walking_rate"] for r in bands["fixed"]["points"]) == -2.0
+
+
+def test_a_free_band_bracket_without_the_walking_rate_is_refused(tmp_path, capsys):
+    from biped_pin.app.cli.main import main
+
+    out = tmp_path / "r"
+    assert main(["-q", "reproduce", "--out", str(out), "--free-speed-bounds", "0.5,0.9"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert "free_speed_bounds" in err and "--free-speed-bounds" in err and "\n" not in err
+    assert not out.exists()

@@ -55,7 +55,10 @@ class MainJobSettings:
         degree: Bezier degree of h_d.
         max_iter: SLSQP iterations.
         verify_steps: Steps of the verification walk.
-        speed_bounds: Search bracket (low, high) of the stable speed band [m/s] (same step length).
+        speed_bounds: Search bracket (low, high) of the stable speed band with the optimum's masses
+            fixed [m/s] (same step length).
+        free_speed_bounds: Search bracket of the band with the masses re-optimised per speed
+            [m/s], wider (re-optimised masses walk further from the design speed).
         speed_tol: The band's ends are found to +- this [m/s].
         study_max_iter: SLSQP iterations per study point.
         rotor_inertias: Reflected rotor inertias J N^2 on the crank of the motor study [kg m^2];
@@ -76,6 +79,7 @@ class MainJobSettings:
     max_iter: int = 40
     verify_steps: int = 3
     speed_bounds: tuple[float, float] = (0.30, 0.70)
+    free_speed_bounds: tuple[float, float] = (0.20, 0.90)
     speed_tol: float = 0.01
     study_max_iter: int = 10
     rotor_inertias: tuple[float, ...] = (0.0, 0.002, 0.01)
@@ -87,10 +91,11 @@ class MainJobSettings:
     study_point_timeout: float = 60.0
 
     def __post_init__(self) -> None:
-        bounds = tuple(self.speed_bounds)
-        low, high = (float(v) for v in bounds) if len(bounds) == 2 else (math.nan, math.nan)
-        if not (math.isfinite(low) and math.isfinite(high) and 0.0 < low < high):
-            raise OptimizationError(f"speed_bounds: need 0 < low < high m/s, got {self.speed_bounds!r}")
+        for name in ("speed_bounds", "free_speed_bounds"):
+            bounds = tuple(getattr(self, name))
+            low, high = (float(v) for v in bounds) if len(bounds) == 2 else (math.nan, math.nan)
+            if not (math.isfinite(low) and math.isfinite(high) and 0.0 < low < high):
+                raise OptimizationError(f"{name}: need 0 < low < high m/s, got {getattr(self, name)!r}")
         if not (math.isfinite(self.speed_tol) and self.speed_tol > 0.0):
             raise OptimizationError(f"speed_tol: must be > 0 m/s, got {self.speed_tol!r}")
         for name in ("femur_map", "tibia_map"):
@@ -192,6 +197,7 @@ def _study_plan(design: BipedDesign, result: OptimizationResult, s: MainJobSetti
         rate=s.walking_rate,
         solution=(point.femur_mass, point.tibia_mass, *point.crank_progress, point.theta_dot_minus),
         bounds=(float(s.speed_bounds[0]), float(s.speed_bounds[1])),
+        free_bounds=(float(s.free_speed_bounds[0]), float(s.free_speed_bounds[1])),
         tol=s.speed_tol,
         motors=motors,
         femur_grid=log_grid(s.femur_map, s.map_points),
@@ -244,12 +250,13 @@ def run_main_job(
     """
     s = settings or MainJobSettings()
     say = progress or (lambda _msg: None)
-    low, high = s.speed_bounds
-    if studies and not low < s.walking_rate < high:
-        raise OptimizationError(
-            f"speed_bounds: the band's search bracket ({low:g}, {high:g}) m/s must contain the walking rate "
-            f"{s.walking_rate:g} m/s; pass --speed-bounds LOW,HIGH around it, or --no-studies"
-        )
+    for name, flag in (("speed_bounds", "--speed-bounds"), ("free_speed_bounds", "--free-speed-bounds")):
+        low, high = getattr(s, name)
+        if studies and not low < s.walking_rate < high:
+            raise OptimizationError(
+                f"{name}: the band's search bracket ({low:g}, {high:g}) m/s must contain the walking rate "
+                f"{s.walking_rate:g} m/s; pass {flag} LOW,HIGH around it, or --no-studies"
+            )
     pool = PointPool(gait_point, s.study_workers, s.study_point_timeout) if studies else None
     with tempfile.TemporaryDirectory(prefix="biped_pin_studies_") as tmp:
         try:

@@ -79,7 +79,8 @@ class StudyPlan:
         base: The sweep [base] of every point (request, design, iterations), without ``masses``.
         rate: The design speed, where the bands start [m/s].
         solution: The main optimum (m_m, m_9, crank_progress..., thetadot^-): the warm start.
-        bounds: Search bracket of the speed band (low, high) [m/s].
+        bounds: Search bracket of the masses-fixed speed band (low, high) [m/s].
+        free_bounds: Search bracket of the masses-optimised band [m/s] (None: ``bounds``).
         tol: Half-width of the bisection's final bracket [m/s].
         motors: (rotor inertia [kg m^2], motor mass [kg]) cases; the first should be (0, 0).
         femur_grid: Femur masses of the map [kg].
@@ -96,6 +97,11 @@ class StudyPlan:
     femur_grid: tuple[float, ...]
     tibia_grid: tuple[float, ...]
     marked: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    free_bounds: tuple[float, float] | None = None
+
+    def band_bounds(self, masses: str) -> tuple[float, float]:
+        """The search bracket of the band with ``masses`` "fixed" or "optimised" [m/s]."""
+        return self.free_bounds if masses == "optimised" and self.free_bounds is not None else self.bounds
 
 
 @dataclass(frozen=True)
@@ -106,6 +112,7 @@ class SpeedBand:
     lower: BandEnd | None
     upper: BandEnd | None
     rows: tuple[dict, ...]
+    bounds: tuple[float, float] = (math.nan, math.nan)
 
     def as_dict(self) -> dict:
         """results.json form."""
@@ -122,7 +129,13 @@ class SpeedBand:
             }
 
         rows = sorted(self.rows, key=lambda r: r["walking_rate"])
-        return {"masses": self.masses, "lower": end(self.lower), "upper": end(self.upper), "points": rows}
+        return {
+            "masses": self.masses,
+            "search_bounds_mps": list(self.bounds),
+            "lower": end(self.lower),
+            "upper": end(self.upper),
+            "points": rows,
+        }
 
 
 class _Band:
@@ -130,6 +143,7 @@ class _Band:
 
     def __init__(self, pool: PointPool, plan: StudyPlan, masses: str) -> None:
         self.masses = masses
+        self.bounds = plan.band_bounds(masses)
         self.rows: list[dict] = []
         self.ends: dict[float, BandEnd] = {}
         self._lock = threading.Lock()
@@ -138,7 +152,7 @@ class _Band:
         start = {"walking_rate": plan.rate, "status": "stable", "solution": json.dumps(list(plan.solution))}
         self.threads = [
             threading.Thread(target=self._end, args=(pool, base, start, bound, plan.tol, params), daemon=True)
-            for bound in plan.bounds
+            for bound in self.bounds
         ]
         for t in self.threads:
             t.start()
@@ -152,12 +166,13 @@ class _Band:
         with self._lock:
             self.rows.append(trim({**row, "walking_rate": rate}))
 
-    def result(self, bounds: tuple[float, float], keep: bool) -> SpeedBand:
+    def result(self, keep: bool) -> SpeedBand:
         for t in self.threads:
             t.join()
         if not keep:
-            return SpeedBand(self.masses, None, None, tuple(self.rows))
-        return SpeedBand(self.masses, self.ends.get(bounds[0]), self.ends.get(bounds[1]), tuple(self.rows))
+            return SpeedBand(self.masses, None, None, tuple(self.rows), self.bounds)
+        lower, upper = self.ends.get(self.bounds[0]), self.ends.get(self.bounds[1])
+        return SpeedBand(self.masses, lower, upper, tuple(self.rows), self.bounds)
 
 
 @dataclass(frozen=True)
@@ -174,7 +189,7 @@ class StudyResults:
         wall_time: From the first submission to the last row [s].
         point_seconds: Each point's own compute (wall) time in its worker [s].
         point_cpu_seconds: Each point's CPU time in its worker [s].
-        bounds: The speed band's search bracket [m/s].
+        bounds: The masses-fixed speed band's search bracket [m/s] (each band's is in its own).
         tol: The band ends' tolerance [m/s].
         note: Why the bands were not reported (empty when they are).
     """
@@ -235,7 +250,7 @@ class PendingStudies:
 
     def collect(self, design_stable: bool) -> StudyResults:
         """Waits for every point; the bands are kept only when the design speed is ``design_stable``."""
-        bands = tuple(b.result(self.plan.bounds, design_stable) for b in self.bands)
+        bands = tuple(b.result(design_stable) for b in self.bands)
         motor = [trim(self.pool.row(f)) for f in self.motor]
         bare = motor[0].get("cost_int_u4") if motor else None
         for row in motor:

@@ -161,8 +161,10 @@ def _band_section(results: dict) -> Section:
     rows = []
     for key, label in (("masses_fixed", "masses fixed at the optimum"), ("masses_optimised", "masses re-optimised")):
         data = band.get(key, {})
+        bounds = data.get("search_bounds_mps") or band.get("search_bounds_mps") or [None, None]
         parts.append(
-            f"With the {label}: {_end_text(data.get('lower'), 'lower')}; {_end_text(data.get('upper'), 'upper')}."
+            f"With the {label} (searched in {_fmt(bounds[0])}-{_fmt(bounds[1])} m/s): "
+            f"{_end_text(data.get('lower'), 'lower')}; {_end_text(data.get('upper'), 'upper')}."
         )
         rows += [{**r, "masses": key.split("_")[1]} for r in data.get("points", [])]
     note = f" {band['note']}." if band.get("note") else ""

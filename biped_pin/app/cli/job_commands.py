@@ -85,6 +85,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         mu=args.mu,
         max_power=args.max_power,
         speed_bounds=tuple(args.speed_bounds),
+        free_speed_bounds=tuple(args.free_speed_bounds),
         rotor_inertias=tuple(args.rotor_inertias),
         motor_mass=args.motor_mass,
         max_iter=args.max_iter,
@@ -276,7 +277,13 @@ def _add_reproduce(add: AddFn) -> None:
         "--speed-bounds",
         type=number_list(ranges.SPEED),
         default=(0.30, 0.70),
-        help="search bracket LOW,HIGH of the stable speed band [m/s] (default 0.30,0.70)",
+        help="search bracket LOW,HIGH of the stable speed band, masses fixed [m/s] (default 0.30,0.70)",
+    )
+    p.add_argument(
+        "--free-speed-bounds",
+        type=number_list(ranges.SPEED),
+        default=(0.20, 0.90),
+        help="search bracket LOW,HIGH of the band with the masses re-optimised per speed [m/s] (default 0.20,0.90)",
     )
     p.add_argument(
         "--study-workers",
