@@ -424,3 +424,33 @@ def test_settled_parents_are_the_parents_whatever_the_pending_points_give() -> N
                 for i, parent in settled.items():
                     assert nearest(i) == parent, (lev, i, parent, final)
     assert settled_any > 50  # not vacuous: many points may start before their level
+
+
+_SIGNATURES_SCRIPT = """
+import json, numba
+from biped_pin.walking import kernel, kernel_step, kernel_sensitivity
+def signatures():
+    return {f"{m.__name__}.{n}": len(getattr(m, n).signatures) for m in (kernel, kernel_step, kernel_sensitivity)
+            for n in dir(m) if isinstance(getattr(m, n), numba.core.registry.CPUDispatcher)}
+from biped_pin.studies.gait_point import gait_point
+from biped_pin.studies.gait_warmup import warm_gait_point
+warm_gait_point({"masses": "fixed"})
+before = signatures()
+row = gait_point({"femur_mass": 0.329213815951631, "tibia_mass": 0.2}, {"masses": "fixed", "max_iter": 10}, None,
+                 lambda: None)
+print(json.dumps({"status": row["status"], "before": before, "after": signatures()}))
+"""
+
+
+def test_the_warm_up_compiles_every_kernel_signature_a_certified_point_uses():
+    """After the warm-up, a point that is optimised and certified (gradients and the full-order
+    return map's Jacobian) needs no new numba signature: forked workers never compile, so two of
+    them never write numba's on-disk cache at once (numba#4807: not safe for concurrent writers)."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", _SIGNATURES_SCRIPT], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    out = json.loads(done.stdout.strip().splitlines()[-1])
+    assert out["status"] == "stable"  # the point went through the verification
+    assert out["after"] == out["before"]
