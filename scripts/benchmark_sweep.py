@@ -34,12 +34,14 @@ import tempfile
 import time
 from pathlib import Path
 
-from biped_pin.studies import engine
-from biped_pin.studies.engine import run_sweep
-from biped_pin.studies.gait_point import gait_point
-from biped_pin.studies.gait_warmup import warm_gait_point
-from biped_pin.studies.spec import parse_spec
-from biped_pin.studies.toy_point import toy_point
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # as `biped-pin` sets it (biped_pin.app.cli), before numpy loads
+
+from biped_pin.studies import engine  # noqa: E402
+from biped_pin.studies.engine import run_sweep  # noqa: E402
+from biped_pin.studies.gait_point import gait_point  # noqa: E402
+from biped_pin.studies.gait_warmup import warm_gait_point  # noqa: E402
+from biped_pin.studies.spec import parse_spec  # noqa: E402
+from biped_pin.studies.toy_point import toy_point  # noqa: E402
 
 #: mu values of the real benchmark (the paper's 0.65 among them).
 REAL_MU = (0.5, 0.6, 0.65, 0.8)

@@ -184,3 +184,22 @@ def test_reproduce_infeasible_request_writes_nothing(tmp_path, capsys):
     line = _one_line_error(capsys)  # 2 m/s at 2 steps/s needs 1 m steps: the reachable range is named
     assert "step length 1 m" in line and "reaches" in line
     assert not out.exists()
+
+
+def test_the_cli_runs_one_blas_thread_unless_the_user_says_otherwise():
+    """biped_pin.app.cli sets OPENBLAS_NUM_THREADS=1 before numpy loads (else it has no effect);
+    a user's own value is kept."""
+    import os
+    import subprocess
+    import sys
+
+    probe = (
+        "import os, sys; import biped_pin.app.cli; "
+        "print(os.environ.get('OPENBLAS_NUM_THREADS'), 'numpy' in sys.modules)"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, timeout=120)
+    assert done.stdout.split() == ["1", "False"], done.stderr
+    env["OPENBLAS_NUM_THREADS"] = "3"
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, timeout=120)
+    assert done.stdout.split() == ["3", "False"], done.stderr
