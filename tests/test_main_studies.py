@@ -259,3 +259,11 @@ def test_a_free_band_bracket_without_the_walking_rate_is_refused(tmp_path, capsy
     err = capsys.readouterr().err.strip()
     assert "free_speed_bounds" in err and "--free-speed-bounds" in err and "\n" not in err
     assert not out.exists()
+
+
+def test_the_report_states_the_requests_own_friction_limit():
+    results = _core_results()
+    assert "IN1 limit 0.65 (the request's mu); not active" in report_markdown(results)
+    results = {**results, "requested": {**results["requested"], "mu": 0.3}, "max_friction_ratio": 0.2999999}
+    md = report_markdown(results)
+    assert "IN1 limit 0.3 (the request's mu); active" in md and "0.65" not in md.split("IN1 limit")[1][:20]

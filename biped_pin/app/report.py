@@ -39,7 +39,7 @@ _TABLE = [
         "lighter legs than the paper's (the optimum moves the masses) and no motor inertia",
     ),
     ("peak_power_W", "peak mechanical power", "W", "peak_power_W", "as above"),
-    ("max_friction_ratio", "max |F_T/F_N|", "-", "friction_coefficient", "IN1 limit 0.65; not active"),
+    ("max_friction_ratio", "max |F_T/F_N|", "-", "friction_coefficient", "IN1 limit {mu}"),
     (
         "total_mass_kg",
         "total mass",
@@ -66,6 +66,13 @@ def _comparison_rows(results: dict) -> list[list[str]]:
     paper = results.get("paper", {})
     rows = []
     for key, label, unit, paper_key, why in _TABLE:
+        if key == "max_friction_ratio":  # the request's own mu, and whether the orbit reaches it
+            mu, ratio = results.get("requested", {}).get("mu"), results.get(key)
+            if isinstance(mu, (int, float)):
+                active = isinstance(ratio, (int, float)) and math.isfinite(ratio) and ratio >= mu - 1e-3
+                why = f"IN1 limit {mu:g} (the request's mu); {'active' if active else 'not active'}"
+            else:
+                why = "IN1 limit: the request's mu"
         rows.append([label, unit, _fmt(paper.get(paper_key) if paper_key else None), _fmt(results.get(key)), why])
     return rows
 
