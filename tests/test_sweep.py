@@ -109,13 +109,20 @@ def test_levels_and_the_nearest_solved_coarser_point() -> None:
 def test_local_cluster_gives_the_serial_rows(tmp_path: Path) -> None:
     spec = parse_spec(TOY_SPEC)
     fn = functools.partial(toy_point, work=0.01)
-    serial = run_sweep(spec, tmp_path / "serial", fn, executor="serial")
-    dask = run_sweep(spec, tmp_path / "dask", fn, executor="dask", workers=2)
+    warmed: list[str] = []  # the warm-up runs in this process before any local worker starts
+
+    def warmup(label: str):
+        return lambda base: warmed.append(label)
+
+    serial = run_sweep(spec, tmp_path / "serial", fn, executor="serial", warmup=warmup("serial"))
+    dask = run_sweep(spec, tmp_path / "dask", fn, executor="dask", workers=2, warmup=warmup("dask"))
     assert len({r["worker"] for r in dask.rows.values()}) == 2  # both workers took points
     assert sum(bool(r["warm_from"]) for r in serial.rows.values()) == 23  # all but the root warm-started
     _same_rows(serial.rows, dask.rows)
-    pool = run_sweep(spec, tmp_path / "pool", fn, executor="processes", workers=2)
+    pool = run_sweep(spec, tmp_path / "pool", fn, executor="processes", workers=2, warmup=warmup("pool"))
     _same_rows(serial.rows, pool.rows)
+    # a local cluster's spawned workers find the warmed kernels in numba's cache; serial needs none
+    assert warmed == ["dask", "pool"]
 
 
 @pytest.mark.parametrize("executor", ["dask", "processes"])

@@ -22,7 +22,9 @@ forked worker starts in milliseconds with everything this process has imported a
 *warm-up* ``warmup(base)`` given to :func:`run_sweep` runs here once before the workers are
 forked (for gait points :func:`biped_pin.studies.gait_warmup.warm_gait_point`: the compiled
 kernels and the [base] design's tabulated model), so no worker pays the ~1-3 s of importing
-pinocchio, loading numba's cache and tabulating the model that a spawned worker pays.
+pinocchio, loading numba's cache and tabulating the model that a spawned worker pays. With a
+spawned pool or a local Dask cluster the warm-up runs too: it fills numba's on-disk cache
+before any worker starts, so the workers only load it.
 """
 
 from __future__ import annotations
@@ -309,10 +311,12 @@ def run_sweep(
         scheduler: Address of an existing Dask scheduler (``tcp://HOST:PORT``).
         point_timeout: Limit per point [s], or None.
         progress: Called as ``progress(done, total, failures, eta_s)`` after every point.
-        warmup: Called as ``warmup(spec.base)`` in this process before local workers are forked
-            (only with ``"processes"``, points left to compute and the ``fork`` start); what it
-            loads, every worker has from its start. One that raises is ignored: the points
-            then meet, and report, the same failure.
+        warmup: Called as ``warmup(spec.base)`` in this process before local workers start
+            (``"processes"`` or a local Dask cluster, with points left to compute). What it
+            loads, forked workers have from their start; spawned ones (the ``spawn`` start, Dask)
+            find its compiled kernels in numba's on-disk cache, so no two workers compile into
+            it at once (not safe for concurrent writers, numba#4807). One that raises is
+            ignored: the points then meet, and report, the same failure.
 
     Raises:
         SweepSpecError: ``out`` holds another spec's rows.
@@ -326,7 +330,8 @@ def run_sweep(
     if executor == "dask" and scheduler is not None:
         check_scheduler_address(scheduler)  # before the folder is touched
     rows = _prepare_folder(spec, out)
-    if warmup is not None and executor == "processes" and len(rows) < len(points) and start_method() == "fork":
+    local = executor == "processes" or (executor == "dask" and scheduler is None)
+    if warmup is not None and local and len(rows) < len(points):
         try:
             warmup(spec.base)
         except Exception:  # noqa: BLE001 - see the docstring: the points report it
