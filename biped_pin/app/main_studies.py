@@ -33,26 +33,17 @@ import numpy as np
 from biped_pin import paper
 from biped_pin.app.study_pool import PointPool
 from biped_pin.studies.speed_band import BandEnd, band_end, limit_of
+from biped_pin.studies.table import OUTCOME_COLUMNS
 
-#: Row columns the studies keep (results.json).
+#: Row columns the studies keep (results.json): the swept parameters, the sweep row's outcome
+#: columns without the bookkeeping ones, and the point's compute times.
 KEEP = (
     "walking_rate",
     "femur_mass",
     "tibia_mass",
     "rotor_inertia",
     "motor_mass",
-    "status",
-    "spectral_radius",
-    "cost_int_u4",
-    "peak_torque_Nm",
-    "peak_power_W",
-    "max_friction_ratio",
-    "min_normal_grf_N",
-    "step_time_s",
-    "walking_rate_mps",
-    "femur_mass_kg",
-    "tibia_mass_kg",
-    "reason",
+    *(c for c in OUTCOME_COLUMNS if c not in ("feasible", "stable", "warm_from", "solution")),
     "compute_s",
     "cpu_s",
 )
