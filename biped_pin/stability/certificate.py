@@ -321,7 +321,9 @@ def stability_report(analysis: GaitAnalysis) -> dict:
     condition_13, impact_invariance_defect, zero_dynamics_step_time_s,
     zero_dynamics_walking_rate_mps; None for a passive walker), the full-order fixed point
     (fixed_point, fixed_point_residual, eigenvalues as [re, im] largest first, spectral_radius),
-    the fixed-point orbit's step_time_s, step_length_m, walking_rate_mps, the verdict, and the
+    the fixed-point orbit's step_time_s, step_length_m, walking_rate_mps and its extremes
+    (max_friction_ratio, min_normal_grf_N, peak_torque_Nm, peak_power_W; evaluated every
+    :data:`~biped_pin.walking.trajectory.SUMMARY_DT` at most, whatever the map's sampling), the verdict, and the
     paper's reference values under "paper" (None for the compass gait).
     """
     zd = analysis.zero_dynamics
@@ -357,6 +359,11 @@ def stability_report(analysis: GaitAnalysis) -> dict:
         "step_time_s": _num(step.duration) if step else None,
         "step_length_m": _num(step.length) if step else None,
         "walking_rate_mps": _num(step.speed) if step else None,
+        # Extremes along the orbit step, from its dense summary grid (trajectory.SUMMARY_DT).
+        "max_friction_ratio": _num(step.max_friction_ratio) if step else None,
+        "min_normal_grf_N": _num(step.min_normal_force) if step else None,
+        "peak_torque_Nm": _num(step.peak_torque) if step else None,
+        "peak_power_W": _num(step.peak_power) if step else None,
         "verdict": analysis.verdict,
         # The paper's values describe its biped; a compass gait has nothing to compare with.
         "paper": paper.reference("delta_zero_sq", "zeta2_star", "walking_rate_mps", "steps_per_s")

@@ -26,7 +26,14 @@ from biped_pin.model.walker import Walker
 from biped_pin.walking import kernel_step as ks
 from biped_pin.walking.control import Controller, Passive
 from biped_pin.walking.kernel import P_TMINUS, P_TPLUS, Packed, pack
-from biped_pin.walking.trajectory import SimulationOptions, StopReason, Trajectory, make_trajectory, step_summary
+from biped_pin.walking.trajectory import (
+    SimulationOptions,
+    StopReason,
+    Trajectory,
+    make_trajectory,
+    step_summary,
+    summary_spacing,
+)
 from biped_pin.walking.virtual_constraint import VirtualConstraint
 
 KERNEL_STOP_REASON = {
@@ -127,6 +134,12 @@ def simulate_compiled(
         grid = np.arange(t0, t_end, opts.sample_dt) if nseg else np.zeros(0)
         samples, step_u, grf = ks.sample(*args, st, grid, seg_t, seg_h, seg_y, seg_f, nseg, n_first, x_end)
         times = np.append(grid, t_end)
+        dense = (times, step_u, samples, grf)
+        spacing = summary_spacing(opts.sample_dt)
+        if spacing is not None and nseg:  # the summary's own, finer grid (trajectory.SUMMARY_DT)
+            fine = np.arange(t0, t_end, spacing)
+            fine_x, fine_u, fine_grf = ks.sample(*args, st, fine, seg_t, seg_h, seg_y, seg_f, nseg, n_first, x_end)
+            dense = (np.append(fine, t_end), fine_u, fine_x, fine_grf)
         ts.append(times)
         xs.append(samples)
         us.append(step_u)
@@ -136,7 +149,7 @@ def simulate_compiled(
         if out == ks.OUT_TOUCHDOWN:
             length = float(imp[8])
             impulse = (float(imp[4]), float(imp[5]))
-            summaries.append(step_summary(k, stance, times, step_u, samples, grf, length, impulse))
+            summaries.append(step_summary(k, stance, *dense, length, impulse))
             pre.append(x_end.copy())
             flags = _impact_flags(imp, opts.mu)
             if not flags["valid"]:
@@ -151,7 +164,7 @@ def simulate_compiled(
             foot_x += length
             t0 = t_end
             continue
-        summaries.append(step_summary(k, stance, times, step_u, samples, grf, math.nan, (math.nan, math.nan)))
+        summaries.append(step_summary(k, stance, *dense, math.nan, (math.nan, math.nan)))
         reason = KERNEL_STOP_REASON[out]
         state = np.array2string(x_end, precision=4)
         if out in _FAILURE_TEXT:

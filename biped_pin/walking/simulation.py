@@ -42,7 +42,14 @@ from biped_pin.model.walker import Walker
 from biped_pin.walking.compiled_simulation import simulate_compiled
 from biped_pin.walking.control import Controller, Passive
 from biped_pin.walking.events import Segments, StepContext, evaluate_state, integrate_step
-from biped_pin.walking.trajectory import SimulationOptions, StopReason, Trajectory, make_trajectory, step_summary
+from biped_pin.walking.trajectory import (
+    SimulationOptions,
+    StopReason,
+    Trajectory,
+    make_trajectory,
+    step_summary,
+    summary_spacing,
+)
 from biped_pin.walking.virtual_constraint import VirtualConstraint
 
 FloatArray = NDArray[np.float64]
@@ -101,7 +108,10 @@ def simulate(
     for k in range(int(opts.steps)):
         stances.append(stance)
         segments, event, t_end, x_end, message = integrate_step(ctx, t0, x, stance, theta_plus, theta_minus)
-        times, samples, step_u, grf = _sampled(ctx, segments, t0, t_end, x_end, stance)
+        times, samples, step_u, grf = _sampled(ctx, segments, t0, t_end, x_end, stance, opts.sample_dt)
+        spacing = summary_spacing(opts.sample_dt)
+        fine = _sampled(ctx, segments, t0, t_end, x_end, stance, spacing) if spacing else None
+        dense = (times, step_u, samples, grf) if fine is None else (fine[0], fine[2], fine[1], fine[3])
         ts.append(times)
         xs.append(samples)
         steps_idx.append(np.full(times.size, k))
@@ -115,10 +125,10 @@ def simulate(
                 r = impact_map(walker, x_end[:2], x_end[2:], stance, mu=opts.mu)
             except BipedPinError as e:
                 reason, detail = StopReason.INVALID_IMPACT, f"step {k} at t = {t_end:.4f} s: {e}"
-                summaries.append(step_summary(k, stance, times, step_u, samples, grf, length, impulse))
+                summaries.append(step_summary(k, stance, *dense, length, impulse))
                 break
             impulse = (float(r.impulse[0]), float(r.impulse[1]))
-            summaries.append(step_summary(k, stance, times, step_u, samples, grf, length, impulse))
+            summaries.append(step_summary(k, stance, *dense, length, impulse))
             pre.append(x_end)
             if not r.valid:
                 reason = StopReason.INVALID_IMPACT
@@ -132,7 +142,7 @@ def simulate(
             foot_x += length
             t0 = t_end
             continue
-        summaries.append(step_summary(k, stance, times, step_u, samples, grf, length, impulse))
+        summaries.append(step_summary(k, stance, *dense, length, impulse))
         reason, detail = _stop_without_touchdown(k, event, t0, t_end, x_end, message, opts)
         break
     return _trajectory(ctx, ts, xs, steps_idx, feet, summaries, reason, detail, post, pre, stances)
@@ -168,10 +178,10 @@ def _stop_without_touchdown(
 
 
 def _sampled(
-    ctx: StepContext, segments: Segments, t0: float, t_end: float, x_end: np.ndarray, stance: str
+    ctx: StepContext, segments: Segments, t0: float, t_end: float, x_end: np.ndarray, stance: str, dt: float
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """A step's output samples every ``sample_dt`` plus its end: times, states, torque, GRF."""
-    grid = np.arange(t0, t_end, ctx.options.sample_dt)
+    """A step's samples every ``dt`` plus its end: times, states, torque, GRF."""
+    grid = np.arange(t0, t_end, dt)
     samples = np.vstack([segments(grid), x_end[None, :]]) if grid.size and segments.parts else x_end[None, :]
     times = np.append(grid, t_end)
     step_u = np.array([_safe_u(ctx, s, stance) for s in samples])

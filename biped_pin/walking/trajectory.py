@@ -17,6 +17,13 @@ from biped_pin.walking.virtual_constraint import VirtualConstraint
 
 FloatArray = NDArray[np.float64]
 
+#: Largest spacing of the grid on which a step's summary (extremes of torque, power, friction
+#: ratio and normal force; the u^4 cost) is evaluated [s], whatever the output ``sample_dt``: a
+#: coarse output (the return map's 0.1 s) would otherwise miss the peaks (0.457 instead of 0.598
+#: for the default gait's friction ratio). At 0.5 ms the extremes are within ~2e-5 of a 0.1 ms
+#: resampling; the extra samples cost about 1 ms a step on the compiled route.
+SUMMARY_DT: float = 5e-4
+
 
 class StopReason(enum.StrEnum):
     """Why a simulation ended."""
@@ -185,8 +192,18 @@ class Trajectory:
         }
 
 
+def summary_spacing(sample_dt: float) -> float | None:
+    """Spacing of a step's summary grid when the output grid (``sample_dt``) is coarser than
+    :data:`SUMMARY_DT`, else None (the output samples are dense enough)."""
+    return SUMMARY_DT if sample_dt > SUMMARY_DT else None
+
+
 def step_summary(k, stance, times, u, states, grf, length, impulse) -> StepSummary:
-    """The :class:`StepSummary` of one step's samples (shared by the scipy and compiled routes)."""
+    """The :class:`StepSummary` of one step's samples (shared by the scipy and compiled routes).
+
+    The samples must be no coarser than :data:`SUMMARY_DT` (see :func:`summary_spacing`): the
+    extremes are the samples' extremes.
+    """
     duration = float(times[-1] - times[0])
     power = np.abs(u * states[:, 2])
     ratio = np.abs(grf[:, 0]) / np.where(grf[:, 1] > 0.0, grf[:, 1], np.nan)

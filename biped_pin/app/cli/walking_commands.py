@@ -167,6 +167,9 @@ def _print_stability(report: dict) -> None:
         ("orbit step time", _fmt(report["step_time_s"], "s"), step_ref),
         ("orbit step length", _fmt(report["step_length_m"], "m"), ""),
         ("orbit walking rate", _fmt(report["walking_rate_mps"], "m/s"), rate_ref),
+        ("orbit max |F_T / F_N|", _fmt(report["max_friction_ratio"]), ""),
+        ("orbit min F_N", _fmt(report["min_normal_grf_N"], "N"), ""),
+        ("orbit peak |u|", _fmt(report["peak_torque_Nm"], "N m"), ""),
     ]
     if report["zero_dynamics_step_time_s"] is None and report["delta_zero_sq"] is None:
         rows = rows[8:]  # no zero dynamics (passive compass gait)
