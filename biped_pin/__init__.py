@@ -68,6 +68,9 @@ _API: dict[str, str] = {
     "Passive": "biped_pin.walking.control",
     "SimulationOptions": "biped_pin.walking.trajectory",
     "simulate": "biped_pin.walking.simulation",
+    "rollout": "biped_pin.walking.rollout",
+    "Disturbances": "biped_pin.walking.rollout",
+    "RolloutResult": "biped_pin.walking.rollout",
     # stability
     "zero_dynamics": "biped_pin.stability.zero_dynamics",
     "analyse_gait": "biped_pin.stability.certificate",

@@ -151,6 +151,10 @@ class PoincareError(BipedPinError, RuntimeError):
     """The return map cannot be evaluated (the step fails) or Newton did not converge."""
 
 
+class RolloutError(BipedPinError, ValueError):
+    """A rollout's inputs are malformed (shapes, non-finite values, too large a batch)."""
+
+
 class VirtualConstraintError(BipedPinError, ValueError):
     """A virtual constraint is invalid (degree too low, not monotonic, bad endpoints)."""
 

@@ -16,7 +16,7 @@ import hashlib
 from pathlib import Path
 
 #: Modules whose njit functions call each other (their caches live or die together).
-KERNEL_MODULES: tuple[str, ...] = ("kernel", "kernel_step", "kernel_sensitivity")
+KERNEL_MODULES: tuple[str, ...] = ("kernel", "kernel_step", "kernel_sensitivity", "kernel_rollout")
 
 
 def ensure_fresh(package_dir: Path | None = None) -> bool:

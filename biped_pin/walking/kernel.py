@@ -65,7 +65,10 @@ P_MASS, P_GX, P_GZ, P_MU = 0, 1, 2, 3
 P_ARM_S, P_SWING_AHEAD, P_IGNORE_PASS, P_MIN_BASE, P_CHECK = 4, 5, 6, 7, 8
 P_RTOL, P_ATOL, P_MAX_T, P_CTRL, P_KP, P_KD = 9, 10, 11, 12, 13, 14
 P_TPLUS, P_TMINUS, P_HAS_VC, P_MAX_STEPS = 15, 16, 17, 18
-N_PAR = 19
+#: Height of the ground at the touchdown point above the stance foot's [m] (0: level ground; a
+#: rollout's step up or down, :mod:`biped_pin.walking.rollout`).
+P_GROUND = 19
+N_PAR = 20
 
 CTRL_PASSIVE, CTRL_PD, CTRL_CT = 0, 1, 2
 
@@ -80,7 +83,7 @@ class Packed:
     Attributes:
         re: Real parts of the Fourier coefficients (2, 19, K), stance index first.
         im: Imaginary parts (2, 19, K).
-        par: Scalar parameters (19,) at the ``P_*`` indices.
+        par: Scalar parameters (20,) at the ``P_*`` indices.
         alphas: Bezier coefficients (M + 1,) [rad] (one zero for a passive walker).
         binom: Binomial rows (3, M + 1): C(M, k), C(M - 1, k), C(M - 2, k).
         legs: Stance leg names in index order.
@@ -325,9 +328,10 @@ def events(re, im, par, alphas, binom, st, x, min_base, direction, work, out5, g
         s = (x[1] - par[P_TPLUS]) / (par[P_TMINUS] - par[P_TPLUS])
     else:
         s = 1.0
-    g[EV_ARMED] = min(s - par[P_ARM_S], min(swx - par[P_SWING_AHEAD], swz))
+    ground = par[P_GROUND]  # touchdown height (0 on level ground; scuff stays on the stance foot's ground)
+    g[EV_ARMED] = min(s - par[P_ARM_S], min(swx - par[P_SWING_AHEAD], swz - ground))
     g[EV_SCUFF] = 1.0 if par[P_IGNORE_PASS] > 0.5 else swz + 1e-9
-    g[EV_TOUCHDOWN] = swz
+    g[EV_TOUCHDOWN] = swz - ground
     g[EV_THETA] = direction * x[3]
     if par[P_CHECK] > 0.5:
         if status == ST_OK:

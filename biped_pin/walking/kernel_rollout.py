@@ -1,0 +1,117 @@
+r"""Compiled batch of walks: many start states and disturbance schedules in one call, without the GIL.
+
+:func:`walk_range` walks the walks ``first .. last - 1`` of a batch one after the other, each step
+one :func:`~biped_pin.walking.kernel_step.walk_step` (the kernel of every simulation), and writes
+one record per step into the caller's arrays. It is ``nogil``: :mod:`biped_pin.walking.rollout`
+runs disjoint ranges on a pool of threads, so a batch uses every core and a walk's record does not
+depend on which thread walked it or how many there were.
+
+A step's extremes (largest |F_T / F_N|, smallest F_N, largest |u| and |u dq_i|) and its u^4 cost
+are those of :func:`biped_pin.walking.trajectory.step_summary` on the same grid: the step's dense
+output sampled every ``check_dt`` from its start, plus its end state.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from biped_pin.walking.kernel import P_GROUND, P_MU
+from biped_pin.walking.kernel_step import OUT_TOUCHDOWN, sample, walk_step
+
+#: Outcome code of a touchdown whose impact is invalid (after the ``kernel_step.OUT_*`` codes).
+OUT_INVALID_IMPACT = 11
+
+#: Outcome code of a step not walked (the walk stopped before it).
+OUT_NOT_WALKED = -1
+
+#: Columns of the per-step extremes record.
+X_FRICTION, X_NORMAL, X_TORQUE, X_POWER, X_COST = range(5)
+N_EXTREMES = 5
+
+
+@njit(cache=True)
+def _extremes(times, states, u, grf, out):
+    """step_summary's extremes and trapezoidal u^4 cost of one step's samples -> out (5,)."""
+    ratio, normal, torque, power, cost = -math.inf, math.inf, -math.inf, -math.inf, 0.0
+    any_ratio, any_normal, any_torque, any_power = False, False, False, False
+    n = times.size
+    for i in range(n):
+        f_t, f_n, ui = grf[i, 0], grf[i, 1], u[i]
+        if f_n > 0.0 and math.isfinite(f_t):
+            r = abs(f_t) / f_n
+            if math.isfinite(r):
+                ratio = max(ratio, r)
+                any_ratio = True
+        if math.isfinite(f_n):
+            normal = min(normal, f_n)
+            any_normal = True
+        if math.isfinite(ui):
+            torque = max(torque, abs(ui))
+            any_torque = True
+            p = abs(ui * states[i, 2])
+            if math.isfinite(p):
+                power = max(power, p)
+                any_power = True
+        if i > 0:
+            cost += 0.5 * (times[i] - times[i - 1]) * (u[i - 1] ** 4 + ui**4)
+    out[X_FRICTION] = ratio if any_ratio else math.inf
+    out[X_NORMAL] = normal if any_normal else math.nan
+    out[X_TORQUE] = torque if any_torque else math.nan
+    out[X_POWER] = power if any_power else math.nan
+    out[X_COST] = cost if n > 1 else 0.0
+
+
+@njit(cache=True, nogil=True)
+def walk_range(
+    re, im, pars, alphas, binom, st0, x0s, mu, ground, jump, check_dt, first, last, code, post, times, lengths, ext
+):
+    """Walks ``first .. last - 1`` of the batch; writes their records (see :mod:`biped_pin.walking.rollout`).
+
+    Args:
+        re, im, alphas, binom: The packed model and h_d (:class:`~biped_pin.walking.kernel.Packed`).
+        pars: Parameter vector of every walk (N, 20).
+        st0: Stance index of every walk's first step (N,).
+        x0s: Start states (N, 4).
+        mu, ground: Friction coefficient and touchdown ground height of every step (N, S).
+        jump: Change of (dq_i, dq_m) after every step's impact (N, S, 2) [rad/s].
+        check_dt: Spacing of the extremes' grid [s].
+        first, last: The walks to do.
+        code, post, times, lengths, ext: Outputs (N, S), (N, S, 4), (N, S), (N, S), (N, S, 5),
+            filled by the caller with OUT_NOT_WALKED / NaN for the steps a walk does not reach.
+    """
+    steps = mu.shape[1]
+    for n in range(first, last):
+        p = pars[n].copy()
+        x = x0s[n].copy()
+        st = st0[n]
+        t0 = 0.0
+        for k in range(steps):
+            p[P_MU] = mu[n, k]
+            p[P_GROUND] = ground[n, k]
+            out, t_end, x_end, imp, seg_t, seg_h, seg_y, seg_f, nseg, n_first = walk_step(
+                re, im, p, alphas, binom, st, t0, x
+            )
+            grid = np.arange(t0, t_end, check_dt) if nseg > 0 else np.zeros(0)
+            states, u, grf = sample(
+                re, im, p, alphas, binom, st, grid, seg_t, seg_h, seg_y, seg_f, nseg, n_first, x_end
+            )
+            _extremes(np.append(grid, t_end), states, u, grf, ext[n, k])
+            times[n, k] = t_end - t0
+            if out != OUT_TOUCHDOWN:
+                code[n, k] = out
+                break
+            lengths[n, k] = imp[8]
+            if not (imp[5] > 0.0 and abs(imp[4]) <= p[P_MU] * imp[5] and imp[7] > 0.0):
+                code[n, k] = OUT_INVALID_IMPACT
+                break
+            code[n, k] = OUT_TOUCHDOWN
+            for j in range(4):
+                post[n, k, j] = imp[j]
+                x[j] = imp[j]
+            x[2] += jump[n, k, 0]
+            x[3] += jump[n, k, 1]
+            st = 1 - st
+            t0 = t_end
