@@ -177,3 +177,27 @@ class SweepSpecError(BipedPinError, ValueError):
 
 class SchedulerError(BipedPinError, RuntimeError):
     """The Dask scheduler of a sweep cannot be reached or started (names the address and the remedy)."""
+
+
+class SweepFolderBusyError(SweepSpecError):
+    """Another sweep client holds the output folder's lock.
+
+    Attributes:
+        pid: Process id of the client holding it (None when it has not written it yet).
+    """
+
+    def __init__(self, message: str, pid: int | None) -> None:
+        self.pid = pid
+        super().__init__(message)
+
+
+class SweepJournalError(SweepSpecError):
+    """A line of a sweep's journal (``rows.jsonl``) is not a row.
+
+    Attributes:
+        line: The line number (1 for the first line).
+    """
+
+    def __init__(self, message: str, line: int) -> None:
+        self.line = line
+        super().__init__(message)

@@ -325,11 +325,11 @@ def test_parquet_has_the_csv_columns_types_and_values(tmp_path: Path) -> None:
         for got, cell in zip(table.column(name).to_pylist(), (r[name] for r in text), strict=True):
             if kind == pa.string():
                 assert got == cell, name
-            elif kind == pa.float64() and cell == "nan":
-                assert math.isnan(got), name
+            elif cell == "":  # a missing number: an empty cell, a null
+                assert got is None and kind == pa.float64(), name
             else:
                 assert got == parse[kind](cell), (name, got, cell)
-    assert {r["status"] for r in text} >= {"failed", "stable"}  # NaN rows and numbers both covered
+    assert {r["status"] for r in text} >= {"failed", "stable"}  # missing numbers and numbers both covered
     assert stamped_origin((out / "rows.parquet").read_bytes())[0] == "sweep"
     data = bytearray((out / "rows.parquet").read_bytes())
     data[10] ^= 0xFF  # an edited file is no longer biped_pin's: never replaced without force

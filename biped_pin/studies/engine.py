@@ -14,7 +14,9 @@ finished, each point warm-started from the nearest solved coarser one. Fault tol
 * a local worker process that dies breaks the pool: the pool is rebuilt and its points rerun
   (up to :data:`MAX_ATTEMPTS` times); Dask reruns a dead worker's task itself;
 * the rows go to a journal as they finish: running the same spec into the same folder again
-  skips every recorded point.
+  skips every recorded point. The folder is locked while a client runs in it, and its record
+  holds the spec's identity, the [base] design file's hash included
+  (:mod:`~biped_pin.studies.journal`).
 
 Local processes start by ``fork`` (Linux, macOS) when this process runs no other Python thread
 (a thread holding a lock at the fork would leave the child deadlocked), else by ``spawn``. A
@@ -45,10 +47,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from biped_pin.errors import SchedulerError, SweepSpecError
-from biped_pin.output import write_text_atomic
+from biped_pin.studies import journal
 from biped_pin.studies.schedule import NearestSolved, levels, scaled_coordinates, settled_parents
 from biped_pin.studies.spec import SweepSpec
-from biped_pin.studies.table import FAILED_STATUSES, append_row, empty_outcome, read_rows, write_tables
+from biped_pin.studies.table import FAILED_STATUSES, empty_outcome, write_tables
 
 #: Attempts of a point whose worker process died before it is recorded as "worker died".
 MAX_ATTEMPTS = 3
@@ -264,31 +266,6 @@ def _executor(mode: str, workers: int | None, scheduler: str | None):
     raise SweepSpecError(f"executor {mode!r}: use serial, processes or dask")
 
 
-def _prepare_folder(spec: SweepSpec, out: Path) -> dict[int, dict]:
-    """Checks that ``out`` is new or holds this spec's sweep; returns the rows already done."""
-    meta_path = out / "sweep.json"
-    meta = {"name": spec.name, "fingerprint": spec.fingerprint(), "points": spec.size(), "source": spec.source}
-    if meta_path.exists():
-        try:
-            old = json.loads(meta_path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-            raise SweepSpecError(
-                f"{meta_path} is not a sweep's record ({type(e).__name__}); choose another --out (it is left untouched)"
-            ) from e
-        if not isinstance(old, dict) or "fingerprint" not in old:
-            raise SweepSpecError(f"{meta_path} is not a sweep's record; choose another --out (it is left untouched)")
-        if old.get("fingerprint") != meta["fingerprint"]:
-            raise SweepSpecError(
-                f"{out} holds the rows of another sweep ({old.get('source')}); choose another --out to start this one"
-            )
-        return read_rows(out / "rows.jsonl")
-    if (out / "rows.jsonl").exists():  # a journal without its record: not ours to append to
-        raise SweepSpecError(f"{out / 'rows.jsonl'} exists without its sweep.json; choose another --out")
-    out.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(meta_path, json.dumps(meta, indent=2) + "\n", force=True)  # checked above: no file there
-    return {}
-
-
 def run_sweep(
     spec: SweepSpec,
     out: str | Path,
@@ -319,7 +296,10 @@ def run_sweep(
             ignored: the points then meet, and report, the same failure.
 
     Raises:
-        SweepSpecError: ``out`` holds another spec's rows.
+        SweepSpecError: the [base] design file is missing or no design (before ``out`` is
+            created); ``out`` holds another spec's rows, or this spec's rows of an edited design
+            file; a journal line is not a row (:class:`~biped_pin.errors.SweepJournalError`);
+            another client runs in ``out`` (:class:`~biped_pin.errors.SweepFolderBusyError`).
         SchedulerError: the scheduler cannot be reached.
     """
     t0 = time.perf_counter()
@@ -327,25 +307,26 @@ def run_sweep(
     points = spec.points()
     random_names = [a.name for a in spec.axes if a.kind == "random"]
     level = levels(points, random_names, spec.samples)
+    inputs = journal.spec_inputs(spec)  # the design file loads: before the folder is touched
     if executor == "dask" and scheduler is not None:
         check_scheduler_address(scheduler)  # before the folder is touched
-    rows = _prepare_folder(spec, out)
-    local = executor == "processes" or (executor == "dask" and scheduler is None)
-    if warmup is not None and local and len(rows) < len(points):
+    with journal.open_folder(spec, out, inputs) as rows:  # locked until the tables are written
+        local = executor == "processes" or (executor == "dask" and scheduler is None)
+        if warmup is not None and local and len(rows) < len(points):
+            try:
+                warmup(spec.base)
+            except Exception:  # noqa: BLE001 - see the docstring: the points report it
+                pass
+        engine = _executor(executor, workers, scheduler)
+        run = _Run(spec, out, point_fn, engine, points, level, rows, point_timeout, progress)
+        finished = False
         try:
-            warmup(spec.base)
-        except Exception:  # noqa: BLE001 - see the docstring: the points report it
-            pass
-    engine = _executor(executor, workers, scheduler)
-    run = _Run(spec, out, point_fn, engine, points, level, rows, point_timeout, progress)
-    finished = False
-    try:
-        run.loop()
-        finished = True
-    finally:
-        engine.close(wait=finished)
-        if rows:
-            write_tables(out, rows, spec.parameter_names, spec.name)
+            run.loop()
+            finished = True
+        finally:
+            engine.close(wait=finished)
+            if rows:
+                write_tables(out, rows, spec.parameter_names, spec.name)
     return SweepResult(dict(sorted(rows.items())), run.csv_path, run.computed, time.perf_counter() - t0)
 
 
@@ -355,7 +336,7 @@ class _Run:
     def __init__(self, spec, out, point_fn, engine, points, level, rows, point_timeout, progress) -> None:
         self.spec, self.point_fn, self.engine, self.points, self.level = spec, point_fn, engine, points, level
         self.rows, self.point_timeout, self.progress = rows, point_timeout, progress
-        self.csv_path, self.journal = out / f"{spec.name}.csv", out / "rows.jsonl"
+        self.csv_path, self.journal_path = out / f"{spec.name}.csv", out / journal.JOURNAL_NAME
         self.t0 = time.perf_counter()
         self.waiting = {i for i in range(len(points)) if i not in rows}
         self.attempts = dict.fromkeys(self.waiting, 0)
@@ -380,7 +361,7 @@ class _Run:
         row["attempts"] = self.attempts.get(i, 1)
         self.rows[i] = row
         self.waiting.discard(i)
-        append_row(self.journal, row)
+        journal.append(self.journal_path, row)
         self.computed += 1
         self.failures += row.get("status") in FAILED_STATUSES
         now = time.perf_counter()

@@ -1,13 +1,15 @@
-"""The rows of a sweep: columns, the append-only journal, the atomic CSV and Parquet files.
+"""The rows of a sweep: columns, their stored values, the atomic CSV and Parquet files.
 
-Every finished point is one JSON line appended to ``rows.jsonl`` (flushed and fsynced; a
-half-written last line, left by a killed run, is ignored when the sweep resumes). The CSV
+One rule turns a row into what every table stores (:func:`stored_value`, the project's no-NaN
+rule): a missing or non-finite number is an empty cell in the CSV, a null in Parquet and
+``null`` in the journal (:mod:`biped_pin.studies.journal`, one JSON line per finished point);
+the row keeps its ``status`` and ``reason``. In memory a row's missing number is NaN
+(:func:`empty_outcome`; :func:`loaded_row` turns a stored null back into it). The CSV
 ``<name>.csv`` is rewritten from the rows with :func:`biped_pin.output.write_text_atomic`, so a
 reader always sees a complete table (its first line is biped_pin's ``#`` header: read it with
 ``pandas.read_csv(path, comment="#")``). Where ``pyarrow`` is installed (the ``cluster`` and
 ``test`` extras), ``rows.parquet`` is written beside it the same way, with the same columns
-typed by :func:`column_types` (a missing number is null there and an empty cell in the CSV).
-The CSV stays the primary file: a core install writes only the CSV.
+typed by :func:`column_types`. The CSV stays the primary file: a core install writes only the CSV.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import importlib.util
 import io
 import json
 import math
-import os
+import numbers
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -90,33 +92,33 @@ def column_types(parameter_names: Sequence[str]) -> dict[str, type]:
     return {c: _NON_FLOAT.get(c, float) for c in columns(parameter_names)}
 
 
-def append_row(path: Path, row: Mapping[str, Any]) -> None:
-    """Appends one row to the journal as one JSON line, flushed to disk."""
-    line = json.dumps(row, default=str, allow_nan=True) + "\n"
-    with open(path, "a", encoding="utf-8") as f:
-        f.write(line)
-        f.flush()
-        os.fsync(f.fileno())
+def stored_value(value: object) -> object:
+    """What a table stores for ``value``: None for a missing or non-finite number (the no-NaN
+    rule), a plain ``int`` / ``float`` for any other number (numpy's too), else ``value``."""
+    if value is None or isinstance(value, bool) or not isinstance(value, numbers.Real):
+        return value
+    if isinstance(value, numbers.Integral):
+        return int(value)
+    number = float(value)
+    return number if math.isfinite(number) else None
 
 
-def read_rows(path: Path) -> dict[int, dict[str, Any]]:
-    """The journal's rows by point index (a torn last line is skipped; a later row wins)."""
-    rows: dict[int, dict[str, Any]] = {}
-    if not path.exists():
-        return rows
-    for line in path.read_text(encoding="utf-8").splitlines():
-        try:
-            row = json.loads(line)
-        except json.JSONDecodeError:
-            continue
-        if isinstance(row, dict) and isinstance(row.get("point"), int):
-            rows[row["point"]] = row
-    return rows
+def journal_line(row: Mapping[str, Any]) -> str:
+    """The journal's line of ``row``: strict JSON (no NaN/Infinity tokens), one line with its newline."""
+    stored = {k: stored_value(v) for k, v in row.items()}
+    return json.dumps(stored, default=str, allow_nan=False) + "\n"
+
+
+def loaded_row(row: Mapping[str, Any], parameter_names: Sequence[str]) -> dict[str, Any]:
+    """A stored row back in memory: a null number column is NaN again (see the module docstring)."""
+    types = column_types(parameter_names)
+    return {k: math.nan if v is None and types.get(k) is float else v for k, v in row.items()}
 
 
 def _cell(value: object) -> str:
+    value = stored_value(value)
     if isinstance(value, float):
-        return "nan" if math.isnan(value) else repr(value)
+        return repr(value)
     return "" if value is None else str(value)
 
 
@@ -144,6 +146,7 @@ def parquet_available() -> bool:
 def _typed(value: object, kind: type) -> object:
     if kind is str:
         return _cell(value)  # the CSV's text of it
+    value = stored_value(value)
     if value is None or value == "":
         return None
     return kind(value)  # type: ignore[call-arg]
