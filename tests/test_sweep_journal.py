@@ -7,6 +7,7 @@ serially in this process, or in a subprocess where a client must die or hold the
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import functools
 import json
@@ -210,7 +211,8 @@ def test_a_lock_held_by_another_process_is_refused_and_freed_when_it_dies(tmp_pa
             run_sweep(spec, out, FAILING, "serial")
         assert not (out / "sweep.json").exists()  # refused before anything was written
     finally:
-        os.killpg(holder.pid, signal.SIGKILL)
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(holder.pid, signal.SIGKILL)
         holder.wait(10)
     assert (out / LOCK_NAME).exists()  # left by the killed holder, and taken over
     assert len(run_sweep(spec, out, FAILING, "serial").rows) == spec.size()
@@ -254,11 +256,13 @@ def test_a_killed_client_with_forked_workers_leaves_a_folder_that_resumes(tmp_pa
         _wait_for(lambda: (out / "rows.jsonl").exists(), 60.0, "a first row")
         os.kill(client.pid, signal.SIGKILL)
         client.wait(10)
-        done = {r["point"] for r in _strict(out / "rows.jsonl")} if (out / "rows.jsonl").exists() else set()
+        complete = (out / "rows.jsonl").read_text().split("\n")[:-1]  # a line torn by the kill is recomputed
+        done = {json.loads(line)["point"] for line in complete}
         spec = parse_spec(SPEC)
-        resumed = run_sweep(spec, out, FAILING, "serial")
+        resumed = run_sweep(spec, out, toy_point, "serial")  # the client's point function, without the work
     finally:
-        os.killpg(client.pid, signal.SIGKILL)  # the orphaned workers
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(client.pid, signal.SIGKILL)  # the orphaned workers
     assert resumed.computed == spec.size() - len(done) and len(resumed.rows) == spec.size()
     assert sorted(r["point"] for r in _strict(out / "rows.jsonl")) == list(range(spec.size()))
 
