@@ -84,9 +84,10 @@ def _pinned_mujoco(mujoco, mjcf_text: str, dt: float):
     return mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"))
 
 
-def mujoco_matched(duration: float, tol: float) -> tuple[float, float, float, int] | None:
-    """(dt, wall time, max error, mj_step count) of MuJoCo's pinned passive motion at the largest
-    dt in a halving ladder whose error against biped_pin's reduced dynamics is <= tol rad."""
+def mujoco_matched(duration: float, tol: float) -> tuple[float, float, float, int, object, np.ndarray, np.ndarray] | None:
+    """(dt, wall time, max error, mj_step count, model, qpos0, qvel0) of MuJoCo's pinned passive
+    motion at the largest dt in a halving ladder whose error against biped_pin's reduced dynamics
+    is <= tol rad."""
     try:
         import mujoco
     except ImportError:
@@ -128,7 +129,7 @@ def mujoco_matched(duration: float, tol: float) -> tuple[float, float, float, in
                 for _ in range(steps):
                     mujoco.mj_step(m, d)
 
-            return dt, per_call(run, 3), err, steps
+            return dt, per_call(run, 3), err, steps, m, qpos0, qvel0
     return None
 
 
