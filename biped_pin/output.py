@@ -426,3 +426,46 @@ def generator_version() -> str:
         except importlib.metadata.PackageNotFoundError:
             version = "unknown"
     return str(version)
+
+
+#: Longest file-name stem a user may give (a sweep spec's ``name``) [characters; 200 bytes of UTF-8].
+MAX_STEM_CHARS = 100
+_MAX_STEM_BYTES = 200
+
+
+def stem_violation(name: object) -> str | None:
+    """None when ``name`` is a safe file-name stem, else why not (the one rule of user-given file names).
+
+    A safe stem names a file inside the output folder and nothing else: a string of 1 to
+    :data:`MAX_STEM_CHARS` characters (at most 200 bytes of UTF-8, so ``<stem>.parquet`` fits a
+    file system's 255-byte name), without ``/`` or ``\\``, without NUL, control or invisible
+    format characters (Unicode categories Cc, Cf, Cs), and not starting with ``.`` (no hidden
+    file, no ``.`` or ``..``) or ``-`` (it would read as an option on a command line).
+    """
+    import unicodedata
+
+    if not isinstance(name, str):
+        return f"must be a string, got {name!r}"
+    if not name or len(name) > MAX_STEM_CHARS or len(name.encode("utf-8", "surrogatepass")) > _MAX_STEM_BYTES:
+        return f"must be 1 to {MAX_STEM_CHARS} characters (at most {_MAX_STEM_BYTES} bytes of UTF-8), got {len(name)}"
+    bad = next((ch for ch in name if ch in "/\\" or unicodedata.category(ch) in ("Cc", "Cf", "Cs")), None)
+    if bad is not None:
+        return f"must be a plain file name without path separators or control characters, got {bad!r} in {name!r}"
+    if name[0] in ".-":
+        return f"must not start with {name[0]!r} (a hidden file, a path or an option), got {name!r}"
+    return None
+
+
+def path_inside(folder: str | Path, name: str) -> Path:
+    """``folder / name``, checked to lie inside ``folder`` (a defence behind :func:`stem_violation`).
+
+    Raises:
+        OutputError: ``name`` is absolute, climbs out with ``..``, or its folder resolves (through
+            a symbolic link) outside ``folder``.
+    """
+    folder = Path(folder)
+    path = folder / name
+    root = folder.resolve()
+    if path.name in ("", ".", "..") or not path.parent.resolve().is_relative_to(root):
+        raise OutputError(f"{path} is outside the output folder {folder}; give the file a plain name inside it")
+    return path

@@ -70,25 +70,25 @@ COM = Range(-10.0, 10.0, "m", "CoM coordinate in the link frame")
 #: Gravitational acceleration.
 GRAVITY = Range(0.1, 100.0, "m/s^2", "gravity")
 #: Step length of a gait or of ``impact --step-length``.
-STEP_LENGTH = Range(0.0, 2.0, "m", "step length", low_open=True)
+STEP_LENGTH = Range(0.01, 2.0, "m", "step length")  # a centimetre: below it no step clears the ground
 #: Controller gains: kp of computed torque [1/s^2] or PD [N m/rad].
-GAIN_KP = Range(0.0, 1e6, "1/s^2 or N m/rad", "controller kp", low_open=True)
+GAIN_KP = Range(0.01, 1e6, "1/s^2 or N m/rad", "controller kp")  # 0.01 1/s^2: a 60 s period, no control
 #: Controller gains: kd of computed torque [1/s] or PD [N m s/rad].
-GAIN_KD = Range(0.0, 1e4, "1/s or N m s/rad", "controller kd")
+GAIN_KD = Range(0.01, 1e4, "1/s or N m s/rad", "controller kd")  # computed torque needs kd > 0
 #: Joint angle of a state (q_i, q_m).
 JOINT_ANGLE = Range(-100.0, 100.0, "rad", "joint angle of a state")
 #: Joint velocity of a state, initial theta_dot.
 JOINT_VELOCITY = Range(-1000.0, 1000.0, "rad/s", "joint velocity of a state, initial theta_dot")
 #: Coulomb friction coefficient.
-FRICTION = Range(0.0, 10.0, "", "friction coefficient mu", low_open=True)
+FRICTION = Range(0.01, 10.0, "", "friction coefficient mu")  # 0.01: wet ice; below it nothing walks
 #: Walking rate (EQ1, speed study).
-SPEED = Range(0.0, 10.0, "m/s", "walking rate", low_open=True)
+SPEED = Range(0.001, 10.0, "m/s", "walking rate")  # 1 mm/s: the shortest step at the slowest step rate
 #: Step rate (EQ1).
-STEP_RATE = Range(0.0, 20.0, "1/s", "step rate", low_open=True)
+STEP_RATE = Range(0.1, 20.0, "1/s", "step rate")  # a step in at most 10 s (STEP_TIME's top)
 #: Step time of ``impact --step-time``.
-STEP_TIME = Range(0.0, 10.0, "s", "step time", low_open=True)
+STEP_TIME = Range(0.05, 10.0, "s", "step time")  # at least 1/20 s (STEP_RATE's top)
 #: Peak mechanical power bound (IN2).
-POWER = Range(0.0, 1e5, "W", "peak power bound", low_open=True)
+POWER = Range(0.01, 1e5, "W", "peak power bound")  # 10 mW
 #: Motor + gearhead mass of the motor study.
 MOTOR_MASS = Range(0.0, 100.0, "kg", "motor + gearhead mass")
 #: Reflected rotor inertia of the motor study.
@@ -109,9 +109,9 @@ DEGREE = Range(1, 12, "", "Bezier degree of h_d", integer=True)
 PORT = Range(1, 65535, "", "viewer web port", integer=True)
 
 #: Limit on a synthesis fit's RMS angle error (``synth --max-rms-deg``).
-FIT_ERROR_DEG = Range(0.0, 180.0, "deg", "synthesis RMS error limit", low_open=True)
+FIT_ERROR_DEG = Range(0.001, 180.0, "deg", "synthesis RMS error limit")  # below a fit's resolution
 #: Bound on the body's mounting pitch in synthesis (``synth --max-body-pitch-deg``).
-BODY_PITCH_DEG = Range(0.0, 180.0, "deg", "body mounting pitch bound", low_open=True)
+BODY_PITCH_DEG = Range(0.01, 180.0, "deg", "body mounting pitch bound")
 
 #: Every range, in README order.
 ALL: dict[str, Range] = {

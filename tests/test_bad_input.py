@@ -323,3 +323,26 @@ def test_a_carriage_return_inside_a_target_row_is_a_named_error(tmp_path):
     path.write_bytes(b'phase,femur_deg,tibia_deg\n0.0,-70.4,-69.8\n0.5,-105.0000\r.0001,-132.8\n0.7,"1\n')
     with pytest.raises(TargetGaitError, match=rf"{re.escape(str(path))}, row \d+"):
         load_target_csv(path)
+
+
+def test_no_range_has_an_open_zero_bound_and_a_tiny_step_time_is_refused(capsys):
+    # Issue 23: (0, 10] s let `impact --step-time 1e-300` through, and it overflowed.
+    from biped_pin import ranges
+
+    open_zero = [name for name, r in ranges.ALL.items() if r.low_open]  # each had low = 0
+    assert not open_zero, open_zero
+    code, _, err = run(["impact", "--step-time", "1e-300"], capsys)
+    assert code == 2 and "[0.05, 10] s" in err and "Traceback" not in err
+
+
+def test_a_gain_the_controller_refuses_is_outside_the_documented_range():
+    # Issue 24: kd = 0 was inside the table's [0, 10000] but refused as "must be a positive number".
+    from biped_pin import ranges
+    from biped_pin._common import parse_toml
+    from biped_pin.errors import GaitFileError
+    from biped_pin.io.gait_toml import default_gait, gait_from_dict, gait_to_toml
+
+    data = parse_toml(gait_to_toml(default_gait()), "<gait>", GaitFileError)
+    for kind in ("computed_torque", "pd"):
+        with pytest.raises(GaitFileError, match=re.escape(ranges.GAIN_KD.text())):
+            gait_from_dict({**data, "controller": {"type": kind, "kp": 400.0, "kd": 0.0}})

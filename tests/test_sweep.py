@@ -63,7 +63,7 @@ def _same_rows(a: dict, b: dict) -> None:
         ({"parameters": {"mu": {"values": [0.5]}}, "base": {"speed": 1.0}}, "base.speed: unknown setting"),
         ({"parameters": {"rotor_inertia": {"values": [0.01, -0.002]}}}, "outside the accepted range [0, 1] kg m^2"),
         ({}, "no [parameters.NAME] table"),
-        ({"parameters": {"walking_rate": {"values": [0.4, -0.1]}}}, "-0.1 is outside the accepted range (0, 10] m/s"),
+        ({"parameters": {"walking_rate": {"values": [0.4, -0.1]}}}, "-0.1 is outside the accepted range [0.001, 10]"),
         ({"parameters": {"geometry.femur_length": {"grid": {"start": 0.0, "stop": 0.3, "num": 3}}}}, "[0.001, 10] m"),
     ],
 )

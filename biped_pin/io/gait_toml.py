@@ -27,13 +27,12 @@ from __future__ import annotations
 
 import math
 import re
-import tomllib
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from biped_pin import __version__, ranges
-from biped_pin._common import read_toml
+from biped_pin._common import parse_toml, read_toml
 from biped_pin.errors import BipedPinError, GaitFileError
 from biped_pin.output import stamp, write_text_atomic
 from biped_pin.ranges import Range
@@ -135,7 +134,8 @@ def load_gait(path: str | Path) -> Gait:
 def default_gait() -> Gait:
     """The default gait of the paper's design (package data ``paper_gait.toml``)."""
     text = resources.files("biped_pin").joinpath("data", DEFAULT_GAIT_RESOURCE).read_text(encoding="utf-8")
-    return gait_from_dict(tomllib.loads(text), f"biped_pin/data/{DEFAULT_GAIT_RESOURCE}")
+    where = f"biped_pin/data/{DEFAULT_GAIT_RESOURCE}"
+    return gait_from_dict(parse_toml(text, where, GaitFileError), where)
 
 
 def gait_to_toml(gait: Gait) -> str:

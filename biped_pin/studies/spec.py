@@ -3,8 +3,9 @@
 A spec has three tables (a commented example: ``scripts/sweep_example.toml``)::
 
     [sweep]
-    name = "speed"        # names the figure and the CSV
-    seed = 0              # seed of the random samples
+    name = "speed"        # names the figure and the CSV: a plain file name (1-100 characters, no
+                          # / or \\, no control characters, not starting with "." or "-")
+    seed = 0              # seed of the random samples, 0 .. 2**32 - 1
     samples = 8           # number of random samples (only with random parameters)
 
     [base]                # settings of every point (defaults: the paper's request)
@@ -30,6 +31,9 @@ A spec has three tables (a commented example: ``scripts/sweep_example.toml``)::
 Grid and list parameters form a Cartesian product; the random parameters are drawn jointly
 ``samples`` times and crossed with that product. Parameter names: :data:`SCALAR_PARAMETERS`
 and ``geometry.<LegGeometry field>`` / ``masses.<LinkMasses field>`` of the design.
+Every [base] number is checked against the range the same setting has as a parameter
+(:func:`parameter_range`; ``max_iter``, ``degree``, ``verify_steps`` against
+:data:`~biped_pin.ranges.ITERATIONS`, :data:`~biped_pin.ranges.DEGREE`, :data:`~biped_pin.ranges.STEPS`).
 Every check runs before any point is computed (:class:`~biped_pin.errors.SweepSpecError`).
 """
 
@@ -37,10 +41,9 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import itertools
 import json
 import math
-import tomllib
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -49,9 +52,11 @@ from typing import Any
 import numpy as np
 
 from biped_pin import ranges
+from biped_pin._common import read_toml
 from biped_pin.errors import SweepSpecError
 from biped_pin.mechanism.geometry import LegGeometry
 from biped_pin.mechanism.inertia import LinkMasses
+from biped_pin.output import stem_violation
 
 #: Parameters that are not fields of the design, with their unit (the request and the masses).
 SCALAR_PARAMETERS: Mapping[str, str] = {
@@ -78,6 +83,13 @@ _BASE_KEYS = {
     "continuation": bool,
 }
 
+
+#: Ranges of the whole-number [base] settings.
+_INT_RANGES: Mapping[str, ranges.Range] = {
+    "max_iter": ranges.ITERATIONS,
+    "degree": ranges.DEGREE,
+    "verify_steps": ranges.STEPS,
+}
 
 _SCALAR_RANGES: Mapping[str, ranges.Range] = {
     "walking_rate": ranges.SPEED,
@@ -169,19 +181,14 @@ class SweepSpec:
         grid = math.prod(len(a.values) for a in self.axes if a.kind != "random")
         return grid * self.samples
 
-    def points(self) -> list[dict[str, float]]:
-        """The points: dicts parameter -> value, in a fixed order (grid product x samples)."""
-        fixed = [a for a in self.axes if a.kind != "random"]
-        rand = [a for a in self.axes if a.kind == "random"]
-        rng = np.random.default_rng(self.seed)
-        draws = rng.uniform([a.low for a in rand], [a.high for a in rand], size=(self.samples, len(rand)))
-        out = []
-        for combo in itertools.product(*(a.values for a in fixed)):
-            for row in draws:
-                point = {a.name: float(v) for a, v in zip(fixed, combo, strict=True)}
-                point.update({a.name: float(v) for a, v in zip(rand, row, strict=True)})
-                out.append({n: point[n] for n in self.parameter_names})
-        return out
+    def __post_init__(self) -> None:
+        reason = stem_violation(self.name)
+        if reason is not None:  # parse_spec names the file; this guards specs built in Python
+            raise SweepSpecError(f"{self.source}: [sweep] name {reason}")
+
+    def points(self) -> Points:
+        """The points: dicts parameter -> value, in a fixed order (grid product x samples), made on demand."""
+        return Points(self)
 
     def fingerprint(self) -> str:
         """SHA-256 of what defines the points and their settings (resume checks it)."""
@@ -194,13 +201,89 @@ class SweepSpec:
         return hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()
 
 
+class Points(Sequence):
+    """The points of a spec as a read-only sequence: point ``i`` is computed when asked for.
+
+    Point ``i`` is grid combination ``i // samples`` (the last grid or list parameter varies
+    fastest, as in :func:`itertools.product`) with random sample ``i % samples``; the samples
+    are drawn once, jointly, from the spec's seed. A 10-million-point spec costs its draws, not
+    10 million dicts.
+    """
+
+    def __init__(self, spec: SweepSpec) -> None:
+        self._names = spec.parameter_names
+        self._fixed = [a for a in spec.axes if a.kind != "random"]
+        self._rand = [a for a in spec.axes if a.kind == "random"]
+        self._samples = spec.samples
+        self._size = spec.size()
+        rng = np.random.default_rng(spec.seed)
+        self._draws = rng.uniform(
+            [a.low for a in self._rand], [a.high for a in self._rand], size=(spec.samples, len(self._rand))
+        )
+
+    def __len__(self) -> int:
+        return self._size
+
+    def __getitem__(self, i):  # type: ignore[override]
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(self._size))]
+        i = int(i) + (self._size if i < 0 else 0)
+        if not 0 <= i < self._size:
+            raise IndexError(f"point {i} of {self._size}")
+        combo, sample = divmod(i, self._samples)
+        point: dict[str, float] = {}
+        for axis in reversed(self._fixed):
+            combo, k = divmod(combo, len(axis.values))
+            point[axis.name] = float(axis.values[k])
+        point.update({a.name: float(v) for a, v in zip(self._rand, self._draws[sample], strict=True)})
+        return {n: point[n] for n in self._names}
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Sequence) or len(self) != len(other):
+            return False
+        return all(a == b for a, b in zip(self, other, strict=True))
+
+    __hash__ = None  # type: ignore[assignment]
+
+
 def _number(where: str, value: object) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(float(value)):
         raise SweepSpecError(f"{where}: must be a finite number, got {value!r}")
     return float(value)
 
 
-def _axis(name: str, table: object, max_points: int | None = None) -> Axis:
+#: Memory a sweep holds per point while it runs [bytes]: rows, journal index, schedule and
+#: the tables rewritten from them (measured: 5.8 kB a point, the peak resident memory of a
+#: serial 40,000-point sweep minus a 10,000-point one, rows as long as a gait point's; with margin).
+BYTES_PER_POINT = 8 * 1024
+
+
+def available_memory() -> int | None:
+    """Memory the system can give this process now [bytes] (``MemAvailable``), or None when unknown."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def _memory_violation(count: int, memory: int | None) -> str | None:
+    if memory is None or count * BYTES_PER_POINT <= memory:
+        return None
+    return (
+        f"{count} points need about {count * BYTES_PER_POINT / 2**30:.3g} GiB ({BYTES_PER_POINT // 1024} KiB a point) "
+        f"and {memory / 2**30:.3g} GiB is available, room for {memory // BYTES_PER_POINT} points; "
+        "split the spec into smaller sweeps or coarsen the grid"
+    )
+
+
+def _axis(name: str, table: object, max_points: int | None = None, memory: int | None = None) -> Axis:
     where = f"parameters.{name}"
     if name not in known_parameters():
         raise SweepSpecError(f"{where}: unknown parameter; use one of {', '.join(known_parameters())}")
@@ -234,6 +317,9 @@ def _axis(name: str, table: object, max_points: int | None = None) -> Axis:
         raise SweepSpecError(
             f"{where}.grid.num = {num} is more than --max-points {max_points}; coarsen the grid or raise --max-points"
         )
+    too_big = _memory_violation(num, memory)
+    if too_big is not None:
+        raise SweepSpecError(f"{where}.grid.num = {num}: {too_big}")
     if start > stop or (num > 1 and start == stop):
         raise SweepSpecError(
             f"{where}.grid: empty or inverted range start = {start:g} >= stop = {stop:g}; "
@@ -245,6 +331,7 @@ def _axis(name: str, table: object, max_points: int | None = None) -> Axis:
 
 
 def _base(table: object) -> dict[str, Any]:
+    """The [base] table, every number inside the range the same setting has as a parameter."""
     if not isinstance(table, Mapping):
         raise SweepSpecError(f"base: must be a table, got {table!r}")
     out: dict[str, Any] = {}
@@ -254,10 +341,13 @@ def _base(table: object) -> dict[str, Any]:
         kind = _BASE_KEYS[key]
         if kind is float:
             value = _number(f"base.{key}", value)
-            if value <= 0.0:
-                raise SweepSpecError(f"base.{key}: must be > 0, got {value!r}")
-        elif kind is int and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
-            raise SweepSpecError(f"base.{key}: must be an integer >= 1, got {value!r}")
+            _check_range(f"base.{key}", key, (value,))
+        elif kind is int:
+            accepted = _INT_RANGES[key]
+            whole = isinstance(value, int) and not isinstance(value, bool)
+            reason = accepted.violation(value) if whole else f"must be a whole number, got {value!r}"
+            if reason is not None:
+                raise SweepSpecError(f"base.{key}: {reason} ({accepted.what})")
         elif kind is str and not isinstance(value, str):
             raise SweepSpecError(f"base.{key}: must be a string, got {value!r}")
         elif kind is bool and not isinstance(value, bool):
@@ -268,12 +358,24 @@ def _base(table: object) -> dict[str, Any]:
     return out
 
 
-def parse_spec(data: Mapping[str, Any], source: str = "<dict>", max_points: int | None = None) -> SweepSpec:
+def parse_spec(
+    data: Mapping[str, Any], source: str = "<dict>", max_points: int | None = None, memory: int | None = None
+) -> SweepSpec:
     """Validates a spec given as nested dicts (the TOML's tables).
+
+    Args:
+        data: The tables.
+        source: Where they came from (named in the errors).
+        max_points: Refuse more points than this (``--max-points``).
+        memory: Bytes the sweep may use (:func:`available_memory`): refuse more points than
+            fit at :data:`BYTES_PER_POINT` each, before anything of that size is built.
 
     Raises:
         SweepSpecError: unknown table, parameter or setting; empty or inverted range; random
-            parameters without ``samples``; more points than ``max_points``.
+            parameters without ``samples``; more points than ``max_points`` or than fit in
+            ``memory``; a seed outside :data:`~biped_pin.ranges.SEED`; a ``[sweep] name`` that
+            is not a safe file name (:func:`~biped_pin.output.stem_violation`); a [base] value
+            outside its range.
     """
     unknown = set(data) - {"sweep", "base", "parameters"}
     if unknown:
@@ -288,7 +390,7 @@ def parse_spec(data: Mapping[str, Any], source: str = "<dict>", max_points: int 
         raise SweepSpecError(
             f"{source}: no [parameters.NAME] table; name at least one of {', '.join(known_parameters())}"
         )
-    axes = tuple(_axis(str(n), t, max_points) for n, t in params.items())
+    axes = tuple(_axis(str(n), t, max_points, memory) for n, t in params.items())
     has_random = any(a.kind == "random" for a in axes)
     samples = sweep.get("samples", 1 if not has_random else None)
     if has_random and (isinstance(samples, bool) or not isinstance(samples, int) or samples < 1):
@@ -298,31 +400,34 @@ def parse_spec(data: Mapping[str, Any], source: str = "<dict>", max_points: int 
             f"{source}: [sweep] samples is only for random parameters; remove it or add random = {{low, high}}"
         )
     seed = sweep.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int):
-        raise SweepSpecError(f"{source}: [sweep] seed must be an integer, got {seed!r}")
-    spec = SweepSpec(str(sweep.get("name", "sweep")), seed, int(samples), _base(data.get("base", {})), axes, source)
+    reason = ranges.SEED.violation(seed) if isinstance(seed, int) else f"must be a whole number, got {seed!r}"
+    if reason is not None:
+        raise SweepSpecError(f"{source}: [sweep] seed {reason} ({ranges.SEED.what})")
+    name = sweep.get("name", "sweep")
+    reason = stem_violation(name)
+    if reason is not None:  # it names the CSV and the figure in --out: a file name, nothing else
+        raise SweepSpecError(f"{source}: [sweep] name {reason}; use a plain name such as \"speed_map\"")
+    spec = SweepSpec(name, seed, int(samples), _base(data.get("base", {})), axes, source)
     if max_points is not None and spec.size() > max_points:
         raise SweepSpecError(
             f"{source}: {spec.size()} points is more than --max-points {max_points}; "
             "coarsen the grid or raise --max-points"
         )
+    too_big = _memory_violation(spec.size(), memory)
+    if too_big is not None:
+        raise SweepSpecError(f"{source}: {too_big}")
     return spec
 
 
-def load_spec(path: str | Path, max_points: int | None = None) -> SweepSpec:
-    """Reads and validates a SPEC.toml (see the module docstring).
+def load_spec(path: str | Path, max_points: int | None = None, memory: int | None = None) -> SweepSpec:
+    """Reads and validates a SPEC.toml (see the module docstring and :func:`parse_spec`).
 
     Raises:
-        SweepSpecError: the file is missing, not TOML, or invalid (see :func:`parse_spec`).
+        SweepSpecError: the file is missing, not a regular file, larger than 16 MiB, nested too
+            deep, not TOML, or invalid (see :func:`parse_spec`).
     """
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise SweepSpecError(f"{path}: cannot read the spec ({e.strerror}); check the path") from e
-    except tomllib.TOMLDecodeError as e:
-        raise SweepSpecError(f"{path}: not valid TOML ({e})") from e
-    spec = parse_spec(data, str(path), max_points)
+    spec = parse_spec(read_toml(path, SweepSpecError, "spec"), str(path), max_points, memory)
     design = spec.base.get("design")
     if design is not None and not Path(design).is_absolute():
         base = dict(spec.base, design=str((path.parent / str(design)).resolve()))

@@ -5,14 +5,14 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 
 from biped_pin.app.cli._args import AddFn, in_range, log
 from biped_pin.ranges import Range
 
 #: Accepted ranges of the sweep's own options.
 _WORKERS = Range(1, 4096, "", "worker processes", integer=True)
-_POINT_TIMEOUT = Range(0.0, 1e6, "s", "time limit per point", low_open=True)
+_POINT_TIMEOUT = Range(0.01, 1e6, "s", "time limit per point")  # below 10 ms no point can start
+#: --max-points; a spec must also fit in the memory available (BYTES_PER_POINT, biped_pin.studies.spec).
 _MAX_POINTS = Range(1, 10**8, "", "largest number of points", integer=True)
 
 
@@ -39,19 +39,21 @@ class _SweepProgress:
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from biped_pin.app.sweep_figure import plot_sweep
-    from biped_pin.output import check_writable
+    from biped_pin.output import check_writable, path_inside
     from biped_pin.studies.engine import check_scheduler_address, run_sweep
     from biped_pin.studies.gait_point import gait_point
     from biped_pin.studies.gait_warmup import warm_gait_point
-    from biped_pin.studies.spec import load_spec
+    from biped_pin.studies.spec import available_memory, load_spec
     from biped_pin.studies.table import parquet_available
 
-    spec = load_spec(args.spec, max_points=args.max_points)
-    outputs = [(f"{spec.name}.csv", "sweep"), (f"{spec.name}.png", "figure")] + [("rows.parquet", "sweep")] * (
-        parquet_available()
-    )
-    for name, kind in outputs:  # before any point
-        check_writable(Path(args.out) / name, False, kind)
+    spec = load_spec(args.spec, max_points=args.max_points, memory=available_memory())
+    outputs = [(f"{spec.name}.csv", "sweep"), (f"{spec.name}.png", "figure"), ("sweep.json", None)]
+    outputs += [("rows.jsonl", None)]
+    outputs += [("rows.parquet", "sweep")] * parquet_available()
+    for name, kind in outputs:  # before any point; the spec's name is a checked file name, this checks the paths
+        path = path_inside(args.out, name)
+        if kind is not None:
+            check_writable(path, False, kind)
     if args.scheduler is not None:
         check_scheduler_address(args.scheduler)
     if args.scheduler is not None or args.workers is not None:
@@ -77,7 +79,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         masses = paper_design().masses
         marks.append((masses.femur, masses.tibia, "paper's masses"))
     figure = plot_sweep(
-        list(result.rows.values()), spec.parameter_names, f"{args.out}/{spec.name}.png", spec.name, marks
+        list(result.rows.values()), spec.parameter_names, path_inside(args.out, f"{spec.name}.png"), spec.name, marks
     )
     stable = sum(r.get("status") == "stable" for r in result.rows.values())
     log.info(
@@ -109,5 +111,8 @@ def register(sub: object, add: AddFn) -> None:
         "--point-timeout", type=in_range(_POINT_TIMEOUT), default=None, help="time limit per point [s] (default: none)"
     )
     p.add_argument(
-        "--max-points", type=in_range(_MAX_POINTS), default=10_000, help="refuse a spec with more points than this"
+        "--max-points",
+        type=in_range(_MAX_POINTS),
+        default=10_000,
+        help="refuse a spec with more points than this (or than fit in the memory available, 8 KiB a point)",
     )
