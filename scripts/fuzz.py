@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
 """Runs the fuzz cases of ``tests/fuzz_cases.py`` at scale (>= 10,000 cases) and prints the counts.
 
-    python scripts/fuzz.py                  # the README's run (10,200 cases, a few minutes)
+    python scripts/fuzz.py                  # the README's run (13,200 cases, about 10 minutes)
     python scripts/fuzz.py --scale 0.1      # a tenth of each family
     python scripts/fuzz.py --seed 7         # another random sample (default: seed 0)
+    python scripts/fuzz.py --family "sweep spec"   # one family
 
 Each case ends as ``valid`` (accepted, result checked), ``named error`` (a BipedPinError naming
 the field, file or option; for the CLI also ``usage error``, exit 2) or ``anything else``: a
@@ -29,8 +30,8 @@ from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import seed as hypothesis_seed  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-#: family -> examples at scale 1 (10,200 in all).
-COUNTS = {"design": 1200, "gait": 1000, "file": 6000, "cli": 2000}
+#: family -> examples at scale 1 (13,200 in all).
+COUNTS = {"design": 1200, "gait": 1000, "file": 6000, "cli": 2000, "sweep spec": 3000}
 
 
 def _run(family: str, examples: int, seed: int, failures: list[str]) -> None:
@@ -54,12 +55,14 @@ def _run(family: str, examples: int, seed: int, failures: list[str]) -> None:
         "gait": cases.gait_dicts(),
         "file": cases.mutations(),
         "cli": cases.argvs(),
+        "sweep spec": cases.spec_texts(),
     }
     checks = {
         "design": lambda c: record(cases.check_design_pipeline, *c),
         "gait": lambda c: record(cases.check_gait, c),
         "file": lambda c: record(cases.check_file, *c),
         "cli": lambda c: record(cases.check_cli, c[0], c[1]),
+        "sweep spec": lambda c: record(cases.check_spec, c),
     }
 
     @hypothesis_seed(seed)
@@ -76,10 +79,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scale", type=float, default=1.0, help="multiplies every family's count (default 1)")
     parser.add_argument("--seed", type=int, default=0, help="random seed of the sample (default 0)")
     parser.add_argument("--json", action="store_true", help="print the counts as JSON")
+    parser.add_argument("--family", choices=sorted(COUNTS), action="append", help="only this family (repeatable)")
     args = parser.parse_args(argv)
     failures: list[str] = []
     started = time.perf_counter()
     for family, count in COUNTS.items():
+        if args.family and family not in args.family:
+            continue
         t0 = time.perf_counter()
         _run(family, max(1, round(count * args.scale)), args.seed, failures)
         print(f"{family}: {time.perf_counter() - t0:.0f} s", file=sys.stderr)

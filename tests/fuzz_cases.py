@@ -365,3 +365,146 @@ def check_cli(command: str, argv: list[str]) -> str:
             assert sorted(p.name for p in Path(tmp).iterdir()) == before, "a failed command left output"
             assert "afile" in before and (Path(tmp) / "afile").read_text() == "a file, not a folder\n"
     return _count("cli", {0: "valid", 1: "named error", 2: "usage error"}[code])
+
+
+# --------------------------------------------------------------------------- sweep specs
+
+#: Names a spec may give its sweep: plain, hostile (paths, NUL, controls, long), or random text.
+_SPEC_NAMES = st.one_of(
+    st.sampled_from(
+        [
+            "speed",
+            "femur x tibia",
+            "vitesse_é",
+            "a" * 100,
+            "../escaped",
+            "/tmp/biped_pin_fuzz",
+            "..",
+            ".",
+            "-rf",
+            "a/b",
+            "a\\b",
+            "nul\0",
+            "tab\t",
+            "rtl\u202e",
+            "",
+            "x" * 101,
+            "é" * 101,
+            "sweep.json",
+        ]
+    ),
+    st.text(max_size=120),
+    st.integers(-5, 5),
+)
+_SPEC_NUMBER = st.one_of(st.floats(0.05, 2.0), st.floats(-1e3, 1e3), WILD)
+_SPEC_PARAMETERS = (
+    "walking_rate",
+    "steps_per_s",
+    "mu",
+    "max_power",
+    "femur_mass",
+    "rotor_inertia",
+    "geometry.femur_length",
+    "geometry.alpha_mech",
+    "masses.femur",
+    "leg_length",
+)
+
+
+def _toml_value(value: object) -> str:
+    """TOML text of a parsed value (the fuzz writes specs as a user would, then reads them back)."""
+    import json
+
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf") if math.isinf(value) else repr(value)
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{json.dumps(str(k))} = {_toml_value(v)}" for k, v in value.items()) + "}"
+    return '"None"'
+
+
+@st.composite
+def spec_texts(draw) -> str:
+    """SPEC.toml text: near-valid specs, hostile names, odd [base] values, deep nesting, garbage."""
+    mode = draw(st.sampled_from(["valid", "valid", "name", "base", "deep", "garbage"]))
+    if mode == "deep":
+        depth = draw(st.sampled_from([1, 5, 31, 33, 200, 5000, 100_000]))
+        opener, closer = draw(st.sampled_from([("[", "]"), ("{a = ", "}")]))
+        return "[parameters.mu]\nvalues = [0.5]\n[sweep]\nname = " + opener * depth + "1" + closer * depth + "\n"
+    if mode == "garbage":
+        return draw(st.text(alphabet=st.sampled_from(list("[]{}=\"'#.\n abc01")), max_size=200))
+    sane = mode in ("valid", "name")  # numbers inside every parameter's range, non-empty ranges
+    number = st.floats(0.1, 0.9) if sane else _SPEC_NUMBER
+    sweep: dict = {}
+    if mode == "name" or draw(st.booleans()):
+        sweep["name"] = draw(_SPEC_NAMES)
+    if draw(st.integers(0, 3)) == 0:
+        sweep["seed"] = draw(st.one_of(st.integers(0, 2**32 - 1), st.integers(-(2**70), 2**70), WILD))
+    base: dict = {}
+    if mode == "base" or draw(st.integers(0, 3)) == 0:
+        keys = ["walking_rate", "steps_per_s", "mu", "max_power", "max_iter", "degree", "verify_steps", "masses"]
+        for key in draw(st.lists(st.sampled_from([*keys, "continuation", "speed"]), max_size=4, unique=True)):
+            base[key] = draw(st.one_of(_SPEC_NUMBER, st.integers(-3, 20_000), st.sampled_from(["fixed", "free", True])))
+    names = _SPEC_PARAMETERS[:-1] if sane else _SPEC_PARAMETERS
+    params: dict = {}
+    for name in draw(st.lists(st.sampled_from(names), min_size=1 if sane else 0, max_size=3, unique=True)):
+        low, high = draw(number), draw(number)
+        if sane:
+            low, high = min(low, high), max(low, high) + 0.05
+        num = draw(st.integers(1, 12) if sane else st.one_of(st.integers(1, 12), st.integers(-2, 10**9)))
+        params[name] = draw(
+            st.sampled_from(
+                [
+                    {"values": [low, high]},
+                    {"grid": {"start": low, "stop": high, "num": num}},
+                    {"random": {"low": low, "high": high}},
+                ]
+            )
+        )
+    if any("random" in p for p in params.values()) and draw(st.integers(0, 4)) > 0:
+        sweep["samples"] = draw(st.integers(1, 6) if sane else st.one_of(st.integers(1, 6), st.integers(-1, 10**7)))
+    lines = []
+    for table, body in (("sweep", sweep), ("base", base)):
+        if body:
+            lines += [f"[{table}]", *(f"{k} = {_toml_value(v)}" for k, v in body.items())]
+    for name, body in params.items():
+        lines += [f'[parameters."{name}"]', *(f"{k} = {_toml_value(v)}" for k, v in body.items())]
+    return "\n".join(lines) + "\n"
+
+
+def check_spec(text: str) -> str:
+    """A spec is a valid spec (sane points; a tiny one sweeps with nothing outside --out) or one line."""
+    from biped_pin.errors import SweepSpecError
+    from biped_pin.output import path_inside, stem_violation
+    from biped_pin.studies.engine import run_sweep
+    from biped_pin.studies.spec import load_spec, parameter_range
+    from biped_pin.studies.toy_point import toy_point
+
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp) / "work"
+        work.mkdir()
+        path = work / "spec.toml"
+        path.write_text(text, encoding="utf-8", errors="surrogatepass")
+        try:
+            spec = load_spec(path, max_points=2000, memory=2**30)
+        except SweepSpecError as e:
+            assert str(e) and "\n" not in str(e), f"not one line: {e!r}"
+            return _count("sweep spec", "named error")
+        assert stem_violation(spec.name) is None and 1 <= spec.size() <= 2000, spec
+        points = spec.points()
+        for point in (points[0], points[-1]):
+            for name, value in point.items():
+                assert parameter_range(name).contains(value), f"{name} = {value} outside its range"
+        if spec.size() <= 3:  # an end-to-end sweep: every file inside --out
+            out = path_inside(work, "out")
+            run_sweep(spec, out, toy_point, "serial")
+            outside = {p.name for p in work.iterdir()} - {"spec.toml", "out"}
+            assert not outside and not Path("/tmp/biped_pin_fuzz.csv").exists(), f"written outside --out: {outside}"
+    return _count("sweep spec", "valid")

@@ -40,6 +40,25 @@ def test_random_command_lines_exit_0_1_or_2_without_traceback_or_leftovers(case)
     cases.check_cli(command, argv)
 
 
+@settings(max_examples=60)
+@given(cases.spec_texts())
+def test_random_sweep_specs_are_valid_or_one_line_and_write_nothing_outside_out(text):
+    cases.check_spec(text)
+
+
+def test_the_spec_fuzz_cases_reach_both_outcomes():
+    before = dict(cases.OUTCOMES.get("sweep spec", {}))
+
+    @settings(max_examples=40)
+    @given(cases.spec_texts())
+    def sample(text):
+        cases.check_spec(text)
+
+    sample()
+    counts = {k: v - before.get(k, 0) for k, v in cases.OUTCOMES["sweep spec"].items()}
+    assert counts.get("valid", 0) > 0 and counts.get("named error", 0) > 0, counts
+
+
 def test_the_fuzz_cases_reach_both_outcomes():
     # Each family must produce accepted inputs and errors alike (else it tests one side only).
     before = {family: dict(counts) for family, counts in cases.OUTCOMES.items()}
