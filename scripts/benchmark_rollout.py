@@ -21,7 +21,6 @@ import json
 import math
 import os
 import platform
-import time
 from dataclasses import replace
 from pathlib import Path
 
