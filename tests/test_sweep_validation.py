@@ -235,3 +235,14 @@ def test_a_toml_input_that_is_a_device_or_too_big_is_a_named_error(tmp_path: Pat
     os.mkfifo(fifo)
     with pytest.raises(BipedPinError, match="is not a regular file"):
         load_design(fifo)  # not opened: a pipe without a writer would block
+
+
+def test_the_engine_refuses_a_table_outside_its_folder_even_past_the_spec(tmp_path: Path) -> None:
+    """Defence in depth: a spec whose name escaped validation still cannot place the CSV outside --out."""
+    from biped_pin.studies.table import write_tables
+
+    out = tmp_path / "out"
+    out.mkdir()
+    with pytest.raises(OutputError, match="outside the output folder"):
+        write_tables(out, {0: {"point": 0}}, (), "../escaped")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]

@@ -47,6 +47,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from biped_pin.errors import SchedulerError, SweepSpecError
+from biped_pin.output import path_inside
 from biped_pin.studies import journal
 from biped_pin.studies.schedule import NearestSolved, levels, scaled_coordinates, settled_parents
 from biped_pin.studies.spec import SweepSpec
@@ -336,7 +337,7 @@ class _Run:
     def __init__(self, spec, out, point_fn, engine, points, level, rows, point_timeout, progress) -> None:
         self.spec, self.point_fn, self.engine, self.points, self.level = spec, point_fn, engine, points, level
         self.rows, self.point_timeout, self.progress = rows, point_timeout, progress
-        self.csv_path, self.journal_path = out / f"{spec.name}.csv", out / journal.JOURNAL_NAME
+        self.csv_path, self.journal_path = path_inside(out, f"{spec.name}.csv"), out / journal.JOURNAL_NAME
         self.t0 = time.perf_counter()
         self.waiting = {i for i in range(len(points)) if i not in rows}
         self.attempts = dict.fromkeys(self.waiting, 0)

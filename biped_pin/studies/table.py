@@ -28,6 +28,7 @@ from biped_pin import __version__
 from biped_pin.output import (
     PARQUET_STAMP_KEY,
     parquet_data,
+    path_inside,
     stamp,
     stamp_parquet_header,
     write_bytes_atomic,
@@ -178,7 +179,12 @@ def parquet_bytes(rows: Iterable[Mapping[str, Any]], parameter_names: Sequence[s
 def write_tables(
     folder: Path, rows: Mapping[int, Mapping[str, Any]], parameter_names: Sequence[str], name: str
 ) -> None:
-    """Writes ``<name>.csv`` and, with pyarrow, ``rows.parquet``, each completely or not at all."""
-    write_csv(folder / f"{name}.csv", rows.values(), parameter_names, name)
+    """Writes ``<name>.csv`` and, with pyarrow, ``rows.parquet``, each completely or not at all.
+
+    Raises:
+        OutputError: ``<name>.csv`` would lie outside ``folder`` (the spec validates the name; this
+            is the defence behind it).
+    """
+    write_csv(path_inside(folder, f"{name}.csv"), rows.values(), parameter_names, name)
     if parquet_available():
         write_bytes_atomic(folder / "rows.parquet", parquet_bytes(rows.values(), parameter_names, name))
