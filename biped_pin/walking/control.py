@@ -14,7 +14,7 @@ Kp [N m/rad] and Kd [N m s/rad] are torques. Power is the mechanical power ``u *
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -25,21 +25,28 @@ from biped_pin.walking.virtual_constraint import VirtualConstraint
 
 @dataclass(frozen=True)
 class ComputedTorque:
-    """Computed torque on the output y: y'' = -kp y - kd y'.
+    """Computed torque on the output y: y'' = -kp y - kd y' (exactly, when ``model`` is the plant).
 
     Attributes:
         kp: Output stiffness [1/s^2] (> 0).
         kd: Output damping [1/s] (> 0).
+        model: The controller's own model of the robot (the nominal design a builder believes in,
+            from :func:`~biped_pin.dynamics.tabulated.tabulate`), or None for the plant's model
+            (no model error, the default). With a model, the torque cancels that model's dynamics,
+            not the plant's: y'' = -kp y - kd y' + (the model error's residual).
     """
 
     kp: float = 400.0
     kd: float = 40.0
+    model: TabulatedModel | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         for name in ("kp", "kd"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise BipedPinError(f"controller.{name}: must be a positive number, got {value!r}")
+        if self.model is not None and not isinstance(self.model, TabulatedModel):
+            raise TypeError(f"controller.model: expected a TabulatedModel (tabulate(walker)), got {self.model!r}")
 
 
 @dataclass(frozen=True)
@@ -76,6 +83,13 @@ def output(constraint: VirtualConstraint, q: np.ndarray, qd: np.ndarray) -> tupl
     return y, float(qd[0] - dh * qd[1]), dh, ddh
 
 
+def _affine_terms(model: TabulatedModel, q: np.ndarray, qd: np.ndarray, stance: str):
+    """(a0, b, sample) of qdd = a0 + b u in ``model`` at the state."""
+    sample, c_qd, grav, b = model.terms(q, qd, stance)
+    d_inv = np.linalg.inv(sample.mass_matrix)
+    return -d_inv @ (c_qd + grav), d_inv @ b, sample
+
+
 def control_torque(
     model: TabulatedModel,
     constraint: VirtualConstraint | None,
@@ -89,10 +103,7 @@ def control_torque(
     Raises:
         BipedPinError: the decoupling term (b_1 - h_d' b_2) vanishes (the crank cannot move y).
     """
-    sample, c_qd, grav, b = model.terms(q, qd, stance)
-    d_inv = np.linalg.inv(sample.mass_matrix)
-    a0 = -d_inv @ (c_qd + grav)
-    bu = d_inv @ b
+    a0, bu, sample = _affine_terms(model, q, qd, stance)
     if isinstance(controller, Passive) or constraint is None:
         u = 0.0
     else:
@@ -100,12 +111,13 @@ def control_torque(
         if isinstance(controller, PDControl):
             u = -controller.kp * y - controller.kd * yd
         else:
-            lg = bu[0] - dh * bu[1]
+            ca0, cbu = (a0, bu) if controller.model is None else _affine_terms(controller.model, q, qd, stance)[:2]
+            lg = cbu[0] - dh * cbu[1]
             if abs(lg) < 1e-12:
                 raise BipedPinError(
                     f"computed torque: decoupling term b_1 - h_d' b_2 = {lg:.3g} vanishes at q = {q}; "
                     "the crank cannot steer the output here"
                 )
-            lf = a0[0] - dh * a0[1] - ddh * qd[1] ** 2
+            lf = ca0[0] - dh * ca0[1] - ddh * qd[1] ** 2
             u = (-controller.kp * y - controller.kd * yd - lf) / lg
     return float(u), a0 + bu * u, sample

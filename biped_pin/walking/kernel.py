@@ -68,7 +68,13 @@ P_TPLUS, P_TMINUS, P_HAS_VC, P_MAX_STEPS = 15, 16, 17, 18
 #: Height of the ground at the touchdown point above the stance foot's [m] (0: level ground; a
 #: rollout's step up or down, :mod:`biped_pin.walking.rollout`).
 P_GROUND = 19
-N_PAR = 20
+#: 1 when the computed torque uses its own model (stance indices + NOMINAL_OFFSET of the tables):
+#: model error, the controller built from the nominal design and the plant from another.
+P_NOMINAL = 20
+N_PAR = 21
+
+#: Offset of the controller's own tables' stance indices (after the plant's two legs).
+NOMINAL_OFFSET = 2
 
 CTRL_PASSIVE, CTRL_PD, CTRL_CT = 0, 1, 2
 
@@ -81,9 +87,10 @@ class Packed:
     """One model + gait as the arrays the kernels read.
 
     Attributes:
-        re: Real parts of the Fourier coefficients (2, 19, K), stance index first.
-        im: Imaginary parts (2, 19, K).
-        par: Scalar parameters (20,) at the ``P_*`` indices.
+        re: Real parts of the Fourier coefficients (2, 19, K), stance index first; (4, 19, K)
+            with the controller's own model (``ComputedTorque.model``) at stance indices 2, 3.
+        im: Imaginary parts, shaped like ``re``.
+        par: Scalar parameters (21,) at the ``P_*`` indices.
         alphas: Bezier coefficients (M + 1,) [rad] (one zero for a passive walker).
         binom: Binomial rows (3, M + 1): C(M, k), C(M - 1, k), C(M - 2, k).
         legs: Stance leg names in index order.
@@ -123,11 +130,20 @@ def pack(
     if set(model.relabel) != set(legs):
         raise ValueError(f"{model.name}: the model has no relabel tables; build it with dynamics.tabulated.tabulate")
     k = model.tables[legs[0]].coefficients.shape[1]
-    coef = np.zeros((len(legs), N_ROWS, k), dtype=complex)
+    nominal = controller.model if isinstance(controller, ComputedTorque) and constraint is not None else None
+    if nominal is not None and (tuple(nominal.tables) != legs or nominal.tables[legs[0]].coefficients.shape[1] != k):
+        raise ValueError(
+            f"controller.model {nominal.name}: its legs {tuple(nominal.tables)} and harmonics must be the plant's "
+            f"{legs} (tabulate both walkers with the same samples)"
+        )
+    coef = np.zeros((len(legs) * (1 if nominal is None else 2), N_ROWS, k), dtype=complex)
     for n, leg in enumerate(legs):
         coef[n, :N_DYN] = model.tables[leg].coefficients
         coef[n, N_DYN:] = model.relabel[leg].coefficients
+        if nominal is not None:
+            coef[NOMINAL_OFFSET + n, :N_DYN] = nominal.tables[leg].coefficients
     par = np.zeros(N_PAR)
+    par[P_NOMINAL] = float(nominal is not None)
     g_vec = model.gravity_vector
     par[P_MASS], par[P_GX], par[P_GZ] = model.total_mass, g_vec[0], g_vec[1]
     par[P_MU], par[P_ARM_S], par[P_SWING_AHEAD] = opts.mu, opts.touchdown_after_s, opts.min_swing_ahead
@@ -235,17 +251,13 @@ def bezier(alphas, binom, s):
 
 
 @njit(cache=True)
-def closed_loop(re, im, par, alphas, binom, st, x, work, out):
-    """Closed-loop dynamics at the state x (4,) of stance index ``st``.
-
-    Writes ``out`` (5,): qdd_i, qdd_m [rad/s^2], u [N m], F_T, F_N [N] (ground frame); ``work``
-    (3, 11) receives the table sample (rows of dynamics.tabulated). Returns a status code.
-    """
+def _affine(re, im, par, st, x, work):
+    """qdd = a + b u at the state x from the tables of stance index ``st`` (sampled into ``work``)."""
     fourier(re[st], im[st], 0, N_DYN, x[0], work)
     d11, d12, d22 = work[0, 0], work[0, 1], work[0, 2]
     e11, e12, e22 = work[1, 0], work[1, 1], work[1, 2]
     b1, b2 = work[0, 3], work[0, 4]
-    w0x, w0z, w1x, w1z, w2x, w2z = work[0, 5], work[0, 6], work[1, 5], work[1, 6], work[2, 5], work[2, 6]
+    w0x, w0z, w1x, w1z = work[0, 5], work[0, 6], work[1, 5], work[1, 6]
     qm, v0, v1 = x[1], x[2], x[3]
     c0 = e11 * v0 + e12 * v1
     c1 = e12 * v0 + e22 * v1
@@ -264,6 +276,23 @@ def closed_loop(re, im, par, alphas, binom, st, x, work, out):
     a1 = -(i12 * r0 + i22 * r1)
     bu0 = i11 * b1 + i12 * b2
     bu1 = i12 * b1 + i22 * b2
+    return a0, a1, bu0, bu1
+
+
+@njit(cache=True)
+def closed_loop(re, im, par, alphas, binom, st, x, work, out):
+    """Closed-loop dynamics at the state x (4,) of stance index ``st``.
+
+    Writes ``out`` (5,): qdd_i, qdd_m [rad/s^2], u [N m], F_T, F_N [N] (ground frame); ``work``
+    (3, 11) receives the plant's table sample (rows of dynamics.tabulated). With ``par[P_NOMINAL]``
+    the computed torque cancels the controller's own tables (stance index ``st + NOMINAL_OFFSET``)
+    instead of the plant's. Returns a status code.
+    """
+    a0, a1, bu0, bu1 = _affine(re, im, par, st, x, work)
+    w0x, w0z, w1x, w1z, w2x, w2z = work[0, 5], work[0, 6], work[1, 5], work[1, 6], work[2, 5], work[2, 6]
+    qm, v0, v1 = x[1], x[2], x[3]
+    cm, sm = np.cos(qm), np.sin(qm)
+    gx, gz = par[P_GX], par[P_GZ]
     ctrl = int(par[P_CTRL].real)
     u = 0.0
     status = ST_OK
@@ -278,11 +307,14 @@ def closed_loop(re, im, par, alphas, binom, st, x, work, out):
         if ctrl == CTRL_PD:
             u = -par[P_KP] * y - par[P_KD] * yd
         else:
-            lg = bu0 - dh * bu1
+            ca0, ca1, cbu0, cbu1 = a0, a1, bu0, bu1
+            if par[P_NOMINAL].real > 0.5:  # model error: the controller's own model
+                ca0, ca1, cbu0, cbu1 = _affine(re, im, par, st + NOMINAL_OFFSET, x, np.empty_like(work))
+            lg = cbu0 - dh * cbu1
             if abs(lg) < 1e-12:
                 status = ST_CONTROL
             else:
-                lf = a0 - dh * a1 - ddh * v1 * v1
+                lf = ca0 - dh * ca1 - ddh * v1 * v1
                 u = (-par[P_KP] * y - par[P_KD] * yd - lf) / lg
     qdd0 = a0 + bu0 * u
     qdd1 = a1 + bu1 * u
