@@ -262,8 +262,13 @@ def swing_clearance(
     )
 
 
+@functools.lru_cache(maxsize=64)
 def design_double_support(geometry: LegGeometry, length: float, margin: float = 0.1) -> DoubleSupport:
     """The level double support used as the design's gait: step length ``length`` [m].
+
+    Memoised per (frozen) geometry and length (a pure function of them, about 0.1 s a call):
+    every evaluation of a gait problem and every walker built for a design (its URDF sidecar's
+    reference pose) asks for it again; designs that differ only in their masses share it.
 
     Of the upright solutions of :func:`crank_angles_for_step_length` (usually two), picks the
     one whose swing foot clears the ground best over ``s`` in ``[margin, 1 - margin]`` along

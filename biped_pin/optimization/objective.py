@@ -33,6 +33,8 @@ class _Objective:
         self.cost_scale = cost_scale
         self.cache: dict[bytes, Evaluation] = {}
         self.grads: dict[bytes, tuple[FloatArray, FloatArray, FloatArray]] = {}
+        #: The unscaled shooting Jacobians (independent of ``cost_scale``: kept when it changes).
+        self.jacobians: dict[bytes, FloatArray] = {}
         self.evaluations = 0
         self.ineq_names = [
             n for n in INEQUALITIES if n not in _BOUND_MARGINS and not (n == "power" and problem.max_power is None)
@@ -75,10 +77,13 @@ class _Objective:
         ev = self.evaluation(z)
         if ev.failure is not None or not math.isfinite(ev.cost):
             return None
-        try:
-            _, jac = shooting_gradients(self.problem, ev.point)
-        except (BipedPinError, ValueError):
-            return None
+        key = np.asarray(z, float).tobytes()
+        if key not in self.jacobians:
+            try:
+                self.jacobians[key] = shooting_gradients(self.problem, ev.point)[1]
+            except (BipedPinError, ValueError):
+                return None
+        jac = self.jacobians[key]
         dxdz = self.hi - self.lo
         rows = {name: jac[OUTPUTS.index(name)] * dxdz for name in OUTPUTS}
         _, eq, ineq = self.values(z)

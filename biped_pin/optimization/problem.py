@@ -5,7 +5,6 @@ See :mod:`biped_pin.optimization` for the method.
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -20,7 +19,6 @@ from biped_pin.conventions import LEG_NAMES
 from biped_pin.errors import OptimizationError
 from biped_pin.mechanism.composition import DoubleSupport, design_double_support
 from biped_pin.mechanism.design import BipedDesign, paper_design
-from biped_pin.mechanism.geometry import LegGeometry
 from biped_pin.mechanism.joint_map import leg_joint_names
 from biped_pin.walking.control import ComputedTorque, Controller, PDControl
 
@@ -247,13 +245,7 @@ class GaitProblem:
 
     def double_support(self) -> DoubleSupport:
         """The level double support of the EQ1 step length (solved once per geometry and length)."""
-        return _double_support(self.design.geometry, self.step_length)
-
-
-@functools.lru_cache(maxsize=16)
-def _double_support(geometry: LegGeometry, step_length: float) -> DoubleSupport:
-    """design_double_support, memoised: every evaluation of one problem asks for the same one."""
-    return design_double_support(geometry, step_length)
+        return design_double_support(self.design.geometry, self.step_length)
 
 
 @dataclass(frozen=True)

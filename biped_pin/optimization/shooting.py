@@ -20,7 +20,9 @@ from biped_pin.mechanism.design import BipedDesign
 from biped_pin.model.walker import Walker, with_motor
 from biped_pin.model.walker_build import paper_walker
 from biped_pin.optimization.problem import EQUALITIES, INEQUALITIES, MASS_GROUPS, GaitPoint, GaitProblem
+from biped_pin.walking.compiled_simulation import packed_for
 from biped_pin.walking.control import output
+from biped_pin.walking.kernel_sensitivity import touchdown_heights
 from biped_pin.walking.simulation import simulate
 from biped_pin.walking.trajectory import SimulationOptions, StopReason, Trajectory
 from biped_pin.walking.virtual_constraint import VirtualConstraint, crank_progress_constraint
@@ -267,11 +269,12 @@ def _step_measures(
     peak_power = float(np.max(np.abs(traj.power)))
     s = constraint.s(traj.q[:, 1])
     window = (s >= problem.clearance_window[0]) & (s <= problem.clearance_window[1])
-    heights = [
-        float(model.point_state("swing_foot", q, qd, None, stance)[0][1])
-        for q, qd in zip(traj.q[window], traj.qd[window], strict=True)
-    ]
-    min_clear = min(heights) if heights else math.inf
+    min_clear = math.inf
+    if np.any(window):  # the swing foot's height at the window's samples, in one compiled loop
+        start = np.concatenate([traj.q[0], traj.qd[0]])
+        packed = packed_for(model, constraint, problem.controller, step_options(problem), start)
+        states = np.ascontiguousarray(np.column_stack([traj.q[window], traj.qd[window]]))
+        min_clear = float(np.min(touchdown_heights(packed.re, packed.im, packed.stance_index(stance), states)))
     margins["normal_force"] = min_normal - problem.min_normal_force
     if math.isfinite(max_ratio):
         margins["friction"] = problem.mu - max_ratio

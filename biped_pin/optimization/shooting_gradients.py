@@ -26,7 +26,7 @@ from biped_pin.optimization.problem import MASS_GROUPS, GaitPoint, GaitProblem
 from biped_pin.optimization.shooting import base_models, scaled_models, step_options
 from biped_pin.walking.compiled_simulation import packed_for
 from biped_pin.walking.kernel import N_DYN, P_MASS, impact
-from biped_pin.walking.kernel_sensitivity import EPS, _touchdown_height, step_derivative
+from biped_pin.walking.kernel_sensitivity import EPS, step_derivative, touchdown_heights
 from biped_pin.walking.kernel_step import OUT_TOUCHDOWN, sample, walk_step
 from biped_pin.walking.virtual_constraint import crank_progress_constraint
 
@@ -153,7 +153,7 @@ def shooting_gradients(problem: GaitProblem, point: GaitPoint) -> tuple[FloatArr
     seg_t, seg_h, nseg, n_first = out[4], out[5], out[8], out[9]
     times = np.arange(0.0, t_end, problem.sample_dt)
     states, u, grf = sample(*args, st, times, seg_t, seg_h, out[6], out[7], nseg, n_first, x_end)
-    heights = np.array([_touchdown_height(packed.re, packed.im, st, x) for x in states])
+    heights = touchdown_heights(packed.re, packed.im, st, states)
     real = _measures(problem, constraint, heights, times, t_end, states, u, grf, imp, x_end, td)
     real["cost"] = _cost(u, times, t_end)
     values = np.array([float(real[name]) for name in OUTPUTS])
@@ -172,7 +172,7 @@ def shooting_gradients(problem: GaitProblem, point: GaitPoint) -> tuple[FloatArr
         states_c, u_c, grf_c = sample(
             re, im, par, alphas, binom, st, times, seg_t, seg_h, seg_y_c, seg_f_c, nseg, n_first, xe
         )
-        heights_c = np.array([_touchdown_height(re, im, st, x) for x in states_c])
+        heights_c = touchdown_heights(re, im, st, states_c)
         td_c = td + 1j * EPS * dir_pre[3]
         cplx = _measures(
             problem, constraint, heights_c, times, t_end + 1j * EPS * dt, states_c, u_c, grf_c, imp_c, xe, td_c

@@ -178,7 +178,7 @@ def _scaled_objective(problem: GaitProblem, first: GaitPoint, exact: bool) -> tu
         # most ~_FIRST_STEP of each variable's range (else it jumps across the box).
         slope = float(np.max(np.abs(objective.gradients(z_first)[0])))
         objective.cost_scale *= max(1.0, slope / _FIRST_STEP)
-        objective.grads.clear()
+        objective.grads.clear()  # scaled by the old cost_scale; the shooting Jacobian itself stays cached
     return objective, first_eval
 
 

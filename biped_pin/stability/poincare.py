@@ -5,10 +5,11 @@ old stance foot) is on the ground, so the post-impact state has three free coord
 ``z = (q_i, dq_i, dq_m)`` and q_m follows from the swing-foot height ``R(q_m) w_swing(q_i)``
 being zero (closed form). ``P(z)`` simulates one step and returns the next post-impact ``z``.
 
-The fixed point solves ``P(z) = z`` by Newton's method with a central-difference Jacobian; the
-eigenvalues of that Jacobian at the fixed point decide orbital stability (all inside the unit
-circle: stable). On an impact-invariant zero-dynamics surface under exact computed torque, one
-eigenvalue equals delta_zero^2 and the others are transverse (shrinking with higher gains).
+The fixed point solves ``P(z) = z`` by Newton's method with the exact Jacobian (the kernel's
+sensitivities; central differences off the compiled route); its eigenvalues at the fixed point
+decide orbital stability (all inside the unit circle: stable). On an impact-invariant
+zero-dynamics surface under exact computed torque, one eigenvalue equals delta_zero^2 and the
+others are transverse (shrinking with higher gains).
 """
 
 from __future__ import annotations
@@ -188,10 +189,20 @@ class FixedPoint:
         return [[float(self.eigenvalues[k].real), float(self.eigenvalues[k].imag)] for k in order]
 
 
+#: A full Newton step that shrinks max |P(z) - z| at least this much keeps its Jacobian for the
+#: next step (the Jacobian changes by O(|dz|), so near the fixed point a chord step converges
+#: about as fast as a fresh one); else the next step recomputes it.
+_CHORD_CONTRACTION: float = 1e-2
+
+
 def find_fixed_point(
     return_map: ReturnMap, z0: np.ndarray, tol: float = 1e-10, max_iter: int = 20, fd_step: float = 1e-6
 ) -> FixedPoint:
     """Newton's method on P(z) - z = 0 from z0; the Jacobian's eigenvalues at the solution.
+
+    A step reuses the previous Jacobian while full steps shrink the residual by
+    :data:`_CHORD_CONTRACTION` or more; the eigenvalues are always those of a Jacobian
+    computed at the returned z.
 
     Raises:
         PoincareError: a step fails during the iteration (the map is undefined there).
@@ -199,8 +210,11 @@ def find_fixed_point(
     z = np.array(z0, dtype=float)
     res = return_map.residual(z)
     k = 0
+    jac = None  # reused while it keeps the residual shrinking fast (a chord step), else recomputed
     while np.max(np.abs(res)) > tol and k < max_iter:
-        jac = return_map.jacobian(z, fd_step)
+        before = float(np.max(np.abs(res)))
+        if jac is None:
+            jac = return_map.jacobian(z, fd_step)
         dz = np.linalg.solve(jac - np.eye(3), -res)
         # Damped step: halve until the residual decreases (or give up halving).
         step, current = 1.0, float(np.max(np.abs(res)))
@@ -220,7 +234,9 @@ def find_fixed_point(
                 break
         z, res = trial, r_trial
         k += 1
-    jac = return_map.jacobian(z, fd_step)
+        if not (step == 1.0 and float(np.max(np.abs(res))) <= _CHORD_CONTRACTION * before):
+            jac = None
+    jac = return_map.jacobian(z, fd_step)  # the eigenvalues are those at the fixed point itself
     residual = float(np.max(np.abs(res)))
     return FixedPoint(
         z=readonly(z),

@@ -104,6 +104,21 @@ def _touchdown_height(re, im, st, x):
 
 
 @njit(cache=True)
+def touchdown_heights(re, im, st, states):
+    """The swing foot's height at each row of ``states`` (n, 4), real or complex-step, in one compiled loop.
+
+    Sums only the swing foot's two table rows (7, 8): each row's Fourier sum is computed alone,
+    so the heights are bit for bit those of :func:`_touchdown_height`, at about a fifth of its work.
+    """
+    out = np.empty(states.shape[0], dtype=states.dtype)
+    work = np.empty((3, 2), dtype=states.dtype)
+    for k in range(states.shape[0]):
+        fourier(re[st], im[st], 7, 2, states[k, 0], work)
+        out[k] = point_height(work, 0, states[k, 1])[1]
+    return out
+
+
+@njit(cache=True)
 def step_derivative(re, im, par, alphas, binom, st, x0, seg_t, seg_h, nseg, n_first, t_end, eps, keep=False):
     """One complex-step direction of the one-step map (x0 complex; the tables, parameters and
     Bezier coefficients real, or complex for a parameter direction).
