@@ -43,6 +43,7 @@ def _simulate(a, x0, opts):
 RECORDS = (
     "outcome",
     "post_impact_states",
+    "pre_impact_states",
     "step_time",
     "step_length",
     "max_friction_ratio",

@@ -66,7 +66,7 @@ def _extremes(times, states, u, grf, out):
 
 @njit(cache=True, nogil=True)
 def walk_range(
-    re, im, pars, alphas, binom, st0, x0s, mu, ground, jump, check_dt, first, last, code, post, times, lengths, ext
+    re, im, pars, alphas, binom, st0, x0s, mu, ground, jump, check_dt, first, last, code, post, pre, times, lengths, ext
 ):
     """Walks ``first .. last - 1`` of the batch; writes their records (see :mod:`biped_pin.walking.rollout`).
 
@@ -79,8 +79,8 @@ def walk_range(
         jump: Change of (dq_i, dq_m) after every step's impact (N, S, 2) [rad/s].
         check_dt: Spacing of the extremes' grid [s].
         first, last: The walks to do.
-        code, post, times, lengths, ext: Outputs (N, S), (N, S, 4), (N, S), (N, S), (N, S, 5),
-            filled by the caller with OUT_NOT_WALKED / NaN for the steps a walk does not reach.
+        code, post, pre, times, lengths, ext: Outputs (N, S), (N, S, 4), (N, S, 4), (N, S), (N, S),
+            (N, S, 5) (``pre``: the state at touchdown, before the impact), filled by the caller with OUT_NOT_WALKED / NaN for the steps a walk does not reach.
     """
     steps = mu.shape[1]
     for n in range(first, last):
@@ -104,6 +104,8 @@ def walk_range(
                 code[n, k] = out
                 break
             lengths[n, k] = imp[8]
+            for j in range(4):
+                pre[n, k, j] = x_end[j]
             if not (imp[5] > 0.0 and abs(imp[4]) <= p[P_MU] * imp[5] and imp[7] > 0.0):
                 code[n, k] = OUT_INVALID_IMPACT
                 break

@@ -19,7 +19,7 @@ Disturbances (:class:`Disturbances`), per walk and per step:
 A walk that stops (a fall, a slip, a bad impact, ...) leaves its later steps unwalked
 (``outcome == OUT_NOT_WALKED``, NaN numbers).
 
-Memory: one step's record is :data:`BYTES_PER_STEP` bytes; 10,000 walks x 20 steps take ~18 MB.
+Memory: one step's record is :data:`BYTES_PER_STEP` bytes; 10,000 walks x 20 steps take ~29 MiB.
 A batch over :data:`MAX_BYTES` is refused before it starts.
 """
 
@@ -50,9 +50,9 @@ OUT_TOUCHDOWN = ks.OUT_TOUCHDOWN
 OUT_INVALID_IMPACT = kr.OUT_INVALID_IMPACT
 OUT_NOT_WALKED = kr.OUT_NOT_WALKED
 
-#: Bytes of one step's record (outcome, post-impact state, time, length, five extremes) plus
+#: Bytes of one step's record (outcome, post- and pre-impact states, time, length, five extremes) plus
 #: its disturbances (mu, ground height, velocity jump).
-BYTES_PER_STEP = 1 + 8 * (4 + 2 + kr.N_EXTREMES) + 8 * (2 + 2)
+BYTES_PER_STEP = 1 + 8 * (4 + 4 + 2 + kr.N_EXTREMES) + 8 * (2 + 2)
 
 #: Largest batch accepted [bytes] (records and disturbances); split a larger study into batches.
 MAX_BYTES = 4 * 2**30
@@ -88,6 +88,8 @@ class RolloutResult:
             ``kernel_step.OUT_*`` stop code, ``OUT_INVALID_IMPACT``, or ``OUT_NOT_WALKED``.
         post_impact_states: State after each step's impact, before its velocity jump, new labels
             (N, S, 4) [rad, rad/s]; NaN where no valid impact.
+        pre_impact_states: State at each step's touchdown, before its impact, old labels (N, S, 4)
+            [rad, rad/s]; NaN without a touchdown (set for an invalid impact too).
         step_time: Duration of each step (N, S) [s] (up to the stop for the last one).
         step_length: Stance to swing foot at touchdown (N, S) [m] (NaN without a touchdown).
         max_friction_ratio: Largest |F_T / F_N| (N, S) (inf when F_N <= 0 throughout).
@@ -101,6 +103,7 @@ class RolloutResult:
 
     outcome: NDArray[np.int8]
     post_impact_states: FloatArray
+    pre_impact_states: FloatArray
     step_time: FloatArray
     step_length: FloatArray
     max_friction_ratio: FloatArray
@@ -230,11 +233,12 @@ def rollout(
     st0 = np.full(n, packed.stance_index(stance), dtype=np.int64)
     code = np.full((n, steps), OUT_NOT_WALKED, dtype=np.int8)
     post = np.full((n, steps, 4), np.nan)
+    pre = np.full((n, steps, 4), np.nan)
     times, lengths = np.full((n, steps), np.nan), np.full((n, steps), np.nan)
     ext = np.full((n, steps, kr.N_EXTREMES), np.nan)
     count = min(_threads(threads), max(1, math.ceil(n / BLOCK)))
     args = (packed.re, packed.im, pars, packed.alphas, packed.binom, st0, starts, mu, ground, jump, float(check_dt))
-    outputs = (code, post, times, lengths, ext)
+    outputs = (code, post, pre, times, lengths, ext)
     blocks = [(i, min(i + BLOCK, n)) for i in range(0, n, BLOCK)]
     if count == 1:
         for first, last in blocks:
@@ -246,6 +250,7 @@ def rollout(
     return RolloutResult(
         outcome=_frozen(code),
         post_impact_states=readonly(post),
+        pre_impact_states=readonly(pre),
         step_time=readonly(times),
         step_length=readonly(lengths),
         max_friction_ratio=readonly(ext[:, :, kr.X_FRICTION]),
