@@ -155,6 +155,10 @@ class RolloutError(BipedPinError, ValueError):
     """A rollout's inputs are malformed (shapes, non-finite values, too large a batch)."""
 
 
+class RobustnessError(BipedPinError, ValueError):
+    """A robustness study cannot run: a bad setting (negative sigma, an empty box) or no stable fixed point."""
+
+
 class VirtualConstraintError(BipedPinError, ValueError):
     """A virtual constraint is invalid (degree too low, not monotonic, bad endpoints)."""
 

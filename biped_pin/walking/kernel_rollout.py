@@ -80,7 +80,8 @@ def walk_range(
         check_dt: Spacing of the extremes' grid [s].
         first, last: The walks to do.
         code, post, pre, times, lengths, ext: Outputs (N, S), (N, S, 4), (N, S, 4), (N, S), (N, S),
-            (N, S, 5) (``pre``: the state at touchdown, before the impact), filled by the caller with OUT_NOT_WALKED / NaN for the steps a walk does not reach.
+            (N, S, 5) (``pre``: the state at touchdown, before the impact), filled by the caller
+            with OUT_NOT_WALKED / NaN for the steps a walk does not reach.
     """
     steps = mu.shape[1]
     for n in range(first, last):

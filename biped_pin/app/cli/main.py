@@ -16,12 +16,20 @@ import threading
 from collections.abc import Callable, Iterator, Sequence
 
 from biped_pin import __version__
-from biped_pin.app.cli import design_commands, job_commands, physics_commands, sweep_commands, viz, walking_commands
+from biped_pin.app.cli import (
+    design_commands,
+    job_commands,
+    physics_commands,
+    robustness_commands,
+    sweep_commands,
+    viz,
+    walking_commands,
+)
 from biped_pin.errors import BipedPinError
 from biped_pin.output import writing_command
 
 #: Subcommand groups in pipeline order; each ``register(sub, add)`` adds its parsers.
-_GROUPS = (design_commands, physics_commands, walking_commands, job_commands, sweep_commands, viz)
+_GROUPS = (design_commands, physics_commands, walking_commands, robustness_commands, job_commands, sweep_commands, viz)
 
 
 def build_parser() -> argparse.ArgumentParser:
