@@ -1,9 +1,9 @@
 r"""Compiled closed-loop right-hand side, ground reaction, event functions and impact map.
 
 The hot inner loop of every study ("simulate one closed-loop step") evaluated without Python:
-numba ``njit(cache=True)`` functions over plain arrays packed once per model and gait
-(:func:`pack`). They implement the same equations as the reference route they are tested
-against (:mod:`biped_pin.dynamics.tabulated`, :mod:`biped_pin.walking.control`,
+numba ``njit`` functions over plain arrays packed once per model and gait (:func:`pack`), cached
+on disk where a folder is writable (see :mod:`biped_pin.walking._kernel_cache`). They implement the same equations as
+the reference route they are tested against (:mod:`biped_pin.dynamics.tabulated`, :mod:`biped_pin.walking.control`,
 :mod:`biped_pin.walking.virtual_constraint`, and for the impact :mod:`biped_pin.dynamics.impact`, route
 ``"reduced"``), term by term:
 
@@ -46,12 +46,13 @@ from numba import njit, types
 from numba.extending import overload
 
 from biped_pin.dynamics.tabulated import TabulatedModel
-from biped_pin.walking._kernel_cache import ensure_fresh
+from biped_pin.walking._kernel_cache import configure
 from biped_pin.walking.control import ComputedTorque, Controller, Passive, PDControl
 from biped_pin.walking.trajectory import SimulationOptions
 from biped_pin.walking.virtual_constraint import VirtualConstraint
 
-ensure_fresh()  # numba's cache knows each function's own file only (see _kernel_cache)
+#: True when the kernels are cached on disk, False when compiled in memory (no writable folder; see _kernel_cache).
+CACHE = configure()
 
 TWO_PI = 2.0 * math.pi
 
@@ -159,7 +160,7 @@ def pack(
     return Packed(re, im, par, alphas, binom, legs)
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def fourier(re, im, row0, nrows, q, out):
     """Values, d/dq and d2/dq2 of rows ``row0..row0+nrows`` of a Fourier table at q -> out (3, nrows)."""
     k_max = re.shape[1]
@@ -181,7 +182,7 @@ def fourier(re, im, row0, nrows, q, out):
         ck, sk = ck * c1 - sk * s1, sk * c1 + ck * s1
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def wrap_angle(x):
     """x wrapped to [-pi, pi] (math.remainder(x, 2 pi) up to ties); complex x: by its real part."""
     return x - TWO_PI * math.floor(x.real / TWO_PI + 0.5)
@@ -205,7 +206,7 @@ def _atan2_any_impl(y, x):
     return lambda y, x: math.atan2(y, x)
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def _ipow(z, n):
     """z**n by repeated products (exact for the complex step, unlike exp(n log z) past the
     branch cut when z < 0, i.e. s > 1 at the end of a step)."""
@@ -215,7 +216,7 @@ def _ipow(z, n):
     return r
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def bezier(alphas, binom, s):
     """(h, dh/ds, d2h/ds2) of a Bezier polynomial (same Bernstein sums as virtual_constraint)."""
     m = alphas.size - 1
@@ -234,7 +235,7 @@ def bezier(alphas, binom, s):
     return h, dh, ddh
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def closed_loop(re, im, par, alphas, binom, st, x, work, out):
     """Closed-loop dynamics at the state x (4,) of stance index ``st``.
 
@@ -301,7 +302,7 @@ def closed_loop(re, im, par, alphas, binom, st, x, work, out):
     return status
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def point_height(work, row, qm):
     """Ground-frame (x, z) of a tabulated point (rows ``row``, ``row + 1`` of ``work``) at q_m."""
     cm, sm = np.cos(qm), np.sin(qm)
@@ -314,7 +315,7 @@ EV_ARMED, EV_SCUFF, EV_TOUCHDOWN, EV_THETA, EV_NORMAL, EV_FRICTION, EV_BASE = ra
 N_EVENTS = 7
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def events(re, im, par, alphas, binom, st, x, min_base, direction, work, out5, g):
     """All seven event functions at x -> g (7,); returns the closed-loop status there.
 
@@ -347,7 +348,7 @@ def events(re, im, par, alphas, binom, st, x, min_base, direction, work, out5, g
     return status
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def impact(re, im, par, st, x, out):
     """Plastic touchdown of the swing foot at the pre-impact state x, then relabelling.
 
@@ -404,7 +405,7 @@ def impact(re, im, par, st, x, out):
     out[9] = 0.5 * (qe @ de @ qe - qp @ de @ qp)
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def zero_dynamics_integrands(re, im, par, alphas, binom, st, theta):
     """kappa = 1/(D_21 h_d' + D_22) and dsigma_2/dt = -dV/dq_m on the surface q_i = h_d(theta),
     over the grid theta (n,) (the loop of :func:`biped_pin.zero_dynamics.zero_dynamics`).

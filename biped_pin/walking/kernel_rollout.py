@@ -18,7 +18,7 @@ import math
 import numpy as np
 from numba import njit
 
-from biped_pin.walking.kernel import P_GROUND, P_MU
+from biped_pin.walking.kernel import CACHE, P_GROUND, P_MU
 from biped_pin.walking.kernel_step import OUT_TOUCHDOWN, sample, walk_step
 
 #: Outcome code of a touchdown whose impact is invalid (after the ``kernel_step.OUT_*`` codes).
@@ -32,7 +32,7 @@ X_FRICTION, X_NORMAL, X_TORQUE, X_POWER, X_COST = range(5)
 N_EXTREMES = 5
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def _extremes(times, states, u, grf, out):
     """step_summary's extremes and trapezoidal u^4 cost of one step's samples -> out (5,)."""
     ratio, normal, torque, power, cost = -math.inf, math.inf, -math.inf, -math.inf, 0.0
@@ -64,7 +64,7 @@ def _extremes(times, states, u, grf, out):
     out[X_COST] = cost if n > 1 else 0.0
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=CACHE, nogil=True)
 def walk_range(
     re, im, pars, alphas, binom, st0, x0s, mu, ground, jump, check_dt, first, last, code, post, times, lengths, ext
 ):

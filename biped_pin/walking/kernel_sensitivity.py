@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from biped_pin.walking.kernel import N_DYN, Packed, closed_loop, fourier, impact, point_height
+from biped_pin.walking.kernel import CACHE, N_DYN, Packed, closed_loop, fourier, impact, point_height
 from biped_pin.walking.kernel_step import (
     _B,
     _N_STAGES,
@@ -41,7 +41,7 @@ from biped_pin.walking.kernel_step import (
 EPS: float = 1e-30
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def _propagate(re, im, par, alphas, binom, st, x0, seg_t, seg_h, nseg, n_first, t_end, keep):
     """The complex state at t_e through the recorded steps (two phases), DOP853 as in kernel_step.
 
@@ -96,14 +96,14 @@ def _propagate(re, im, par, alphas, binom, st, x0, seg_t, seg_h, nseg, n_first, 
     return y, seg_y, seg_f
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def _touchdown_height(re, im, st, x):
     work = np.empty((3, N_DYN), dtype=x.dtype)
     fourier(re[st], im[st], 0, N_DYN, x[0], work)
     return point_height(work, 7, x[1])[1]
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def step_derivative(re, im, par, alphas, binom, st, x0, seg_t, seg_h, nseg, n_first, t_end, eps, keep=False):
     """One complex-step direction of the one-step map (x0 complex; the tables, parameters and
     Bezier coefficients real, or complex for a parameter direction).

@@ -24,6 +24,7 @@ from numba import njit
 from scipy.integrate._ivp import dop853_coefficients as _dop
 
 from biped_pin.walking.kernel import (
+    CACHE,
     EV_ARMED,
     EV_BASE,
     EV_FRICTION,
@@ -64,7 +65,7 @@ OUT_NO_TOUCHDOWN, OUT_CONTROL, OUT_NONFINITE, OUT_STEP_SIZE, OUT_MAX_STEPS = 6, 
 _EVENT_OUT = np.array([-1, OUT_SCUFF, OUT_TOUCHDOWN, OUT_THETA, OUT_NORMAL, OUT_FRICTION, OUT_BASE])
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def _f(re, im, par, alphas, binom, st, y, work, out5, dy):
     """State derivative dy (4,) and the closed-loop status."""
     status = closed_loop(re, im, par, alphas, binom, st, y, work, out5)
@@ -79,7 +80,7 @@ def _f(re, im, par, alphas, binom, st, y, work, out5, dy):
     return status
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def _stage_state(k_ext, s, y, h, stage):
     """The state of Runge-Kutta stage s: y + h sum_r A[s, r] K_r -> stage (4,)."""
     for j in range(4):
@@ -89,7 +90,7 @@ def _stage_state(k_ext, s, y, h, stage):
         stage[j] = y[j] + acc * h
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def _dense_coefficients(k_ext, y, y_new, h, f_mat):
     """F (7, 4) of DOP853's dense output from the 16 stages of a step (scipy's _dense_output_impl)."""
     for j in range(4):
@@ -104,12 +105,12 @@ def _dense_coefficients(k_ext, y, y_new, h, f_mat):
             f_mat[3 + p, j] = h * acc
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def _rms(v):
     return math.sqrt(np.sum(v * v) / v.size)
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def _dense(t, t_old, h, y_old, f_mat, y):
     """DOP853 dense output (scipy's Dop853DenseOutput) at t -> y (4,)."""
     x = (t - t_old) / h
@@ -124,7 +125,7 @@ def _dense(t, t_old, h, y_old, f_mat, y):
         y[j] += y_old[j]
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def _grow(seg_t, seg_h, seg_y, seg_f):
     """The dense-output buffers, twice as long: start times (n,), steps (n,), states (n, 4), F (n, 7, 4)."""
     n = seg_t.size * 2
@@ -136,14 +137,14 @@ def _grow(seg_t, seg_h, seg_y, seg_f):
     return t2, h2, y2, f2
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def _event_at(re, im, par, alphas, binom, st, t, t_old, h, y_old, f_mat, k, min_base, direction, work, out5, g, y):
     _dense(t, t_old, h, y_old, f_mat, y)
     events(re, im, par, alphas, binom, st, y, min_base, direction, work, out5, g)
     return g[k]
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def _brent(re, im, par, alphas, binom, st, xa, xb, t_old, h, y_old, f_mat, k, min_base, direction, work, out5, g, y):
     """Root of event k on the dense output in [xa, xb] (scipy's brentq, xtol = rtol = 4 eps)."""
     xtol = 4.0 * _EPS
@@ -198,7 +199,7 @@ def _brent(re, im, par, alphas, binom, st, xa, xb, t_old, h, y_old, f_mat, k, mi
 # _phase is ~160 lines on purpose: it is scipy's DOP853 loop (step, error control, dense output,
 # event location) transcribed in one numba function; split into calls it would pass a dozen
 # work arrays around and be harder to compare with scipy's source line by line.
-@njit(cache=True)
+@njit(cache=CACHE)
 def _phase(re, im, par, alphas, binom, st, t0, y0, t_bound, active, dirs, min_base, direction, bufs, nseg):
     """One solve_ivp call: DOP853 from (t0, y0) until an active event, t_bound or a failure.
 
@@ -360,7 +361,7 @@ def _phase(re, im, par, alphas, binom, st, t0, y0, t_bound, active, dirs, min_ba
             return OUT_MAX_STEPS, -1, t, y, (seg_t, seg_h, seg_y, seg_f), nseg
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def walk_step(re, im, par, alphas, binom, st, t0, x0):
     """One step from the post-impact state x0 (4,) at t0 with stance index st.
 
@@ -419,7 +420,7 @@ def walk_step(re, im, par, alphas, binom, st, t0, x0):
     return out, t, x, imp, bufs[0], bufs[1], bufs[2], bufs[3], nseg, n_first
 
 
-@njit(cache=True)
+@njit(cache=CACHE)
 def sample(re, im, par, alphas, binom, st, times, seg_t, seg_h, seg_y, seg_f, nseg, n_first, x_end):
     """States (n + 1, 4), torque (n + 1,) and GRF (n + 1, 2) at ``times`` (n,) then at x_end.
 
