@@ -10,7 +10,8 @@ data, :func:`stamp_png`; Parquet in its footer's key-value metadata, hashing the
 :func:`stamp_parquet_header`); an edited copy no longer matches and counts as the user's, a design
 is never replaced by, say, an animation, and a design from ``optimize`` is not replaced by one
 from ``synth``. A symbolic link at the
-output path is never replaced without ``force``. Every write goes to a temporary file in the
+output path is never replaced without ``force``; a device, FIFO or socket never
+(:func:`refuse_special`). Every write goes to a temporary file in the
 target's folder first and is moved into place with :func:`os.replace`, so a reader never sees
 half a file. Every ``OSError`` of an output (a parent that is a file, no permission, a full
 disk) becomes one :class:`~biped_pin.errors.OutputError` naming the path and the remedy.
@@ -25,6 +26,7 @@ import hashlib
 import os
 import re
 import shutil
+import stat
 import tempfile
 import zlib
 from collections.abc import Iterable, Iterator
@@ -246,6 +248,7 @@ def check_writable(path: Path, force: bool, kind: str | None = None, command: st
     path = Path(path)
     if path.is_dir() and not path.is_symlink():
         raise OutputExistsError(f"{path} is a folder; choose a file name")
+    refuse_special(path)
     check_folder_writable(path.parent)
     if force or not (path.exists() or path.is_symlink()):
         return
@@ -273,6 +276,35 @@ def check_writable(path: Path, force: bool, kind: str | None = None, command: st
             f"{path} is a biped_pin {existing} file written by {_who(by)}, not by {_who(command)}; "
             "pass --force (force=True) to replace it, or choose another name"
         )
+
+
+_SPECIAL_FILES = (
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISFIFO, "a named pipe (FIFO)"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def refuse_special(path: Path) -> None:
+    """Raises OutputExistsError when ``path`` is a device, FIFO, socket or other special file.
+
+    biped_pin replaces only regular files (and its own folders), with or without ``force``:
+    ``--out /dev/null --force`` must not turn the device into a file. A symbolic link is judged
+    itself (with ``force`` the link is replaced, never its target). Checked without opening the
+    path (opening a FIFO would wait for a writer).
+    """
+    try:
+        mode = os.lstat(path).st_mode
+    except OSError:
+        return  # nothing there (or not reachable: the write names that)
+    if stat.S_ISREG(mode) or stat.S_ISDIR(mode) or stat.S_ISLNK(mode):
+        return
+    what = next((name for test, name in _SPECIAL_FILES if test(mode)), "a special file")
+    raise OutputExistsError(
+        f"{path} is {what}, not a regular file; biped_pin replaces only regular files, even with --force: "
+        "choose another output path"
+    )
 
 
 def _who(command: str) -> str:
@@ -351,6 +383,7 @@ def write_bytes_atomic(path: Path, data: bytes, force: bool = False) -> Path:
             umask = os.umask(0)
             os.umask(umask)
             os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the usual permissions
+            refuse_special(path)  # again: one may have appeared since the check
             if path.is_symlink():  # only with force: replace the link itself, not its target
                 path.unlink()
             os.replace(tmp, path)
@@ -382,6 +415,7 @@ class StagedDirectory:
         self.force = force
         if self.destination.is_symlink() and not self.destination.is_dir():
             raise OutputExistsError(f"{self.destination} is a symbolic link, not a folder; choose another output path")
+        refuse_special(self.destination)
         if self.destination.exists() and not self.destination.is_dir():
             raise OutputError(f"{self.destination} is a file, not a folder; choose another output folder")
         check_folder_writable(self.destination)
@@ -409,6 +443,7 @@ class StagedDirectory:
         with os_errors(self.destination):
             for source, target in zip(files, targets, strict=True):
                 target.parent.mkdir(parents=True, exist_ok=True)
+                refuse_special(target)  # again, just before replacing (see write_bytes_atomic)
                 if target.is_symlink():  # only with force (checked above)
                     target.unlink()
                 os.replace(source, target)
