@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import signal
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -46,6 +48,22 @@ def invariant_compass_constraint(compass_models):
     start = invariant_start_slope(walker, np.array([q_minus, theta_minus]), end_slope, "a")
     alphas = (q_plus, q_plus + start * span / degree, 0.35, 0.3875, q_minus - end_slope * span / degree, q_minus)
     return VirtualConstraint(theta_plus, theta_minus, alphas)
+
+
+@pytest.fixture
+def time_limit() -> Iterator[None]:
+    """Fails the test with TimeoutError after 20 s instead of letting it hang (a blocked read or wait)."""
+
+    def expire(signum, frame):
+        raise TimeoutError("the test blocked for 20 s")
+
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.alarm(20)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
 
 
 # Hypothesis: a small, derandomised CI profile (tests/test_fuzz.py); scripts/fuzz.py runs >= 10,000.

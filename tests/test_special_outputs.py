@@ -8,10 +8,9 @@ never the machine's /dev/null.
 from __future__ import annotations
 
 import os
-import signal
 import socket
 import stat
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -47,25 +46,9 @@ MAKERS: dict[str, tuple[Callable[[Path], Path], Callable[[int], bool]]] = {
 }
 
 
-@pytest.fixture
-def bounded() -> Iterator[None]:
-    """Fails the test after 20 s instead of hanging (reading a FIFO waits for a writer)."""
-
-    def expire(signum, frame):
-        raise TimeoutError("blocked on a special file for 20 s")
-
-    previous = signal.signal(signal.SIGALRM, expire)
-    signal.alarm(20)
-    try:
-        yield
-    finally:
-        signal.alarm(0)
-        signal.signal(signal.SIGALRM, previous)
-
-
 @pytest.mark.parametrize("kind", list(MAKERS))
 @pytest.mark.parametrize("force", [False, True])
-def test_a_special_file_is_never_replaced_by_a_write(tmp_path, kind, force, bounded):
+def test_a_special_file_is_never_replaced_by_a_write(tmp_path, kind, force, time_limit):
     make, is_kind = MAKERS[kind]
     target = make(tmp_path / "out.html")
     for attempt in (lambda: check_writable(target, force, "animation"), lambda: write_text_atomic(target, "x", force)):
@@ -75,7 +58,7 @@ def test_a_special_file_is_never_replaced_by_a_write(tmp_path, kind, force, boun
 
 
 @pytest.mark.parametrize("kind", list(MAKERS))
-def test_a_staged_folder_neither_replaces_nor_becomes_a_special_file(tmp_path, kind, bounded):
+def test_a_staged_folder_neither_replaces_nor_becomes_a_special_file(tmp_path, kind, time_limit):
     make, is_kind = MAKERS[kind]
     inside = tmp_path / "out"
     inside.mkdir()
@@ -94,7 +77,7 @@ def test_a_staged_folder_neither_replaces_nor_becomes_a_special_file(tmp_path, k
         assert is_kind(os.lstat(destination).st_mode)
 
 
-def test_animate_out_a_fifo_with_force_is_one_line_and_keeps_the_fifo(tmp_path, capsys, monkeypatch, bounded):
+def test_animate_out_a_fifo_with_force_is_one_line_and_keeps_the_fifo(tmp_path, capsys, monkeypatch, time_limit):
     from biped_pin.app.cli import viz
 
     def expensive(*args, **kwargs):

@@ -12,6 +12,8 @@ import base64
 import math
 import re
 import socket
+import subprocess
+import time
 import urllib.request
 
 import numpy as np
@@ -217,6 +219,44 @@ def test_serve_names_a_port_in_use(walk):
         port = s.getsockname()[1]
         with pytest.raises(ViewerError, match=f"port {port} .*in use.*free port {port}"):
             serve(None, walk, port=port, loops=1)
+
+
+_SILENT_SERVER = "import time; time.sleep(60)"
+_DEAF_SERVER = """
+import time, zmq
+socket = zmq.Context().socket(zmq.REP)
+port = socket.bind_to_random_port("tcp://127.0.0.1")
+print(f"zmq_url=tcp://127.0.0.1:{port}", flush=True)
+print("web_url=http://127.0.0.1:1/static/", flush=True)
+time.sleep(60)  # accepts the connection, never answers a request
+"""
+
+
+@pytest.mark.parametrize(
+    ("script", "message"),
+    [(_SILENT_SERVER, "did not report its URLs within 1 s"), (_DEAF_SERVER, "did not answer within 1 s")],
+    ids=["never reports its URLs", "never answers"],
+)
+def test_a_server_that_does_not_answer_is_one_line_in_bounded_time(walk, monkeypatch, script, message, time_limit):
+    """No usable loopback: the viewer's start waits a stated time, then names the problem, no server left."""
+    from biped_pin.app import viewer
+
+    started: list[subprocess.Popen] = []
+    real_popen = subprocess.Popen
+
+    def popen(*args, **kwargs):
+        started.append(real_popen(*args, **kwargs))
+        return started[-1]
+
+    monkeypatch.setattr(viewer, "_SERVER_SCRIPT", script)
+    monkeypatch.setattr(viewer, "_SERVER_START_TIMEOUT", 1.0)
+    monkeypatch.setattr(viewer, "_REPLY_TIMEOUT", 1.0, raising=False)  # (absent before it existed)
+    monkeypatch.setattr(viewer.subprocess, "Popen", popen)
+    begin = time.monotonic()
+    with pytest.raises(ViewerError, match=message) as caught:
+        serve(None, walk, port=None, loops=1)
+    assert time.monotonic() - begin < 15.0 and "\n" not in str(caught.value)
+    assert started and started[0].poll() is not None, "the server process is left running"
 
 
 def test_cli_registers_view_and_animate(tmp_path, monkeypatch):

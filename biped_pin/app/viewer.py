@@ -16,7 +16,8 @@ Layers:
   go into a :class:`meshcat.Visualizer` whose "window" keeps the scene in memory (no server, no
   socket), and ``vis.static_html()`` renders meshcat's standalone page (its JavaScript inlined,
   so the file opens offline). Written atomically; a user's file is never replaced without ``force``.
-* :func:`serve` — a meshcat server on 127.0.0.1 that loops the gait until Ctrl-C.
+* :func:`serve` — a meshcat server on 127.0.0.1 that loops the gait until Ctrl-C; every wait for
+  the server (its start, each reply) has a time limit and ends in a one-line ViewerError.
 
 meshcat is imported only inside functions; without it they raise ImportError with the pip command.
 """
@@ -26,10 +27,11 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import select
 import subprocess
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -60,7 +62,8 @@ from biped_pin.app.scene import (
 
 FloatArray = NDArray[np.float64]
 
-_SERVER_START_TIMEOUT = 20.0  # [s]
+_SERVER_START_TIMEOUT = 20.0  # [s] for the server process to report its URLs
+_REPLY_TIMEOUT = 10.0  # [s] for each reply of the server to a request (the web URL, a scene command)
 
 
 class _InMemoryWindow:
@@ -268,29 +271,68 @@ def _start_server(port: int | None) -> _Server:
 
 
 def _await_urls(process: subprocess.Popen, port: int | None) -> _Server:
-    urls: dict[str, str] = {}
+    """The server's URLs from its first lines, waiting at most :data:`_SERVER_START_TIMEOUT` in all."""
     deadline = time.monotonic() + _SERVER_START_TIMEOUT
     assert process.stdout is not None
-    while len(urls) < 2:
-        line = process.stdout.readline()
-        if not line:  # the server exited
-            process.wait()
-            err = process.stderr.read() if process.stderr else ""
-            if port is not None and ("Address already in use" in err or "Errno 98" in err or "EADDRINUSE" in err):
-                raise ViewerError(
-                    f"port {port} on 127.0.0.1 is in use: free port {port} (stop what listens there) or pass another "
-                    "--port (or none: meshcat then picks a free one from 7000 up)"
-                )
+    fd, received = process.stdout.fileno(), b""  # read the pipe itself: select() cannot see a reader's buffer
+    while True:
+        lines = (line.strip().partition("=") for line in received.decode("utf-8", "replace").splitlines())
+        urls = {key: value for key, _, value in lines if key in ("zmq_url", "web_url")}
+        if len(urls) == 2 and received.endswith(b"\n"):
+            return _Server(process, urls["zmq_url"], urls["web_url"])
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
             raise ViewerError(
-                f"the meshcat server did not start (exit code {process.returncode}): {err.strip()[-500:]}"
+                f"the meshcat server did not report its URLs within {_SERVER_START_TIMEOUT:g} s; "
+                "check that 127.0.0.1 (loopback) is usable, or write a file with `biped-pin animate`"
             )
-        key, _, value = line.strip().partition("=")
-        if key in ("zmq_url", "web_url"):
-            urls[key] = value
-        if time.monotonic() > deadline:
-            process.kill()
-            raise ViewerError(f"the meshcat server did not report its URLs within {_SERVER_START_TIMEOUT:g} s")
-    return _Server(process, urls["zmq_url"], urls["web_url"])
+        if not select.select([fd], [], [], remaining)[0]:
+            continue
+        chunk = os.read(fd, 4096)
+        if chunk:
+            received += chunk
+            continue
+        process.wait()  # end of file: the server exited
+        err = process.stderr.read() if process.stderr else ""
+        if port is not None and ("Address already in use" in err or "Errno 98" in err or "EADDRINUSE" in err):
+            raise ViewerError(
+                f"port {port} on 127.0.0.1 is in use: free port {port} (stop what listens there) or pass another "
+                "--port (or none: meshcat then picks a free one from 7000 up)"
+            )
+        raise ViewerError(f"the meshcat server did not start (exit code {process.returncode}): {err.strip()[-500:]}")
+
+
+def _window(mc: Any, zmq_url: str) -> Any:
+    """meshcat's window on the server at ``zmq_url``, each request failing after :data:`_REPLY_TIMEOUT`.
+
+    meshcat's own window waits for every reply without a limit (a server that accepts but never
+    answers would hang ``view`` for ever); a late reply raises ``zmq.Again`` here instead.
+    """
+    import zmq
+
+    class TimedWindow(mc.visualizer.ViewerWindow):
+        def connect_zmq(self) -> None:
+            super().connect_zmq()
+            for option in (zmq.RCVTIMEO, zmq.SNDTIMEO):
+                self.zmq_socket.setsockopt(option, int(_REPLY_TIMEOUT * 1000))
+            self.zmq_socket.setsockopt(zmq.LINGER, 0)
+
+    with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL itself; we print it once
+        return TimedWindow(zmq_url=zmq_url, start_server=False, server_args=[])
+
+
+@contextlib.contextmanager
+def _replies_in_time(server: _Server) -> Iterator[None]:
+    """Turns a request of the meshcat server that got no reply in time into a one-line ViewerError."""
+    import zmq
+
+    try:
+        yield
+    except zmq.Again as e:
+        raise ViewerError(
+            f"the meshcat server ({server.zmq_url}) did not answer within {_REPLY_TIMEOUT:g} s; "
+            "check that 127.0.0.1 (loopback) is usable, or write a file with `biped-pin animate`"
+        ) from e
 
 
 def serve(
@@ -319,7 +361,8 @@ def serve(
         The viewer URL (after the server has been stopped).
 
     Raises:
-        ViewerError: ``port`` is in use (names it) or the server cannot start.
+        ViewerError: ``port`` is in use (names it), the server cannot start, does not report its
+            URLs within 20 s or does not answer a request within 10 s (no usable loopback).
     """
     mc = meshcat_modules()
 
@@ -328,35 +371,40 @@ def serve(
     frames = list(placement_frames(robot, schedule, robot_shapes(robot)))
     server = _start_server(port)
     try:
-        with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL itself; we print it once
-            window = mc.visualizer.ViewerWindow(zmq_url=server.zmq_url, start_server=False, server_args=[])
-        vis, shapes = load_scene(mc.Visualizer(window=window), robot, schedule)
-        echo(f"meshcat viewer: {server.web_url} (serving on 127.0.0.1; Ctrl-C to stop)")
-        if open_browser:
-            import webbrowser
+        with _replies_in_time(server):
+            window = _window(mc, server.zmq_url)
+            try:
+                vis, shapes = load_scene(mc.Visualizer(window=window), robot, schedule)
+                echo(f"meshcat viewer: {server.web_url} (serving on 127.0.0.1; Ctrl-C to stop)")
+                if open_browser:
+                    import webbrowser
 
-            webbrowser.open(server.web_url, new=2)
-        passes = 0
-        try:
-            while loops is None or passes < loops:
-                previous = None
-                for k, (placements, marker) in enumerate(frames):
-                    start = time.monotonic()
-                    for shape, t in zip(shapes, placements, strict=True):
-                        vis[node_path(shape)].set_transform(t)
-                        if shape.group != "common":
-                            vis[node_path(shape, swing=True)].set_transform(t)
-                    vis["markers/stance_foot"].set_transform(marker)
-                    if schedule.stance[k] != previous:
-                        set_stance(vis, robot, schedule.stance[k])
-                        previous = schedule.stance[k]
-                    time.sleep(max(0.0, 1.0 / fps - (time.monotonic() - start)))
-                passes += 1
-        except KeyboardInterrupt:  # Ctrl-C, or SIGTERM under the CLI: stop, then let the caller exit 130/143
-            echo("meshcat viewer: stopped")
-            raise
-        finally:
-            window.zmq_socket.close(linger=0)
+                    webbrowser.open(server.web_url, new=2)
+                _play(vis, shapes, robot, schedule, frames, fps, loops)
+            except KeyboardInterrupt:  # Ctrl-C, or SIGTERM under the CLI: stop, then let the caller exit 130/143
+                echo("meshcat viewer: stopped")
+                raise
+            finally:
+                window.zmq_socket.close(linger=0)
     finally:
         server.stop()
     return server.web_url
+
+
+def _play(vis: Any, shapes: Any, robot: RobotModel, schedule: Any, frames: list, fps: float, loops: int | None) -> None:
+    """Sends ``frames`` to the viewer at ``fps``, ``loops`` times (None: until KeyboardInterrupt)."""
+    passes = 0
+    while loops is None or passes < loops:
+        previous = None
+        for k, (placements, marker) in enumerate(frames):
+            start = time.monotonic()
+            for shape, t in zip(shapes, placements, strict=True):
+                vis[node_path(shape)].set_transform(t)
+                if shape.group != "common":
+                    vis[node_path(shape, swing=True)].set_transform(t)
+            vis["markers/stance_foot"].set_transform(marker)
+            if schedule.stance[k] != previous:
+                set_stance(vis, robot, schedule.stance[k])
+                previous = schedule.stance[k]
+            time.sleep(max(0.0, 1.0 / fps - (time.monotonic() - start)))
+        passes += 1
