@@ -171,6 +171,10 @@ class StateError(BipedPinError, ValueError):
     """A state or an argument of a physics function is malformed (wrong shape, not finite, ...)."""
 
 
+class ArgumentError(BipedPinError, ValueError):
+    """An argument of a public function is outside its accepted range (names the parameter and the range)."""
+
+
 class NonFiniteResultError(BipedPinError, ArithmeticError):
     """A computed result is not a finite number (it is never printed or written as one)."""
 

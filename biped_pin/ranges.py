@@ -10,6 +10,7 @@ range, instead of failing later deep in the physics or not at all. The README's 
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 
@@ -48,7 +49,7 @@ class Range:
 
     def violation(self, value: object) -> str | None:
         """None when ``value`` is accepted, else the reason (for a one-line message)."""
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):  # numpy's numbers are Real, its bool not
             return f"must be a number in the range {self.text()}, got {value!r}"
         if self.integer and not float(value).is_integer():
             return f"must be a whole number in the range {self.text()}, got {value!r}"

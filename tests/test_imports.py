@@ -29,6 +29,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "biped_pin._common",
         "biped_pin.output",
         "biped_pin.ranges",
+        "biped_pin._checks",
     ),
     ("biped_pin.mechanism",),
     ("biped_pin.model",),

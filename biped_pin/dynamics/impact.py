@@ -33,6 +33,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from biped_pin import paper
+from biped_pin._checks import door
 from biped_pin._common import readonly
 from biped_pin.dynamics.reduced import angular_momentum_about, check_state, mass_properties
 from biped_pin.errors import StateError
@@ -197,6 +198,7 @@ def _reduced_route(
     return s_e @ sol[:4], sol[4:]
 
 
+@door(walker=Walker, stance=(str, None), method=str)
 def impact_map(
     walker: Walker,
     q: ArrayLike,

@@ -29,6 +29,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from biped_pin._checks import NUMBER, door
 from biped_pin._common import readonly
 from biped_pin.errors import StateError
 from biped_pin.model.constraints import foot_contact
@@ -100,6 +101,7 @@ def check_state(q: ArrayLike, qd: ArrayLike) -> tuple[FloatArray, FloatArray]:
     return q_arr, qd_arr
 
 
+@door(walker=Walker, stance=(str, None))
 def reduced_dynamics(
     walker: Walker,
     q: ArrayLike,
@@ -234,6 +236,7 @@ def constraint_forces(walker: Walker, dyn: ReducedDynamics, u: float = 0.0) -> F
     return lam
 
 
+@door(walker=Walker, dyn=ReducedDynamics, u=NUMBER)
 def ground_reaction(walker: Walker, dyn: ReducedDynamics, u: float = 0.0) -> GroundReaction:
     """Stance-foot ground reaction (F_T, F_N) for motor torque ``u`` [N m]."""
     lam = constraint_forces(walker, dyn, u)
@@ -318,6 +321,7 @@ class MassProperties:
         return self.kinetic_energy + self.potential_energy
 
 
+@door(walker=Walker)
 def mass_properties(walker: Walker, q_full: ArrayLike, v_full: ArrayLike | None = None) -> MassProperties:
     """Total mass, centre of mass and energies of the tree at (q, v)."""
     model = walker.model

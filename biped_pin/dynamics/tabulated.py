@@ -39,6 +39,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from biped_pin._checks import INTEGER, NUMBER, door
 from biped_pin.conventions import rotate
 from biped_pin.model.walker import Walker, mass_matrix, tangent_basis
 from biped_pin.model.walker_tangent import analytical_tangent_grid
@@ -310,6 +311,7 @@ def _truncation(spec: np.ndarray) -> int:
     return min(spec.shape[1], int(significant[-1]) + 4) if significant.size else 1
 
 
+@door(walker=Walker, samples=INTEGER, slope=NUMBER)
 def tabulate(
     walker: Walker,
     samples: int = DEFAULT_SAMPLES,

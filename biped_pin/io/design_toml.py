@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from biped_pin import __version__
+from biped_pin._checks import FLAG, PATH, door
 from biped_pin._common import read_toml
 from biped_pin.conventions import GRAVITY
 from biped_pin.errors import BipedPinError, DesignError, DesignFileError
@@ -119,6 +120,7 @@ def _physical_body(design: BipedDesign) -> str:
     return "\n".join(lines) + "\n"
 
 
+@door(design=BipedDesign, path=PATH, force=FLAG)
 def save_design(design: BipedDesign, path: str | Path, force: bool = False) -> Path:
     """Writes ``design`` to ``path`` (complete or not at all; never clobbers a user's file)."""
     return write_text_atomic(Path(path), design_to_toml(design), force=force)
@@ -219,6 +221,7 @@ def design_from_dict(data: dict, where: str = "<design>") -> BipedDesign:
         raise DesignFileError(f"{where}: {e}") from e
 
 
+@door(path=PATH)
 def load_design(path: str | Path) -> BipedDesign:
     """Reads a design TOML file.
 

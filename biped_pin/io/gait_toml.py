@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from biped_pin import __version__, ranges
+from biped_pin._checks import FLAG, PATH, door
 from biped_pin._common import parse_toml, read_toml
 from biped_pin.errors import BipedPinError, GaitFileError
 from biped_pin.output import stamp, write_text_atomic
@@ -126,6 +127,7 @@ def gait_from_dict(data: dict, where: str = "<gait>") -> Gait:
         raise GaitFileError(f"{where}: {e}") from e
 
 
+@door(path=PATH)
 def load_gait(path: str | Path) -> Gait:
     """Reads a gait TOML file (errors name the file and the field)."""
     return gait_from_dict(read_toml(path, GaitFileError, "gait file"), str(path))
@@ -157,6 +159,7 @@ def gait_to_toml(gait: Gait) -> str:
     return stamp("\n".join(lines) + "\n", "#", f"biped_pin {__version__} gait file; edit freely", kind="gait")
 
 
+@door(gait=Gait, path=PATH, force=FLAG)
 def save_gait(gait: Gait, path: str | Path, force: bool = False) -> Path:
     """Writes a gait file (complete or not at all; never replaces a user's file without force)."""
     return write_text_atomic(Path(path), gait_to_toml(gait), force=force)

@@ -24,6 +24,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq
 
+from biped_pin import ranges
+from biped_pin._checks import NUMBER, door
 from biped_pin._common import readonly
 from biped_pin.conventions import rotate
 from biped_pin.errors import BipedPinError
@@ -262,6 +264,7 @@ def swing_clearance(
     )
 
 
+@door(geometry=LegGeometry, length=ranges.STEP_LENGTH, margin=NUMBER)
 def design_double_support(geometry: LegGeometry, length: float, margin: float = 0.1) -> DoubleSupport:
     """The level double support used as the design's gait: step length ``length`` [m].
 

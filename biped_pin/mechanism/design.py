@@ -15,6 +15,7 @@ import dataclasses
 from dataclasses import dataclass, field
 
 from biped_pin import paper, ranges
+from biped_pin._checks import door
 from biped_pin.conventions import GRAVITY
 from biped_pin.errors import DesignError
 from biped_pin.mechanism.assembly import check_assembly
@@ -70,6 +71,7 @@ class BipedDesign:
         return dataclasses.replace(self, **changes)  # type: ignore[arg-type]
 
 
+@door(design=BipedDesign)
 def replace_geometry(design: BipedDesign, **changes: float) -> BipedDesign:
     """Copy of ``design`` with geometry fields changed, e.g. ``femur_length=0.25`` [m] (validated)."""
     return dataclasses.replace(design, geometry=dataclasses.replace(design.geometry, **changes))  # type: ignore[arg-type]

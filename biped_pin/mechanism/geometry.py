@@ -30,9 +30,11 @@ GEOMETRY_SYMBOLS: dict[str, str] = {
 def check_fields_in_range(prefix: str, obj: object, names: tuple[str, ...] | list[str], accepted: Range) -> None:
     """Raises DesignError naming ``prefix + name`` and the range when a field is outside ``accepted``."""
     for name in names:
-        reason = accepted.violation(getattr(obj, name))
+        reason = accepted.violation(value := getattr(obj, name))
         if reason is not None:
             raise DesignError(f"{prefix}{name}", reason)
+        if type(value) is not float:  # a numpy scalar or an int: stored as the float it is
+            object.__setattr__(obj, name, float(value))
 
 
 @dataclass(frozen=True)

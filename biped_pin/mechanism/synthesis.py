@@ -63,6 +63,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import differential_evolution, least_squares
 
+from biped_pin._checks import door
 from biped_pin._common import readonly
 from biped_pin.conventions import wrap_angle
 from biped_pin.errors import BipedPinError, SynthesisError
@@ -346,6 +347,7 @@ def fit_result(
     )
 
 
+@door(target=TargetGait, settings=(SynthesisSettings, None))
 def synthesize(target: TargetGait, settings: SynthesisSettings | None = None) -> SynthesisResult:
     """Fits the six-link leg to ``target`` in the paper's two stages (femur, then tibia).
 

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from biped_pin._checks import PATH, door
 from biped_pin._common import read_text
 from biped_pin.errors import TargetGaitError
 from biped_pin.mechanism.target_gait import MIN_SAMPLES, TargetGait
@@ -191,6 +192,7 @@ def parse_target_csv(text: str, source: str = "<string>") -> TargetGait:
     )
 
 
+@door(path=PATH)
 def load_target_csv(path: str | os.PathLike[str]) -> TargetGait:
     """Loads a target gait from a CSV file.
 

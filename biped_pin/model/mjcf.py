@@ -53,6 +53,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from biped_pin._checks import FLAG, PATH, door
 from biped_pin._common import xml_number
 from biped_pin.conventions import GRAVITY
 from biped_pin.errors import MjcfError
@@ -233,6 +234,7 @@ def biped_mjcf(design: BipedDesign | None = None) -> str:
     return stamp(body, "<!--", _note(str(sidecar["robot"])), "-->", kind="mjcf")
 
 
+@door(design=(BipedDesign, None), path=PATH, force=FLAG)
 def write_mjcf(design: BipedDesign | None, path: str | os.PathLike[str], force: bool = False) -> Path:
     """Writes :func:`biped_mjcf` to ``path`` completely or not at all.
 

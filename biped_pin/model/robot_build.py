@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from biped_pin._checks import door
 from biped_pin._common import read_text
 from biped_pin.errors import DesignError, ModelFileError
 from biped_pin.mechanism.design import BipedDesign, paper_design
@@ -228,6 +229,7 @@ def _robot_from_texts(
     return robot
 
 
+@door(design=(BipedDesign, None), kind=str)
 def build_robot_model(design: BipedDesign | None = None, kind: Kind = "biped") -> RobotModel:
     """Builds the Pinocchio model of ``design`` in memory (no files).
 

@@ -92,6 +92,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from biped_pin import ranges
+from biped_pin._checks import FLAG, PATH, door
 from biped_pin._common import xml_number
 from biped_pin.errors import OutputExistsError
 from biped_pin.mechanism.design import BipedDesign, paper_design
@@ -242,6 +244,7 @@ def model_file_texts(
     }
 
 
+@door(design=(BipedDesign, None), out_dir=PATH, force=FLAG, step_length=ranges.STEP_LENGTH)
 def write_model_files(
     design: BipedDesign | None,
     out_dir: str | os.PathLike[str],

@@ -10,6 +10,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from biped_pin._checks import PATH, door
 from biped_pin.errors import ModelFileError
 from biped_pin.mechanism.design import BipedDesign
 from biped_pin.mechanism.joint_map import BASE_JOINTS, LEG_CRANK_OFFSET
@@ -20,6 +21,7 @@ from biped_pin.model.walker import AssembleFn, CoordinateMap, Walker
 FloatArray = NDArray[np.float64]
 
 
+@door(design=(BipedDesign, None))
 def paper_walker(design: BipedDesign | None = None) -> Walker:
     """The single-DOF biped of :mod:`biped_pin.model.robot` as a :class:`Walker`.
 
@@ -139,6 +141,7 @@ def build_walker(
     )
 
 
+@door(urdf_path=PATH, closures_path=PATH)
 def walker_from_files(urdf_path: str | Path, closures_path: str | Path) -> Walker:
     """The biped walker from an exported URDF + closures sidecar (``biped-pin export``)."""
     return walker_from_robot(load_robot_model(urdf_path, closures_path))

@@ -12,6 +12,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 
+from biped_pin import ranges
+from biped_pin._checks import NUMBER, door
 from biped_pin.errors import BipedPinError, OptimizationError
 from biped_pin.mechanism.design import BipedDesign
 from biped_pin.optimization.objective import _BOUND_MARGINS, _Objective
@@ -254,6 +256,15 @@ def _iteration_callback(
     return callback
 
 
+@door(
+    problem=GaitProblem,
+    progress=(Callable, None),
+    max_iter=ranges.ITERATIONS,
+    starts=ranges.STARTS,
+    seed=ranges.SEED,
+    spread=NUMBER,
+    gradients=str,
+)
 def optimize(
     problem: GaitProblem,
     x0: GaitPoint | Sequence[float] | None = None,

@@ -8,6 +8,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from biped_pin import ranges
+from biped_pin._checks import NUMBER, door
 from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.errors import OptimizationError
 from biped_pin.optimization.shooting import problem_walker
@@ -60,6 +62,7 @@ class Verification:
         return self.fixed_point is not None and self.fixed_point.verdict == "stable"
 
 
+@door(result=OptimizationResult, steps=ranges.STEPS, tol=NUMBER)
 def verify(result: OptimizationResult, steps: int = 3, tol: float = 1e-10) -> Verification:
     """Walks ``steps`` steps from the optimum and finds the full-order fixed point (tolerance ``tol``).
 

@@ -23,13 +23,15 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from biped_pin import paper
+from biped_pin import paper, ranges
+from biped_pin._checks import FLAG, door
 from biped_pin._common import readonly
 from biped_pin.dynamics.tabulated import TabulatedModel, tabulate
 from biped_pin.errors import (
     PoincareError,
     StabilityError,
 )
+from biped_pin.mechanism.design import BipedDesign
 from biped_pin.model.compass_gait import compass_gait_walker
 from biped_pin.model.walker import Walker
 from biped_pin.model.walker_build import paper_walker
@@ -37,6 +39,7 @@ from biped_pin.stability.poincare import FixedPoint, ReturnMap, find_fixed_point
 from biped_pin.stability.start_state import initial_state
 from biped_pin.stability.zero_dynamics import ZeroDynamics, zero_dynamics
 from biped_pin.walking.control import Controller, Passive
+from biped_pin.walking.gait import Gait
 from biped_pin.walking.simulation import simulate
 from biped_pin.walking.trajectory import SimulationOptions, StepSummary, Trajectory
 from biped_pin.walking.virtual_constraint import VirtualConstraint
@@ -174,6 +177,15 @@ def certify_orbit(
     return OrbitCertificate(fp, message, orbit)
 
 
+@door(
+    design=BipedDesign,
+    gait=Gait,
+    steps=ranges.STEPS,
+    options=(SimulationOptions, None),
+    fixed_point=FLAG,
+    stance=str,
+    progress=(Callable, None),
+)
 def analyse_gait(
     design,
     gait,
@@ -314,6 +326,7 @@ def _num(value: float | None) -> float | None:
     return value if math.isfinite(value) else None
 
 
+@door(analysis=GaitAnalysis)
 def stability_report(analysis: GaitAnalysis) -> dict:
     """JSON-able summary of an analysis (None where a quantity does not exist).
 

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from biped_pin._checks import door
 from biped_pin._common import readonly
 from biped_pin.dynamics.tabulated import TabulatedModel
 from biped_pin.errors import NoZeroDynamicsFixedPointError, OffSurfaceError, StabilityError
@@ -63,6 +64,7 @@ def check_on_surface(constraint: VirtualConstraint, x0: Sequence[float] | np.nda
     return readonly(x)
 
 
+@door(model=TabulatedModel, constraint=VirtualConstraint, stance=str, zd=(ZeroDynamics, None))
 def initial_state(
     model: TabulatedModel,
     constraint: VirtualConstraint,

@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import cumulative_simpson, simpson
 
+from biped_pin._checks import FLAG, INTEGER, door
 from biped_pin._common import readonly
 from biped_pin.dynamics.impact import impact_map
 from biped_pin.dynamics.tabulated import TabulatedModel
@@ -219,6 +220,10 @@ def _integrands(
     return kappas, rate
 
 
+@door(
+    walker=Walker, model=TabulatedModel, constraint=VirtualConstraint, stance=(str, None), samples=INTEGER,
+    compiled=FLAG,
+)
 def zero_dynamics(
     walker: Walker,
     model: TabulatedModel,

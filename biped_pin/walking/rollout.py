@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from biped_pin._checks import INTEGER, NUMBER, door
 from biped_pin._common import readonly
 from biped_pin.dynamics.tabulated import TabulatedModel
 from biped_pin.errors import RolloutError
@@ -162,6 +163,16 @@ def _threads(threads: int | None) -> int:
     return int(threads)
 
 
+@door(
+    model=TabulatedModel,
+    constraint=(VirtualConstraint, None),
+    controller=Controller,
+    stance=str,
+    options=(SimulationOptions, None),
+    disturbances=(Disturbances, None),
+    threads=(INTEGER, None),
+    check_dt=NUMBER,
+)
 def rollout(
     model: TabulatedModel,
     constraint: VirtualConstraint | None,

@@ -35,6 +35,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
+from biped_pin._checks import door
 from biped_pin.dynamics.impact import impact_map
 from biped_pin.dynamics.tabulated import TabulatedModel
 from biped_pin.errors import BipedPinError
@@ -67,6 +68,15 @@ _EVENT_REASON = {
 }
 
 
+@door(
+    walker=Walker,
+    model=TabulatedModel,
+    constraint=(VirtualConstraint, None),
+    controller=Controller,
+    stance=(str, None),
+    options=(SimulationOptions, None),
+    progress=(Callable, None),
+)
 def simulate(
     walker: Walker,
     model: TabulatedModel,
