@@ -56,6 +56,13 @@ class BipedDesign:
         if reason is not None:
             raise DesignError("gravity", reason)
         check_assembly(self.geometry)
+        for keys, total in link_mass_sums(self):
+            if total > ranges.MASS.high:
+                raise DesignError(
+                    " + ".join(keys),
+                    f"these make one rigid link of the biped of {total:g} kg, above the link mass range "
+                    f"{ranges.MASS.text()}; lower them",
+                )
 
     def leg_inertials(self) -> LegInertials:
         """Inertials of one mechanism (the override, or uniform slender rods)."""
@@ -69,6 +76,23 @@ class BipedDesign:
     def replace(self, **changes: object) -> BipedDesign:
         """Copy with fields replaced (validated again)."""
         return dataclasses.replace(self, **changes)  # type: ignore[arg-type]
+
+
+def link_mass_sums(design: BipedDesign) -> list[tuple[tuple[str, ...], float]]:
+    """(the user's keys, total mass [kg]) of each link of the biped made of several masses.
+
+    The biped's driving link is both mechanisms' cranks, each the triangle m_i + m_5 + m_8; its
+    body carries 2 m_b. Each must itself be a link mass (:data:`~biped_pin.ranges.MASS`), so the
+    design refuses them where the user gave them, not the model export later.
+    """
+    if design.inertials is not None:
+        return [(("inertials.crank.mass",), 2.0 * design.inertials.crank.mass),
+                (("inertials.body.mass",), 2.0 * design.inertials.body.mass)]
+    m = design.masses
+    return [
+        (("masses.crank", "masses.crank_arm", "masses.crank_web"), 2.0 * (m.crank + m.crank_arm + m.crank_web)),
+        (("masses.body",), 2.0 * m.body),
+    ]
 
 
 @door(design=BipedDesign)
