@@ -16,7 +16,17 @@ from biped_pin.mechanism.design import paper_design
 from biped_pin.model.walker_build import paper_walker
 
 SUBCOMMANDS = [
-    "export", "synth", "dynamics", "impact", "simulate", "stability", "robustness", "reproduce", "sweep", "view", "animate"
+    "export",
+    "synth",
+    "dynamics",
+    "impact",
+    "simulate",
+    "stability",
+    "robustness",
+    "reproduce",
+    "sweep",
+    "view",
+    "animate",
 ]
 
 
