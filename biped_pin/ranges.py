@@ -93,6 +93,12 @@ POWER = Range(0.01, 1e5, "W", "peak power bound")  # 10 mW
 MOTOR_MASS = Range(0.0, 100.0, "kg", "motor + gearhead mass")
 #: Reflected rotor inertia of the motor study.
 ROTOR_INERTIA = Range(0.0, 1.0, "kg m^2", "reflected rotor inertia")
+#: Margins of the gait problem (``GaitProblem.*_margin``; 0 in the nominal problem).
+FRICTION_MARGIN = Range(0.0, 1.0, "", "gait friction margin (of mu)")
+NORMAL_FORCE_MARGIN = Range(0.0, 1.0, "", "gait normal-force margin (of the weight)")
+IMPULSE_MARGIN = Range(0.0, 1.0, "", "gait impact-impulse margin (of M v)")
+CLEARANCE_MARGIN = Range(0.0, 0.1, "m", "gait swing-clearance margin")
+POWER_MARGIN = Range(0.0, 0.9, "", "gait power margin (of max_power)")
 #: Ground slope of the compass gait.
 SLOPE_DEG = Range(-30.0, 30.0, "deg", "ground slope")
 #: Random seeds (numpy accepts 0 .. 2^32 - 1 everywhere).

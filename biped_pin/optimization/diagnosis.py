@@ -51,9 +51,9 @@ def binding_constraint(result: OptimizationResult) -> tuple[str, float] | None:
 def needed_mu(result: OptimizationResult) -> float:
     """The friction coefficient the best point needs (stance and impact), NaN when not measured.
 
-    From the margins: stance ``friction`` = mu - max |F_T/F_N|; the impact's |f_T| / f_N.
+    From the margins: stance ``friction`` = (mu - friction_margin) - max |F_T/F_N|; the impact's |f_T| / f_N.
     """
-    ev, mu = result.evaluation, result.problem.mu
+    ev, mu = result.evaluation, result.problem.friction_limit  # the margins are against mu - friction_margin
     ratios = []
     stance = ev.margins.get("friction", math.nan)
     if math.isfinite(stance):

@@ -83,7 +83,7 @@ def scan_family(
     for shape in shapes:
         progress = fit_progress(shape, problem.degree, problem.min_progress_gap)
         constraint = crank_progress_constraint(support, progress)
-        if swing_clearance_along(problem, constraint) <= problem.min_clearance:
+        if swing_clearance_along(problem, constraint) <= problem.clearance_limit:
             continue  # the swing foot would scuff: no mass makes this shape walk
         for m_m, m_9 in masses:
             try:

@@ -13,7 +13,7 @@ from types import MappingProxyType
 import numpy as np
 from numpy.typing import NDArray
 
-from biped_pin import paper
+from biped_pin import paper, ranges
 from biped_pin._common import readonly
 from biped_pin.conventions import LEG_NAMES
 from biped_pin.errors import OptimizationError
@@ -46,6 +46,18 @@ INEQUALITIES: tuple[str, ...] = (
     "impact_normal_impulse",
     "impact_friction",
     "impact_lift_off",
+)
+
+
+#: The margins of :class:`GaitProblem` and their accepted ranges (all 0 in the nominal problem).
+MARGIN_RANGES: Mapping[str, ranges.Range] = MappingProxyType(
+    {
+        "friction_margin": ranges.FRICTION_MARGIN,
+        "normal_force_margin": ranges.NORMAL_FORCE_MARGIN,
+        "impulse_margin": ranges.IMPULSE_MARGIN,
+        "clearance_margin": ranges.CLEARANCE_MARGIN,
+        "power_margin": ranges.POWER_MARGIN,
+    }
 )
 
 
@@ -99,6 +111,13 @@ class GaitProblem:
         rotor_inertia: The motor's reflected rotor inertia J N^2 on the crank joint [kg m^2]
             (armature; :func:`biped_pin.model.walker.with_motor`); 0 = no motor.
         motor_mass: Motor + gearhead mass at the body origin O (the crank pivot) [kg]; 0 = none.
+        friction_margin: IN1 with a margin: |F_T/F_N| <= mu - this along the step, and the impact
+            impulse in the cone of mu - this [-] (0 = the nominal problem).
+        normal_force_margin: F_N >= min_normal_force + this x the weight M g along the step [-].
+        impulse_margin: The impact's normal impulse f_N >= this x M v (the walker's momentum at
+            the walking rate) [-] (0: f_N >= 0, the nominal impact condition).
+        clearance_margin: Swing-foot height >= min_clearance + this over ``clearance_window`` [m].
+        power_margin: IN2 with a margin: max |u dq_i| <= (1 - this) max_power [-]; needs max_power.
     """
 
     design: BipedDesign = field(default_factory=paper_design)
@@ -125,6 +144,11 @@ class GaitProblem:
     samples: int = 128
     rotor_inertia: float = 0.0
     motor_mass: float = 0.0
+    friction_margin: float = 0.0
+    normal_force_margin: float = 0.0
+    impulse_margin: float = 0.0
+    clearance_margin: float = 0.0
+    power_margin: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.design, BipedDesign):
@@ -184,6 +208,46 @@ class GaitProblem:
             raise OptimizationError(f"stance: must be 'right' or 'left', got {self.stance!r}")
         if isinstance(self.samples, bool) or not isinstance(self.samples, int) or self.samples < 16 or self.samples % 2:
             raise OptimizationError(f"samples: must be an even integer >= 16, got {self.samples!r}")
+        self._check_margins()
+
+    def _check_margins(self) -> None:
+        for name, accepted in MARGIN_RANGES.items():
+            why = accepted.violation(getattr(self, name))
+            if why is not None:
+                raise OptimizationError(f"{name}: {why}")
+            object.__setattr__(self, name, float(getattr(self, name)))
+        if self.friction_margin >= self.mu:
+            raise OptimizationError(
+                f"friction_margin: {self.friction_margin:g} leaves no friction of mu = {self.mu:g}; "
+                "use a margin below mu"
+            )
+        if self.power_margin > 0.0 and self.max_power is None:
+            raise OptimizationError("power_margin: needs a power limit; set max_power too, or the margin to 0")
+
+    @property
+    def friction_limit(self) -> float:
+        """IN1's friction coefficient with its margin: mu - friction_margin [-]."""
+        return self.mu - self.friction_margin
+
+    @property
+    def normal_force_limit(self) -> float:
+        """The smallest F_N allowed: min_normal_force + normal_force_margin M g [N]."""
+        return self.min_normal_force + self.normal_force_margin * self.total_mass * self.design.gravity
+
+    @property
+    def impulse_limit(self) -> float:
+        """The smallest normal impact impulse allowed: impulse_margin M v [N s]."""
+        return self.impulse_margin * self.total_mass * self.walking_rate
+
+    @property
+    def clearance_limit(self) -> float:
+        """The lowest swing-foot height allowed over the window: min_clearance + clearance_margin [m]."""
+        return self.min_clearance + self.clearance_margin
+
+    @property
+    def power_limit(self) -> float | None:
+        """IN2's bound with its margin: (1 - power_margin) max_power [W], or None without a limit."""
+        return None if self.max_power is None else self.max_power * (1.0 - self.power_margin)
 
     @property
     def step_length(self) -> float:

@@ -39,13 +39,15 @@ class Evaluation:
         cost: J = integral of u^4 over the step (Simpson on the samples) [N^4 m^4 s].
         residuals: Equality residuals by name (0 = satisfied): ``step_time`` T - 1/steps_per_s
             [s], ``periodicity`` thetadot^-' - thetadot^- [rad/s].
-        margins: Inequality margins by name (>= 0 = satisfied): ``normal_force`` min F_N - F_min
-            [N], ``friction`` mu - max |F_T/F_N|, ``power`` P_max - max |u dq_i| [W] (inf without a
-            limit), ``clearance`` min swing height - c_min [m], ``monotonicity`` min crank-progress
-            step - gap, ``femur_mass``/``tibia_mass`` distance inside the bounds [kg],
-            ``theta_dot`` inside its bounds [rad/s], ``impact_normal_impulse`` f_N [N s],
-            ``impact_friction`` mu f_N - |f_T| [N s], ``impact_lift_off`` old stance foot's
-            vertical velocity [m/s].
+        margins: Inequality margins by name (>= 0 = satisfied), each against the problem's limit
+            with its margin (:attr:`GaitProblem.friction_limit` and the like; the nominal limits
+            when the margins are 0): ``normal_force`` min F_N - F_min [N], ``friction``
+            mu' - max |F_T/F_N| (mu' = mu - friction_margin), ``power`` P_max' - max |u dq_i| [W]
+            (inf without a limit), ``clearance`` min swing height - c_min' [m], ``monotonicity``
+            min crank-progress step - gap, ``femur_mass``/``tibia_mass`` distance inside the
+            bounds [kg], ``theta_dot`` inside its bounds [rad/s], ``impact_normal_impulse``
+            f_N - f_min [N s], ``impact_friction`` mu' f_N - |f_T| [N s], ``impact_lift_off`` old
+            stance foot's vertical velocity [m/s].
         step_time: Duration of the step [s].
         step_length: Stance to swing foot at touchdown [m].
         speed: step_length / step_time [m/s].
@@ -275,13 +277,15 @@ def _step_measures(
         packed = packed_for(model, constraint, problem.controller, step_options(problem), start)
         states = np.ascontiguousarray(np.column_stack([traj.q[window], traj.qd[window]]))
         min_clear = float(np.min(touchdown_heights(packed.re, packed.im, packed.stance_index(stance), states)))
-    margins["normal_force"] = min_normal - problem.min_normal_force
+    margins["normal_force"] = min_normal - problem.normal_force_limit
+    mu = problem.friction_limit
     if math.isfinite(max_ratio):
-        margins["friction"] = problem.mu - max_ratio
+        margins["friction"] = mu - max_ratio
     else:  # F_N <= 0 somewhere: the cone form (mu F_N - |F_T|) / (M g), negative, stays finite
-        margins["friction"] = float(np.min(problem.mu * normal - np.abs(grf[:, 0]))) / problem.scales()["normal_force"]
-    margins["power"] = math.inf if problem.max_power is None else problem.max_power - peak_power
-    margins["clearance"] = min_clear - problem.min_clearance
+        margins["friction"] = float(np.min(mu * normal - np.abs(grf[:, 0]))) / problem.scales()["normal_force"]
+    power_limit = problem.power_limit
+    margins["power"] = math.inf if power_limit is None else power_limit - peak_power
+    margins["clearance"] = min_clear - problem.clearance_limit
     return cost, min_normal, max_ratio, peak_power, min_clear
 
 
@@ -303,8 +307,8 @@ def _checked_point(problem: GaitProblem, point: GaitPoint | Sequence[float]) -> 
 def _impact_margins(problem: GaitProblem, imp: ImpactResult, margins: dict[str, float]) -> tuple[float, float]:
     """Records the impact's margins (normal impulse, friction, lift-off) in ``margins``; returns its impulse."""
     impulse = (float(imp.impulse[0]), float(imp.impulse[1]))
-    margins["impact_normal_impulse"] = impulse[1]
-    margins["impact_friction"] = problem.mu * impulse[1] - abs(impulse[0])
+    margins["impact_normal_impulse"] = impulse[1] - problem.impulse_limit
+    margins["impact_friction"] = problem.friction_limit * impulse[1] - abs(impulse[0])
     margins["impact_lift_off"] = float(imp.old_stance_foot_velocity[1])
     return impulse
 

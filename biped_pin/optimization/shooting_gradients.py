@@ -60,23 +60,24 @@ def _measures(problem, constraint, heights, times, t_end, states, u, grf, imp, x
     out = {
         "step_time": t_end - problem.step_time,
         "periodicity": x_end[3] - td,
-        "normal_force": normal[np.argmin(np.real(normal))] - problem.min_normal_force,
-        "impact_normal_impulse": imp[5],
-        "impact_friction": problem.mu * imp[5] - _cabs(imp[4]),
+        "normal_force": normal[np.argmin(np.real(normal))] - problem.normal_force_limit,
+        "impact_normal_impulse": imp[5] - problem.impulse_limit,
+        "impact_friction": problem.friction_limit * imp[5] - _cabs(imp[4]),
         "impact_lift_off": imp[7],
     }
     if np.all(np.real(normal) > 0.0):
         ratio = _cabs(grf[:, 0]) / normal
-        out["friction"] = problem.mu - ratio[np.argmax(np.real(ratio))]
+        out["friction"] = problem.friction_limit - ratio[np.argmax(np.real(ratio))]
     else:
-        cone = problem.mu * normal - _cabs(grf[:, 0])
+        cone = problem.friction_limit * normal - _cabs(grf[:, 0])
         out["friction"] = cone[np.argmin(np.real(cone))] / problem.scales()["normal_force"]
     power = _cabs(u * states[:, 2])
-    out["power"] = (problem.max_power - power[np.argmax(np.real(power))]) if problem.max_power is not None else 0.0
+    limit = problem.power_limit
+    out["power"] = (limit - power[np.argmax(np.real(power))]) if limit is not None else 0.0
     s = constraint.s(np.real(states[:, 1]))
     window = (s >= problem.clearance_window[0]) & (s <= problem.clearance_window[1])
     inside = heights[window]
-    out["clearance"] = (inside[np.argmin(np.real(inside))] - problem.min_clearance) if inside.size else 0.0
+    out["clearance"] = (inside[np.argmin(np.real(inside))] - problem.clearance_limit) if inside.size else 0.0
     return out
 
 
