@@ -154,8 +154,23 @@ def test_reproduce_writes_the_whole_folder(tmp_path, capsys):
                 "femur_mass_kg", "tibia_mass_kg", "crank_progress", "theta_dot_minus_rad_s"]:
         assert key in r and r[key] is not None, key
     html_text = (out / "report.html").read_text()
-    assert html_text.count("data:image/png;base64,") == 4 and "http://" not in html_text
+    assert html_text.count("data:image/png;base64,") == 6 and "http://" not in html_text  # 4 + two basins
     assert "stable" in (out / "report.md").read_text()
+    # the robust gait beside the nominal one: its friction inside mu - margin, both certified at every corner
+    rob = r["robustness"]
+    for label in ("nominal", "robust"):
+        g = rob[label]
+        assert g["verdict"] == "stable" and g["certificate"] is not None, label
+        assert g["uncertainty_corners"]["certified"] == g["uncertainty_corners"]["of"] == 4, label
+        kinds = {m["kind"] for m in g["certificate"]["survival"]["margins"]}
+        assert kinds >= {"step_up", "step_down", "push_forward", "push_backward", "friction", "mass_heavier"}
+    assert rob["robust"]["friction_limit"] == pytest.approx(0.65 - rob["margins"]["friction_margin"], abs=1e-12)
+    assert rob["robust"]["shooting_max_friction_ratio"] <= rob["robust"]["friction_limit"] + 1e-6
+    assert rob["robust"]["max_friction_ratio"] <= rob["robust"]["friction_limit"]  # the full-order orbit too
+    assert rob["nominal"]["cost_int_u4"] == pytest.approx(r["cost_int_u4"], rel=1e-12)
+    assert "## Beyond the paper: robustness, nominal vs robust gait" in (out / "report.md").read_text()
+    for name in ("fig_basin_nominal.png", "fig_basin_robust.png", "gait_robust.toml", "design_robust.toml"):
+        assert (out / name).is_file(), name
 
 
 def test_reproduce_failure_leaves_no_folder(tmp_path, capsys):

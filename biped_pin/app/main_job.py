@@ -11,7 +11,10 @@
 4. beyond the paper (:mod:`biped_pin.app.main_studies`, on local processes) — both ends of
    the stable speed band with what limits each (masses fixed, and re-optimised per speed), the
    gait re-optimised with a motor (reflected rotor inertia on the crank and the motor's mass at
-   the crank pivot, footnote 4), and a femur x tibia mass map at the design speed.
+   the crank pivot, footnote 4), and a femur x tibia mass map at the design speed;
+5. beyond the paper (:mod:`biped_pin.app.main_robust`, in this process while the studies run) —
+   the robust gait (eq. 18 with margins) beside the nominal one, the robustness certificate of
+   both and their walks at every corner of an uncertainty set with model error.
 
 Everything is computed; the paper's numbers appear only in :mod:`biped_pin.paper` as references.
 File output is the CLI's job (``biped-pin reproduce``).
@@ -27,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from biped_pin import paper
+from biped_pin.app.main_robust import RobustGaits, robust_gaits
 from biped_pin.app.main_studies import PendingStudies, StudyPlan, StudyResults, log_grid, marked_points
 from biped_pin.app.study_pool import PointPool
 from biped_pin.errors import OptimizationError
@@ -69,6 +73,7 @@ class MainJobSettings:
         map_points: Grid points per mass axis of the map.
         study_workers: Processes of the studies (None: all cores; 0: in this process).
         study_point_timeout: Limit per study point [s] (a row with the reason past it).
+        robustness: Also optimise the robust gait and certify both (:mod:`biped_pin.app.main_robust`).
     """
 
     walking_rate: float = paper.REFERENCE["walking_rate_mps"]
@@ -89,6 +94,7 @@ class MainJobSettings:
     map_points: int = 3
     study_workers: int | None = None
     study_point_timeout: float = 60.0
+    robustness: bool = True
 
     def __post_init__(self) -> None:
         for name in ("speed_bounds", "free_speed_bounds"):
@@ -116,6 +122,7 @@ class MainJobResult:
     optimization: OptimizationResult
     verification: Verification
     studies: StudyResults | None = field(default=None)
+    robustness: RobustGaits | None = field(default=None)
 
     @property
     def optimized_design(self) -> BipedDesign:
@@ -174,6 +181,8 @@ class MainJobResult:
         }
         if self.studies is not None:
             out.update(self.studies.as_dict())
+        if self.robustness is not None:
+            out["robustness"] = self.robustness.as_dict(self.settings.mu)
         return out
 
 
@@ -274,6 +283,11 @@ def run_main_job(
                 path = None if design == paper_design() else str(save_design(design, Path(tmp) / "design.toml"))
                 say(f"studies: speed band, motor, mass map on {pool.workers or 'no'} worker process(es)")
                 pending = PendingStudies(pool, _study_plan(design, result, s, path), time.perf_counter)
+            robust = None
+            if s.robustness and check.stable:
+                say("robust gait: eq. (18) with margins, certificates of both gaits, uncertainty corners")
+                # one rollout thread beside the study workers, every core without them
+                robust = robust_gaits(result, check, s.max_iter, s.verify_steps, threads=1 if pool else None)
             study_results = None
             if pending is not None:
                 say("studies: waiting for the last points")
@@ -281,4 +295,4 @@ def run_main_job(
         finally:
             if pool is not None:
                 pool.close()
-    return MainJobResult(design, s, synthesis_check, result, check, study_results)
+    return MainJobResult(design, s, synthesis_check, result, check, study_results, robust)

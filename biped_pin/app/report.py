@@ -278,6 +278,10 @@ def _sections(results: dict) -> list[Section]:
     ]
     if "speed_band" in results:
         sections += [_band_section(results), _motor_section(results), _map_section(results), _timing_section(results)]
+    if "robustness" in results:
+        from biped_pin.app.report_robustness import robustness_section  # it formats with this module's _fmt
+
+        sections.append(robustness_section(results))
     return sections
 
 
@@ -290,7 +294,12 @@ FIGURES = [
 
 
 def _figures(results: dict) -> list[tuple[str, str]]:
-    return FIGURES + (list(STUDY_FIGURES) if "speed_band" in results else [])
+    from biped_pin.app.report_robustness import ROBUSTNESS_FIGURES
+
+    robust = results.get("robustness") or {}
+    labels = ("nominal", "robust")
+    basins = [f for f, k in zip(ROBUSTNESS_FIGURES, labels, strict=True) if (robust.get(k) or {}).get("certificate")]
+    return FIGURES + (list(STUDY_FIGURES) if "speed_band" in results else []) + basins
 
 
 def report_markdown(results: dict) -> str:

@@ -36,6 +36,9 @@ REPRODUCE_FILES = (
         for k, name in ((3, "synthesis"), (4, "joint_angles"), (5, "torque_power"), (6, "grf"))
     ),
     *((f"fig_{name}.png", "figure") for name in ("speed_band", "motor", "mass_map")),
+    ("design_robust.toml", "design"),
+    ("gait_robust.toml", "gait"),
+    *((f"fig_basin_{label}.png", "figure") for label in ("nominal", "robust")),
 )
 
 
@@ -90,6 +93,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         motor_mass=args.motor_mass,
         max_iter=args.max_iter,
         study_workers=args.study_workers,
+        robustness=not args.no_robustness,
     )
     out = Path(args.out)
     started = time.perf_counter()
@@ -118,6 +122,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         plot_torque_power(walk, stage.path / "fig5_torque_power.png")
         plot_ground_reaction(walk, settings.mu, stage.path / "fig6_grf.png")
         write_study_figures(results, stage.path)
+        _write_robust_gaits(job.robustness, stage.path)
         write_static_html(optimized, walk, stage.path / "animation.html")
         write_text_atomic(stage.path / "results.json", json_file(results, "results"))
         note = f"biped_pin {generator_version()} reproduce"
@@ -136,6 +141,26 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         )
         return 1
     return 0
+
+
+def _write_robust_gaits(robust, folder: Path) -> None:
+    """The robust gait's design and gait files and the basin figure of each gait (nothing without them)."""
+    from biped_pin.app.robustness_figure import plot_basin
+    from biped_pin.io.design_toml import design_hash, save_design
+    from biped_pin.io.gait_toml import save_gait
+
+    if robust is None:
+        return
+    for row in (robust.nominal, robust.robust):
+        if row is not None and row.certificate is not None:
+            same = robust.robust_is_nominal and row.label == "robust"
+            title = f"{row.label} gait" + (" (the nominal gait: margins inactive)" if same else "")
+            plot_basin(row.certificate.basin, folder / f"fig_basin_{row.label}.png", title=title)
+    if robust.robust is not None and robust.robust.optimization.gait is not None:
+        design = robust.robust.optimization.design()
+        save_design(design, folder / "design_robust.toml")
+        gait = replace(robust.robust.optimization.gait, name="robust", design_hash=design_hash(design))
+        save_gait(gait, folder / "gait_robust.toml")
 
 
 def _cmd_optimize(args: argparse.Namespace) -> int:
@@ -273,6 +298,11 @@ def _add_reproduce(add: AddFn) -> None:
         "--max-iter", type=in_range(ranges.ITERATIONS), default=40, help="SLSQP iterations per start of the gait search"
     )
     p.add_argument("--no-studies", action="store_true", help="skip the studies (speed band, motor, mass map)")
+    p.add_argument(
+        "--no-robustness",
+        action="store_true",
+        help="skip the robust gait and the robustness certificates of both gaits",
+    )
     p.add_argument(
         "--speed-bounds",
         type=number_list(ranges.SPEED),

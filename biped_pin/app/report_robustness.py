@@ -1,0 +1,126 @@
+"""The report's robustness section: the nominal and the robust gait side by side, from results.json.
+
+Pure text from the ``robustness`` section of :meth:`biped_pin.app.main_job.MainJobResult.results`
+(:mod:`biped_pin.app.main_robust`); no physics here.
+"""
+
+from __future__ import annotations
+
+from biped_pin.app.report import _fmt
+
+#: The basin figures of ``biped-pin reproduce`` (file, caption).
+ROBUSTNESS_FIGURES = (
+    ("fig_basin_nominal.png", "Basin slice of the nominal gait"),
+    ("fig_basin_robust.png", "Basin slice of the robust gait"),
+)
+
+
+def _survival(cert: dict | None, kind: str) -> str:
+    if cert is None:
+        return "-"
+    for m in cert["survival"]["margins"]:
+        if m["kind"] == kind:
+            beyond = "survives the range" if m["beyond"] is None else f"{_fmt(m['beyond'])}: {m['failure']}"
+            return f"{_fmt(m['limit'])} ({beyond})"
+    return "-"
+
+
+def _gsn(cert: dict | None, disturbance: str) -> str:
+    if cert is None:
+        return "-"
+    return next((_fmt(g["norm"]) for g in cert["gait_sensitivity"] if g["disturbance"] == disturbance), "-")
+
+
+def _sigma(cert: dict | None) -> str:
+    if cert is None:
+        return "-"
+    crossing = cert["first_passage"]["sigma_at_level"]
+    value = "-" if crossing["sigma"] is None else f"~{crossing['sigma'] * 1e3:.3g} mm"
+    return f"{value} ({crossing['note']})"
+
+
+def _corners(row: dict) -> str:
+    corners = row.get("uncertainty_corners")
+    if corners is None:
+        return f"not walked: {row.get('corners_error')}"
+    failed = [c for c in corners["corners"] if not c["certified"]]
+    worst = "; ".join(
+        f"x{c['mass_factor']:g} mass, {c['first_touchdown_height_m'] * 1e3:+.3g} mm: {c['failure']}" for c in failed
+    )
+    radii = [c["spectral_radius"] for c in corners["corners"] if c["spectral_radius"] is not None]
+    radius = f"; plant spectral radii {_fmt(min(radii), 3)}-{_fmt(max(radii), 3)}" if radii else ""
+    return f"{corners['certified']} of {corners['of']}{radius}" + (f" (fails: {worst})" if worst else "")
+
+
+def _rows(nominal: dict, robust: dict | None) -> list[list[str]]:
+    gaits = [nominal, robust or {}]
+
+    def row(label: str, get) -> list[str]:
+        return [label] + [get(g) if g else "-" for g in gaits]
+
+    def cert(g: dict) -> dict | None:
+        return g.get("certificate")
+
+    listed = (cert(nominal) or {"survival": {"margins": []}})["survival"]["margins"]
+    kinds = [m["kind"] for m in listed]
+    quantities = {m["kind"]: m["quantity"] for m in listed}
+    rows = [
+        row("friction limit enforced (mu - margin)", lambda g: _fmt(g["friction_limit"])),
+        row("cost int u^4 [N^4 m^4 s]", lambda g: _fmt(g["cost_int_u4"])),
+        row("peak torque [N m]", lambda g: _fmt(g["peak_torque_Nm"])),
+        row("max |F_T/F_N| (full-order orbit)", lambda g: _fmt(g["max_friction_ratio"])),
+        row("min F_N [N]", lambda g: _fmt(g["min_normal_grf_N"])),
+        row("active constraints", lambda g: ", ".join(g["active_constraints"]) or "none"),
+        row("verdict, spectral radius", lambda g: f"{g['verdict']}, {_fmt(g['spectral_radius'])}"),
+        row(
+            "Floquet multipliers: exact vs central differences",
+            lambda g: "-" if cert(g) is None else f"within {_fmt(cert(g)['floquet']['eigenvalue_difference'], 2)}",
+        ),
+    ]
+    rows += [row(f"survives: {quantities[k]}", lambda g, k=k: _survival(cert(g), k)) for k in kinds]
+    rows += [
+        row("gait sensitivity norm, ground height [per m]", lambda g: _gsn(cert(g), "ground_height")),
+        row("gait sensitivity norm, push [per N s]", lambda g: _gsn(cert(g), "push")),
+        row("floor roughness where the MFPT drops below 1,000 steps", lambda g: _sigma(cert(g))),
+        row(
+            "basin slice converged",
+            lambda g: "-" if cert(g) is None else f"{cert(g)['basin']['fraction_converged']:.0%}",
+        ),
+        row("uncertainty corners certified", _corners),
+    ]
+    return rows
+
+
+def robustness_section(results: dict) -> tuple[str, str, list[str], list[list[str]]]:
+    """(title, text, header, rows) of the report's robustness section."""
+    r = results["robustness"]
+    u, s = r["uncertainty_set"], r["settings"]
+    margins = ", ".join(f"{k} {_fmt(v)}" for k, v in r["margins"].items())
+    same = (
+        " Every margin is inactive at the nominal optimum, so the robust optimum is the nominal point itself and its "
+        "figures are the nominal ones (computed once)."
+        if r["robust_is_nominal"]
+        else ""
+    )
+    missing = f" No robust gait: {r['robust_error']}." if r.get("robust") is None else ""
+    heights = u["first_touchdown_height_m"]
+    text = (
+        f"The robust gait solves eq. (18) with the margins {margins} (SLSQP enforces them on the nominal plant); "
+        f"then both gaits are walked at every corner of the uncertainty set: femur and tibia masses x(1 +- "
+        f"{_fmt(u['femur_tibia_mass_error'])}) with the computed torque built from the nominal design, mu = "
+        f"{_fmt(u['mu_low'])} (the lowest of the set; a walk that holds there holds at any larger mu), first touchdown "
+        f"{_fmt(heights[0] * 1e3)} / {_fmt(heights[1] * 1e3)} mm. A corner is certified when the plant's own fixed "
+        "point is stable, its orbit stays inside the corner's mu and the disturbed walk of "
+        f"{u['steps']} steps comes back to that orbit. This is a check after the optimisation, not a constraint "
+        f"inside SLSQP.{same}{missing} Certificate settings (reduced for the main job): bisection {s['candidates']} "
+        f"candidates x {s['rounds']} rounds (model error {s['model_candidates']} x {s['model_rounds']}), basin "
+        f"{s['basin_size']} x {s['basin_size']}, MFPT {s['mfpt_walks']} walks of {s['mfpt_steps']} steps per sigma "
+        f"({', '.join(_fmt(x * 1e3) for x in s['sigmas'])} mm), walks at rtol {_fmt(s['rtol'])}. "
+        f"Time: {_fmt(r['wall_time_s'], 3)} s."
+    )
+    return (
+        "Beyond the paper: robustness, nominal vs robust gait",
+        text,
+        ["figure", "nominal", "robust"],
+        _rows(r["nominal"], r.get("robust")),
+    )
