@@ -161,7 +161,7 @@ def test_the_real_main_job_runs_its_studies(tmp_path, capsys):
     The design is certified stable at its own 0.49 m/s, so the masses-fixed band contains it; the
     masses-optimised band contains the masses-fixed one (the fixed masses are one candidate of
     every re-optimisation), within the tolerance; each end names what limits it; the paper's
-    masses fail at the design speed and the optimised ones pass; the report embeds 7 figures.
+    masses fail at the design speed and the optimised ones pass; the report embeds 9 figures.
     """
     from biped_pin.app.cli.main import main
 
@@ -186,7 +186,7 @@ def test_the_real_main_job_runs_its_studies(tmp_path, capsys):
     assert roles["optimised"]["status"] == "stable"
     assert len(r["mass_map"]["points"]) == len(r["mass_map"]["femur_mass_kg"]) * len(r["mass_map"]["tibia_mass_kg"]) + 2
     assert r["studies"]["points"] >= 20 and r["studies"]["point_seconds_sum"] > 0
-    assert (out / "report.html").read_text().count("data:image/png;base64,") == 7
+    assert (out / "report.html").read_text().count("data:image/png;base64,") == 9  # 7 + two basin slices
     for name, _ in STUDY_FIGURES:
         assert (out / name).is_file()
 
