@@ -15,7 +15,7 @@ All link angles are measured counter-clockwise from the +x axis of the frame the
 in. :mod:`biped_pin.mechanism.kinematics` returns them in the **body frame** (origin at the crank pivot
 O, +x from O to the hip pivot B); world angles add the body pitch ``q_b``.
 
-The leg (DESIGN.md section 3): O crank pivot, B hip pivot (both on the body), C and E on the
+The leg (docs: *The mechanism and its conventions*): O crank pivot, B hip pivot (both on the body), C and E on the
 driving link (crank), D where the femur coupler meets the femur lever, K the knee, F the top
 of the tibia, P the foot. ``theta_5 = q_i + alpha_mech``; the femur is the rigid line B-D-K
 (``theta_4 = theta_m``); the tibia is the rigid line F-K-P (``theta_7 = theta_9``).

@@ -26,7 +26,7 @@ def test_paper_step_length_is_reachable_in_level_double_support():
     g = paper_geometry()
     support = design_double_support(g, PAPER_STEP)
     assert support.step_length == pytest.approx(PAPER_STEP, abs=1e-12)
-    assert support.hip_height == pytest.approx(0.46, abs=0.01)  # DESIGN.md s. 3
+    assert support.hip_height == pytest.approx(0.46, abs=0.01)  # the paper's reading (docs/paper-reading.md)
     # Both feet on the ground, swing foot ahead, through the full-biped kinematics.
     kin = biped_kinematics(g, support.crank_angle_minus, support.theta_minus)
     assert kin.swing_foot == pytest.approx([PAPER_STEP, 0.0], abs=1e-12)

@@ -82,7 +82,7 @@ def test_validity_flags_at_the_design_touchdown(walker, support):
 
 
 def test_upstream_constraint_model_impulse_overload_leaves_closure_velocity(walker, support):
-    """Regression record (DESIGN.md s. 5): with pin 4.1.0, impulseDynamics' constraint-model
+    """Regression record (docs: *Dynamics, walking and stability*): with pin 4.1.0, impulseDynamics' constraint-model
     overload leaves a relative velocity across the two-joint loop closures. If this test fails,
     upstream behaviour changed: re-check it and consider using that overload."""
     r = impact_map(walker, [support.crank_angle_minus, support.theta_minus], (-2 * np.pi, -1.5), "right")

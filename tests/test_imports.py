@@ -46,7 +46,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 ALLOWED_UPWARD: frozenset[tuple[str, str]] = frozenset(
     {
         # SynthesisResult.plot(): a frozen result with a lazy .plot() keeps drawing out of the
-        # analysis (STYLE.md); matplotlib is imported only when a figure is asked for.
+        # analysis (math is pure; I/O and drawing at the edges); matplotlib is imported only when a figure is asked for.
         ("biped_pin.mechanism.synthesis_result", "biped_pin.app.figures"),
     }
 )

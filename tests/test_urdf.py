@@ -164,7 +164,7 @@ def test_reference_configuration_stands_on_the_ground(texts):
     assert abs(swing[2]) < 1e-12, f"swing foot height {swing[2]} m, expected 0"
     assert swing[0] == pytest.approx(ref["step_length"], abs=1e-12), "swing foot must be one step ahead"
     hip = data.oMf[model.getFrameId("right_hip")].translation
-    assert 0.4 < hip[2] < 0.5, f"hip height {hip[2]} m (DESIGN.md: about 0.46 m)"
+    assert 0.4 < hip[2] < 0.5, f"hip height {hip[2]} m (the paper's reading: about 0.46 m)"
 
 
 def test_fallback_step_length_for_a_short_design():

@@ -7,7 +7,7 @@ old stance foot is released (it must then lift off). Two independent routes:
 * ``"pinocchio"``: the full tree, ``pin.impulseDynamics`` with the explicit Jacobian ``J``
   stacking the in-plane rows of the closures and the new contact (restitution 0). The
   constraint-model overload of ``impulseDynamics`` is *not* used: with pin 4.1.0 it leaves a
-  relative velocity across two-joint loop closures (DESIGN.md s. 5; a regression test records it).
+  relative velocity across two-joint loop closures (a regression test, ``tests/test_impact.py``, records it).
 * ``"reduced"``: the paper's block system in the extended coordinates
   :math:`q_e = (q_i, q_m, x, y)` (stance foot free to translate),
 

@@ -39,7 +39,7 @@ from biped_pin.model.walker_tangent import analytical_tangent
 FloatArray = NDArray[np.float64]
 
 #: Proximal settings of ``pin.constraintDynamics``: a planar CONTACT_3D has a redundant
-#: out-of-plane row, so mu must be > 0 (mu = 0 gives NaN; DESIGN.md s. 5).
+#: out-of-plane row, so mu must be > 0 (mu = 0 gives NaN; docs: *Dynamics, walking and stability*).
 PROX_ACCURACY: float = 1e-13
 PROX_MU: float = 1e-8
 PROX_MAX_ITER: int = 200

@@ -5,7 +5,7 @@ All values are SI (metres, kilograms, radians). Designs are frozen dataclasses v
 :meth:`BipedDesign.replace`. The paper's example design (Sec. IV-B, numbers in
 :mod:`biped_pin.paper`) is :func:`paper_design` and is the default everywhere.
 
-Reading of the paper's masses (DESIGN.md section 3): ``M_tot = 2 * 3.138 kg = 6.276 kg``, which
+Reading of the paper's masses (docs: *The paper's example, our reading*): ``M_tot = 2 * 3.138 kg = 6.276 kg``, which
 the paper rounds to 6.275 kg.
 """
 

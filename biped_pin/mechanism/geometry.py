@@ -39,7 +39,7 @@ def check_fields_in_range(prefix: str, obj: object, names: tuple[str, ...] | lis
 
 @dataclass(frozen=True)
 class LegGeometry:
-    """Kinematic parameters of one six-link leg mechanism (DESIGN.md section 3).
+    """Kinematic parameters of one six-link leg mechanism (docs: *The mechanism and its conventions*).
 
     Attributes:
         body_length: |r_b|, crank pivot O to hip pivot B on the body [m].

@@ -1,6 +1,6 @@
 """Link masses and planar inertials of one mechanism (uniform slender rods unless overridden).
 
-Reading of the paper's masses (DESIGN.md section 3): the listed masses are per mechanism
+Reading of the paper's masses (docs: *The paper's example, our reading*): the listed masses are per mechanism
 (per leg); the body mass ``m_b`` is counted once per mechanism, so the biped's body weighs
 ``2 m_b``. The masses exclude the motor and gearhead (paper, footnote 4).
 """

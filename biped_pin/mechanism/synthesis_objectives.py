@@ -91,7 +91,7 @@ class SynthesisSettings:
         bounds: Bounds of the lengths and of alpha_mech.
         femur_branches: Femur (D) assembly branches to search, subset of (+1, -1).
         tibia_branches: Tibia (F) assembly branches to search.
-        body_pitch_bounds: (min, max) of body_pitch0 within [-pi, pi] [rad], or None (free).
+        body_pitch_bounds: (min, max) of body_pitch0 in [rad] within -pi..pi, or None (free).
             E.g. (-0.3, 0.3) keeps O -> B near horizontal like the paper's design.
         min_transmission_deg: Smallest accepted transmission angle of either loop over the
             whole crank turn [deg] (0 would allow toggles).

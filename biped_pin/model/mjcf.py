@@ -1,7 +1,7 @@
 r"""MJCF (MuJoCo) export of the biped: the closed chains as ``<equality><connect>`` constraints.
 
 URDF cannot express the loops; MJCF can, but it needs one root body and an *assembled* pose at
-``qpos = 0`` (DESIGN.md section 5). :func:`biped_mjcf` therefore converts the generated open-tree
+``qpos = 0`` (docs: *Model files and interop*). :func:`biped_mjcf` therefore converts the generated open-tree
 URDF (:mod:`biped_pin.model.urdf`) and its sidecar into MJCF with every body placed at the sidecar's
 reference configuration (level double support, right leg in stance, its foot at the world
 origin): **MJCF qpos = 0 is that pose**, and each joint's MJCF angle is the URDF joint value
