@@ -29,4 +29,5 @@ print(f"femur RMS {fit.femur_rms_deg:.2f} deg, tibia RMS {fit.tibia_rms_deg:.2f}
 masses = length_scaled_masses(fit.geometry, paper_geometry(), paper_masses())  # mass per length kept
 design = bp.BipedDesign(geometry=fit.geometry, masses=masses, name="my_stride_biped")
 bp.save_design(design, out / "design.toml", force=True)
-print(f"femur {design.geometry.femur_length:.3f} m, tibia {design.geometry.tibia_length:.3f} m -> {out / 'design.toml'}")
+g = design.geometry
+print(f"femur {g.femur_length:.3f} m, tibia {g.tibia_length:.3f} m -> {out / 'design.toml'}")

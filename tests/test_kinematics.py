@@ -80,7 +80,7 @@ def test_femur_based_jacobians_match_finite_differences(q_i, q_m):
 
 
 def test_geometric_facts_of_the_paper_design():
-    """The paper's reading (docs/paper-reading.md): femur -111..-66 deg, tibia -125..-104 deg, foot path 0.256 x 0.044 m."""
+    """Paper reading (docs/paper-reading.md): femur -111..-66 deg, tibia -125..-104 deg, foot path 0.256 x 0.044 m."""
     g = paper_geometry()
     leg = leg_kinematics(g, np.linspace(0.0, 2.0 * np.pi, 3600, endpoint=False))
     femur = np.degrees(leg.angles["femur"])
