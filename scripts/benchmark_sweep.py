@@ -36,7 +36,7 @@ from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # as `biped-pin` sets it (biped_pin.app.cli), before numpy loads
 
-from biped_pin.studies import engine  # noqa: E402
+from biped_pin.studies import executors  # noqa: E402
 from biped_pin.studies.engine import run_sweep  # noqa: E402
 from biped_pin.studies.gait_point import gait_point  # noqa: E402
 from biped_pin.studies.gait_warmup import warm_gait_point  # noqa: E402
@@ -129,7 +129,7 @@ def main_benchmark(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", help="also write the measurements to this JSON file")
     args = parser.parse_args(argv)
     if args.start is not None:
-        engine.start_method = lambda: args.start  # type: ignore[assignment]  # a benchmark's A/B switch
+        executors.start_method = lambda: args.start  # type: ignore[assignment]  # a benchmark's A/B switch
     spec = bench_spec(args.points, args.real, args.max_iter, args.verify_steps)
     fn = gait_point if args.real else functools.partial(toy_point, work=args.work)
     warmup = None if args.no_warmup or not args.real else warm_gait_point
@@ -141,7 +141,7 @@ def main_benchmark(argv: list[str] | None = None) -> int:
     cores_after = cores_available()
     t0, t1, t2 = serial["wall_s"], one["wall_s"], two["wall_s"]
     what = f"real gait points ({args.max_iter} SLSQP iterations)" if args.real else f"toy points of {args.work:g} CPU s"
-    start = args.start or engine.start_method()
+    start = args.start or executors.start_method()
     print(
         f"{args.points} {what}, {args.executor} ({start} start, warm-up {'on' if warmup else 'off'}): "
         f"serial {t0:.1f} s (sum of point times {serial['sum_point_s']:.1f} s), 1 worker {t1:.1f} s, "

@@ -15,7 +15,7 @@ import json
 import time
 
 from biped_pin import paper
-from biped_pin.studies.engine import run_point
+from biped_pin.studies.executors import run_point
 from biped_pin.studies.gait_point import gait_point
 from biped_pin.studies.speed_band import band_end
 

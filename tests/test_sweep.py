@@ -349,7 +349,8 @@ def test_without_pyarrow_only_the_csv_is_written(tmp_path: Path, monkeypatch: py
 
 _FORK_SCRIPT = """
 import json, os, sys
-from biped_pin.studies.engine import run_sweep, start_method
+from biped_pin.studies.engine import run_sweep
+from biped_pin.studies.executors import start_method
 from biped_pin.studies.spec import parse_spec
 
 WARM = {}

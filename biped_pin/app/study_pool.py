@@ -1,6 +1,6 @@
 """Runs the main job's study points on local processes: the sweep engine's point runner on a pool.
 
-Every study point is one :func:`biped_pin.studies.engine.run_point` call (a row, never an
+Every study point is one :func:`biped_pin.studies.executors.run_point` call (a row, never an
 exception) of a point function (the real one: :func:`biped_pin.studies.gait_point.gait_point`),
 on a pool of spawned processes like the sweep engine's local executor (default: one per core),
 or in one worker thread when ``workers`` is 0. The pool is started before the main gait
@@ -23,7 +23,7 @@ import time
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from biped_pin.studies.engine import PointFn, run_point
+from biped_pin.studies.executors import PointFn, run_point
 from biped_pin.studies.table import empty_outcome
 
 

@@ -7,7 +7,9 @@
 * :mod:`~biped_pin.studies.gait_warmup` — loads the kernels and the design's model once, before
   local workers are forked from this process;
 * :mod:`~biped_pin.studies.table` — the row columns, the journal, the atomic CSV and Parquet;
-* :mod:`~biped_pin.studies.engine` — serial, local processes or a Dask cluster; timeouts,
+* :mod:`~biped_pin.studies.executors` — one point as a row (its timeout), run serially, on
+  local processes or on a Dask cluster;
+* :mod:`~biped_pin.studies.engine` — the sweep over those executors: levels of warm starts,
   dead workers, resume;
 * :mod:`~biped_pin.studies.readings` and :mod:`~biped_pin.studies.reading_study` — readings of
   the paper's mechanism (where the masses sit, the mirror lever) and their speed band, zero

@@ -47,7 +47,7 @@ from biped_pin.optimization.problem import GaitPoint
 from biped_pin.optimization.shooting import problem_walker
 from biped_pin.stability.certificate import analyse_gait, stability_report
 from biped_pin.stability.zero_dynamics import zero_dynamics
-from biped_pin.studies.engine import run_point
+from biped_pin.studies.executors import run_point
 from biped_pin.studies.gait_point import gait_point, point_problem
 from biped_pin.studies.readings import Reading, leg_inertia_about, reading
 from biped_pin.studies.speed_band import BandEnd, band_end, limit_of

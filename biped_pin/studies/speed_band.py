@@ -3,7 +3,7 @@
 From a walking rate where the point is stable, each end is bracketed between the last stable
 and the first failing rate found by bisection until the bracket is at most ``2 tol`` wide, so
 the end lies within ``tol`` of the bracket's middle. Every evaluation is one sweep point
-(:data:`biped_pin.studies.engine.PointFn`), warm-started from the nearest stable rate so far;
+(:data:`biped_pin.studies.executors.PointFn`), warm-started from the nearest stable rate so far;
 the failing side's row says why the band ends there (:func:`limit_of`).
 """
 
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from biped_pin.errors import SweepSpecError
-from biped_pin.studies.engine import PointFn, run_point
+from biped_pin.studies.executors import PointFn, run_point
 
 #: Row reason keywords -> what limits the band (first match wins).
 _LIMITS: tuple[tuple[str, str], ...] = (

@@ -40,7 +40,8 @@ class _SweepProgress:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from biped_pin.app.sweep_figure import plot_sweep
     from biped_pin.output import check_writable
-    from biped_pin.studies.engine import check_scheduler_address, run_sweep
+    from biped_pin.studies.engine import run_sweep
+    from biped_pin.studies.executors import check_scheduler_address
     from biped_pin.studies.gait_point import gait_point
     from biped_pin.studies.gait_warmup import warm_gait_point
     from biped_pin.studies.spec import load_spec
