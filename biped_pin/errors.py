@@ -177,3 +177,20 @@ class SweepSpecError(BipedPinError, ValueError):
 
 class SchedulerError(BipedPinError, RuntimeError):
     """The Dask scheduler of a sweep cannot be reached or started (names the address and the remedy)."""
+
+
+def in_chain(error: BaseException, kind: type[BaseException] | tuple[type[BaseException], ...]) -> BaseException | None:
+    """The first exception of type ``kind`` among ``error`` and its causes and contexts, or None.
+
+    An exception raised by a signal handler while an extension runs Python code of its own
+    comes back wrapped: numba, boxing a compiled function's result, turns it into a
+    ``SystemError`` whose context is the original (a ``KeyboardInterrupt``, a point's timeout).
+    """
+    seen: set[int] = set()
+    current: BaseException | None = error
+    while current is not None and id(current) not in seen:
+        if isinstance(current, kind):
+            return current
+        seen.add(id(current))
+        current = current.__cause__ or current.__context__
+    return None

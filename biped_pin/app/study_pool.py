@@ -6,7 +6,8 @@ on a pool of spawned processes like the sweep engine's local executor (default: 
 or in one worker thread when ``workers`` is 0. The pool is started before the main gait
 optimisation so that the workers' imports overlap it. :meth:`PointPool.remote` is a point
 function that runs on the pool and waits, so sequential searches (the speed band's bisection)
-run side by side in threads and share the pool. The pool counts each point's own compute time
+run side by side in threads and share the pool. The workers end with their client, even when it is
+killed (:func:`biped_pin.studies.executors.start_worker`). The pool counts each point's own compute time
 (``elapsed_s``, wall time in the worker, and ``cpu_s``, its CPU time), so a study reports its
 serial-equivalent work.
 """
@@ -18,12 +19,13 @@ import functools
 import math
 import multiprocessing
 import os
+import sys
 import threading
 import time
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from biped_pin.studies.executors import PointFn, run_point
+from biped_pin.studies.executors import PointFn, end_workers, run_point, start_worker
 from biped_pin.studies.table import empty_outcome
 
 
@@ -58,9 +60,15 @@ class PointPool:
         self._seconds: list[tuple[float, float]] = []
         if self.workers > 0:
             context = multiprocessing.get_context("spawn")
-            self._executor: cf.Executor = cf.ProcessPoolExecutor(self.workers, mp_context=context)
-            for _ in range(self.workers):
-                self._executor.submit(_warm_up)
+            self._executor: cf.Executor = cf.ProcessPoolExecutor(
+                self.workers, mp_context=context, initializer=start_worker, initargs=(os.getpid(),)
+            )
+            try:
+                for _ in range(self.workers):
+                    self._executor.submit(_warm_up)
+            except BaseException:  # SIGINT / SIGTERM while the workers start: none left behind
+                self.close()
+                raise
         else:
             self._executor = cf.ThreadPoolExecutor(1)
 
@@ -107,5 +115,9 @@ class PointPool:
             return tuple(cpu for _, cpu in self._seconds)
 
     def close(self) -> None:
-        """Waits for the running points and stops the workers."""
-        self._executor.shutdown(wait=True, cancel_futures=True)
+        """Waits for the running points and stops the workers; called while an exception
+        propagates (an error, SIGINT / SIGTERM, in a ``finally``), ends the workers at once."""
+        if sys.exc_info()[0] is not None and isinstance(self._executor, cf.ProcessPoolExecutor):
+            end_workers(self._executor)
+        else:
+            self._executor.shutdown(wait=True, cancel_futures=True)

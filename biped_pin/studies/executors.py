@@ -13,7 +13,10 @@ Local processes start by ``fork`` (Linux, macOS) when this process runs no other
 
 from __future__ import annotations
 
+import asyncio
 import concurrent.futures as cf
+import ctypes
+import logging
 import math
 import multiprocessing
 import os
@@ -24,7 +27,7 @@ import threading
 import time
 from collections.abc import Callable, Mapping
 
-from biped_pin.errors import SchedulerError, SweepSpecError
+from biped_pin.errors import SchedulerError, SweepSpecError, in_chain
 from biped_pin.studies.table import empty_outcome
 
 PointFn = Callable[[Mapping[str, float], Mapping[str, object], "tuple[float, ...] | None", Callable[[], None]], dict]
@@ -35,7 +38,13 @@ class PointTimeout(Exception):
 
 
 def run_point(point_fn: PointFn, index: int, params: dict, base: dict, warm, timeout: float | None) -> dict:
-    """Computes one point and returns its row; never raises (what failed is the row's reason)."""
+    """Computes one point and returns its row; raises only when interrupted (what failed is the row's reason).
+
+    A ``KeyboardInterrupt`` (SIGINT, or the command line's SIGTERM) propagates, also when an
+    extension returns it wrapped (numba: a ``SystemError`` whose context it is): an interrupted
+    point has no row, so a resumed sweep computes it. The timeout's exception, wrapped or not,
+    is a ``timeout`` row.
+    """
     t0 = time.perf_counter()
     deadline = None if timeout is None else time.monotonic() + timeout
 
@@ -59,11 +68,15 @@ def run_point(point_fn: PointFn, index: int, params: dict, base: dict, warm, tim
             # the alarm may fire just after the point raised; inside this try it is still caught.
             if hard:
                 signal.setitimer(signal.ITIMER_REAL, 0.0)
-    except PointTimeout:
-        row = empty_outcome("timeout", f"ran past --point-timeout {timeout:g} s")
     except Exception as e:  # noqa: BLE001 - a point's failure is data, not a crashed sweep
-        text = " ".join(str(e).split())[:300]
-        row = empty_outcome("failed", f"{type(e).__name__}: {text}")
+        stopped = in_chain(e, KeyboardInterrupt)
+        if stopped is not None:  # SIGINT / SIGTERM wrapped by an extension: the point is not done
+            raise stopped from None
+        if in_chain(e, PointTimeout) is not None:  # the alarm, maybe wrapped likewise
+            row = empty_outcome("timeout", f"ran past --point-timeout {timeout:g} s")
+        else:
+            text = " ".join(str(e).split())[:300]
+            row = empty_outcome("failed", f"{type(e).__name__}: {text}")
     finally:
         if hard:
             signal.setitimer(signal.ITIMER_REAL, 0.0)
@@ -87,6 +100,56 @@ def peak_rss_mb() -> float:
         return math.nan
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux, bytes on macOS
     return peak / 2**20 if sys.platform == "darwin" else peak / 2**10
+
+
+def start_worker(parent_pid: int) -> None:
+    """Initializer of a local worker process: it leaves signals to its client and ends with it.
+
+    SIGINT (a terminal's Ctrl-C reaches the whole process group) is ignored and SIGTERM ends the
+    worker at once: the client, stopping, ends its workers itself (:func:`end_workers`). The
+    worker exits when its client dies, even by ``kill -9``: on Linux by the parent-death signal
+    (``prctl(PR_SET_PDEATHSIG, SIGKILL)``; it fires when the thread that started the worker
+    ends, and the pools are started by the thread that runs the sweep or the job), and on every
+    platform by a thread that checks twice a second that the parent is still ``parent_pid``.
+
+    Args:
+        parent_pid: The client's process id (``os.getpid()`` where the pool is made).
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+        except (OSError, AttributeError):  # pragma: no cover - a libc without prctl
+            pass
+    if os.getppid() != parent_pid:  # the client died before the prctl
+        os._exit(1)
+    threading.Thread(target=_exit_with_parent, args=(parent_pid,), name="biped-pin-parent-watch", daemon=True).start()
+
+
+_PR_SET_PDEATHSIG = 1  # from <sys/prctl.h>
+
+
+def _exit_with_parent(parent_pid: int) -> None:
+    while os.getppid() == parent_pid:
+        time.sleep(0.5)
+    os._exit(1)
+
+
+def end_workers(pool: cf.ProcessPoolExecutor, grace: float = 0.5) -> None:
+    """Stops ``pool`` at once: queued points are cancelled and the worker processes terminated
+    (killed after ``grace`` seconds) instead of waited for (a stopped sweep, a stopped job)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())  # no public API before Python 3.14
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    pool.shutdown(wait=False, cancel_futures=True)
+    deadline = time.monotonic() + grace
+    for process in processes:
+        process.join(max(0.0, deadline - time.monotonic()))
+        if process.is_alive():
+            process.kill()
+            process.join(grace)
 
 
 def start_method() -> str:
@@ -128,7 +191,12 @@ class _ProcessExecutor:
             sys.stdout.flush()
             sys.stderr.flush()
         # With "fork", Python >= 3.11 starts every worker at the first submit, before the pool's own thread.
-        return cf.ProcessPoolExecutor(self.capacity, mp_context=multiprocessing.get_context(self.method))
+        return cf.ProcessPoolExecutor(
+            self.capacity,
+            mp_context=multiprocessing.get_context(self.method),
+            initializer=start_worker,
+            initargs=(os.getpid(),),
+        )
 
     def submit(self, *args) -> cf.Future:
         return self._pool.submit(run_point, *args)
@@ -142,8 +210,12 @@ class _ProcessExecutor:
 
     def close(self, wait: bool = False) -> None:
         """Stops the pool; ``wait`` (a sweep that ended normally) joins its thread and workers, so
-        that a next sweep in this process may fork again."""
-        self._pool.shutdown(wait=wait, cancel_futures=True)
+        that a next sweep in this process may fork again; else (stopped, failed) it ends the
+        workers at once, running points and all."""
+        if wait:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+        else:
+            end_workers(self._pool)
 
 
 class _DaskExecutor:
@@ -157,12 +229,19 @@ class _DaskExecutor:
         try:
             if scheduler is None:
                 self._cluster = distributed.LocalCluster(
-                    n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+                    n_workers=workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    host="127.0.0.1",
+                    dashboard_address=None,
+                    silence_logs=logging.ERROR,  # not the workers' warnings when a stop cancels their points
                 )
                 scheduler = self._cluster.scheduler_address
             self.client = distributed.Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError, ValueError) as e:
+        except BaseException as e:  # an error, or a stop while the cluster starts: nothing left running
             self.close()
+            if not isinstance(e, OSError | TimeoutError | ValueError):
+                raise
             raise SchedulerError(
                 f"cannot reach the Dask scheduler at {scheduler}: {' '.join(str(e).split())[:200]}; "
                 "start it (dask scheduler) or check --scheduler tcp://HOST:PORT"
@@ -189,8 +268,16 @@ class _DaskExecutor:
             self._cluster.close()
 
 
-def check_scheduler_address(address: str) -> None:
-    """Raises SchedulerError unless ``address`` is ``tcp://HOST:PORT`` and accepts connections."""
+#: Seconds a Dask scheduler has to answer the handshake of :func:`check_scheduler_address`.
+SCHEDULER_TIMEOUT = 10.0
+
+
+def check_scheduler_address(address: str, timeout: float = SCHEDULER_TIMEOUT) -> None:
+    """Raises SchedulerError unless a Dask scheduler answers at ``address`` (``tcp://HOST:PORT``).
+
+    A port that accepts connections but does not speak Dask's protocol (another server) is an
+    error after ``timeout`` seconds, not a hang: the scheduler must answer an ``identity`` request.
+    """
     if not address.startswith("tcp://") or ":" not in address[6:]:
         raise SchedulerError(f"--scheduler {address!r}: expected tcp://HOST:PORT")
     host, _, port = address[6:].rpartition(":")
@@ -201,6 +288,30 @@ def check_scheduler_address(address: str) -> None:
         raise SchedulerError(
             f"cannot reach the Dask scheduler at {address} ({e}); start one with `dask scheduler` or fix the address"
         ) from e
+    try:
+        reply = asyncio.run(asyncio.wait_for(_identity(address), timeout))
+    except ImportError as e:  # pragma: no cover - depends on the install
+        raise SchedulerError("Dask is not installed: pip install 'biped_pin[cluster]'") from e
+    except (OSError, TimeoutError, ValueError, TypeError) as e:
+        reply = {"error": f"{type(e).__name__} {' '.join(str(e).split())[:120]}".strip()}
+    if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
+        what = reply.get("error", "") if isinstance(reply, dict) else ""
+        raise SchedulerError(
+            f"{address} accepts connections but no Dask scheduler answered within {timeout:g} s"
+            f"{f' ({what})' if what else ''}; check the port (`dask scheduler` prints its address)"
+        )
+
+
+async def _identity(address: str) -> object:
+    """The scheduler's reply to Dask's ``identity`` request."""
+    from distributed.comm import connect
+
+    comm = await connect(address)
+    try:
+        await comm.write({"op": "identity", "reply": True})
+        return await comm.read()
+    finally:
+        comm.abort()
 
 
 def make_executor(mode: str, workers: int | None, scheduler: str | None):

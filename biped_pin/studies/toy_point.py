@@ -2,17 +2,23 @@
 
 The row is a closed-form function of the parameters and the warm start, so two executors
 must give the same rows; ``work`` burns CPU for that many seconds (a stand-in for a gait
-optimisation), and ``die_once`` / ``fail_on`` exercise the engine's fault handling.
+optimisation), ``spin`` as many in a numba-compiled function (a stand-in for the compiled walk:
+a signal, or the timeout's alarm, mostly lands in numba's Python code that boxes its results
+and comes back wrapped in a ``SystemError``), and ``die_once`` / ``fail_on`` exercise the
+engine's fault handling.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
+
+import numpy as np
 
 
 def toy_point(
@@ -24,6 +30,7 @@ def toy_point(
     die_once: str | None = None,
     fail_on: int | None = None,
     log_dir: str | None = None,
+    spin: float = 0.0,
 ) -> dict:
     """Row of a point: "feasible" when sum(x^2) <= 1, "stable" when also sum(x) < 1.
 
@@ -37,6 +44,8 @@ def toy_point(
             own process (a worker dying mid-point).
         fail_on: Raise ValueError when round(first parameter) equals this.
         log_dir: Write one file per computed point there (tests count recomputations).
+        spin: Seconds to spend calling a small numba-compiled function, without calling
+            ``check`` (only the hard timeout or a signal stops it). Compiled at the first call.
     """
     del base
     x = [float(v) for v in params.values()]
@@ -47,6 +56,11 @@ def toy_point(
         os._exit(3)
     if fail_on is not None and round(x[0]) == fail_on:
         raise ValueError(f"toy failure at {x[0]}")
+    if spin > 0.0:
+        step, state = _compiled_step(), np.zeros(4)
+        end = time.perf_counter() + spin
+        while time.perf_counter() < end:
+            state, _ = step(state)
     end = time.perf_counter() + work
     acc = 0.0
     while time.perf_counter() < end:
@@ -66,3 +80,19 @@ def toy_point(
         "reason": "" if feasible else f"r2 by {r2 - 1.0:.3g}",
         "solution": json.dumps(x) if feasible else "",
     }
+
+
+@functools.cache
+def _compiled_step():
+    """A numba-compiled function returning a new array and a float (numba boxes them in Python)."""
+    from numba import njit
+
+    @njit(cache=False)
+    def step(state):
+        out = np.empty_like(state)
+        for k in range(state.shape[0]):
+            out[k] = math.sin(state[k]) + 1.0
+        return out, out[0]
+
+    step(np.zeros(4))
+    return step
