@@ -360,6 +360,17 @@ def write_bytes_atomic(path: Path, data: bytes, force: bool = False) -> Path:
     return path
 
 
+#: The temporary folders of the open :class:`StagedDirectory` objects (:func:`remove_staged`).
+_STAGED: set[Path] = set()
+
+
+def remove_staged() -> None:
+    """Removes every open staging folder: the last resort of a process that must exit at once
+    (the command line's stop watchdog), when their ``with`` blocks will not finish."""
+    for path in list(_STAGED):
+        shutil.rmtree(path, ignore_errors=True)
+
+
 class StagedDirectory:
     """Builds an output folder's files in a temporary folder, then moves them all into place.
 
@@ -390,6 +401,7 @@ class StagedDirectory:
         with os_errors(self.destination):
             self.destination.parent.mkdir(parents=True, exist_ok=True)
             self.path = Path(tempfile.mkdtemp(prefix=f".{self.destination.name}.", dir=self.destination.parent))
+        _STAGED.add(self.path)
 
     def __enter__(self) -> StagedDirectory:
         return self
@@ -400,6 +412,7 @@ class StagedDirectory:
                 self._commit()
         finally:
             shutil.rmtree(self.path, ignore_errors=True)
+            _STAGED.discard(self.path)
 
     def _commit(self) -> None:
         files = sorted(p for p in self.path.rglob("*") if p.is_file())
