@@ -301,13 +301,12 @@ def test_api_errors_on_bad_arguments_are_biped_pin_errors():
             impact_map(walker, [2.5, -1.8], [-6.0, -1.0], "right", mu=mu)  # type: ignore[arg-type]
 
 
-def test_the_readme_table_of_ranges_is_biped_pin_ranges():
+def test_the_docs_table_of_ranges_is_biped_pin_ranges():
     from pathlib import Path
 
     from biped_pin import ranges
 
-    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text(encoding="utf-8")
-    section = readme.split("## What biped_pin guarantees", 1)[1].split("\n## ", 1)[0]
+    section = (Path(__file__).resolve().parent.parent / "docs" / "guarantees.md").read_text(encoding="utf-8")
     rows = [line.strip() for line in section.splitlines() if line.strip().startswith("| ") and "`" in line]
     assert len(rows) == len(ranges.ALL)
     for row, accepted in zip(rows, ranges.ALL.values(), strict=True):

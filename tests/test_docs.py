@@ -153,3 +153,27 @@ def test_nothing_cites_a_file_outside_the_repository():
     readme = (ROOT / "README.md").read_text().splitlines()
     found += [f"README.md:{n}" for n, line in enumerate(readme, 1) if pattern.search(line)]
     assert not found, found
+
+
+@pytest.mark.slow
+def test_the_walker_picture_script_draws_the_picture(tmp_path: Path) -> None:
+    """scripts/draw_walker.py (the README's picture) runs and writes a PNG."""
+    out = tmp_path / "walker.png"
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "draw_walker.py"), "--out", str(out), "--poses", "3"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert out.read_bytes().startswith(b"\x89PNG") and (ROOT / "docs" / "walker.png").exists()
+
+
+def test_the_readme_is_a_front_door() -> None:
+    """At most 200 lines; the picture and the links into the docs resolve to files in the repository."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert len(text.splitlines()) <= 200
+    targets = re.findall(r"\]\(([^)#]+)\)", text)
+    assert "docs/walker.png" in targets
+    missing = [t for t in targets if not (ROOT / t).exists()]
+    assert not missing, missing
