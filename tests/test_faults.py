@@ -29,7 +29,6 @@ from process_helpers import alive, descendants, finish, kill_session, start, wai
 from biped_pin.studies.engine import run_sweep
 from biped_pin.studies.executors import run_point
 from biped_pin.studies.spec import parse_spec
-from biped_pin.studies.table import read_rows
 from biped_pin.studies.toy_point import toy_point
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
@@ -100,8 +99,14 @@ def _running_workers(process) -> list[int]:
 
 
 def _journal(tmp_path: Path) -> dict[int, dict]:
+    """The journal's complete lines by point (read here, independently of the engine's reader)."""
     path = tmp_path / "out" / "rows.jsonl"
-    return read_rows(path) if path.exists() else {}
+    rows: dict[int, dict] = {}
+    for line in path.read_text(encoding="utf-8").splitlines(keepends=True) if path.exists() else []:
+        if line.endswith("\n"):  # a killed client may leave a torn last line: not a row
+            row = json.loads(line)
+            rows[int(row["point"])] = row
+    return rows
 
 
 def _no_staging_left(tmp_path: Path) -> None:
