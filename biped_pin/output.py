@@ -25,13 +25,13 @@ import errno
 import hashlib
 import os
 import re
-import shutil
 import stat
 import tempfile
 import zlib
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
+from biped_pin import scratch
 from biped_pin.errors import OutputError, OutputExistsError
 
 #: Text that biped_pin puts in the header of every file it generates.
@@ -393,15 +393,11 @@ def write_bytes_atomic(path: Path, data: bytes, force: bool = False) -> Path:
     return path
 
 
-#: The temporary folders of the open :class:`StagedDirectory` objects (:func:`remove_staged`).
-_STAGED: set[Path] = set()
-
-
 def remove_staged() -> None:
-    """Removes every open staging folder: the last resort of a process that must exit at once
-    (the command line's stop watchdog), when their ``with`` blocks will not finish."""
-    for path in list(_STAGED):
-        shutil.rmtree(path, ignore_errors=True)
+    """Removes every open staging folder (and owned temporary folder, :mod:`biped_pin.scratch`): the
+    last resort of a process that must exit at once (the command line's stop watchdog), when their
+    ``with`` blocks will not finish."""
+    scratch.remove_open()
 
 
 class StagedDirectory:
@@ -412,7 +408,9 @@ class StagedDirectory:
     the simulation); write files under :attr:`path`; on a clean exit every file is checked
     against the destination again (only a stamped file of the same kind is replaced without
     ``force``) and then moved in with :func:`os.replace`. On an exception (an error, Ctrl-C,
-    SIGTERM) nothing reaches the destination and the temporary folder is removed.
+    SIGTERM) nothing reaches the destination and the temporary folder is removed. The temporary
+    folder names its owner (:mod:`biped_pin.scratch`): one left by a killed run (``kill -9``) is
+    removed by the next run into the same destination.
 
     Args:
         destination: The output folder.
@@ -434,8 +432,7 @@ class StagedDirectory:
             check_writable(self.destination / name, force, kind)
         with os_errors(self.destination):
             self.destination.parent.mkdir(parents=True, exist_ok=True)
-            self.path = Path(tempfile.mkdtemp(prefix=f".{self.destination.name}.", dir=self.destination.parent))
-        _STAGED.add(self.path)
+            self.path = scratch.make_owned_folder(self.destination.parent, f".{self.destination.name}.")
 
     def __enter__(self) -> StagedDirectory:
         return self
@@ -445,11 +442,11 @@ class StagedDirectory:
             if exc_type is None:
                 self._commit()
         finally:
-            shutil.rmtree(self.path, ignore_errors=True)
-            _STAGED.discard(self.path)
+            scratch.release(self.path)
 
     def _commit(self) -> None:
-        files = sorted(p for p in self.path.rglob("*") if p.is_file())
+        owner = self.path / scratch.OWNER_FILE
+        files = sorted(p for p in self.path.rglob("*") if p.is_file() and p != owner)
         targets = [self.destination / p.relative_to(self.path) for p in files]
         for source, target in zip(files, targets, strict=True):
             check_writable(target, self.force, *(_existing_origin(source) or (None, None)))

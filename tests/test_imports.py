@@ -28,6 +28,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "biped_pin.paper",
         "biped_pin._common",
         "biped_pin.output",
+        "biped_pin.scratch",
         "biped_pin.ranges",
         "biped_pin._checks",
     ),

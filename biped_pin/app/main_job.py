@@ -23,7 +23,6 @@ File output is the CLI's job (``biped-pin reproduce``).
 from __future__ import annotations
 
 import math
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -44,6 +43,7 @@ from biped_pin.optimization.find_gait import discover_gait
 from biped_pin.optimization.problem import GaitProblem
 from biped_pin.optimization.solve import OptimizationResult
 from biped_pin.optimization.verify import Verification, verify
+from biped_pin.scratch import owned_folder
 from biped_pin.studies.gait_point import gait_point
 
 
@@ -267,7 +267,7 @@ def run_main_job(
                 f"{s.walking_rate:g} m/s; pass {flag} LOW,HIGH around it, or --no-studies"
             )
     pool = PointPool(gait_point, s.study_workers, s.study_point_timeout) if studies else None
-    with tempfile.TemporaryDirectory(prefix="biped_pin_studies_") as tmp:
+    with owned_folder("biped_pin_studies_") as tmp:
         try:
             say("synthesis check: the design's linkage against the target gait")
             synthesis_check = fit_offsets(design.geometry, target)

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import json
 import math
-import tempfile
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -45,6 +44,7 @@ from biped_pin.mechanism.design import BipedDesign
 from biped_pin.optimization.discovery import family_start, scan_family
 from biped_pin.optimization.problem import GaitPoint
 from biped_pin.optimization.shooting import problem_walker
+from biped_pin.scratch import owned_folder
 from biped_pin.stability.certificate import analyse_gait, stability_report
 from biped_pin.stability.zero_dynamics import zero_dynamics
 from biped_pin.studies.executors import run_point
@@ -257,7 +257,7 @@ def measure_reading(
     design = reading.design
     ref = paper.REFERENCE["walking_rate_mps"]
     rows: list[Mapping[str, Any]] = []
-    with tempfile.TemporaryDirectory(prefix="biped_pin_reading_") as folder:
+    with owned_folder("biped_pin_reading_") as folder:
         path = save_design(design, Path(folder) / f"{design.name}.toml")
         base = {"design": str(path), "masses": "fixed", "max_iter": int(max_iter)}
         members, family_rates = _family(base, ref)

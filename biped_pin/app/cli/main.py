@@ -22,10 +22,11 @@ exception can come back in three ways, each handled:
   the "ignored" report is not printed (``-v`` logs it);
 * lost otherwise (a library that catches ``BaseException``): a watchdog thread, started by the
   first signal, ends the process after :data:`STOP_GRACE` seconds with the same exit code,
-  having removed the staged output folders itself (:func:`biped_pin.output.remove_staged`).
-  This is the last resort, not the normal way out, because it skips the rest of the cleanup:
-  temporary folders outside the output's folder stay, and local workers end by their own
-  parent-death watch (:func:`biped_pin.studies.executors.start_worker`) rather than joined.
+  having removed the staged output folders and its temporary folders itself
+  (:func:`biped_pin.output.remove_staged`; after a ``kill -9`` the next run removes them,
+  :mod:`biped_pin.scratch`). This is the last resort, not the normal way out, because it skips
+  the rest of the cleanup: local workers end by their own parent-death watch
+  (:func:`biped_pin.studies.executors.start_worker`) rather than joined.
   A command that ends normally after a swallowed signal still exits 128 + signal.
 """
 
