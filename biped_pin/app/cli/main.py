@@ -1,8 +1,9 @@
 """The ``biped-pin`` command line: one subcommand per pipeline stage.
 
-Exit codes: 0 success; 1 a problem with the input or the design (one-line message, no
-traceback; ``-v`` shows the traceback); 2 bad command-line usage (argparse); 130 on SIGINT
-(Ctrl-C) and 143 on SIGTERM. Handlers parse arguments, call the library and write files; the
+Exit codes: 0 success; 1 a problem with the input or the design, or a stdout that cannot be
+written (one-line message, no traceback; ``-v`` shows the traceback); 2 bad command-line usage
+(argparse); 130 on SIGINT (Ctrl-C) and 143 on SIGTERM; 141 when stdout's pipe was closed by its
+reader (:mod:`biped_pin.app.cli.streams`). Handlers parse arguments, call the library and write files; the
 math lives in the library.
 
 How a signal stops a command (:func:`run_command`). The first SIGINT or SIGTERM raises
@@ -53,6 +54,7 @@ from biped_pin.app.cli import (
     viz,
     walking_commands,
 )
+from biped_pin.app.cli.streams import replace_encoding_errors, run_with_guarded_stdout
 from biped_pin.errors import BipedPinError, in_chain
 from biped_pin.output import writing_command
 
@@ -212,13 +214,19 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     Exit codes: 0 success, 1 a :class:`~biped_pin.errors.BipedPinError` (one line on stderr), 2
     bad usage (argparse), 130 on SIGINT (Ctrl-C) and 143 on SIGTERM, after the command has
-    cleaned up (temporary output removed, the viewer's server stopped, workers ended).
+    cleaned up (temporary output removed, the viewer's server stopped, workers ended). Text that
+    the terminal's encoding cannot hold is printed as backslash escapes; stdout that cannot be
+    written is one line on stderr and exit 1, a pipe closed by its reader exit 141, quietly
+    (:mod:`biped_pin.app.cli.streams`).
     """
+    replace_encoding_errors()
     parser = build_parser()
     args = parser.parse_args(argv)
     level = logging.DEBUG if args.verbose else logging.WARNING if args.quiet else logging.INFO
     logging.basicConfig(level=level, format="%(message)s", stream=sys.stderr)
-    return run_command(args.command, lambda: args.func(args), verbose=args.verbose)
+    return run_with_guarded_stdout(
+        args.command, lambda: run_command(args.command, lambda: args.func(args), verbose=args.verbose)
+    )
 
 
 def _report_stop(command: str, signum: int) -> int:
