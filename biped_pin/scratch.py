@@ -3,11 +3,12 @@
 A run killed with ``kill -9`` (or by the out-of-memory killer, or a power cut) runs no cleanup:
 its staging folder ``.<dest>.XXXXXXXX`` beside the output (:class:`biped_pin.output.StagedDirectory`)
 and its temporary folders (``reproduce``'s studies) stay behind. Each such folder therefore holds
-a marker file, :data:`OWNER_FILE`, with the owner's process id and its start time (field 22 of
-``/proc/<pid>/stat``, so a reused process id is not mistaken for the owner). Making a new folder
-with the same prefix in the same place first removes the siblings whose owner no longer runs
-(:func:`remove_stale`); a folder whose owner is alive, or without a readable marker (not ours,
-or still being made), is never touched.
+a marker file, :data:`OWNER_FILE`, with the owner's process id, its start time (field 22 of
+``/proc/<pid>/stat``, so a reused process id is not mistaken for the owner) and the host name.
+Making a new folder with the same prefix in the same place first removes the siblings whose
+owner no longer runs (:func:`remove_stale`); a folder whose owner is alive, made on another host
+(a shared file system: its processes cannot be seen from here), or without a readable marker
+(not ours, or still being made), is never touched.
 """
 
 from __future__ import annotations
@@ -15,11 +16,12 @@ from __future__ import annotations
 import contextlib
 import os
 import shutil
+import socket
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-#: Name of the marker file inside an owned temporary folder ("<pid> <start time>").
+#: Name of the marker file inside an owned temporary folder ("<pid> <start time> <host>").
 OWNER_FILE = ".biped_pin_owner"
 
 #: The owned folders this process has open (removed at once by :func:`remove_open`).
@@ -37,9 +39,10 @@ def process_start_time(pid: int) -> str:
 
 
 def _owner(folder: Path) -> tuple[int, str] | None:
+    """(pid, start time) of the folder's owner when its marker was written on this host, else None."""
     try:
-        pid, _, start = (folder / OWNER_FILE).read_text().strip().partition(" ")
-        return int(pid), start
+        pid, start, host = (folder / OWNER_FILE).read_text().split()
+        return (int(pid), start) if host == socket.gethostname() else None
     except (OSError, ValueError):
         return None
 
@@ -53,7 +56,7 @@ def owner_alive(pid: int, start: str) -> bool:
     except PermissionError:
         pass  # another user's process: it exists
     now = process_start_time(pid)
-    return not (start and now and now != start)
+    return not (start != "-" and now and now != start)
 
 
 def remove_stale(parent: Path, prefix: str) -> list[Path]:
@@ -84,7 +87,7 @@ def make_owned_folder(parent: Path, prefix: str) -> Path:
     _OPEN.add(path)
     pid = os.getpid()
     try:
-        (path / OWNER_FILE).write_text(f"{pid} {process_start_time(pid)}\n")
+        (path / OWNER_FILE).write_text(f"{pid} {process_start_time(pid) or '-'} {socket.gethostname()}\n")
     except BaseException:
         release(path)
         raise

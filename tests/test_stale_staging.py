@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import socket
 import subprocess
 import sys
 
@@ -20,6 +21,9 @@ def _dead_pid() -> int:
     return child.pid
 
 
+HOST = socket.gethostname()
+
+
 def _fake_staging(parent, name: str, marker: str | None):
     folder = parent / name
     folder.mkdir()
@@ -31,24 +35,26 @@ def _fake_staging(parent, name: str, marker: str | None):
 
 def test_the_next_write_removes_only_staging_folders_of_dead_runs(tmp_path) -> None:
     me = os.getpid()
-    dead = _fake_staging(tmp_path, ".out.deadrun1", f"{_dead_pid()} 1\n")
-    reused = _fake_staging(tmp_path, ".out.reused01", f"{me} not-my-start-time\n")  # my pid, reused
-    alive = _fake_staging(tmp_path, ".out.aliverun", f"{me} {scratch.process_start_time(me)}\n")
+    dead = _fake_staging(tmp_path, ".out.deadrun1", f"{_dead_pid()} 1 {HOST}\n")
+    reused = _fake_staging(tmp_path, ".out.reused01", f"{me} 1 {HOST}\n")  # my pid, another start: reused
+    alive = _fake_staging(tmp_path, ".out.aliverun", f"{me} {scratch.process_start_time(me)} {HOST}\n")
     foreign = _fake_staging(tmp_path, ".out.nomarker", None)
-    other = _fake_staging(tmp_path, ".other.deadrun", f"{_dead_pid()} 1\n")  # another destination's
+    garbled = _fake_staging(tmp_path, ".out.garbled", "not a marker\n")
+    elsewhere = _fake_staging(tmp_path, ".out.otherhost", f"{_dead_pid()} 1 {HOST}-another-host\n")
+    other = _fake_staging(tmp_path, ".other.deadrun", f"{_dead_pid()} 1 {HOST}\n")  # another destination's
     with StagedDirectory(tmp_path / "out") as stage:
         write_text_atomic(stage.path / "a.txt", "a\n")
     assert not dead.exists() and not reused.exists()
-    assert alive.exists() and foreign.exists() and other.exists()
+    assert all(p.exists() for p in (alive, foreign, garbled, elsewhere, other))
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["a.txt"], "the owner marker was moved in"
 
 
 def test_an_owned_temporary_folder_names_its_owner_and_goes_away(tmp_path) -> None:
-    stale = _fake_staging(tmp_path, "biped_pin_studies_old", f"{_dead_pid()} 1\n")
+    stale = _fake_staging(tmp_path, "biped_pin_studies_old", f"{_dead_pid()} 1 {HOST}\n")
     with scratch.owned_folder("biped_pin_studies_", tmp_path) as folder:
         assert not stale.exists()
-        pid, start_time = (folder / scratch.OWNER_FILE).read_text().split()
-        assert int(pid) == os.getpid() and start_time == scratch.process_start_time(os.getpid())
+        pid, start_time, host = (folder / scratch.OWNER_FILE).read_text().split()
+        assert int(pid) == os.getpid() and start_time == scratch.process_start_time(os.getpid()) and host == HOST
         assert scratch.owner_alive(int(pid), start_time)
     assert not folder.exists()
 
