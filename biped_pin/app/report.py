@@ -11,6 +11,7 @@ import html
 import math
 from pathlib import Path
 
+from biped_pin.app.report_cells import cell as _fmt
 from biped_pin.app.study_figures import STUDY_FIGURES
 
 #: (key in results, label, unit, paper key or None, explanation of a difference)
@@ -48,18 +49,6 @@ _TABLE = [
         "the optimum's m_m and m_9 are far lighter than the paper's 1.478 and 0.468 kg",
     ),
 ]
-
-
-def _fmt(value: object, digits: int = 4) -> str:
-    if value is None:
-        return "-"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, float):
-        if not math.isfinite(value):
-            return "-"
-        return f"{value:.{digits}g}"
-    return str(value)
 
 
 def _comparison_rows(results: dict) -> list[list[str]]:
@@ -279,7 +268,7 @@ def _sections(results: dict) -> list[Section]:
     if "speed_band" in results:
         sections += [_band_section(results), _motor_section(results), _map_section(results), _timing_section(results)]
     if "robustness" in results:
-        from biped_pin.app.report_robustness import robustness_section  # it formats with this module's _fmt
+        from biped_pin.app.report_robustness import robustness_section
 
         sections.append(robustness_section(results))
     return sections

@@ -6,7 +6,7 @@ Pure text from the ``robustness`` section of :meth:`biped_pin.app.main_job.MainJ
 
 from __future__ import annotations
 
-from biped_pin.app.report import _fmt
+from biped_pin.app.report_cells import cell as _fmt
 
 #: The basin figures of ``biped-pin reproduce`` (file, caption).
 ROBUSTNESS_FIGURES = (
