@@ -181,6 +181,16 @@ def test_reproduce_writes_the_whole_folder(tmp_path, capsys):
     assert "## Beyond the paper: robustness, nominal vs robust gait" in (out / "report.md").read_text()
     for name in ("fig_basin_nominal.png", "fig_basin_robust.png", "gait_robust.toml", "design_robust.toml"):
         assert (out / name).is_file(), name
+    # The README's results table is scripts/results_table.py's table of this results.json (regenerate it
+    # with `python scripts/results_table.py results/results.json --write README.md` when this fails).
+    import importlib.util
+
+    root = Path(__file__).resolve().parent.parent
+    spec = importlib.util.spec_from_file_location("results_table", root / "scripts" / "results_table.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    readme = (root / "README.md").read_text(encoding="utf-8")
+    assert f"{module.BEGIN}\n{module.results_table(r)}\n{module.END}" in readme
 
 
 def test_reproduce_failure_leaves_no_folder(tmp_path, capsys):
