@@ -77,7 +77,10 @@ def test_the_wheel_carries_its_data_and_runs_stability_from_a_fresh_venv(tmp_pat
         timeout=600,
     )
     if build.returncode != 0 and "Could not find a version that satisfies" in build.stderr:
-        pytest.skip("no package index: the isolated build cannot fetch setuptools")
+        message = "no package index: the isolated build cannot fetch setuptools"
+        if os.environ.get("CI", "").lower() == "true":  # CI reaches the registries: there it is a failure
+            pytest.fail(message)
+        pytest.skip(message)
     assert build.returncode == 0, build.stderr[-3000:]
     (wheel,) = (tmp_path / "dist").glob("biped_pin-*.whl")
     assert wheel.name.startswith(f"biped_pin-{_version()}-")

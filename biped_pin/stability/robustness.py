@@ -37,7 +37,7 @@ from biped_pin.stability.first_passage import FirstPassage, SigmaCrossing, rando
 from biped_pin.stability.gait_sensitivity import GaitSensitivity, gait_sensitivities
 from biped_pin.stability.poincare import ReturnMap
 from biped_pin.stability.robustness_margins import Margin, survivable_margins
-from biped_pin.walking.rollout import _threads
+from biped_pin.walking.rollout import thread_count
 from biped_pin.walking.trajectory import DEFAULT_MU, SimulationOptions
 
 
@@ -191,7 +191,7 @@ def robustness_certificate(
         RobustnessError: the gait has no stable fixed point (no certificate to extend).
     """
     s = settings or RobustnessSettings()
-    n_threads = _threads(threads)
+    n_threads = thread_count(threads)
     clock = [("start", time.perf_counter())]
     cpu0 = time.process_time()
 

@@ -158,7 +158,8 @@ def _frozen(array: np.ndarray) -> np.ndarray:
     return array
 
 
-def _threads(threads: int | None) -> int:
+def thread_count(threads: int | None) -> int:
+    """``threads``, checked (an integer >= 1), or the CPUs this process may use when None."""
     if threads is None:
         return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
@@ -247,7 +248,7 @@ def rollout(
     pre = np.full((n, steps, 4), np.nan)
     times, lengths = np.full((n, steps), np.nan), np.full((n, steps), np.nan)
     ext = np.full((n, steps, kr.N_EXTREMES), np.nan)
-    count = min(_threads(threads), max(1, math.ceil(n / BLOCK)))
+    count = min(thread_count(threads), max(1, math.ceil(n / BLOCK)))
     args = (packed.re, packed.im, pars, packed.alphas, packed.binom, st0, starts, mu, ground, jump, float(check_dt))
     outputs = (code, post, pre, times, lengths, ext)
     blocks = [(i, min(i + BLOCK, n)) for i in range(0, n, BLOCK)]
