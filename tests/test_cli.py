@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 import pytest
+from _docs_blocks import assert_blocks_in_sync
 
 from biped_pin import __version__
 from biped_pin.app.cli.main import build_parser, main
@@ -181,16 +182,8 @@ def test_reproduce_writes_the_whole_folder(tmp_path, capsys):
     assert "## Beyond the paper: robustness, nominal vs robust gait" in (out / "report.md").read_text()
     for name in ("fig_basin_nominal.png", "fig_basin_robust.png", "gait_robust.toml", "design_robust.toml"):
         assert (out / name).is_file(), name
-    # The README's results table is scripts/results_table.py's table of this results.json (regenerate it
-    # with `python scripts/results_table.py results/results.json --write README.md` when this fails).
-    import importlib.util
-
-    root = Path(__file__).resolve().parent.parent
-    spec = importlib.util.spec_from_file_location("results_table", root / "scripts" / "results_table.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    readme = (root / "README.md").read_text(encoding="utf-8")
-    assert f"{module.BEGIN}\n{module.results_table(r)}\n{module.END}" in readme
+    # The README's and the docs' results tables are scripts/results_table.py's tables of this results.json.
+    assert assert_blocks_in_sync(r, only={"results-table", "results-table-docs"}) == 2
 
 
 def test_reproduce_failure_leaves_no_folder(tmp_path, capsys):

@@ -12,6 +12,7 @@ import json
 import math
 
 import pytest
+from _docs_blocks import assert_blocks_in_sync
 
 from biped_pin.app.main_studies import PendingStudies, StudyPlan, log_grid
 from biped_pin.app.report import report_html, report_markdown
@@ -189,6 +190,8 @@ def test_the_real_main_job_runs_its_studies(tmp_path, capsys):
     assert (out / "report.html").read_text().count("data:image/png;base64,") == 9  # 7 + two basin slices
     for name, _ in STUDY_FIGURES:
         assert (out / name).is_file()
+    # the docs' study and robustness tables are this run's (scripts/results_table.py writes them)
+    assert assert_blocks_in_sync(r) >= 6
 
 
 @pytest.mark.parametrize(

@@ -274,6 +274,29 @@ def _sections(results: dict) -> list[Section]:
     return sections
 
 
+def study_blocks(results: dict) -> dict[str, str]:
+    """The studies' and the robustness section's Markdown (text and table, no timings), by block name.
+
+    ``scripts/results_table.py`` writes these into the docs (the docs' numbers are never typed by hand).
+    Empty when the run had no studies.
+    """
+    if "speed_band" not in results:
+        return {}
+    blocks = {}
+    for name, (_, text, header, rows) in (
+        ("speed-band", _band_section(results)),
+        ("motor", _motor_section(results)),
+        ("mass-map", _map_section(results)),
+    ):
+        blocks[name] = f"{text}\n\n{_md_table(header, rows)}"
+    if "robustness" in results:
+        from biped_pin.app.report_robustness import robustness_section
+
+        _, _, header, rows = robustness_section(results)
+        blocks["robustness"] = _md_table(header, rows)
+    return blocks
+
+
 FIGURES = [
     ("fig3_synthesis.png", "Fig. 3: the design's linkage vs the target gait"),
     ("fig4_joint_angles.png", "Fig. 4: joint angles and velocities"),
