@@ -266,7 +266,7 @@ def run_main_job(
                 f"{name}: the band's search bracket ({low:g}, {high:g}) m/s must contain the walking rate "
                 f"{s.walking_rate:g} m/s; pass {flag} LOW,HIGH around it, or --no-studies"
             )
-    pool = PointPool(gait_point, s.study_workers, s.study_point_timeout) if studies else None
+    pool = None
     with owned_folder("biped_pin_studies_") as tmp:
         try:
             say("synthesis check: the design's linkage against the target gait")
@@ -279,9 +279,11 @@ def run_main_job(
             say("full-order verification: walk, closed-loop fixed point, eigenvalues")
             check = verify(result, steps=s.verify_steps)
             pending = None
-            if pool is not None:
+            if studies:  # forked now, from this process with every kernel of a point loaded
+                pool = PointPool(gait_point, s.study_workers, s.study_point_timeout)
                 path = None if design == paper_design() else str(save_design(design, Path(tmp) / "design.toml"))
-                say(f"studies: speed band, motor, mass map on {pool.workers or 'no'} worker process(es)")
+                workers = f"{pool.workers or 'no'} worker process(es), {pool.start_method}"
+                say(f"studies: speed band, motor, mass map on {workers}")
                 pending = PendingStudies(pool, _study_plan(design, result, s, path), time.perf_counter)
             robust = None
             if s.robustness and check.stable:

@@ -2,9 +2,11 @@
 
 Every study point is one :func:`biped_pin.studies.executors.run_point` call (a row, never an
 exception) of a point function (the real one: :func:`biped_pin.studies.gait_point.gait_point`),
-on a pool of spawned processes like the sweep engine's local executor (default: one per core),
-or in one worker thread when ``workers`` is 0. The pool is started before the main gait
-optimisation so that the workers' imports overlap it. :meth:`PointPool.remote` is a point
+on the sweep engine's local process pool (:class:`biped_pin.studies.executors.ProcessExecutor`,
+default: one process per core), or in one worker thread when ``workers`` is 0. The main job
+creates the pool after its own optimum is verified, so the workers are forked from a process that
+has loaded every kernel a point needs and start warm (spawned instead where this process runs other
+Python threads, where a fork could deadlock). :meth:`PointPool.remote` is a point
 function that runs on the pool and waits, so sequential searches (the speed band's bisection)
 run side by side in threads and share the pool. The workers end with their client, even when it is
 killed (:func:`biped_pin.studies.executors.start_worker`). The pool counts each point's own compute time
@@ -17,7 +19,6 @@ from __future__ import annotations
 import concurrent.futures as cf
 import functools
 import math
-import multiprocessing
 import os
 import sys
 import threading
@@ -25,7 +26,7 @@ import time
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from biped_pin.studies.executors import PointFn, end_workers, run_point, start_worker
+from biped_pin.studies.executors import PointFn, ProcessExecutor, run_point
 from biped_pin.studies.table import empty_outcome
 
 
@@ -58,23 +59,32 @@ class PointPool:
         self.workers = (os.cpu_count() or 1) if workers is None else int(workers)
         self._lock = threading.Lock()
         self._seconds: list[tuple[float, float]] = []
+        self._processes: ProcessExecutor | None = None
+        self._thread: cf.ThreadPoolExecutor | None = None
         if self.workers > 0:
-            context = multiprocessing.get_context("spawn")
-            self._executor: cf.Executor = cf.ProcessPoolExecutor(
-                self.workers, mp_context=context, initializer=start_worker, initargs=(os.getpid(),)
-            )
+            self._processes = ProcessExecutor(self.workers)
             try:
-                for _ in range(self.workers):
-                    self._executor.submit(_warm_up)
+                for _ in range(self.workers):  # forked now (all at once) or spawned and importing
+                    self._processes.call(_warm_up)
             except BaseException:  # SIGINT / SIGTERM while the workers start: none left behind
                 self.close()
                 raise
         else:
-            self._executor = cf.ThreadPoolExecutor(1)
+            self._thread = cf.ThreadPoolExecutor(1)
+
+    @property
+    def start_method(self) -> str:
+        """How the workers started: ``"fork"``, ``"spawn"``, or ``"thread"`` (``workers=0``)."""
+        return "thread" if self._processes is None else self._processes.method
 
     def submit(self, params: Mapping[str, float], base: Mapping[str, Any], warm: tuple[float, ...] | None) -> cf.Future:
         """Runs one point; the future's result is its row (with ``elapsed_s``, its compute time)."""
-        future = self._executor.submit(run_point, self.point_fn, 0, dict(params), dict(base), warm, self.timeout)
+        args = (self.point_fn, 0, dict(params), dict(base), warm, self.timeout)
+        if self._processes is not None:
+            future = self._processes.submit(*args)
+        else:
+            assert self._thread is not None
+            future = self._thread.submit(run_point, *args)
         future.add_done_callback(self._count)
         return future
 
@@ -117,7 +127,7 @@ class PointPool:
     def close(self) -> None:
         """Waits for the running points and stops the workers; called while an exception
         propagates (an error, SIGINT / SIGTERM, in a ``finally``), ends the workers at once."""
-        if sys.exc_info()[0] is not None and isinstance(self._executor, cf.ProcessPoolExecutor):
-            end_workers(self._executor)
-        else:
-            self._executor.shutdown(wait=True, cancel_futures=True)
+        if self._processes is not None:
+            self._processes.close(wait=sys.exc_info()[0] is None)
+        elif self._thread is not None:
+            self._thread.shutdown(wait=True, cancel_futures=True)

@@ -177,16 +177,22 @@ class _SerialExecutor:
         pass
 
 
-class _ProcessExecutor:
-    """A local process pool; its workers are forked at the first submit (see the module docstring)."""
+class ProcessExecutor:
+    """The local process pool of the sweeps and of the main job's studies.
 
-    def __init__(self, workers: int) -> None:
+    Its workers are forked at the first submit (see the module docstring) from this process, warm
+    when it has run a point's kernels; ``method="spawn"`` starts fresh interpreters instead. Each
+    worker ends with its client (:func:`start_worker`).
+    """
+
+    def __init__(self, workers: int, method: str | None = None) -> None:
         self.capacity = workers
+        self._method = method
         self.method = ""
         self._pool = self._new()
 
     def _new(self) -> cf.ProcessPoolExecutor:
-        self.method = start_method()
+        self.method = self._method or start_method()
         if self.method == "fork":  # the children would write this process's unflushed output again
             sys.stdout.flush()
             sys.stderr.flush()
@@ -199,7 +205,12 @@ class _ProcessExecutor:
         )
 
     def submit(self, *args) -> cf.Future:
+        """:func:`run_point` of ``args`` on a worker."""
         return self._pool.submit(run_point, *args)
+
+    def call(self, fn: Callable[[], object]) -> cf.Future:
+        """``fn()`` on a worker (a warm-up; forked pools start every worker at the first call)."""
+        return self._pool.submit(fn)
 
     def wait(self, futures, timeout: float):
         return cf.wait(futures, timeout=timeout, return_when=cf.FIRST_COMPLETED).done
@@ -319,7 +330,7 @@ def make_executor(mode: str, workers: int | None, scheduler: str | None):
     if mode == "serial":
         return _SerialExecutor()
     if mode == "processes":
-        return _ProcessExecutor(workers or os.cpu_count() or 1)
+        return ProcessExecutor(workers or os.cpu_count() or 1)
     if mode == "dask":
         if scheduler is not None:
             check_scheduler_address(scheduler)
