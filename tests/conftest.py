@@ -11,12 +11,30 @@ import pytest
 from hypothesis import HealthCheck, settings
 
 from biped_pin.dynamics.tabulated import tabulate
+from biped_pin.mechanism.composition import design_double_support
+from biped_pin.mechanism.design import paper_geometry
 from biped_pin.model.compass_gait import compass_gait_walker
 from biped_pin.model.walker_build import paper_walker
 from biped_pin.stability.zero_dynamics import invariant_start_slope
 from biped_pin.walking.virtual_constraint import VirtualConstraint
 
 SLOPE = math.radians(3.0)
+
+
+#: The paper's step length [m]: 0.49 m/s at 2 steps/s (Sec. IV-B).
+PAPER_STEP = 0.245
+
+
+@pytest.fixture(scope="session")
+def walker():
+    """The paper's biped as a walker (closed-form kinematics, Pinocchio model)."""
+    return paper_walker()
+
+
+@pytest.fixture(scope="session")
+def support():
+    """The paper's level double support at its 0.245 m step."""
+    return design_double_support(paper_geometry(), PAPER_STEP)
 
 
 @pytest.fixture(scope="session")

@@ -15,12 +15,6 @@ from biped_pin.dynamics.reduced import (
 )
 from biped_pin.model.robot import closure_residuals
 from biped_pin.model.robot_build import build_robot_model
-from biped_pin.model.walker_build import paper_walker
-
-
-@pytest.fixture(scope="module")
-def walker():
-    return paper_walker()
 
 
 def _random_states(n: int, seed: int = 7):

@@ -10,7 +10,6 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-import pytest
 
 from biped_pin.dynamics.reduced import reduced_dynamics, reduced_dynamics_reference
 from biped_pin.dynamics.tabulated import tabulate
@@ -18,16 +17,10 @@ from biped_pin.mechanism.joint_map import biped_joint_coordinates_scalar, joint_
 from biped_pin.mechanism.kinematics import leg_kinematics
 from biped_pin.mechanism.kinematics_scalar import leg_kinematics_scalar
 from biped_pin.model.walker import tangent_basis, tangent_map, with_motor
-from biped_pin.model.walker_build import paper_walker
 from biped_pin.model.walker_tangent import analytical_tangent, analytical_tangent_grid
 
 FIELDS = ("mass_matrix", "coriolis", "gravity", "input_matrix", "q_full", "v_full", "tangent", "gamma")
 TOL = 1e-12
-
-
-@pytest.fixture(scope="module")
-def walker():
-    return paper_walker()
 
 
 def _random_states(n: int, seed: int):

@@ -8,21 +8,8 @@ import pytest
 
 from biped_pin.dynamics.impact import angular_momentum_change, impact_map, relabel
 from biped_pin.dynamics.reduced import stance_contact
-from biped_pin.mechanism.composition import design_double_support
-from biped_pin.mechanism.design import paper_geometry
-from biped_pin.model.walker_build import paper_walker
 
 PAPER_STEP = 0.245  # [m]
-
-
-@pytest.fixture(scope="module")
-def walker():
-    return paper_walker()
-
-
-@pytest.fixture(scope="module")
-def support():
-    return design_double_support(paper_geometry(), PAPER_STEP)
 
 
 PRE_IMPACT_VELOCITIES = [(-2 * np.pi, -1.5), (-4.0, -2.5), (-8.0, -0.7)]  # [rad/s], forward walking

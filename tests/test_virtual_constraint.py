@@ -8,8 +8,6 @@ import numpy as np
 import pytest
 
 from biped_pin.errors import VirtualConstraintError
-from biped_pin.mechanism.composition import design_double_support
-from biped_pin.mechanism.design import paper_geometry
 from biped_pin.stability.zero_dynamics import (
     impact_invariance_defect,
     invariant_end_slope,
@@ -17,11 +15,6 @@ from biped_pin.stability.zero_dynamics import (
     make_impact_invariant,
 )
 from biped_pin.walking.virtual_constraint import VirtualConstraint, bezier_constraint
-
-
-@pytest.fixture(scope="module")
-def support():
-    return design_double_support(paper_geometry(), 0.245)
 
 
 def test_derivatives_match_finite_differences(support):

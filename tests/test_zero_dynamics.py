@@ -22,7 +22,7 @@ from biped_pin.walking.virtual_constraint import VirtualConstraint
 
 
 @pytest.fixture(scope="module")
-def paper_gait(paper_models):
+def bezier_gait(paper_models):
     walker, model = paper_models
     ds = design_double_support(paper_geometry(), 0.245)
     a0 = ds.crank_angle_plus
@@ -36,11 +36,11 @@ def _start_state(model, constraint, zd, stance):
     return initial_state(model, constraint, None, stance, zd)
 
 
-def test_kappa_is_one_over_pinocchios_angular_momentum_per_unit_theta_dot(paper_models, paper_gait):
+def test_kappa_is_one_over_pinocchios_angular_momentum_per_unit_theta_dot(paper_models, bezier_gait):
     """kappa = theta_dot / sigma_2 on the surface; sigma_2 here from Pinocchio's centroidal
     momentum about the stance foot on the full tree (independent of the tabulated D)."""
     walker, model = paper_models
-    constraint, _ = paper_gait
+    constraint, _ = bezier_gait
     for theta in np.linspace(constraint.theta_plus, constraint.theta_minus, 5):
         h, dh, _ = constraint.evaluate(float(theta))
         q_full = walker.configuration(h, float(theta), "right")
@@ -53,11 +53,11 @@ def test_kappa_is_one_over_pinocchios_angular_momentum_per_unit_theta_dot(paper_
     assert kappa(model, constraint, constraint.theta_plus, "right") == zd.kappa[0]
 
 
-def test_v_zero_matches_integrating_the_zero_dynamics_ode(paper_models, paper_gait):
+def test_v_zero_matches_integrating_the_zero_dynamics_ode(paper_models, bezier_gait):
     """(7): zeta_2(theta^-) = zeta_2^+ - V_zero(theta^-), from the ODE theta' = kappa sigma,
     sigma' = -G_2 integrated in time (an independent route from the quadrature)."""
     walker, model = paper_models
-    constraint, zd = paper_gait
+    constraint, zd = bezier_gait
 
     def rhs(_t, x):
         theta, sigma = x
@@ -78,9 +78,9 @@ def test_v_zero_matches_integrating_the_zero_dynamics_ode(paper_models, paper_ga
     assert 0.5 * sigma_minus**2 == pytest.approx(zd.zeta2_star, rel=1e-9)
 
 
-def test_delta_zero_is_the_angular_momentum_ratio_of_the_impact(paper_models, paper_gait):
+def test_delta_zero_is_the_angular_momentum_ratio_of_the_impact(paper_models, bezier_gait):
     walker, model = paper_models
-    constraint, zd = paper_gait
+    constraint, zd = bezier_gait
     h, dh, _ = constraint.evaluate(constraint.theta_minus)
     q, qd = np.array([h, constraint.theta_minus]), np.array([dh, 1.0]) * -2.0
     r = impact_map(walker, q, qd, "right")
@@ -92,20 +92,20 @@ def test_delta_zero_is_the_angular_momentum_ratio_of_the_impact(paper_models, pa
     assert sigma_plus / sigma_minus == pytest.approx(zd.delta_zero, rel=1e-9)
 
 
-def test_paper_gait_restricted_map_numbers(paper_gait):
+def test_paper_gait_restricted_map_numbers(bezier_gait):
     """The reading's delta_zero^2 is close to the paper's 0.60 (reference, 0.05 tolerance)."""
-    _, zd = paper_gait
+    _, zd = bezier_gait
     assert zd.delta_zero_sq == pytest.approx(0.60, abs=0.05)
     assert zd.condition_13
     assert zd.condition_11 == (zd.zeta2_star > zd.v_zero_max / zd.delta_zero_sq)
     assert zd.zeta2_star == pytest.approx(-zd.v_zero_minus / (1 - zd.delta_zero_sq), rel=1e-12)
 
 
-def test_first_simulated_step_matches_the_zero_dynamics(paper_models, paper_gait):
+def test_first_simulated_step_matches_the_zero_dynamics(paper_models, bezier_gait):
     """Started on the surface at the restricted fixed point with exact computed torque, the full
     model follows the zero dynamics until the first impact (rel 1e-7 on time and speed)."""
     walker, model = paper_models
-    constraint, zd = paper_gait
+    constraint, zd = bezier_gait
     x0 = _start_state(model, constraint, zd, "right")
     traj = simulate(walker, model, constraint, ComputedTorque(), x0, "right", SimulationOptions(steps=1))
     step = traj.steps[0]
