@@ -210,6 +210,36 @@ def _point_drift(model: pin.Model, data: pin.Data, joint: int, placement: pin.SE
     return constraints.point_drift(data, joint, placement)[IN_PLANE]
 
 
+def _stacked(
+    walker: Walker, data: pin.Data, feet: tuple[str, ...], of_point: Callable[..., FloatArray], width: int
+) -> FloatArray:
+    """``of_point(model, data, joint, placement)`` stacked over the closures (point 1 minus point 2, in
+    order) and then the ``feet``; ``width``: the number of columns of an empty stack (0 for a vector)."""
+    model = walker.model
+    parts = [
+        of_point(model, data, cm.joint1_id, cm.joint1_placement)
+        - of_point(model, data, cm.joint2_id, cm.joint2_placement)
+        for cm in walker.closures
+    ]
+    for leg in feet:
+        frame = model.frames[walker.foot_frames[leg]]
+        parts.append(of_point(model, data, frame.parentJoint, frame.placement))
+    if not parts:
+        return np.zeros((0, width)) if width else np.zeros(0)
+    return np.vstack(parts) if width else np.concatenate(parts)
+
+
+def _feet(stance: str | None, extra_feet: tuple[str, ...]) -> tuple[str, ...]:
+    return ((stance,) if stance is not None else ()) + tuple(extra_feet)
+
+
+def constraint_jacobian(
+    walker: Walker, data: pin.Data, stance: str | None, extra_feet: tuple[str, ...] = ()
+) -> FloatArray:
+    """The J (2 k, nv) of :func:`constraint_rows` alone (needs only ``pin.computeJointJacobians``)."""
+    return _stacked(walker, data, _feet(stance, extra_feet), _point_jacobian, walker.model.nv)
+
+
 def constraint_rows(
     walker: Walker, data: pin.Data, stance: str | None, extra_feet: tuple[str, ...] = ()
 ) -> tuple[FloatArray, FloatArray]:
@@ -222,38 +252,9 @@ def constraint_rows(
         J (2 k, nv) and dJ/dt v (2 k,): closures first (in order), then the stance foot, then
         ``extra_feet``.
     """
-    model = walker.model
-    rows, drifts = [], []
-    for cm in walker.closures:
-        rows.append(
-            _point_jacobian(model, data, cm.joint1_id, cm.joint1_placement)
-            - _point_jacobian(model, data, cm.joint2_id, cm.joint2_placement)
-        )
-        drifts.append(
-            _point_drift(model, data, cm.joint1_id, cm.joint1_placement)
-            - _point_drift(model, data, cm.joint2_id, cm.joint2_placement)
-        )
-    feet = ((stance,) if stance is not None else ()) + tuple(extra_feet)
-    for leg in feet:
-        frame = model.frames[walker.foot_frames[leg]]
-        rows.append(_point_jacobian(model, data, frame.parentJoint, frame.placement))
-        drifts.append(_point_drift(model, data, frame.parentJoint, frame.placement))
-    if not rows:
-        return np.zeros((0, model.nv)), np.zeros(0)
-    return np.vstack(rows), np.concatenate(drifts)
-
-
-def _constraint_jacobian(walker: Walker, data: pin.Data, stance: str) -> FloatArray:
-    """The J of :func:`constraint_rows` (closures, then the stance foot) without the drift."""
-    model = walker.model
-    rows = [
-        _point_jacobian(model, data, cm.joint1_id, cm.joint1_placement)
-        - _point_jacobian(model, data, cm.joint2_id, cm.joint2_placement)
-        for cm in walker.closures
-    ]
-    frame = model.frames[walker.foot_frames[stance]]
-    rows.append(_point_jacobian(model, data, frame.parentJoint, frame.placement))
-    return np.vstack(rows)
+    feet = _feet(stance, extra_feet)
+    drift = _stacked(walker, data, feet, _point_drift, 0)
+    return constraint_jacobian(walker, data, stance, extra_feet), drift
 
 
 def tangent_map(
@@ -289,7 +290,7 @@ def _tangent_system(walker: Walker, q: FloatArray, stance: str, data: pin.Data) 
     model = walker.model
     rows = walker.coordinate_rows(stance)
     pin.computeJointJacobians(model, data, q)
-    jc = _constraint_jacobian(walker, data, stance)
+    jc = constraint_jacobian(walker, data, stance)
     a_mat = np.vstack([jc, rows])
     if a_mat.shape[0] != model.nv:
         raise SingularConfigurationError(
