@@ -52,3 +52,45 @@ def test_the_default_gait_tables_in_the_docs_are_computed_now():
         assert name in script.doc_blocks.present(text, script.SCRIPT), f"{rel} has no block {name}"
         expected = script.doc_blocks.block_text(name, generated[name], script.SCRIPT, script.SOURCE)
         assert expected in text, f"{rel}: block {name} drifted (python scripts/default_gait_tables.py --write)"
+
+
+# docs/sweeps.md: the worked examples' tables (scripts/sweep_tables.py) and the row columns it describes.
+
+
+def test_the_sweep_page_describes_every_column_of_a_row():
+    """A column added to (or renamed in) a sweep's rows must be described on the sweeps page."""
+    from biped_pin.studies.table import OUTCOME_COLUMNS, RUN_COLUMNS
+
+    text = (ROOT / "docs" / "sweeps.md").read_text(encoding="utf-8")
+    missing = [c for c in ("point", *OUTCOME_COLUMNS, *RUN_COLUMNS) if f"`{c}`" not in text]
+    assert not missing, f"docs/sweeps.md does not describe the row columns {missing}"
+
+
+def test_the_sweep_tables_are_rendered_from_the_rows_columns():
+    """The map's cells come from the rows (status, rho, step time, the reason's two largest violations)."""
+    script = _script("sweep_tables")
+    reason = "infeasible: normal_force by 3.4012, friction by 0.46712, step_time by 0.2; no feasible gait"
+    rows = [
+        {"femur_mass": "0.33", "tibia_mass": "0.2", "status": "stable", "spectral_radius": "0.65262",
+         "step_time_s": "0.49995", "reason": ""},
+        {"femur_mass": "1.478", "tibia_mass": "0.468", "status": "infeasible", "spectral_radius": "",
+         "step_time_s": "0.28790", "reason": reason},
+    ]  # fmt: skip
+    table = script.map_block(rows)
+    assert "| 0.33 | **stable**: rho 0.653, 0.5 s | - |" in table
+    assert "| 1.478 | - | paper's masses, infeasible: 0.288 s; normal force by 3.4, friction by 0.467 |" in table
+    assert "1 of 2 points stable: 0.33/0.2 kg (rho 0.653). The paper's 1.478/0.468 kg: infeasible, normal" in table
+    end = script._END.match("upper end (fixed masses): 0.588 m/s (stable 0.582, fails 0.595): friction (CG3)")
+    assert end is not None and end.groups()[2:] == ("0.588", "0.582", "0.595", "friction (CG3)")
+
+
+@pytest.mark.slow
+def test_the_sweep_examples_in_the_docs_are_computed_now():
+    """docs/sweeps.md holds the tables of the femur x tibia sweep and the speed band run now (about a minute)."""
+    script = _script("sweep_tables")
+    generated = script.blocks()
+    text = (ROOT / script.PAGE).read_text(encoding="utf-8")
+    assert script.doc_blocks.present(text, script.SCRIPT) == list(generated), f"{script.PAGE}: blocks missing"
+    for name, body in generated.items():
+        expected = script.doc_blocks.block_text(name, body, script.SCRIPT, script.SOURCE)
+        assert expected in text, f"{script.PAGE}: block {name} drifted (python scripts/sweep_tables.py --write)"
