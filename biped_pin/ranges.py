@@ -3,8 +3,8 @@
 A value outside its range is not buildable or not meaningful for a planar biped of this kind
 (a 10 km link, a negative friction coefficient, a 1e200 rad/s state): it is rejected where it
 enters (design and gait files, dataclasses, CLI options) with a one-line error stating the
-range, instead of failing later deep in the physics or not at all. The README's table
-"What biped_pin guarantees" is this table (``tests/test_readme.py`` checks it).
+range, instead of failing later deep in the physics or not at all. The docs' table
+"Guarantees" is this table (``tests/test_readme.py`` checks it).
 """
 
 from __future__ import annotations
@@ -120,7 +120,7 @@ FIT_ERROR_DEG = Range(0.001, 180.0, "deg", "synthesis RMS error limit")  # below
 #: Bound on the body's mounting pitch in synthesis (``synth --max-body-pitch-deg``).
 BODY_PITCH_DEG = Range(0.01, 180.0, "deg", "body mounting pitch bound")
 
-#: Every range, in README order.
+#: Every range, in the docs' order.
 ALL: dict[str, Range] = {
     name: value for name, value in dict(globals()).items() if isinstance(value, Range) and name.isupper()
 }

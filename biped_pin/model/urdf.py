@@ -143,7 +143,7 @@ def _render(tree: Tree) -> str:
     for name, rgba in COLOURS.items():
         out.append(f'  <material name="{name}">\n    <color rgba="{rgba}"/>\n  </material>\n')
     out.append(
-        "  <!-- MuJoCo's URDF import: lift the massless helper links to tiny bounds (README, Model files). -->\n"
+        "  <!-- MuJoCo's URDF import: lift the massless helper links to tiny bounds (docs: interop). -->\n"
         f'  <mujoco>\n    <compiler boundmass="{xml_number(MUJOCO_BOUND_MASS)}" '
         f'boundinertia="{xml_number(MUJOCO_BOUND_INERTIA)}" fusestatic="true" discardvisual="true" '
         'angle="radian"/>\n  </mujoco>\n'
@@ -162,7 +162,7 @@ def _render(tree: Tree) -> str:
             out.append("  </joint>\n")
         out.append(f'  <link name="{link.name}">\n')
         out.append("    <inertial>\n")
-        if link.inertial is None:  # massless, declared explicitly (README, Model files)
+        if link.inertial is None:  # massless, declared explicitly (docs: Model files and interop)
             out.append('      <origin xyz="0 0 0" rpy="0 0 0"/>\n      <mass value="0"/>\n')
             out.append('      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>\n')
         else:
