@@ -69,7 +69,7 @@ _API: dict[str, str] = {
     "SimulationOptions": "biped_pin.walking.trajectory",
     "simulate": "biped_pin.walking.simulation",
     "rollout": "biped_pin.walking.rollout",
-    "Disturbances": "biped_pin.walking.rollout",
+    "Disturbances": "biped_pin.walking.disturbances",
     "RolloutResult": "biped_pin.walking.rollout",
     # stability
     "zero_dynamics": "biped_pin.stability.zero_dynamics",

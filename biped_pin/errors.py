@@ -155,6 +155,13 @@ class RolloutError(BipedPinError, ValueError):
     """A rollout's inputs are malformed (shapes, non-finite values, too large a batch)."""
 
 
+class DisturbanceError(RolloutError):
+    """A walk's disturbance is malformed or outside its documented range (names the field, walk and step).
+
+    A :class:`RolloutError` because the rollout takes the same disturbances as ``simulate``.
+    """
+
+
 class RobustnessError(BipedPinError, ValueError):
     """A robustness study cannot run: a bad setting (negative sigma, an empty box) or no stable fixed point."""
 

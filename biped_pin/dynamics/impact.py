@@ -269,3 +269,71 @@ def angular_momentum_change(walker: Walker, result: ImpactResult) -> float:
     return angular_momentum_about(walker, result.q_full, result.v_after, p) - angular_momentum_about(
         walker, result.q_full, result.v_before, p
     )
+
+
+@dataclass(frozen=True)
+class PushResult:
+    r"""An impulse at the body in single support, the stance foot pinned and the closures closed.
+
+    :math:`M (v^+ - v^-) = J_b^T \iota + J^T \lambda` with :math:`J v^+ = 0` (J: the closures, then
+    the stance foot), so the robot's linear momentum changes by :math:`\iota + \Lambda`
+    (``stance_impulse``; the closures' impulses are internal) and its angular momentum about the
+    stance foot by exactly the moment of :math:`\iota` about it.
+
+    Attributes:
+        stance: Stance leg.
+        q_full: Tree configuration (nq,), stance foot at the origin.
+        v_before: Tree velocity before (nv,).
+        v_after: Tree velocity after (nv,).
+        qd_after: (dq_i, dq_m) after [rad/s].
+        impulse: The push (x, z), ground frame [N s].
+        point: Ground-frame (x, z) of the point pushed (the base origin) [m].
+        stance_impulse: The ground's impulse on the stance foot that keeps it pinned (x, z) [N s].
+    """
+
+    stance: str
+    q_full: FloatArray
+    v_before: FloatArray
+    v_after: FloatArray
+    qd_after: FloatArray
+    impulse: FloatArray
+    point: FloatArray
+    stance_impulse: FloatArray
+
+
+@door(walker=Walker, stance=(str, None))
+def push_map(walker: Walker, q: ArrayLike, qd: ArrayLike, stance: str | None, impulse: ArrayLike) -> PushResult:
+    """The state right after an impulse ``impulse`` (x, z) [N s] at the base origin (Pinocchio, full tree).
+
+    The impulse is added as the free velocity change :math:`M^{-1} J_b^T \\iota`, then
+    ``pin.impulseDynamics`` projects it onto the closures and the pinned stance foot (restitution 0).
+
+    Raises:
+        StateError: q, qd or the impulse is not finite numbers of the right shape.
+    """
+    stance = walker.legs[0] if stance is None else stance
+    q, qd = check_state(q, qd)
+    iota = np.asarray(impulse, dtype=float)
+    if iota.shape != (2,) or not np.all(np.isfinite(iota)):
+        raise StateError(f"impulse must be two finite numbers (x, z) [N s], got {impulse!r}")
+    model = walker.model
+    q_full = walker.configuration(float(q[0]), float(q[1]), stance)
+    _, v_minus, _ = tangent_map(walker, q_full, qd, stance)
+    mass = mass_matrix(model, model.createData(), q_full)
+    data = model.createData()
+    pin.computeJointJacobians(model, data, q_full)
+    body = model.getJointId(walker.body_joint) if walker.body_joint is not None else 1
+    j_body = pin.getJointJacobian(model, data, body, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[[0, 2]]
+    jac, _ = constraint_rows(walker, data, stance)
+    v_free = v_minus + np.linalg.solve(mass, j_body.T @ iota)
+    v_plus = np.array(pin.impulseDynamics(model, data, q_full, v_free, jac, 0.0, 0.0))
+    return PushResult(
+        stance=stance,
+        q_full=readonly(q_full),
+        v_before=readonly(v_minus),
+        v_after=readonly(v_plus),
+        qd_after=readonly(walker.coordinate_rows(stance) @ v_plus),
+        impulse=readonly(iota),
+        point=readonly(np.array(data.oMi[body].translation)[[0, 2]]),
+        stance_impulse=readonly(np.array(data.impulse_c)[-2:]),
+    )

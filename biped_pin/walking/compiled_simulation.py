@@ -25,7 +25,8 @@ from biped_pin.dynamics.tabulated import TabulatedModel
 from biped_pin.model.walker import Walker
 from biped_pin.walking import kernel_step as ks
 from biped_pin.walking.control import Controller, Passive
-from biped_pin.walking.kernel import P_TMINUS, P_TPLUS, Packed, pack
+from biped_pin.walking.disturbances import Schedule
+from biped_pin.walking.kernel import P_GROUND, P_MU, P_PUSH_T, P_PUSH_X, P_PUSH_Z, P_TMINUS, P_TPLUS, Packed, pack
 from biped_pin.walking.trajectory import (
     SimulationOptions,
     StopReason,
@@ -109,6 +110,14 @@ def impact_valid(imp: np.ndarray, mu: float) -> bool:
     return _impact_flags(imp, mu)["valid"]
 
 
+def _set_step_disturbances(par: np.ndarray, disturbances: Schedule, k: int) -> None:
+    """Step k's friction, touchdown height and push into the kernel's parameters (walk 0)."""
+    par[P_MU] = disturbances.mu[0, k]
+    par[P_GROUND] = disturbances.ground_height[0, k]
+    par[P_PUSH_T] = disturbances.push_time[0, k]
+    par[P_PUSH_X], par[P_PUSH_Z] = disturbances.push[0, k]
+
+
 def simulate_compiled(
     walker: Walker,
     model: TabulatedModel,
@@ -118,8 +127,12 @@ def simulate_compiled(
     stance: str,
     opts: SimulationOptions,
     progress: Callable[[int, int], None] | None = None,
+    disturbances: Schedule | None = None,
 ) -> Trajectory:
-    """:func:`biped_pin.walking.simulation.simulate` on the compiled kernel (same arguments, same result)."""
+    """:func:`biped_pin.walking.simulation.simulate` on the compiled kernel (same arguments, same result).
+
+    ``disturbances``: the walk's schedule (row 0 of a one-walk :class:`~biped_pin.walking.disturbances.Schedule`).
+    """
     x = np.array(x0, dtype=float)
     packed = packed_for(model, constraint, controller, opts, x)
     t0, foot_x = 0.0, 0.0
@@ -130,6 +143,8 @@ def simulate_compiled(
     for k in range(int(opts.steps)):
         stances.append(stance)
         st = packed.stance_index(stance)
+        if disturbances is not None:
+            _set_step_disturbances(packed.par, disturbances, k)
         out, t_end, x_end, imp, seg_t, seg_h, seg_y, seg_f, nseg, n_first = ks.walk_step(*args, st, t0, x)
         grid = np.arange(t0, t_end, opts.sample_dt) if nseg else np.zeros(0)
         samples, step_u, grf = ks.sample(*args, st, grid, seg_t, seg_h, seg_y, seg_f, nseg, n_first, x_end)
@@ -151,13 +166,15 @@ def simulate_compiled(
             impulse = (float(imp[4]), float(imp[5]))
             summaries.append(step_summary(k, stance, *dense, length, impulse))
             pre.append(x_end.copy())
-            flags = _impact_flags(imp, opts.mu)
+            flags = _impact_flags(imp, float(packed.par[P_MU]))
             if not flags["valid"]:
                 reason = StopReason.INVALID_IMPACT
                 detail = f"step {k} at t = {t_end:.4f} s: " + ", ".join(f"{n} = {v}" for n, v in flags.items())
                 break
             x = np.array(imp[:4])
             post.append(x)
+            if disturbances is not None:
+                x = x + np.concatenate([[0.0, 0.0], disturbances.velocity_jump[0, k]])
             if progress is not None:
                 progress(k + 1, int(opts.steps))
             stance = walker.other(stance)

@@ -1,7 +1,9 @@
 """One single-support phase integrated to its next event (arming, touchdown, CG1-CG3, scuff, fall).
 
 The state x = (q_i, q_m, dq_i, dq_m) evolves under the tabulated model and the controller; the
-events are terminal zero crossings of :func:`scipy.integrate.solve_ivp`.
+events are terminal zero crossings of :func:`scipy.integrate.solve_ivp`. A push during the step
+(:class:`Push`) cuts the integration at its time, jumps the velocities and integrates on with a
+fresh solver, as the compiled kernel does.
 """
 
 from __future__ import annotations
@@ -27,11 +29,22 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class StepContext:
+    """What one step is walked with; ``ground_height`` is the touchdown guard's height [m]."""
+
     walker: Walker
     model: TabulatedModel
     constraint: VirtualConstraint | None
     controller: Controller
     options: SimulationOptions
+    ground_height: float = 0.0
+
+
+@dataclass(frozen=True)
+class Push:
+    """A push during a step: at time ``time`` [s] (absolute) the state x becomes ``apply(x)``."""
+
+    time: float
+    apply: Callable[[np.ndarray], np.ndarray]
 
 
 def evaluate_state(ctx: StepContext, x: np.ndarray, stance: str) -> tuple[float, np.ndarray, np.ndarray]:
@@ -67,8 +80,19 @@ class Segments:
         return out
 
 
-def integrate_step(ctx: StepContext, t0: float, x0: np.ndarray, stance: str, theta_plus: float, theta_minus: float):
+def integrate_step(
+    ctx: StepContext,
+    t0: float,
+    x0: np.ndarray,
+    stance: str,
+    theta_plus: float,
+    theta_minus: float,
+    push: Push | None = None,
+) -> tuple[Segments, str | None, float, np.ndarray, str]:
     """One single-support phase in two parts: until touchdown is armed, then until touchdown.
+
+    A ``push`` due before the step ends cuts the part it falls in: the velocity jump, the limits
+    checked at the pushed state, then a fresh solver to the end.
 
     Returns (segments, event name or None, event time, event state, last solver message).
     """
@@ -93,58 +117,99 @@ def integrate_step(ctx: StepContext, t0: float, x0: np.ndarray, stance: str, the
     arm, common, phases = _event_functions(ctx, x0, stance, theta_plus, theta_minus)
     segments = Segments()
     t_start, x_start, t_final = t0, np.array(x0, float), t0 + opts.max_step_time
+    broken = _broken_limit(ctx, common, t0, x_start, stance)
+    if broken is not None:
+        return segments, broken[0], t0, x_start, broken[1]
     message = ""
-    try:
-        with np.errstate(over="raise", invalid="raise"):
-            evaluate_state(ctx, x_start, stance)
-    except BipedPinError as e:
-        return segments, "control", t0, x_start, str(e)
-    except FloatingPointError as e:
-        return segments, "nonfinite", t0, x_start, f"floating-point overflow at the start of the step ({e})"
-    # A limit already broken at the start never crosses zero: report it at once.
-    for name in ("theta", "normal", "friction", "base"):
-        if common[name](t0, x_start) < 0.0:
-            return segments, name, t0, x_start, "violated at the start of the step"
     for events in phases:
-        funcs = []
-        for name, fn in events.items():
-            wrapped: Any = (lambda f: lambda t, x: f(t, x))(fn)
-            wrapped.terminal = True
-            wrapped.direction = 1.0 if name == "armed" else -1.0
-            funcs.append(wrapped)
         if arm(t_start, x_start) >= 0.0 and "armed" in events:
             continue  # already armed (e.g. a start state past the arming point)
-        try:
-            with np.errstate(over="raise", invalid="raise"):
-                sol = solve_ivp(
-                    rhs,
-                    (t_start, t_final),
-                    x_start,
-                    method=opts.method,
-                    rtol=opts.rtol,
-                    atol=opts.atol,
-                    events=funcs,
-                    dense_output=True,
-                )
-        except FloatingPointError as e:
-            return segments, "nonfinite", t_start, x_start, f"floating-point overflow ({e})"
-        except _StepFailure as e:
-            return segments, e.kind, e.t, e.x, e.message
-        message = sol.message
-        if sol.sol is not None:
-            segments.add(sol)
-        hit = None
-        for name, t_ev, x_ev in zip(events, sol.t_events, sol.y_events, strict=True):
-            if len(t_ev):
-                hit = (name, float(t_ev[0]), np.array(x_ev[0]))
-                break
-        if hit is None:
-            return segments, None, float(sol.t[-1]), np.array(sol.y[:, -1]), message
-        name, t_ev, x_ev = hit
-        if name != "armed":
-            return segments, name, t_ev, x_ev, message
-        t_start, x_start = t_ev, x_ev
+        while True:
+            cut = push is not None and push.time < t_final
+            t_bound = push.time if cut and push is not None else t_final
+            solved = _solve(rhs, events, t_start, x_start, t_bound, opts)
+            if isinstance(solved, tuple):
+                kind, t_fail, x_fail, why = solved
+                return segments, kind, t_fail, x_fail, why
+            message = solved.message
+            if solved.sol is not None:
+                segments.add(solved)
+            hit = _first_event(events, solved)
+            if hit is None and cut and push is not None:
+                t_start, x_start = t_bound, push.apply(np.array(solved.y[:, -1]))
+                push = None
+                broken = _broken_limit(ctx, common, t_start, x_start, stance)
+                if broken is not None:
+                    return segments, broken[0], t_start, x_start, broken[1]
+                continue
+            if hit is None:
+                return segments, None, float(solved.t[-1]), np.array(solved.y[:, -1]), message
+            name, t_ev, x_ev = hit
+            if name != "armed":
+                return segments, name, t_ev, x_ev, message
+            t_start, x_start = t_ev, x_ev
+            break
     return segments, None, t_start, x_start, message
+
+
+def _broken_limit(
+    ctx: StepContext, common: dict[str, Callable], t: float, x: np.ndarray, stance: str
+) -> tuple[str, str] | None:
+    """(event, message) of a failure of the closed loop or a limit already broken at x (a limit broken
+    at the start of a step or right after a push never crosses zero: it is reported at once), or None."""
+    try:
+        with np.errstate(over="raise", invalid="raise"):
+            evaluate_state(ctx, x, stance)
+    except BipedPinError as e:
+        return "control", str(e)
+    except FloatingPointError as e:
+        return "nonfinite", f"floating-point overflow at the start of the step ({e})"
+    for name in ("theta", "normal", "friction", "base"):
+        if common[name](t, x) < 0.0:
+            return name, "violated at the start of the step"
+    return None
+
+
+def _solve(
+    rhs: Callable,
+    events: dict[str, Callable],
+    t_start: float,
+    x_start: np.ndarray,
+    t_bound: float,
+    opts: SimulationOptions,
+) -> Any:
+    """solve_ivp from (t_start, x_start) to t_bound with the terminal ``events``, or (event, t, x, message)
+    of a failure (overflow, a failing right-hand side)."""
+    funcs = []
+    for name, fn in events.items():
+        wrapped: Any = (lambda f: lambda t, x: f(t, x))(fn)
+        wrapped.terminal = True
+        wrapped.direction = 1.0 if name == "armed" else -1.0
+        funcs.append(wrapped)
+    try:
+        with np.errstate(over="raise", invalid="raise"):
+            return solve_ivp(
+                rhs,
+                (t_start, t_bound),
+                x_start,
+                method=opts.method,
+                rtol=opts.rtol,
+                atol=opts.atol,
+                events=funcs,
+                dense_output=True,
+            )
+    except FloatingPointError as e:
+        return "nonfinite", t_start, x_start, f"floating-point overflow ({e})"
+    except _StepFailure as e:
+        return e.kind, e.t, e.x, e.message
+
+
+def _first_event(events: dict[str, Callable], sol: Any) -> tuple[str, float, np.ndarray] | None:
+    """(name, time, state) of the first of ``events`` (in their order) that stopped ``sol``, or None."""
+    for name, t_ev, x_ev in zip(events, sol.t_events, sol.y_events, strict=True):
+        if len(t_ev):
+            return name, float(t_ev[0]), np.array(x_ev[0])
+    return None
 
 
 class _StepFailure(Exception):
@@ -163,6 +228,7 @@ def _event_functions(
     direction = math.copysign(1.0, theta_minus - theta_plus)
     base0 = ctx.model.point_state("base", x0[:2], x0[2:], None, stance)[0][1]
     min_base = min(opts.min_base_height, 0.5 * base0)
+    ground = ctx.ground_height  # the touchdown guard's height (scuff stays on the stance foot's ground)
 
     def swing(x: np.ndarray) -> np.ndarray:
         return ctx.model.point_state("swing_foot", x[:2], x[2:], None, stance)[0]
@@ -173,11 +239,11 @@ def _event_functions(
         return min(
             _progress(ctx, x[1], theta_plus, theta_minus) - opts.touchdown_after_s,
             float(pos[0]) - opts.min_swing_ahead,
-            float(pos[1]),
+            float(pos[1]) - ground,
         )
 
     def touchdown(_t: float, x: np.ndarray) -> float:
-        return float(swing(x)[1])
+        return float(swing(x)[1]) - ground
 
     def scuff(_t: float, x: np.ndarray) -> float:
         return 1.0 if opts.ignore_ground_pass else float(swing(x)[1]) + 1e-9

@@ -72,7 +72,10 @@ P_GROUND = 19
 #: 1 when the computed torque uses its own model (stance indices + NOMINAL_OFFSET of the tables):
 #: model error, the controller built from the nominal design and the plant from another.
 P_NOMINAL = 20
-N_PAR = 21
+#: A push of the step (:mod:`biped_pin.walking.disturbances`): its time after the step's start [s] and
+#: its impulse (x, z) at the base origin, ground frame [N s] (0, 0: no push).
+P_PUSH_T, P_PUSH_X, P_PUSH_Z = 21, 22, 23
+N_PAR = 24
 
 #: Offset of the controller's own tables' stance indices (after the plant's two legs).
 NOMINAL_OFFSET = 2
@@ -91,7 +94,7 @@ class Packed:
         re: Real parts of the Fourier coefficients (2, 19, K), stance index first; (4, 19, K)
             with the controller's own model (``ComputedTorque.model``) at stance indices 2, 3.
         im: Imaginary parts, shaped like ``re``.
-        par: Scalar parameters (21,) at the ``P_*`` indices.
+        par: Scalar parameters (24,) at the ``P_*`` indices.
         alphas: Bezier coefficients (M + 1,) [rad] (one zero for a passive walker).
         binom: Binomial rows (3, M + 1): C(M, k), C(M - 1, k), C(M - 2, k).
         legs: Stance leg names in index order.
@@ -435,6 +438,28 @@ def impact(re, im, par, st, x, out):
     out[6], out[7] = qp[2], qp[3]
     out[8] = cm * work[0, 7] - sm * work[0, 8]
     out[9] = 0.5 * (qe @ de @ qe - qp @ de @ qp)
+
+
+@njit(cache=CACHE)
+def push_jump(re, im, par, st, x):
+    r"""Adds to x's velocities (x[2], x[3]) the jump of the push (par[P_PUSH_X], par[P_PUSH_Z]) [N s].
+
+    The impulse acts at the base origin with the stance foot pinned (its reaction has no moment
+    about the foot and does no work): :math:`D(q)\,\Delta\dot q = J_b(q)^T \iota`, J_b the base
+    origin's Jacobian (ground frame), from the plant's tables of stance index ``st``.
+    """
+    work = np.empty((3, N_DYN))
+    fourier(re[st], im[st], 0, N_DYN, x[0], work)
+    d11, d12, d22 = work[0, 0], work[0, 1], work[0, 2]
+    cm, sm = np.cos(x[1]), np.sin(x[1])
+    # Columns of J_b: R w_b' and R J w_b (J w = (-w_z, w_x)).
+    c0x, c0z = cm * work[1, 9] - sm * work[1, 10], sm * work[1, 9] + cm * work[1, 10]
+    c1x, c1z = -cm * work[0, 10] - sm * work[0, 9], -sm * work[0, 10] + cm * work[0, 9]
+    ix, iz = par[P_PUSH_X], par[P_PUSH_Z]
+    r0, r1 = c0x * ix + c0z * iz, c1x * ix + c1z * iz
+    det = d11 * d22 - d12 * d12
+    x[2] += (d22 * r0 - d12 * r1) / det
+    x[3] += (d11 * r1 - d12 * r0) / det
 
 
 @njit(cache=CACHE)

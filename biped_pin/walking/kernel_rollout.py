@@ -18,7 +18,7 @@ import math
 import numpy as np
 from numba import njit
 
-from biped_pin.walking.kernel import CACHE, P_GROUND, P_MU
+from biped_pin.walking.kernel import CACHE, P_GROUND, P_MU, P_PUSH_T, P_PUSH_X, P_PUSH_Z
 from biped_pin.walking.kernel_step import OUT_TOUCHDOWN, sample, walk_step
 
 #: Outcome code of a touchdown whose impact is invalid (after the ``kernel_step.OUT_*`` codes).
@@ -66,17 +66,39 @@ def _extremes(times, states, u, grf, out):
 
 @njit(cache=CACHE, nogil=True)
 def walk_range(
-    re, im, pars, alphas, binom, st0, x0s, mu, ground, jump, check_dt, first, last, code, post, pre, times, lengths, ext
+    re,
+    im,
+    pars,
+    alphas,
+    binom,
+    st0,
+    x0s,
+    mu,
+    ground,
+    jump,
+    push,
+    push_time,
+    check_dt,
+    first,
+    last,
+    code,
+    post,
+    pre,
+    times,
+    lengths,
+    ext,
 ):
     """Walks ``first .. last - 1`` of the batch; writes their records (see :mod:`biped_pin.walking.rollout`).
 
     Args:
         re, im, alphas, binom: The packed model and h_d (:class:`~biped_pin.walking.kernel.Packed`).
-        pars: Parameter vector of every walk (N, 20).
+        pars: Parameter vector of every walk (N, 24).
         st0: Stance index of every walk's first step (N,).
         x0s: Start states (N, 4).
         mu, ground: Friction coefficient and touchdown ground height of every step (N, S).
         jump: Change of (dq_i, dq_m) after every step's impact (N, S, 2) [rad/s].
+        push, push_time: Every step's push (x, z) at the base origin (N, S, 2) [N s] and its time
+            after the step's start (N, S) [s].
         check_dt: Spacing of the extremes' grid [s].
         first, last: The walks to do.
         code, post, pre, times, lengths, ext: Outputs (N, S), (N, S, 4), (N, S, 4), (N, S), (N, S),
@@ -92,6 +114,9 @@ def walk_range(
         for k in range(steps):
             p[P_MU] = mu[n, k]
             p[P_GROUND] = ground[n, k]
+            p[P_PUSH_T] = push_time[n, k]
+            p[P_PUSH_X] = push[n, k, 0]
+            p[P_PUSH_Z] = push[n, k, 1]
             out, t_end, x_end, imp, seg_t, seg_h, seg_y, seg_f, nseg, n_first = walk_step(
                 re, im, p, alphas, binom, st, t0, x
             )

@@ -37,6 +37,9 @@ from biped_pin.walking.kernel import (
     P_MAX_STEPS,
     P_MAX_T,
     P_MIN_BASE,
+    P_PUSH_T,
+    P_PUSH_X,
+    P_PUSH_Z,
     P_RTOL,
     P_TMINUS,
     P_TPLUS,
@@ -48,6 +51,7 @@ from biped_pin.walking.kernel import (
     fourier,
     impact,
     point_height,
+    push_jump,
 )
 
 _N_STAGES = _dop.N_STAGES
@@ -362,8 +366,54 @@ def _phase(re, im, par, alphas, binom, st, t0, y0, t_bound, active, dirs, min_ba
 
 
 @njit(cache=CACHE)
+def _limits_code(re, im, par, alphas, binom, st, x, min_base, direction):
+    """(outcome, event index) of a limit (CG1, CG2, CG3, base) broken at x, or a closed-loop failure
+    there; (OUT_TOUCHDOWN, -1) when none (a broken limit never crosses zero: it is reported at once)."""
+    work = np.empty((3, N_DYN))
+    out5 = np.empty(5)
+    g = np.empty(N_EVENTS)
+    status = events(re, im, par, alphas, binom, st, x, min_base, direction, work, out5, g)
+    if status != ST_OK:
+        return (OUT_CONTROL if status == ST_CONTROL else OUT_NONFINITE), -1
+    for k in (EV_THETA, EV_NORMAL, EV_FRICTION, EV_BASE):
+        if g[k] < 0.0:
+            return _EVENT_OUT[k], k
+    return OUT_TOUCHDOWN, -1
+
+
+@njit(cache=CACHE)
+def _pushed_phase(re, im, par, alphas, binom, st, t, x, t_final, active, dirs, min_base, direction, bufs, nseg, t_push):
+    """:func:`_phase` to t_final, cut at the push time ``t_push`` when it comes first (inf: no push).
+
+    At the cut the push's velocity jump is applied and the limits are checked at the pushed state,
+    then a fresh :func:`_phase` goes on (as the reference route calls solve_ivp again). Returns
+    (outcome, event index or -1, t, x, bufs, nseg, pushed).
+    """
+    pushed = False
+    if t_push < t_final:
+        code, k, t, x, bufs, nseg = _phase(
+            re, im, par, alphas, binom, st, t, x, t_push, active, dirs, min_base, direction, bufs, nseg
+        )
+        if k >= 0 or code != OUT_NO_TOUCHDOWN:
+            return code, k, t, x, bufs, nseg, False
+        x = x.copy()
+        push_jump(re, im, par, st, x)
+        pushed = True
+        code, k = _limits_code(re, im, par, alphas, binom, st, x, min_base, direction)
+        if code != OUT_TOUCHDOWN:
+            return code, k, t, x, bufs, nseg, True
+    code, k, t, x, bufs, nseg = _phase(
+        re, im, par, alphas, binom, st, t, x, t_final, active, dirs, min_base, direction, bufs, nseg
+    )
+    return code, k, t, x, bufs, nseg, pushed
+
+
+@njit(cache=CACHE)
 def walk_step(re, im, par, alphas, binom, st, t0, x0):
     """One step from the post-impact state x0 (4,) at t0 with stance index st.
+
+    A push (``par[P_PUSH_X]``, ``par[P_PUSH_Z]`` not both 0) acts ``par[P_PUSH_T]`` after t0 (at once
+    when 0, before the start-of-step checks); a push due after the step has ended is not applied.
 
     Returns:
         (outcome, t_end, x_end (4,), impact_out (10,) (see kernel.impact; NaN unless
@@ -375,30 +425,35 @@ def walk_step(re, im, par, alphas, binom, st, t0, x0):
     nseg = 0
     imp = np.full(10, np.nan)
     work = np.empty((3, N_DYN))
-    out5 = np.empty(5)
     direction = 1.0 if par[P_TMINUS] - par[P_TPLUS] >= 0.0 else -1.0
     fourier(re[st], im[st], 0, N_DYN, x0[0], work)
     _, base0 = point_height(work, 9, x0[1])
     min_base = min(par[P_MIN_BASE], 0.5 * base0)
+    t_push = np.inf
+    x = x0.copy()
+    if par[P_PUSH_X] != 0.0 or par[P_PUSH_Z] != 0.0:
+        if par[P_PUSH_T] > 0.0:
+            t_push = t0 + par[P_PUSH_T]
+        else:
+            push_jump(re, im, par, st, x)
+    code, k = _limits_code(re, im, par, alphas, binom, st, x, min_base, direction)
+    if code != OUT_TOUCHDOWN:
+        return code, t0, x, imp, bufs[0], bufs[1], bufs[2], bufs[3], nseg, 0
     g = np.empty(N_EVENTS)
-    status = events(re, im, par, alphas, binom, st, x0, min_base, direction, work, out5, g)
-    if status != ST_OK:
-        code = OUT_CONTROL if status == ST_CONTROL else OUT_NONFINITE
-        return code, t0, x0.copy(), imp, bufs[0], bufs[1], bufs[2], bufs[3], nseg, 0
-    for k in (EV_THETA, EV_NORMAL, EV_FRICTION, EV_BASE):
-        if g[k] < 0.0:
-            return _EVENT_OUT[k], t0, x0.copy(), imp, bufs[0], bufs[1], bufs[2], bufs[3], nseg, 0
+    events(re, im, par, alphas, binom, st, x, min_base, direction, work, np.empty(5), g)
     dirs = np.full(N_EVENTS, -1.0)
     dirs[EV_ARMED] = 1.0
     t_final = t0 + par[P_MAX_T]
-    t, x = t0, x0.copy()
+    t = t0
     n_first = 0
     if g[EV_ARMED] < 0.0:
         active = np.ones(N_EVENTS, dtype=np.bool_)
         active[EV_TOUCHDOWN] = False
-        code, k, t, x, bufs, nseg = _phase(
-            re, im, par, alphas, binom, st, t, x, t_final, active, dirs, min_base, direction, bufs, nseg
+        code, k, t, x, bufs, nseg, pushed = _pushed_phase(
+            re, im, par, alphas, binom, st, t, x, t_final, active, dirs, min_base, direction, bufs, nseg, t_push
         )
+        if pushed:
+            t_push = np.inf
         n_first = nseg
         if k != EV_ARMED:
             out = code if k < 0 else _EVENT_OUT[k]
@@ -406,8 +461,8 @@ def walk_step(re, im, par, alphas, binom, st, t0, x0):
     active = np.ones(N_EVENTS, dtype=np.bool_)
     active[EV_ARMED] = False
     active[1] = False  # scuff is not watched once touchdown is armed
-    code, k, t, x, bufs, nseg = _phase(
-        re, im, par, alphas, binom, st, t, x, t_final, active, dirs, min_base, direction, bufs, nseg
+    code, k, t, x, bufs, nseg, _ = _pushed_phase(
+        re, im, par, alphas, binom, st, t, x, t_final, active, dirs, min_base, direction, bufs, nseg, t_push
     )
     if k < 0:
         return code, t, x, imp, bufs[0], bufs[1], bufs[2], bufs[3], nseg, n_first

@@ -8,13 +8,10 @@ trajectory. The walks run in the nogil kernel :func:`biped_pin.walking.kernel_ro
 on a pool of threads (like MuJoCo's ``rollout``): disjoint blocks of walks, so every walk's record
 is the same bit for bit whatever the number of threads.
 
-Disturbances (:class:`Disturbances`), per walk and per step:
-
-* ``velocity_jump``: a change of (dq_i, dq_m) right after the step's impact [rad/s] -- the effect of
-  a push, or of an error of the post-impact velocities;
-* ``mu``: the friction coefficient of the step (its CG3 check and its impact's friction cone);
-* ``ground_height``: the height of the ground where the step touches down, above the stance foot's
-  ground [m] (a step up > 0 or down < 0; the next step is measured from the new stance foot).
+Disturbances (:class:`~biped_pin.walking.disturbances.Disturbances`, the type ``simulate`` takes too),
+per walk and per step: the friction coefficient, the ground height at touchdown (a step up or down),
+a velocity jump after the impact, and a push (an impulse at the body at a given time of the step);
+see :mod:`biped_pin.walking.disturbances` for their definitions and ranges.
 
 A walk that stops (a fall, a slip, a bad impact, ...) leaves its later steps unwalked
 (``outcome == OUT_NOT_WALKED``, NaN numbers).
@@ -41,6 +38,7 @@ from biped_pin.walking import kernel_rollout as kr
 from biped_pin.walking import kernel_step as ks
 from biped_pin.walking.compiled_simulation import KERNEL_STOP_REASON, packed_for
 from biped_pin.walking.control import Controller
+from biped_pin.walking.disturbances import Disturbances, schedule
 from biped_pin.walking.kernel import P_MU
 from biped_pin.walking.trajectory import SUMMARY_DT, SimulationOptions, StopReason
 from biped_pin.walking.virtual_constraint import VirtualConstraint
@@ -52,32 +50,14 @@ OUT_INVALID_IMPACT = kr.OUT_INVALID_IMPACT
 OUT_NOT_WALKED = kr.OUT_NOT_WALKED
 
 #: Bytes of one step's record (outcome, post- and pre-impact states, time, length, five extremes) plus
-#: its disturbances (mu, ground height, velocity jump).
-BYTES_PER_STEP = 1 + 8 * (4 + 4 + 2 + kr.N_EXTREMES) + 8 * (2 + 2)
+#: its disturbances (mu, ground height, velocity jump, push and its time).
+BYTES_PER_STEP = 1 + 8 * (4 + 4 + 2 + kr.N_EXTREMES) + 8 * (2 + 2 + 2 + 1)
 
 #: Largest batch accepted [bytes] (records and disturbances); split a larger study into batches.
 MAX_BYTES = 4 * 2**30
 
 #: Walks per block handed to a thread (small enough to balance walks that end early).
 BLOCK = 16
-
-
-@dataclass(frozen=True)
-class Disturbances:
-    """Per-walk, per-step disturbances of a rollout of N walks of S steps (None: none).
-
-    Each field takes the full (N, S[, 2]) array or anything that broadcasts to it (a scalar, one
-    row per walk (N, 1), one schedule for all walks (S,)).
-
-    Attributes:
-        velocity_jump: Change of (dq_i, dq_m) right after step k's impact (N, S, 2) [rad/s].
-        mu: Friction coefficient of step k (N, S) [-]; default the options' mu.
-        ground_height: Height of step k's touchdown point above its stance foot's ground (N, S) [m].
-    """
-
-    velocity_jump: object = None
-    mu: object = None
-    ground_height: object = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -135,24 +115,6 @@ def _reason(row: np.ndarray) -> StopReason:
     return KERNEL_STOP_REASON[last[-1]]
 
 
-def _schedule(name: str, value: object, shape: tuple[int, ...], default: float) -> FloatArray:
-    """A disturbance broadcast to ``shape`` (finite floats), or a one-line error naming it."""
-    if value is None:
-        return np.full(shape, default)
-    try:
-        array = np.asarray(value, dtype=float)
-        out = np.ascontiguousarray(np.broadcast_to(array if array.ndim else array[()], shape), dtype=float)
-    except (TypeError, ValueError) as e:
-        got = np.shape(value) if not isinstance(value, str) else "a string"
-        raise RolloutError(
-            f"disturbances.{name}: expected numbers of shape {shape} (or broadcastable to it), got {got}"
-        ) from e
-    if not np.all(np.isfinite(out)):
-        walk, step = np.argwhere(~np.isfinite(out))[0][:2]
-        raise RolloutError(f"disturbances.{name}: non-finite value at walk {walk}, step {step}")
-    return out
-
-
 def _frozen(array: np.ndarray) -> np.ndarray:
     array.setflags(write=False)
     return array
@@ -205,8 +167,9 @@ def rollout(
             that they equal ``simulate``'s; a Monte Carlo study may take a coarser grid).
 
     Raises:
-        RolloutError: no walks, a malformed or non-finite start state or disturbance, too large a
-            batch, a model without relabel tables, a bad thread count.
+        RolloutError: no walks, a malformed or non-finite start state, too large a batch, a model
+            without relabel tables, a bad thread count; DisturbanceError (a RolloutError) for a
+            disturbance outside its range (:func:`~biped_pin.walking.disturbances.schedule`).
     """
     opts = options or SimulationOptions()
     if opts.method != "DOP853" or set(model.relabel) != set(model.tables):
@@ -230,14 +193,8 @@ def rollout(
             f"{n} walks x {steps} steps need ~{need / 2**20:.0f} MB of records (> {MAX_BYTES / 2**20:.0f} MB); "
             "split the study into smaller batches"
         )
-    dist = disturbances or Disturbances()
-    if not isinstance(dist, Disturbances):
-        raise RolloutError(f"disturbances: expected a Disturbances, got {type(dist).__name__}")
-    mu = _schedule("mu", dist.mu, (n, steps), opts.mu)
-    if np.any(mu <= 0.0):
-        raise RolloutError("disturbances.mu: friction coefficients must be > 0")
-    ground = _schedule("ground_height", dist.ground_height, (n, steps), 0.0)
-    jump = _schedule("velocity_jump", dist.velocity_jump, (n, steps, 2), 0.0)
+    sched = schedule(disturbances, n, steps, opts, model)
+    mu = sched.mu
     packs = [packed_for(model, constraint, controller, opts, starts[i]) for i in range(n if constraint is None else 1)]
     packed = packs[0]
     pars = np.ascontiguousarray(np.stack([p.par for p in packs]) if len(packs) > 1 else np.tile(packed.par, (n, 1)))
@@ -249,7 +206,10 @@ def rollout(
     times, lengths = np.full((n, steps), np.nan), np.full((n, steps), np.nan)
     ext = np.full((n, steps, kr.N_EXTREMES), np.nan)
     count = min(thread_count(threads), max(1, math.ceil(n / BLOCK)))
-    args = (packed.re, packed.im, pars, packed.alphas, packed.binom, st0, starts, mu, ground, jump, float(check_dt))
+    args = (
+        *(packed.re, packed.im, pars, packed.alphas, packed.binom, st0, starts),
+        *(mu, sched.ground_height, sched.velocity_jump, sched.push, sched.push_time, float(check_dt)),
+    )
     outputs = (code, post, pre, times, lengths, ext)
     blocks = [(i, min(i + BLOCK, n)) for i in range(0, n, BLOCK)]
     if count == 1:

@@ -23,6 +23,11 @@ progressed past ``touchdown_after_s`` (s of eq. (4)) and the swing foot is at le
 * the controller cannot act (a vanishing decoupling term: CONTROL), the state, torque or ground
   reaction is not finite (NON_FINITE), or the integrator gives up (INTEGRATOR).
 
+Disturbances (:class:`~biped_pin.walking.disturbances.Disturbances`, one walk: friction and
+touchdown height per step, a velocity jump after an impact, a push at a given time of a step) act
+alike on both routes; the reference route's push is Pinocchio's impulse balance with the stance
+foot pinned (:func:`biped_pin.dynamics.impact.push_map`), the kernel's the same balance from the tables.
+
 By default (``SimulationOptions.backend = "compiled"``) the walk runs on the numba kernel of
 :mod:`biped_pin.walking.compiled_simulation`; ``backend="scipy"`` is the reference route here.
 """
@@ -31,18 +36,20 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
 
 from biped_pin._checks import door
-from biped_pin.dynamics.impact import impact_map
+from biped_pin.dynamics.impact import impact_map, push_map
 from biped_pin.dynamics.tabulated import TabulatedModel
 from biped_pin.errors import BipedPinError
 from biped_pin.model.walker import Walker
 from biped_pin.walking.compiled_simulation import simulate_compiled
 from biped_pin.walking.control import Controller, Passive
-from biped_pin.walking.events import Segments, StepContext, evaluate_state, integrate_step
+from biped_pin.walking.disturbances import Disturbances, Schedule, schedule
+from biped_pin.walking.events import Push, Segments, StepContext, evaluate_state, integrate_step
 from biped_pin.walking.trajectory import (
     SimulationOptions,
     StopReason,
@@ -76,6 +83,7 @@ _EVENT_REASON = {
     stance=(str, None),
     options=(SimulationOptions, None),
     progress=(Callable, None),
+    disturbances=(Disturbances, None),
 )
 def simulate(
     walker: Walker,
@@ -86,6 +94,7 @@ def simulate(
     stance: str | None = None,
     options: SimulationOptions | None = None,
     progress: Callable[[int, int], None] | None = None,
+    disturbances: Disturbances | None = None,
 ) -> Trajectory:
     """Simulates ``options.steps`` steps from the post-impact state ``x0`` (stance leg ``stance``).
 
@@ -98,9 +107,14 @@ def simulate(
         stance: Initial stance leg (default: the walker's first leg).
         options: Settings.
         progress: Called as ``progress(steps_done, steps_requested)`` after each step.
+        disturbances: Per-step disturbances of this one walk (shapes (S,) or (1, S)[, 2]; None:
+            none); ``post_impact_states`` are recorded before a velocity jump.
 
     Returns:
         The trajectory; ``reason`` says why it stopped (it never raises from the integrator).
+
+    Raises:
+        DisturbanceError: a disturbance is malformed or outside its documented range.
     """
     opts = options or SimulationOptions()
     stance = walker.legs[0] if stance is None else stance
@@ -108,8 +122,10 @@ def simulate(
     x = np.array(x0, dtype=float)
     if x.shape != (4,) or not np.all(np.isfinite(x)):
         raise BipedPinError(f"initial state must be four finite numbers (q_i, q_m, dq_i, dq_m), got {x0!r}")
+    sched = None if disturbances is None else schedule(disturbances, 1, int(opts.steps), opts, model)
     if opts.backend == "compiled" and opts.method == "DOP853" and set(model.relabel) == set(model.tables):
-        return simulate_compiled(walker, model, constraint, controller, x, stance, opts, progress)
+        return simulate_compiled(walker, model, constraint, controller, x, stance, opts, progress, sched)
+    base_ctx = ctx
     theta_plus, theta_minus = _theta_range(constraint, x)
     t0, foot_x = 0.0, 0.0
     ts, xs, steps_idx, feet = [], [], [], []
@@ -117,7 +133,10 @@ def simulate(
     reason, detail = StopReason.COMPLETED, ""
     for k in range(int(opts.steps)):
         stances.append(stance)
-        segments, event, t_end, x_end, message = integrate_step(ctx, t0, x, stance, theta_plus, theta_minus)
+        push = None
+        if sched is not None:
+            ctx, x, push = _step_disturbances(base_ctx, sched, k, t0, x, stance)
+        segments, event, t_end, x_end, message = integrate_step(ctx, t0, x, stance, theta_plus, theta_minus, push)
         times, samples, step_u, grf = _sampled(ctx, segments, t0, t_end, x_end, stance, opts.sample_dt)
         spacing = summary_spacing(opts.sample_dt)
         fine = _sampled(ctx, segments, t0, t_end, x_end, stance, spacing) if spacing else None
@@ -132,7 +151,7 @@ def simulate(
             pos, _ = model.point_state("swing_foot", x_end[:2], x_end[2:], None, stance)
             length = float(pos[0])
             try:
-                r = impact_map(walker, x_end[:2], x_end[2:], stance, mu=opts.mu)
+                r = impact_map(walker, x_end[:2], x_end[2:], stance, mu=ctx.options.mu)
             except BipedPinError as e:
                 reason, detail = StopReason.INVALID_IMPACT, f"step {k} at t = {t_end:.4f} s: {e}"
                 summaries.append(step_summary(k, stance, *dense, length, impulse))
@@ -146,6 +165,8 @@ def simulate(
                 break
             x = np.concatenate([r.q_after, r.qd_after])
             post.append(x)
+            if sched is not None:
+                x = x + np.concatenate([[0.0, 0.0], sched.velocity_jump[0, k]])
             if progress is not None:
                 progress(k + 1, int(opts.steps))
             stance = r.stance_after
@@ -156,6 +177,27 @@ def simulate(
         reason, detail = _stop_without_touchdown(k, event, t0, t_end, x_end, message, opts)
         break
     return _trajectory(ctx, ts, xs, steps_idx, feet, summaries, reason, detail, post, pre, stances)
+
+
+def _step_disturbances(
+    ctx: StepContext, sched: Schedule, k: int, t0: float, x: np.ndarray, stance: str
+) -> tuple[StepContext, np.ndarray, Push | None]:
+    """Step k's context (its mu and touchdown height), start state (pushed when its push is at 0 s)
+    and its later push (None: none), the push from Pinocchio's impulse balance."""
+    step_ctx = replace(
+        ctx, options=replace(ctx.options, mu=float(sched.mu[0, k])), ground_height=float(sched.ground_height[0, k])
+    )
+    impulse = sched.push[0, k]
+    if not np.any(impulse != 0.0):
+        return step_ctx, x, None
+
+    def pushed(state: np.ndarray) -> np.ndarray:
+        after = push_map(step_ctx.walker, state[:2], state[2:], stance, impulse).qd_after
+        return np.concatenate([state[:2], after])
+
+    if sched.push_time[0, k] > 0.0:
+        return step_ctx, x, Push(t0 + float(sched.push_time[0, k]), pushed)
+    return step_ctx, pushed(x), None
 
 
 def _theta_range(constraint: VirtualConstraint | None, x: np.ndarray) -> tuple[float, float]:
