@@ -15,11 +15,13 @@ import pytest
 
 from biped_pin.dynamics.impact import impact_map, push_map
 from biped_pin.dynamics.reduced import angular_momentum_about
-from biped_pin.errors import DisturbanceError
+from biped_pin.errors import DisturbanceError, RobustnessError
 from biped_pin.io.gait_toml import default_gait
 from biped_pin.mechanism.design import paper_design
 from biped_pin.stability.certificate import analyse_gait
-from biped_pin.stability.disturbed_walks import push_velocity_jump
+from biped_pin.stability.disturbed_walks import WalkSetting, push_velocity_jump, survival
+from biped_pin.stability.robustness import RobustnessSettings
+from biped_pin.stability.robustness_margins import survivable_margins
 from biped_pin.walking.disturbances import Disturbances, swing_reach
 from biped_pin.walking.rollout import rollout
 from biped_pin.walking.simulation import simulate
@@ -255,3 +257,33 @@ def test_the_biped_walks_a_slope_alike_on_both_routes(gait) -> None:
         np.testing.assert_allclose(pair[0].post_impact_states, pair[1].post_impact_states, atol=STATE_TOL, rtol=0)
         walks[gamma_deg] = pair[0]
     assert walks[1.0].steps[0].duration < walks[-1.0].steps[0].duration
+
+
+def test_the_push_margins_push_in_mid_step_when_asked(gait) -> None:
+    """``RobustnessSettings.push_time`` > 0: the bisection's pushes are true pushes that far into the
+    first step; its limits survive just inside and fail just outside in direct walks of such a push."""
+    a = gait
+    opts = replace(a.options, steps=8, rtol=1e-6, atol=1e-6)
+    setting = WalkSetting(a.model, a.constraint, a.controller, a.stance, a.fixed_point.state, opts, 2e-3)
+    at = 0.1
+    settings = RobustnessSettings(
+        push_time=at, push_max=0.5, step_up_max=0.01, step_down_max=0.01, rounds=3, candidates=4
+    )
+    margins = {m.kind: m for m in survivable_margins(setting, settings)}
+    at_impact = {m.kind: m for m in survivable_margins(setting, replace(settings, push_time=0.0))}
+
+    def walk(sign: float, s: float):
+        push = np.zeros((1, 8, 2))
+        push[0, 0, 0] = sign * s
+        r = setting.walk(setting.starts(1), Disturbances(push=push, push_time=at))
+        return survival(r, setting.state, settings.return_tol, opts.mu)
+
+    for kind, sign in (("push_forward", 1.0), ("push_backward", -1.0)):
+        m = margins[kind]
+        assert m.beyond is not None and m.magnitude > 0.0, m
+        assert m.magnitude != at_impact[kind].magnitude  # a push in mid-step is another disturbance
+        inside, outside = walk(sign, m.magnitude), walk(sign, m.beyond)
+        assert inside.survived[0], (kind, m, inside.failure)
+        assert not outside.survived[0] and outside.failure[0] == m.failure, (kind, m, outside.failure)
+    with pytest.raises(RobustnessError, match="settings.push_time: must be a number of seconds in"):
+        RobustnessSettings(push_time=-0.1)

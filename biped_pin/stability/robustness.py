@@ -55,6 +55,7 @@ class RobustnessSettings:
         model_candidates, model_rounds: The same for the model-error kinds (one plant per candidate).
         step_up_max, step_down_max: Ground steps tried [m].
         push_max: Pushes tried [N s].
+        push_time: When the pushes act, after the first step's start [s] (0: right after the impact).
         mu_floor: Smallest mu tried [-].
         mass_error_max: Largest mass error tried, as a fraction (< 1) [-].
         basin_size: Cells of the basin slice a side.
@@ -77,6 +78,7 @@ class RobustnessSettings:
     step_up_max: float = 0.05
     step_down_max: float = 0.05
     push_max: float = 5.0
+    push_time: float = 0.0
     mu_floor: float = 0.05
     mass_error_max: float = 0.9
     basin_size: int = 15
@@ -110,6 +112,9 @@ class RobustnessSettings:
                 least = 2 if f.name in ("steps", "basin_size") else 1
                 if isinstance(value, bool) or not isinstance(value, int) or value < least:
                     raise RobustnessError(f"settings.{f.name}: must be a whole number >= {least}, got {value!r}")
+            elif f.name == "push_time":
+                if not (isinstance(value, (int, float)) and math.isfinite(value) and 0.0 <= value < 2.0):
+                    raise RobustnessError(f"settings.push_time: must be a number of seconds in [0, 2), got {value!r}")
             elif f.name != "seed" and not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise RobustnessError(f"settings.{f.name}: must be a number > 0, got {value!r}")
         if self.mass_error_max >= 1.0 or self.mu_floor >= self.mu:

@@ -5,8 +5,11 @@ and *survives* when it walks every step and comes back within the stated distanc
 (:func:`~biped_pin.stability.disturbed_walks.survival`). The kinds:
 
 * ``step_up`` / ``step_down``: the first touchdown this much above / below the stance foot [m];
-* ``push_forward`` / ``push_backward``: a horizontal impulse at the body right after the impact
-  before the first step, along +x (the walking direction) / -x [N s];
+* ``push_forward`` / ``push_backward``: a horizontal impulse at the body along +x (the walking
+  direction) / -x [N s], ``settings.push_time`` into the first step: at 0 (the default) right after
+  the impact, as the velocity jump of the start state it equals
+  (:func:`~biped_pin.stability.disturbed_walks.push_velocity_jump`); later, the walk's true push in
+  mid-step (:class:`~biped_pin.walking.disturbances.Disturbances` ``push``, ``push_time``);
 * ``friction``: the floor's mu lowered by this much for every step (reported as the smallest mu
   that still walks);
 * ``mass_heavier`` / ``mass_lighter``: the plant's femur and tibia masses times 1 +- this, the
@@ -32,7 +35,7 @@ from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.model.walker_build import paper_walker
 from biped_pin.stability.disturbed_walks import WalkSetting, push_velocity_jump, survival
 from biped_pin.walking.control import ComputedTorque
-from biped_pin.walking.rollout import Disturbances
+from biped_pin.walking.disturbances import Disturbances
 
 
 @dataclass(frozen=True)
@@ -66,7 +69,7 @@ class _Kind:
     quantity: str
     range_max: float
     value: Callable[[float], float]
-    rows: Callable[[float], tuple] | None = None  # magnitude -> (x0 (4,), mu (S,), ground (S,))
+    rows: Callable[[float], tuple] | None = None  # magnitude -> (x0 (4,), mu (S,), ground (S,), push (S, 2))
     plant: Callable[[float], WalkSetting] | None = None  # magnitude -> the plant's setting
 
 
@@ -104,20 +107,25 @@ def _walk_kinds(setting: WalkSetting, settings) -> list[_Kind]:
     mu0 = float(setting.options.mu)
     x_star = np.asarray(setting.state, float)
     push = push_velocity_jump(setting.model, x_star, setting.stance, 1.0)
+    none = np.zeros((steps, 2))
 
     def ground(sign: float) -> Callable[[float], tuple]:
         def rows(s: float) -> tuple:
             g = np.zeros(steps)
             g[0] = sign * s
-            return x_star, np.full(steps, mu0), g
+            return x_star, np.full(steps, mu0), g, none
 
         return rows
 
     def pushed(sign: float) -> Callable[[float], tuple]:
         def rows(s: float) -> tuple:
+            if settings.push_time > 0.0:  # the true push, in mid-step
+                impulse = np.zeros((steps, 2))
+                impulse[0, 0] = sign * s
+                return x_star, np.full(steps, mu0), np.zeros(steps), impulse
             x = x_star.copy()
             x[2:] += sign * s * push
-            return x, np.full(steps, mu0), np.zeros(steps)
+            return x, np.full(steps, mu0), np.zeros(steps), none
 
         return rows
 
@@ -131,7 +139,7 @@ def _walk_kinds(setting: WalkSetting, settings) -> list[_Kind]:
             "smallest friction coefficient mu [-]",
             mu0 - settings.mu_floor,
             lambda s: mu0 - s,
-            rows=lambda s: (x_star, np.full(steps, mu0 - s), np.zeros(steps)),
+            rows=lambda s: (x_star, np.full(steps, mu0 - s), np.zeros(steps), none),
         ),
     ]
 
@@ -161,8 +169,8 @@ def _model_kinds(setting: WalkSetting, design, controller) -> list[_Kind]:
     ]
 
 
-def _batched_round(setting: WalkSetting, brackets: list[_Bracket], m: int, tol: float) -> None:
-    """One round of every open walk kind in one rollout."""
+def _batched_round(setting: WalkSetting, brackets: list[_Bracket], m: int, tol: float, push_time: float) -> None:
+    """One round of every open walk kind in one rollout (pushes ``push_time`` into the first step)."""
     open_ = [b for b in brackets if not b.done]
     if not open_:
         return
@@ -170,7 +178,8 @@ def _batched_round(setting: WalkSetting, brackets: list[_Bracket], m: int, tol: 
     rows = [b.kind.rows(float(s)) for b, c in zip(open_, cands, strict=True) for s in c]
     x0 = np.array([r[0] for r in rows])
     mu = np.array([r[1] for r in rows])
-    dist = Disturbances(mu=mu, ground_height=np.array([r[2] for r in rows]))
+    pushes = np.array([r[3] for r in rows])
+    dist = Disturbances(mu=mu, ground_height=np.array([r[2] for r in rows]), push=pushes, push_time=push_time)
     s = survival(setting.walk(x0, dist), setting.state, tol, mu)
     for k, (b, c) in enumerate(zip(open_, cands, strict=True)):
         sl = slice(k * m, (k + 1) * m)
@@ -209,7 +218,7 @@ def survivable_margins(setting: WalkSetting, settings, design=None, controller=N
     """
     walks = [_Bracket(k) for k in _walk_kinds(setting, settings)]
     for _ in range(settings.rounds):
-        _batched_round(setting, walks, settings.candidates, settings.return_tol)
+        _batched_round(setting, walks, settings.candidates, settings.return_tol, settings.push_time)
     kinds = _model_kinds(setting, design, controller) if design is not None else []
     plants = [_Bracket(replace(k, range_max=settings.mass_error_max)) for k in kinds]
     for _ in range(settings.model_rounds if plants else 0):
