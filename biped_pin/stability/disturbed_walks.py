@@ -14,6 +14,8 @@ state x*; this module holds what they share:
 * :func:`push_velocity_jump`: a push, a horizontal impulse iota [N s] at the body (the base origin)
   right after an impact with the stance foot pinned: :math:`\Delta\dot q = D^{-1} J_b^T (\iota, 0)`,
   which changes the angular momentum about the stance foot by the impulse's moment, -z_b iota.
+  Added to x* it is exactly the walk's push at the step's start; a push in mid-step is the
+  rollout's own (:class:`~biped_pin.walking.disturbances.Disturbances` ``push``, ``push_time``).
 """
 
 from __future__ import annotations
@@ -27,7 +29,8 @@ from biped_pin._common import readonly
 from biped_pin.dynamics.tabulated import TabulatedModel
 from biped_pin.errors import RobustnessError
 from biped_pin.walking.control import Controller
-from biped_pin.walking.rollout import Disturbances, RolloutResult, rollout
+from biped_pin.walking.disturbances import Disturbances
+from biped_pin.walking.rollout import RolloutResult, rollout
 from biped_pin.walking.trajectory import SimulationOptions, StopReason
 from biped_pin.walking.virtual_constraint import VirtualConstraint
 
