@@ -11,9 +11,16 @@ checks as :func:`biped_pin.walking.simulation._integrate_step`, the reference ro
 against. Unlike it, a failure of the right-hand side (singular decoupling), a non-finite
 state or torque, and more than ``max_integrator_steps`` steps stop the step with a code.
 
+A push of the step (the kernel's ``P_PUSH_*`` parameters, :mod:`biped_pin.walking.disturbances`)
+cuts the phase it falls in at its time: the velocity jump (:func:`biped_pin.walking.kernel.push_jump`),
+the limits at the pushed state, then a fresh integration, as the reference route calls solve_ivp again.
+
 The dense output of every accepted step is kept (``seg_*`` arrays) so that the caller can
 sample the trajectory (:func:`sample`) exactly where the reference route samples it.
 """
+
+# Module length: ~520 lines (above the house ~400): _phase is scipy's loop transcribed whole (see
+# below), and the step, its push and its sampling share the kernel cache's unit (_kernel_cache).
 
 from __future__ import annotations
 
@@ -366,12 +373,12 @@ def _phase(re, im, par, alphas, binom, st, t0, y0, t_bound, active, dirs, min_ba
 
 
 @njit(cache=CACHE)
-def _limits_code(re, im, par, alphas, binom, st, x, min_base, direction):
+def _limits_code(re, im, par, alphas, binom, st, x, min_base, direction, g):
     """(outcome, event index) of a limit (CG1, CG2, CG3, base) broken at x, or a closed-loop failure
-    there; (OUT_TOUCHDOWN, -1) when none (a broken limit never crosses zero: it is reported at once)."""
+    there; (OUT_TOUCHDOWN, -1) when none (a broken limit never crosses zero: it is reported at once).
+    The event functions at x go to ``g`` (N_EVENTS,)."""
     work = np.empty((3, N_DYN))
     out5 = np.empty(5)
-    g = np.empty(N_EVENTS)
     status = events(re, im, par, alphas, binom, st, x, min_base, direction, work, out5, g)
     if status != ST_OK:
         return (OUT_CONTROL if status == ST_CONTROL else OUT_NONFINITE), -1
@@ -399,7 +406,7 @@ def _pushed_phase(re, im, par, alphas, binom, st, t, x, t_final, active, dirs, m
         x = x.copy()
         push_jump(re, im, par, st, x)
         pushed = True
-        code, k = _limits_code(re, im, par, alphas, binom, st, x, min_base, direction)
+        code, k = _limits_code(re, im, par, alphas, binom, st, x, min_base, direction, np.empty(N_EVENTS))
         if code != OUT_TOUCHDOWN:
             return code, k, t, x, bufs, nseg, True
     code, k, t, x, bufs, nseg = _phase(
@@ -436,11 +443,10 @@ def walk_step(re, im, par, alphas, binom, st, t0, x0):
             t_push = t0 + par[P_PUSH_T]
         else:
             push_jump(re, im, par, st, x)
-    code, k = _limits_code(re, im, par, alphas, binom, st, x, min_base, direction)
+    g = np.empty(N_EVENTS)
+    code, k = _limits_code(re, im, par, alphas, binom, st, x, min_base, direction, g)
     if code != OUT_TOUCHDOWN:
         return code, t0, x, imp, bufs[0], bufs[1], bufs[2], bufs[3], nseg, 0
-    g = np.empty(N_EVENTS)
-    events(re, im, par, alphas, binom, st, x, min_base, direction, work, np.empty(5), g)
     dirs = np.full(N_EVENTS, -1.0)
     dirs[EV_ARMED] = 1.0
     t_final = t0 + par[P_MAX_T]

@@ -125,8 +125,19 @@ def simulate(
     sched = None if disturbances is None else schedule(disturbances, 1, int(opts.steps), opts, model)
     if opts.backend == "compiled" and opts.method == "DOP853" and set(model.relabel) == set(model.tables):
         return simulate_compiled(walker, model, constraint, controller, x, stance, opts, progress, sched)
-    base_ctx = ctx
-    theta_plus, theta_minus = _theta_range(constraint, x)
+    return _simulate_reference(ctx, x, stance, sched, progress)
+
+
+def _simulate_reference(
+    base_ctx: StepContext,
+    x: np.ndarray,
+    stance: str,
+    sched: Schedule | None,
+    progress: Callable[[int, int], None] | None,
+) -> Trajectory:
+    """The reference route of :func:`simulate`: solve_ivp steps, Pinocchio's impacts and pushes."""
+    ctx, opts, walker, model = base_ctx, base_ctx.options, base_ctx.walker, base_ctx.model
+    theta_plus, theta_minus = _theta_range(base_ctx.constraint, x)
     t0, foot_x = 0.0, 0.0
     ts, xs, steps_idx, feet = [], [], [], []
     summaries, post, pre, stances = [], [], [], []
