@@ -118,6 +118,11 @@ def test_the_reference_route_walks_the_same_disturbed_walk(gait, case: int) -> N
     np.testing.assert_allclose(reference.post_impact_states, compiled.post_impact_states, atol=STATE_TOL, rtol=0)
     for r, c in zip(reference.steps, compiled.steps, strict=True):
         assert r.duration == pytest.approx(c.duration, abs=1e-10), (name, r.index)
+    heights = np.broadcast_to(np.asarray(dist.ground_height or 0.0, dtype=float), (3,))
+    for walk in (reference, compiled):  # each stance foot stands on the ground its step touched down on
+        for k in range(len(walk.steps)):
+            z = walk.stance_foot_z[walk.step == k]
+            assert np.all(z == pytest.approx(float(np.sum(heights[:k])), abs=1e-15)), (name, k)
 
 
 def test_no_disturbance_is_todays_walk_bit_for_bit(gait) -> None:

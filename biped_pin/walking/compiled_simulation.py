@@ -135,7 +135,7 @@ def simulate_compiled(
     """
     x = np.array(x0, dtype=float)
     packed = packed_for(model, constraint, controller, opts, x)
-    t0, foot_x = 0.0, 0.0
+    t0, foot = 0.0, np.zeros(2)  # the stance foot's (x, z), ground frame
     ts, xs, us, grfs, steps_idx, feet = [], [], [], [], [], []
     summaries, post, pre, stances = [], [], [], []
     reason, detail = StopReason.COMPLETED, ""
@@ -160,7 +160,7 @@ def simulate_compiled(
         us.append(step_u)
         grfs.append(grf)
         steps_idx.append(np.full(times.size, k))
-        feet.append(np.full(times.size, foot_x))
+        feet.append(np.tile(foot, (times.size, 1)))
         if out == ks.OUT_TOUCHDOWN:
             length = float(imp[8])
             impulse = (float(imp[4]), float(imp[5]))
@@ -178,7 +178,7 @@ def simulate_compiled(
             if progress is not None:
                 progress(k + 1, int(opts.steps))
             stance = walker.other(stance)
-            foot_x += length
+            foot = foot + (length, float(packed.par[P_GROUND]))
             t0 = t_end
             continue
         summaries.append(step_summary(k, stance, *dense, math.nan, (math.nan, math.nan)))

@@ -138,7 +138,7 @@ def _simulate_reference(
     """The reference route of :func:`simulate`: solve_ivp steps, Pinocchio's impacts and pushes."""
     ctx, opts, walker, model = base_ctx, base_ctx.options, base_ctx.walker, base_ctx.model
     theta_plus, theta_minus = _theta_range(base_ctx.constraint, x)
-    t0, foot_x = 0.0, 0.0
+    t0, foot = 0.0, np.zeros(2)  # the stance foot's (x, z), ground frame
     ts, xs, steps_idx, feet = [], [], [], []
     summaries, post, pre, stances = [], [], [], []
     reason, detail = StopReason.COMPLETED, ""
@@ -155,7 +155,7 @@ def _simulate_reference(
         ts.append(times)
         xs.append(samples)
         steps_idx.append(np.full(times.size, k))
-        feet.append(np.full(times.size, foot_x))
+        feet.append(np.tile(foot, (times.size, 1)))
         impulse = (math.nan, math.nan)
         length = math.nan
         if event == "touchdown":
@@ -181,7 +181,7 @@ def _simulate_reference(
             if progress is not None:
                 progress(k + 1, int(opts.steps))
             stance = r.stance_after
-            foot_x += length
+            foot = foot + (length, ctx.ground_height)
             t0 = t_end
             continue
         summaries.append(step_summary(k, stance, *dense, length, impulse))

@@ -160,6 +160,8 @@ class Trajectory:
         post_impact_states: Post-impact states x+ after each touchdown, new labels (k, 4).
         pre_impact_states: Pre-impact states x- at each touchdown (k, 4).
         stances: Stance leg of each step.
+        stance_foot_z: Ground-frame z of the stance foot of each sample (n,) [m]: the touchdown
+            heights of the steps before (0 on level ground; None: not recorded).
     """
 
     t: FloatArray
@@ -176,6 +178,7 @@ class Trajectory:
     post_impact_states: FloatArray
     pre_impact_states: FloatArray
     stances: tuple[str, ...] = field(default=())
+    stance_foot_z: FloatArray | None = None
 
     @property
     def completed(self) -> bool:
@@ -224,7 +227,11 @@ def step_summary(k, stance, times, u, states, grf, length, impulse) -> StepSumma
 
 
 def make_trajectory(t, states, u, grf, steps_idx, feet, summaries, reason, detail, post, pre, stances) -> Trajectory:
-    """The frozen Trajectory of a walk's samples and per-step lists (shared by both routes)."""
+    """The frozen Trajectory of a walk's samples and per-step lists (shared by both routes).
+
+    ``feet``: per step, the stance foot's ground-frame (x, z) at each of its samples (n_k, 2).
+    """
+    foot = np.concatenate(feet)
     return Trajectory(
         t=readonly(t),
         q=readonly(states[:, :2]),
@@ -233,13 +240,14 @@ def make_trajectory(t, states, u, grf, steps_idx, feet, summaries, reason, detai
         power=readonly(u * states[:, 2]),
         grf=readonly(grf),
         step=np.concatenate(steps_idx),
-        stance_foot_x=readonly(np.concatenate(feet)),
+        stance_foot_x=readonly(foot[:, 0]),
         steps=tuple(summaries),
         reason=reason,
         detail=detail,
         post_impact_states=readonly(np.array(post).reshape(-1, 4)),
         pre_impact_states=readonly(np.array(pre).reshape(-1, 4)),
         stances=tuple(stances),
+        stance_foot_z=readonly(foot[:, 1]),
     )
 
 
