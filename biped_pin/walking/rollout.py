@@ -16,7 +16,7 @@ see :mod:`biped_pin.walking.disturbances` for their definitions and ranges.
 A walk that stops (a fall, a slip, a bad impact, ...) leaves its later steps unwalked
 (``outcome == OUT_NOT_WALKED``, NaN numbers).
 
-Memory: one step's record is :data:`BYTES_PER_STEP` bytes; 10,000 walks x 20 steps take ~29 MiB.
+Memory: one step's record is :data:`BYTES_PER_STEP` bytes; 10,000 walks x 20 steps take ~34 MiB.
 A batch over :data:`MAX_BYTES` is refused before it starts.
 """
 
