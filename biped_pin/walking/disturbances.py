@@ -47,7 +47,9 @@ class Disturbances:
     """Per-walk, per-step disturbances of N walks of S steps (None: none); see the module docstring.
 
     Each field takes the full (N, S[, 2]) array or anything that broadcasts to it (a scalar, one
-    row per walk (N, 1), one schedule for all walks (S,)); ``simulate`` walks one walk (N = 1).
+    row per walk (N, 1), one schedule for all walks (S,); a pair (2,) of ``push`` or
+    ``velocity_jump`` acts in every step: give (S, 2) with zeros for one step only); ``simulate``
+    walks one walk (N = 1).
 
     Attributes:
         velocity_jump: Change of (dq_i, dq_m) right after step k's impact (N, S, 2) [rad/s].
