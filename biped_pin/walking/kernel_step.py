@@ -11,9 +11,16 @@ checks as :func:`biped_pin.walking.simulation._integrate_step`, the reference ro
 against. Unlike it, a failure of the right-hand side (singular decoupling), a non-finite
 state or torque, and more than ``max_integrator_steps`` steps stop the step with a code.
 
+A push of the step (the kernel's ``P_PUSH_*`` parameters, :mod:`biped_pin.walking.disturbances`)
+cuts the phase it falls in at its time: the velocity jump (:func:`biped_pin.walking.kernel.push_jump`),
+the limits at the pushed state, then a fresh integration, as the reference route calls solve_ivp again.
+
 The dense output of every accepted step is kept (``seg_*`` arrays) so that the caller can
 sample the trajectory (:func:`sample`) exactly where the reference route samples it.
 """
+
+# Module length: ~520 lines (above the house ~400): _phase is scipy's loop transcribed whole (see
+# below), and the step, its push and its sampling share the kernel cache's unit (_kernel_cache).
 
 from __future__ import annotations
 
@@ -37,6 +44,9 @@ from biped_pin.walking.kernel import (
     P_MAX_STEPS,
     P_MAX_T,
     P_MIN_BASE,
+    P_PUSH_T,
+    P_PUSH_X,
+    P_PUSH_Z,
     P_RTOL,
     P_TMINUS,
     P_TPLUS,
@@ -48,6 +58,7 @@ from biped_pin.walking.kernel import (
     fourier,
     impact,
     point_height,
+    push_jump,
 )
 
 _N_STAGES = _dop.N_STAGES
@@ -362,8 +373,54 @@ def _phase(re, im, par, alphas, binom, st, t0, y0, t_bound, active, dirs, min_ba
 
 
 @njit(cache=CACHE)
+def _limits_code(re, im, par, alphas, binom, st, x, min_base, direction, g):
+    """(outcome, event index) of a limit (CG1, CG2, CG3, base) broken at x, or a closed-loop failure
+    there; (OUT_TOUCHDOWN, -1) when none (a broken limit never crosses zero: it is reported at once).
+    The event functions at x go to ``g`` (N_EVENTS,)."""
+    work = np.empty((3, N_DYN))
+    out5 = np.empty(5)
+    status = events(re, im, par, alphas, binom, st, x, min_base, direction, work, out5, g)
+    if status != ST_OK:
+        return (OUT_CONTROL if status == ST_CONTROL else OUT_NONFINITE), -1
+    for k in (EV_THETA, EV_NORMAL, EV_FRICTION, EV_BASE):
+        if g[k] < 0.0:
+            return _EVENT_OUT[k], k
+    return OUT_TOUCHDOWN, -1
+
+
+@njit(cache=CACHE)
+def _pushed_phase(re, im, par, alphas, binom, st, t, x, t_final, active, dirs, min_base, direction, bufs, nseg, t_push):
+    """:func:`_phase` to t_final, cut at the push time ``t_push`` when it comes first (inf: no push).
+
+    At the cut the push's velocity jump is applied and the limits are checked at the pushed state,
+    then a fresh :func:`_phase` goes on (as the reference route calls solve_ivp again). Returns
+    (outcome, event index or -1, t, x, bufs, nseg, pushed).
+    """
+    pushed = False
+    if t_push < t_final:
+        code, k, t, x, bufs, nseg = _phase(
+            re, im, par, alphas, binom, st, t, x, t_push, active, dirs, min_base, direction, bufs, nseg
+        )
+        if k >= 0 or code != OUT_NO_TOUCHDOWN:
+            return code, k, t, x, bufs, nseg, False
+        x = x.copy()
+        push_jump(re, im, par, st, x)
+        pushed = True
+        code, k = _limits_code(re, im, par, alphas, binom, st, x, min_base, direction, np.empty(N_EVENTS))
+        if code != OUT_TOUCHDOWN:
+            return code, k, t, x, bufs, nseg, True
+    code, k, t, x, bufs, nseg = _phase(
+        re, im, par, alphas, binom, st, t, x, t_final, active, dirs, min_base, direction, bufs, nseg
+    )
+    return code, k, t, x, bufs, nseg, pushed
+
+
+@njit(cache=CACHE)
 def walk_step(re, im, par, alphas, binom, st, t0, x0):
     """One step from the post-impact state x0 (4,) at t0 with stance index st.
+
+    A push (``par[P_PUSH_X]``, ``par[P_PUSH_Z]`` not both 0) acts ``par[P_PUSH_T]`` after t0 (at once
+    when 0, before the start-of-step checks); a push due after the step has ended is not applied.
 
     Returns:
         (outcome, t_end, x_end (4,), impact_out (10,) (see kernel.impact; NaN unless
@@ -375,30 +432,34 @@ def walk_step(re, im, par, alphas, binom, st, t0, x0):
     nseg = 0
     imp = np.full(10, np.nan)
     work = np.empty((3, N_DYN))
-    out5 = np.empty(5)
     direction = 1.0 if par[P_TMINUS] - par[P_TPLUS] >= 0.0 else -1.0
     fourier(re[st], im[st], 0, N_DYN, x0[0], work)
     _, base0 = point_height(work, 9, x0[1])
     min_base = min(par[P_MIN_BASE], 0.5 * base0)
+    t_push = np.inf
+    x = x0.copy()
+    if par[P_PUSH_X] != 0.0 or par[P_PUSH_Z] != 0.0:
+        if par[P_PUSH_T] > 0.0:
+            t_push = t0 + par[P_PUSH_T]
+        else:
+            push_jump(re, im, par, st, x)
     g = np.empty(N_EVENTS)
-    status = events(re, im, par, alphas, binom, st, x0, min_base, direction, work, out5, g)
-    if status != ST_OK:
-        code = OUT_CONTROL if status == ST_CONTROL else OUT_NONFINITE
-        return code, t0, x0.copy(), imp, bufs[0], bufs[1], bufs[2], bufs[3], nseg, 0
-    for k in (EV_THETA, EV_NORMAL, EV_FRICTION, EV_BASE):
-        if g[k] < 0.0:
-            return _EVENT_OUT[k], t0, x0.copy(), imp, bufs[0], bufs[1], bufs[2], bufs[3], nseg, 0
+    code, k = _limits_code(re, im, par, alphas, binom, st, x, min_base, direction, g)
+    if code != OUT_TOUCHDOWN:
+        return code, t0, x, imp, bufs[0], bufs[1], bufs[2], bufs[3], nseg, 0
     dirs = np.full(N_EVENTS, -1.0)
     dirs[EV_ARMED] = 1.0
     t_final = t0 + par[P_MAX_T]
-    t, x = t0, x0.copy()
+    t = t0
     n_first = 0
     if g[EV_ARMED] < 0.0:
         active = np.ones(N_EVENTS, dtype=np.bool_)
         active[EV_TOUCHDOWN] = False
-        code, k, t, x, bufs, nseg = _phase(
-            re, im, par, alphas, binom, st, t, x, t_final, active, dirs, min_base, direction, bufs, nseg
+        code, k, t, x, bufs, nseg, pushed = _pushed_phase(
+            re, im, par, alphas, binom, st, t, x, t_final, active, dirs, min_base, direction, bufs, nseg, t_push
         )
+        if pushed:
+            t_push = np.inf
         n_first = nseg
         if k != EV_ARMED:
             out = code if k < 0 else _EVENT_OUT[k]
@@ -406,8 +467,8 @@ def walk_step(re, im, par, alphas, binom, st, t0, x0):
     active = np.ones(N_EVENTS, dtype=np.bool_)
     active[EV_ARMED] = False
     active[1] = False  # scuff is not watched once touchdown is armed
-    code, k, t, x, bufs, nseg = _phase(
-        re, im, par, alphas, binom, st, t, x, t_final, active, dirs, min_base, direction, bufs, nseg
+    code, k, t, x, bufs, nseg, _ = _pushed_phase(
+        re, im, par, alphas, binom, st, t, x, t_final, active, dirs, min_base, direction, bufs, nseg, t_push
     )
     if k < 0:
         return code, t, x, imp, bufs[0], bufs[1], bufs[2], bufs[3], nseg, n_first
