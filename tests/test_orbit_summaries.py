@@ -16,7 +16,7 @@ from biped_pin.io.gait_toml import default_gait
 from biped_pin.mechanism.design import paper_design
 from biped_pin.stability.certificate import MAP_SAMPLE_DT, analyse_gait, stability_report
 from biped_pin.walking.simulation import simulate
-from biped_pin.walking.trajectory import SUMMARY_DT
+from biped_pin.walking.trajectory import GRID_CONTACT_TOL, SUMMARY_DT, StopReason, grid_contact_breach
 
 
 @pytest.fixture(scope="module")
@@ -93,3 +93,33 @@ def test_the_reference_route_summarises_on_the_same_grid(analysis) -> None:
     ref, got = _summary(traj.steps[0]), _summary(a.orbit_step)
     for key in ref:
         assert got[key] == pytest.approx(ref[key], rel=1e-6), key
+
+
+@pytest.mark.parametrize("backend", ["compiled", "scipy"])
+def test_a_friction_excursion_between_integrator_steps_stops_the_walk(analysis, backend) -> None:
+    """At rtol 1e-12 the integrator's steps are milliseconds long, and the CG3 event is checked only at
+    their ends: with mu 1e-4 below the orbit's peak ratio (an excursion of ~0.6 ms) the events stepped
+    over it and the walk "completed". The summary grid catches it, on both routes, naming the grid."""
+    a = analysis
+    dense = replace(a.return_map.options, steps=1, sample_dt=1e-5, check_contact=False)
+    traj = simulate(a.walker, a.model, a.constraint, a.controller, a.fixed_point.state, a.stance, dense)
+    peak = float(np.max(np.abs(traj.grf[:, 0] / traj.grf[:, 1])))
+    opts = replace(a.return_map.options, steps=1, mu=peak - 1e-4, backend=backend, check_contact=True)
+    walk = simulate(a.walker, a.model, a.constraint, a.controller, a.fixed_point.state, a.stance, opts)
+    assert walk.reason is StopReason.FRICTION and "summary grid" in walk.detail, walk.detail
+    assert len(walk.post_impact_states) == 0  # stopped before the impact
+    ok = replace(opts, mu=peak + GRID_CONTACT_TOL)  # inside the check's resolution: walks on
+    assert simulate(a.walker, a.model, a.constraint, a.controller, a.fixed_point.state, a.stance, ok).completed
+
+
+def test_the_grid_check_names_the_first_breach_and_keeps_its_resolution() -> None:
+    t = np.array([0.0, 1e-3, 2e-3, 3e-3])
+    fine = np.array([[1.0, 10.0], [6.0, 10.0], [6.5, 10.0], [1.0, 10.0]])
+    assert grid_contact_breach(t, fine, 0.65) is None  # 0.65 exactly: on the bound, not over it
+    assert grid_contact_breach(t, fine + [[0.0, 0.0], [0.0, 0.0], [5e-6, 0.0], [0.0, 0.0]], 0.65) is None
+    reason, detail = grid_contact_breach(t, fine + [[0.0, 0.0], [0.0, 0.0], [1e-4, 0.0], [0.0, 0.0]], 0.65)
+    assert reason is StopReason.FRICTION and "t = 0.0020 s" in detail
+    lifted = fine.copy()
+    lifted[1, 1] = -1e-3
+    reason, detail = grid_contact_breach(t, lifted, 0.65)
+    assert reason is StopReason.NORMAL_FORCE and "t = 0.0010 s" in detail

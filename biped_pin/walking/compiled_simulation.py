@@ -31,6 +31,7 @@ from biped_pin.walking.trajectory import (
     SimulationOptions,
     StopReason,
     Trajectory,
+    grid_contact_breach,
     make_trajectory,
     step_summary,
     summary_spacing,
@@ -161,6 +162,11 @@ def simulate_compiled(
         grfs.append(grf)
         steps_idx.append(np.full(times.size, k))
         feet.append(np.tile(foot, (times.size, 1)))
+        breach = grid_contact_breach(dense[0], dense[3], float(packed.par[P_MU])) if opts.check_contact else None
+        if out == ks.OUT_TOUCHDOWN and breach is not None:  # a CG2/CG3 excursion the events stepped over
+            summaries.append(step_summary(k, stance, *dense, math.nan, (math.nan, math.nan)))
+            reason, detail = breach[0], f"step {k}: {breach[1]}"
+            break
         if out == ks.OUT_TOUCHDOWN:
             length = float(imp[8])
             impulse = (float(imp[4]), float(imp[5]))

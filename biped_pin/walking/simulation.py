@@ -54,6 +54,7 @@ from biped_pin.walking.trajectory import (
     SimulationOptions,
     StopReason,
     Trajectory,
+    grid_contact_breach,
     make_trajectory,
     step_summary,
     summary_spacing,
@@ -158,6 +159,11 @@ def _simulate_reference(
         feet.append(np.tile(foot, (times.size, 1)))
         impulse = (math.nan, math.nan)
         length = math.nan
+        breach = grid_contact_breach(dense[0], dense[3], ctx.options.mu) if opts.check_contact else None
+        if event == "touchdown" and breach is not None:  # a CG2/CG3 excursion the events stepped over
+            summaries.append(step_summary(k, stance, *dense, length, impulse))
+            reason, detail = breach[0], f"step {k}: {breach[1]}"
+            break
         if event == "touchdown":
             pos, _ = model.point_state("swing_foot", x_end[:2], x_end[2:], None, stance)
             length = float(pos[0])

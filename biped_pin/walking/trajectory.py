@@ -226,6 +226,33 @@ def step_summary(k, stance, times, u, states, grf, length, impulse) -> StepSumma
     )
 
 
+#: Resolution of the contact checks on a step's summary grid: |F_T/F_N| above mu by more than this [-], or
+#: F_N below minus this [N], is a breach. The events of CG2/CG3 are checked only at the integrator's steps,
+#: which can be milliseconds apart at tight tolerances and step over a brief excursion; the summary grid
+#: (:data:`SUMMARY_DT`) catches it. The margin keeps an optimum that sits on the friction bound to the
+#: optimiser's constraint tolerance (~1e-7) from being called a slip.
+GRID_CONTACT_TOL: float = 1e-6
+
+
+def grid_contact_breach(times: FloatArray, grf: FloatArray, mu: float) -> tuple[StopReason, str] | None:
+    """The first CG2/CG3 breach on a step's summary samples (see :data:`GRID_CONTACT_TOL`), or None.
+
+    Returns the stop reason and a detail naming the time and the value.
+    """
+    normal, tangential = grf[:, 1], np.abs(grf[:, 0])
+    lifted = np.flatnonzero(normal < -GRID_CONTACT_TOL)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(normal > 0.0, tangential / normal, np.nan)
+    slipped = np.flatnonzero(ratio > mu + GRID_CONTACT_TOL)
+    first = min([*lifted[:1], *slipped[:1]], default=None)
+    if first is None:
+        return None
+    where = f"at t = {float(times[first]):.4f} s on the {SUMMARY_DT * 1e3:g} ms summary grid (between integrator steps)"
+    if lifted.size and lifted[0] == first:
+        return StopReason.NORMAL_FORCE, f"F_N = {float(normal[first]):.3g} N {where}"
+    return StopReason.FRICTION, f"|F_T/F_N| = {float(ratio[first]):.6g} > mu = {mu:g} {where}"
+
+
 def make_trajectory(t, states, u, grf, steps_idx, feet, summaries, reason, detail, post, pre, stances) -> Trajectory:
     """The frozen Trajectory of a walk's samples and per-step lists (shared by both routes).
 
