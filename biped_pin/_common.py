@@ -7,6 +7,7 @@ import re
 import stat
 import tomllib
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -77,7 +78,7 @@ def toml_depth(text: str) -> int:
     return int(np.cumsum(np.where((steps == ord("[")) | (steps == ord("{")), 1, -1)).max())
 
 
-def parse_toml(text: str, where: str, error: type[Exception]) -> dict:
+def parse_toml(text: str, where: str, error: type[Exception]) -> dict[str, Any]:
     """Parsed TOML ``text`` (the one TOML parser); ``error`` naming ``where`` when it is not TOML.
 
     Nesting deeper than :data:`MAX_TOML_DEPTH` is refused before :mod:`tomllib`, which recurses
@@ -96,6 +97,6 @@ def parse_toml(text: str, where: str, error: type[Exception]) -> dict:
         raise error(f"{where}: {too_deep}; not a biped_pin file") from e
 
 
-def read_toml(path: str | Path, error: type[Exception], what: str) -> dict:
+def read_toml(path: str | Path, error: type[Exception], what: str) -> dict[str, Any]:
     """Parsed TOML of ``path``; ``error`` (naming the file) when it is unreadable, too big, too deep or not TOML."""
     return parse_toml(read_text(path, error, what, max_bytes=MAX_TOML_BYTES), str(path), error)

@@ -74,7 +74,8 @@ LEG_NAMES: tuple[str, str] = ("right", "left")
 
 def wrap_angle(angle: np.ndarray | float) -> np.ndarray | float:
     """Wraps an angle to ``[-pi, pi)`` [rad]."""
-    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
+    wrapped: np.ndarray | float = (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
+    return wrapped
 
 
 def rotate(angle: np.ndarray | float, vector: np.ndarray) -> np.ndarray:
@@ -86,6 +87,6 @@ def rotate(angle: np.ndarray | float, vector: np.ndarray) -> np.ndarray:
     if not isinstance(angle, np.ndarray) and len(vector) == 2 and np.ndim(vector) == 1:
         c, s = math.cos(angle), math.sin(angle)
         return np.array([c * vector[0] - s * vector[1], s * vector[0] + c * vector[1]])
-    c, s = np.cos(angle), np.sin(angle)
+    ca, sa = np.cos(angle), np.sin(angle)
     x, y = vector[..., 0], vector[..., 1]
-    return np.stack([c * x - s * y, s * x + c * y], axis=-1)
+    return np.stack([ca * x - sa * y, sa * x + ca * y], axis=-1)

@@ -30,6 +30,7 @@ import tempfile
 import zlib
 from collections.abc import Iterable, Iterator
 from pathlib import Path
+from types import TracebackType
 
 from biped_pin import scratch
 from biped_pin.errors import OutputError, OutputExistsError
@@ -437,7 +438,9 @@ class StagedDirectory:
     def __enter__(self) -> StagedDirectory:
         return self
 
-    def __exit__(self, exc_type, exc, tb) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         try:
             if exc_type is None:
                 self._commit()

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections.abc import Callable
 from dataclasses import dataclass
 
 
@@ -43,7 +44,7 @@ class Range:
 
     def text(self) -> str:
         """The range as written in messages, e.g. ``(0, 10]`` or ``[0.001, 10] m``."""
-        fmt = (lambda x: f"{int(x)}") if self.integer else (lambda x: f"{x:g}")
+        fmt: Callable[[float], str] = (lambda x: f"{int(x)}") if self.integer else (lambda x: f"{x:g}")
         interval = f"{'(' if self.low_open else '['}{fmt(self.low)}, {fmt(self.high)}]"
         return f"{interval} {self.unit}".rstrip()
 

@@ -61,7 +61,7 @@ def owner_alive(pid: int, start: str) -> bool:
 
 def remove_stale(parent: Path, prefix: str) -> list[Path]:
     """Removes the folders ``parent/<prefix>*`` whose marker names a process that has ended; returns them."""
-    removed = []
+    removed: list[Path] = []
     try:
         entries = list(Path(parent).iterdir())
     except OSError:

@@ -148,7 +148,19 @@ def reduced_dynamics_reference(
     return _assembled(walker, stance, q, qd, q_full, s, v, gamma, mass, s.T @ (mass @ gamma + h - g), g)
 
 
-def _assembled(walker, stance, q, qd, q_full, s, v, gamma, mass, coriolis, g) -> ReducedDynamics:  # noqa: ANN001
+def _assembled(
+    walker: Walker,
+    stance: str,
+    q: FloatArray,
+    qd: FloatArray,
+    q_full: FloatArray,
+    s: FloatArray,
+    v: FloatArray,
+    gamma: FloatArray,
+    mass: FloatArray,
+    coriolis: FloatArray,
+    g: FloatArray,
+) -> ReducedDynamics:
     """The :class:`ReducedDynamics` of the projected terms (D symmetrised, B from the actuated joint)."""
     model = walker.model
     iv = walker._fast.get("actuated_v")
@@ -233,7 +245,8 @@ def constraint_forces(walker: Walker, dyn: ReducedDynamics, u: float = 0.0) -> F
     pin.computeJointJacobians(model, data, dyn.q_full)
     jc, _ = constraint_rows(walker, data, dyn.stance)
     lam, *_ = np.linalg.lstsq(jc.T, rhs, rcond=None)
-    return lam
+    result: FloatArray = lam
+    return result
 
 
 @door(walker=Walker, dyn=ReducedDynamics, u=NUMBER)

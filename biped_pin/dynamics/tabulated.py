@@ -191,9 +191,12 @@ class TabulatedModel:
 
     def com_from_foot(self, q: np.ndarray, stance: str) -> FloatArray:
         """Centre of mass relative to the stance foot, ground frame (2,) [m]."""
-        return rotate(q[1], self.tables[stance].evaluate(float(q[0])).first_moment[0]) / self.total_mass
+        result: FloatArray = rotate(q[1], self.tables[stance].evaluate(float(q[0])).first_moment[0]) / self.total_mass
+        return result
 
-    def point_state(self, which: str, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray | None, stance: str) -> tuple:
+    def point_state(
+        self, which: str, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray | None, stance: str
+    ) -> tuple[np.ndarray, ...]:
         """Position, velocity (and acceleration when ``qdd`` is given) of ``"com"``,
         ``"swing_foot"`` or ``"base"`` relative to the stance foot, ground frame."""
         t = self.tables[stance].evaluate(float(q[0]))
@@ -211,7 +214,8 @@ class TabulatedModel:
         """
         t = self.tables[stance].evaluate(float(q[0])) if sample is None else sample
         _, _, first_moment_acc = _point_kinematics(t.first_moment, q, qd, qdd)
-        return first_moment_acc - self.total_mass * self.gravity_vector
+        result: FloatArray = first_moment_acc - self.total_mass * self.gravity_vector
+        return result
 
     def angular_momentum(self, q: np.ndarray, qd: np.ndarray, stance: str) -> float:
         """sigma_2 = dL/d qd_m = D_21 qd_i + D_22 qd_m: angular momentum about the stance foot."""
@@ -219,7 +223,7 @@ class TabulatedModel:
         return float(d[1] @ qd)
 
 
-def _point_kinematics(w: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray | None) -> tuple:
+def _point_kinematics(w: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray | None) -> tuple[np.ndarray, ...]:
     r"""p = R(q_m) w(q_i) and its time derivatives (J turns by +90 deg, R' = R J)."""
     qm = float(q[1])
     w0, w1, w2 = w[0], w[1], w[2]

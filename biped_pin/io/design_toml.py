@@ -134,7 +134,7 @@ def _number(where: str, key: str, value: Any) -> float:
     return float(value)
 
 
-def _table(where: str, data: dict, key: str, required: bool = True) -> dict:
+def _table(where: str, data: dict[str, Any], key: str, required: bool = True) -> dict[str, Any]:
     if key not in data:
         if required:
             raise DesignFileError(f"{where}: missing table [{key}]")
@@ -146,7 +146,7 @@ def _table(where: str, data: dict, key: str, required: bool = True) -> dict:
 
 
 def _check_keys(
-    where: str, table: str, data: dict, expected: list[str] | tuple[str, ...], optional: tuple = ()
+    where: str, table: str, data: dict[str, Any], expected: list[str] | tuple[str, ...], optional: tuple[str, ...] = ()
 ) -> None:
     valid = list(expected) + list(optional)
     unknown = [k for k in data if k not in valid]
@@ -163,7 +163,7 @@ def _check_keys(
         raise DesignFileError(f"{where}: [{table}] is missing key(s) {', '.join(missing)}")
 
 
-def design_from_dict(data: dict, where: str = "<design>") -> BipedDesign:
+def design_from_dict(data: dict[str, Any], where: str = "<design>") -> BipedDesign:
     """Builds a design from parsed TOML, with errors naming ``where`` and the key."""
     if not isinstance(data, dict):
         raise DesignFileError(f"{where}: a design must be a table of keys (parsed TOML), got {type(data).__name__}")

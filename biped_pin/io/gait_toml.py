@@ -55,13 +55,13 @@ def _number(where: str, key: str, value: Any, accepted: Range | None = None) -> 
     return float(value)
 
 
-def _check_keys(where: str, table: str, data: dict, allowed: tuple[str, ...]) -> None:
+def _check_keys(where: str, table: str, data: dict[str, Any], allowed: tuple[str, ...]) -> None:
     unknown = [k for k in data if k not in allowed]
     if unknown:
         raise GaitFileError(f"{where}: [{table}] has unknown key(s) {', '.join(unknown)}; valid: {', '.join(allowed)}")
 
 
-def gait_from_dict(data: dict, where: str = "<gait>") -> Gait:
+def gait_from_dict(data: dict[str, Any], where: str = "<gait>") -> Gait:
     """Builds a gait from parsed TOML; errors name ``where`` and the field."""
     if not isinstance(data, dict):
         raise GaitFileError(f"{where}: a gait must be a table of keys (parsed TOML), got {type(data).__name__}")

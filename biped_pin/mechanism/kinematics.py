@@ -50,11 +50,12 @@ def _unit_rate(angle: np.ndarray) -> np.ndarray:
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    result: np.ndarray = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return result
 
 
 def circle_intersection(
-    center1: np.ndarray, radius1: float, center2: np.ndarray, radius2: float, branch: int
+    center1: np.ndarray, radius1: float | np.ndarray, center2: np.ndarray, radius2: float | np.ndarray, branch: int
 ) -> tuple[np.ndarray, np.ndarray]:
     """Intersection of two circles, vectorised over the centres ``(..., 2)``.
 
@@ -117,7 +118,9 @@ def _tibia_loop_hint(g: LegGeometry) -> str:
     )
 
 
-def solve_loops(g: LegGeometry, q: np.ndarray) -> tuple[dict, dict, np.ndarray, np.ndarray]:
+def solve_loops(
+    g: LegGeometry, q: np.ndarray
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], np.ndarray, np.ndarray]:
     """Positions and angles; returns also the two loops' closure margins (h^2)."""
     shape = q.shape
     origin = np.zeros(shape + (2,))
@@ -146,7 +149,7 @@ def solve_loops(g: LegGeometry, q: np.ndarray) -> tuple[dict, dict, np.ndarray, 
 
 
 def _raise_if_open(
-    g: LegGeometry, q: np.ndarray, points: dict, margin_femur: np.ndarray, margin_tibia: np.ndarray
+    g: LegGeometry, q: np.ndarray, points: dict[str, np.ndarray], margin_femur: np.ndarray, margin_tibia: np.ndarray
 ) -> None:
     loops = (
         (
@@ -181,7 +184,9 @@ def _raise_if_open(
             raise LinkageAssemblyError(loop, float(q.ravel()[k]), lengths, hint(g))
 
 
-def _femur_loop_rates(g: LegGeometry, q: np.ndarray, angles: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _femur_loop_rates(
+    g: LegGeometry, q: np.ndarray, angles: dict[str, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(dC/dq, dth_m/dq, dth_3/dq) from the femur loop: r_4 e'(th_m) dth_m - r_3 e'(th_3) dth_3 = dC/dq.
 
     Raises:

@@ -44,7 +44,9 @@ def atan2_c(y: complex, x: complex) -> complex:
     return complex(math.atan2(yr, xr), (xr * y.imag - yr * x.imag) / (xr * xr + yr * yr))
 
 
-def _circle_point(x1, y1, r1, x2, y2, r2, branch):  # noqa: ANN001, ANN202 (float or complex)
+def _circle_point(
+    x1: complex, y1: complex, r1: float, x2: complex, y2: complex, r2: float, branch: int
+) -> tuple[complex, complex, float]:
     """Scalar :func:`circle_intersection`: the point (x, y) and the margin h^2."""
     dx, dy = x2 - x1, y2 - y1
     dist = cmath.sqrt(dx * dx + dy * dy)

@@ -120,13 +120,14 @@ def _global_then_polish(
         branch_best: tuple[float, np.ndarray] | None = None
         counter = [0]
 
-        def cost(x: np.ndarray, problem: Any = problem, counter: list[int] = counter) -> np.ndarray:
+        def population_cost(x: np.ndarray, problem: Any = problem, counter: list[int] = counter) -> np.ndarray:
             counter[0] += x.shape[1]
-            return problem.population_cost(x)
+            result: np.ndarray = problem.population_cost(x)
+            return result
 
         for _ in range(settings.restarts):
             res = differential_evolution(
-                cost,
+                population_cost,
                 de_bounds,
                 maxiter=settings.maxiter,
                 popsize=settings.popsize,

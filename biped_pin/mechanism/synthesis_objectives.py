@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -220,12 +220,14 @@ def eval_grid(window: Window, n: int) -> FloatArray:
 def aligned(diff: np.ndarray) -> np.ndarray:
     """Angle differences (..., N) made continuous around the first one (no 2 pi jumps)."""
     ref = diff[..., :1]
-    return ref + wrap_angle(diff - ref)
+    result: np.ndarray = ref + wrap_angle(diff - ref)
+    return result
 
 
 def _cos_transmission(a: np.ndarray, b: np.ndarray, d: np.ndarray) -> np.ndarray:
     """cos of the angle between sides a and b of a triangle with third side d (law of cosines)."""
-    return (a**2 + b**2 - d**2) / (2.0 * a * b)
+    result: np.ndarray = (a**2 + b**2 - d**2) / (2.0 * a * b)
+    return result
 
 
 def _femur_violation(r_b: float, r_i: np.ndarray, r_3: np.ndarray, r_4: np.ndarray, cos_min: float) -> np.ndarray:
@@ -238,7 +240,8 @@ def _femur_violation(r_b: float, r_i: np.ndarray, r_3: np.ndarray, r_4: np.ndarr
     hi = r_b + r_i
     c_lo = np.abs(_cos_transmission(r_3, r_4, lo))
     c_hi = np.abs(_cos_transmission(r_3, r_4, hi))
-    return np.maximum(c_lo - cos_min, 0.0) + np.maximum(c_hi - cos_min, 0.0)
+    result: np.ndarray = np.maximum(c_lo - cos_min, 0.0) + np.maximum(c_hi - cos_min, 0.0)
+    return result
 
 
 def femur_body_angles(
@@ -249,7 +252,8 @@ def femur_body_angles(
     c = r_i[:, None, None] * np.stack([np.cos(q), np.sin(q)], axis=-1)
     with np.errstate(invalid="ignore", divide="ignore"):
         d, _ = circle_intersection(np.broadcast_to(hip, c.shape), r_4[..., None], c, r_3[..., None], branch)
-    return np.arctan2(d[..., 1], d[..., 0] - r_b)
+    result: np.ndarray = np.arctan2(d[..., 1], d[..., 0] - r_b)
+    return result
 
 
 def tibia_body_angles(
@@ -294,7 +298,8 @@ class FemurProblem:
             err = aligned(self.target[None, :] - self.angles(r_i[ok], r_3[ok], r_4[ok], phi0[ok]))
             err = err - np.clip(err @ self.weight, *self.pitch_bounds)[:, None]
             cost[ok] = (err**2) @ self.weight
-        return cost
+        result: np.ndarray = cost
+        return result
 
     def residuals(self, y: np.ndarray) -> np.ndarray:
         """Weighted residuals (N,) of y = (r_i, r_3, r_4, phi0, body_pitch0) for least squares."""
@@ -302,7 +307,8 @@ class FemurProblem:
         if _femur_violation(self.r_b, r_i, r_3, r_4, self.cos_min)[0] > 0.0:
             return np.full(self.phase.size, math.sqrt(PENALTY / self.phase.size))
         err = aligned(self.target[None, :] - pitch[:, None] - self.angles(r_i, r_3, r_4, phi0))[0]
-        return np.sqrt(self.weight) * err
+        result: np.ndarray = np.sqrt(self.weight) * err
+        return result
 
     def best_pitch(self, r_i: float, r_3: float, r_4: float, phi0: float) -> float:
         err = aligned(self.target[None, :] - self.angles(*(np.array([v]) for v in (r_i, r_3, r_4, phi0))))[0]
@@ -326,7 +332,8 @@ class TibiaProblem:
 
     def _knee(self, r_m: np.ndarray, theta_m: np.ndarray) -> np.ndarray:
         unit = np.stack([np.cos(theta_m), np.sin(theta_m)], axis=-1)
-        return np.array([self.r_b, 0.0]) + r_m[:, None, None] * unit[None, :, :]
+        result: np.ndarray = np.array([self.r_b, 0.0]) + r_m[:, None, None] * unit[None, :, :]
+        return result
 
     def buildability_violation(
         self, r_m: np.ndarray, r_5: np.ndarray, r_6: np.ndarray, r_7: np.ndarray, alpha: np.ndarray
@@ -401,11 +408,17 @@ class TibiaProblem:
         if np.any(ok):
             err = aligned(self.target_body[None, :] - self.angles(r_m[ok], r_5[ok], r_6[ok], r_7[ok], alpha[ok]))
             cost[ok] = (err**2) @ self.weight
-        return cost
+        result: np.ndarray = cost
+        return result
 
     def residuals(self, y: np.ndarray) -> np.ndarray:
         cols = [np.array([v]) for v in y]
-        if self.buildability_violation(*cols)[0] > 0.0 or sum(self.walker_violations(*cols).values())[0] > 0.0:
+        # cast: a sum of (1,) arrays (never of none: every requirement has an entry) is an array, not 0.
+        if (
+            self.buildability_violation(*cols)[0] > 0.0
+            or cast(np.ndarray, sum(self.walker_violations(*cols).values()))[0] > 0.0
+        ):
             return np.full(self.weight.size, math.sqrt(PENALTY / self.weight.size))
         err = aligned(self.target_body[None, :] - self.angles(*cols))[0]
-        return np.sqrt(self.weight) * err
+        result: np.ndarray = np.sqrt(self.weight) * err
+        return result

@@ -55,7 +55,8 @@ def fit_offsets(
     k = int(np.argmin((err**2) @ w2))
 
     def residuals(y: np.ndarray) -> np.ndarray:
-        return np.sqrt(w2) * (errors(np.array([y[0]]))[0] - y[1])
+        result: np.ndarray = np.sqrt(w2) * (errors(np.array([y[0]]))[0] - y[1])
+        return result
 
     e0 = errors(scan[k : k + 1])[0]
     y0 = np.array([scan[k], float(e0 @ w2 / w2.sum())])

@@ -116,7 +116,8 @@ class WalkerMeasures:
 
 def _height(angle: np.ndarray, v: np.ndarray) -> np.ndarray:
     """y component of ``v`` (..., 2) rotated by ``angle`` (...)."""
-    return np.sin(angle) * v[..., 0] + np.cos(angle) * v[..., 1]
+    result: np.ndarray = np.sin(angle) * v[..., 0] + np.cos(angle) * v[..., 1]
+    return result
 
 
 def _clearance(
@@ -140,7 +141,8 @@ def _clearance(
     idx = (k[..., None] + h - j_in) % m  # (S, K, n)
     body = q_m - femur_angle[idx]
     rel = swing[rows[..., None], idx] - foot[rows[..., None], idx]  # (S, K, n, 2)
-    return np.min(_height(body, rel), axis=-1)
+    result: np.ndarray = np.min(_height(body, rel), axis=-1)
+    return result
 
 
 def walker_measures(r_b: float, femur_angle: FloatArray, foot: np.ndarray, step_length: float) -> WalkerMeasures:

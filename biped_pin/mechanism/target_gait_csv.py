@@ -6,10 +6,12 @@ Parses, loads and saves :class:`~biped_pin.mechanism.target_gait.TargetGait` as 
 
 from __future__ import annotations
 
+import _csv  # the type of csv.reader(...) (annotations only)
 import csv
 import io
 import math
 import os
+from collections.abc import Iterator
 from importlib import resources
 from pathlib import Path
 
@@ -45,7 +47,7 @@ def _fail(source: str, row: int | None, problem: str, fix: str) -> TargetGaitErr
     return TargetGaitError(f"{where}: {problem}. {fix}")
 
 
-def _numbered_rows(reader, source: str):
+def _numbered_rows(reader: _csv.Reader, source: str) -> Iterator[tuple[int, list[str]]]:
     """(1-based line number, cells) of ``reader``; a malformed row is a TargetGaitError naming it."""
     while True:
         try:

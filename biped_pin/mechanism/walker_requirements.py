@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from biped_pin.errors import BipedPinError
 from biped_pin.mechanism.assembly import check_assembly
@@ -117,7 +118,7 @@ def walker_requirements(
     return tuple(out)
 
 
-def requirements_summary(requirements: tuple[Requirement, ...]) -> dict:
+def requirements_summary(requirements: tuple[Requirement, ...]) -> dict[str, Any]:
     """JSON-ready dict: every requirement by name (value, limit, margin, holds, note), and ``all_hold``."""
     return {
         "all_hold": all(r.holds for r in requirements),

@@ -26,14 +26,16 @@ IN_PLANE: list[int] = [0, 2]
 
 def point_world(data: pin.Data, joint: int, placement: pin.SE3) -> FloatArray:
     """World position (3,) [m] of a point fixed on ``joint`` (needs forward kinematics on ``data``)."""
-    return data.oMi[joint].act(placement.translation) if joint > 0 else placement.translation.copy()
+    result: FloatArray = data.oMi[joint].act(placement.translation) if joint > 0 else placement.translation.copy()
+    return result
 
 
 def point_jacobian(model: pin.Model, data: pin.Data, joint: int, placement: pin.SE3) -> FloatArray:
     """World-aligned linear Jacobian (3, nv) of a point fixed on ``joint`` (needs joint Jacobians)."""
     if joint == 0:
         return np.zeros((3, model.nv))
-    return pin.getFrameJacobian(model, data, joint, placement, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
+    result: FloatArray = pin.getFrameJacobian(model, data, joint, placement, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
+    return result
 
 
 def point_drift(data: pin.Data, joint: int, placement: pin.SE3) -> FloatArray:
@@ -49,7 +51,8 @@ def point_drift(data: pin.Data, joint: int, placement: pin.SE3) -> FloatArray:
     p = data.oMi[joint].act(placement.translation)
     lin_a = a.linear + _cross(a.angular, p)
     lin_v = v.linear + _cross(v.angular, p)
-    return lin_a + _cross(v.angular, lin_v)
+    result: FloatArray = lin_a + _cross(v.angular, lin_v)
+    return result
 
 
 def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
@@ -215,4 +218,5 @@ def project_configuration(
             step *= 0.5
         q, e = q_new, e_new
     q.setflags(write=False)
-    return q
+    result: FloatArray = q
+    return result

@@ -112,7 +112,7 @@ def _check_closure_frames(c: Mapping[str, Any], joints: Mapping[str, UrdfJoint])
 
 
 def _connects(
-    closures: list, joints: Mapping[str, UrdfJoint], world: Mapping[str, FloatArray], bodies: Bodies
+    closures: list[Any], joints: Mapping[str, UrdfJoint], world: Mapping[str, FloatArray], bodies: Bodies
 ) -> list[str]:
     """One ``<connect>`` per closure; each must meet at the reference pose (MuJoCo infers body2's point)."""
     connects = []

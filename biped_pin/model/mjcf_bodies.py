@@ -36,7 +36,9 @@ class Bodies:
     owner: dict[str, str]
 
 
-def sidecar_fields(sidecar: Mapping[str, Any], name: str | None) -> tuple[list[str], dict, list, dict, str]:
+def sidecar_fields(
+    sidecar: Mapping[str, Any], name: str | None
+) -> tuple[list[str], dict[str, float], list[Any], dict[str, Any], str]:
     try:
         base_names = list(sidecar["configuration_map"]["base"])
         reference = {str(k): float(v) for k, v in sidecar["reference_configuration"]["joints"].items()}

@@ -126,9 +126,12 @@ def _closures(
     return closures, models
 
 
-def _feet(model: pin.Model, sidecar: Mapping[str, Any], where: str, urdf_where: str) -> tuple[dict, dict]:
+def _feet(
+    model: pin.Model, sidecar: Mapping[str, Any], where: str, urdf_where: str
+) -> tuple[dict[str, Foot], dict[str, int]]:
     """The sidecar's feet and their frame ids (checked against the URDF)."""
-    feet, foot_ids = {}, {}
+    feet: dict[str, Foot] = {}
+    foot_ids: dict[str, int] = {}
     for leg, f in _require(sidecar, "feet", where).items():
         w = f"{where}, feet[{leg!r}]"
         foot = Foot(leg, _require(f, "link", w), _point(_require(f, "point", w), "point", w), _require(f, "frame", w))

@@ -62,13 +62,15 @@ def _rpy_matrix(rpy: FloatArray) -> FloatArray:
     rx = np.array([[1, 0, 0], [0, math.cos(r), -math.sin(r)], [0, math.sin(r), math.cos(r)]])
     ry = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
     rz = np.array([[math.cos(y), -math.sin(y), 0], [math.sin(y), math.cos(y), 0], [0, 0, 1]])
-    return rz @ ry @ rx
+    result: FloatArray = rz @ ry @ rx
+    return result
 
 
 def _axis_rotation(axis: FloatArray, angle: float) -> FloatArray:
     """Rotation by ``angle`` [rad] about the unit vector ``axis`` (Rodrigues)."""
     k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
+    result: FloatArray = np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
+    return result
 
 
 def _pose(element: ET.Element | None, what: str) -> FloatArray:
@@ -218,7 +220,8 @@ def quaternion(rotation: FloatArray) -> FloatArray:
         s = 2.0 * math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1])
         q = np.array([(r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, s / 4.0])
     q = q / np.linalg.norm(q)
-    return -q if q[0] < 0.0 else q
+    result: FloatArray = -q if q[0] < 0.0 else q
+    return result
 
 
 def _clean(values: FloatArray, scale: float = 1.0) -> list[float]:

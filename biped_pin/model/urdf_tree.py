@@ -241,7 +241,13 @@ def _crank(g: LegGeometry, kind: Kind, inertials: LegInertials) -> tuple[Link, J
     return link, joint
 
 
-def _leg_closures(leg: str, d_coupler, d_femur, f_coupler, f_tibia) -> list[dict[str, Any]]:
+def _leg_closures(
+    leg: str,
+    d_coupler: NDArray[np.float64],
+    d_femur: NDArray[np.float64],
+    f_coupler: NDArray[np.float64],
+    f_tibia: NDArray[np.float64],
+) -> list[dict[str, Any]]:
     """The leg's two loop cuts: D (femur loop) and F (tibia loop), each side's link, point and frame."""
     return [
         {

@@ -29,6 +29,7 @@ import functools
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -96,8 +97,8 @@ class Walker:
     actuated_joint: str
     design: BipedDesign | None = None
     body_joint: str | None = None
-    _rows: dict = field(default_factory=dict, init=False, repr=False, compare=False)
-    _fast: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    _rows: dict[str, FloatArray] = field(default_factory=dict, init=False, repr=False, compare=False)
+    _fast: dict[str, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
     def legs(self) -> tuple[str, ...]:
@@ -117,7 +118,8 @@ class Walker:
         """P (2, nv): rows mapping the tree velocity v to (dq_i, dq_m) for ``stance``."""
         if stance not in self._rows:
             self._rows[stance] = _coordinate_rows(self, stance)
-        return self._rows[stance]
+        result: FloatArray = self._rows[stance]
+        return result
 
     def reduced_coordinates(self, q: FloatArray, stance: str, data: pin.Data | None = None) -> FloatArray:
         """(q_i, q_m) of configuration ``q`` (nq,) with ``stance`` as the stance leg [rad].
@@ -183,7 +185,8 @@ def with_motor(walker: Walker, rotor_inertia: float, motor_mass: float) -> Walke
 def _pitch_row(model: pin.Model, data: pin.Data, frame: int) -> FloatArray:
     """Row of d(world pitch)/dv: minus the y angular velocity (joints turn about -y)."""
     jac = pin.getFrameJacobian(model, data, frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-    return -jac[4].copy()
+    result: FloatArray = -jac[4].copy()
+    return result
 
 
 def _coordinate_rows(walker: Walker, stance: str) -> FloatArray:

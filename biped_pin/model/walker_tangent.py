@@ -85,7 +85,8 @@ def _layout(walker: Walker) -> _JointLayout | None:
     """The walker's joint layout, found once and kept in its private cache."""
     if "layout" not in walker._fast:
         walker._fast["layout"] = _joint_layout(walker)
-    return walker._fast["layout"]
+    result: _JointLayout | None = walker._fast["layout"]
+    return result
 
 
 def analytical_tangent(
