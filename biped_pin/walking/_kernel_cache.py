@@ -77,7 +77,8 @@ def numba_subfolder(package_dir: Path) -> str:
     """The folder numba uses under ``NUMBA_CACHE_DIR`` for the files of ``package_dir``."""
     from numba.core.caching import UserProvidedCacheLocator
 
-    return UserProvidedCacheLocator.get_suitable_cache_subpath(str(package_dir / "kernel.py"))
+    result: str = UserProvidedCacheLocator.get_suitable_cache_subpath(str(package_dir / "kernel.py"))
+    return result
 
 
 def choose(package_dir: Path, environ: dict[str, str] | os._Environ[str]) -> CacheChoice:
@@ -104,7 +105,7 @@ def configure(package_dir: Path | None = None) -> bool:
     choice = choose(root, os.environ)
     if choice.numba_cache_dir is not None:
         os.environ["NUMBA_CACHE_DIR"] = str(choice.numba_cache_dir)
-        numba.config.CACHE_DIR = str(choice.numba_cache_dir)
+        numba.config.CACHE_DIR = str(choice.numba_cache_dir)  # type: ignore[attr-defined]  # set at import from the environment
     if choice.folder is None:
         if not os.environ.get(STATED_VARIABLE) and sys.stderr is not None:
             print(

@@ -83,7 +83,9 @@ def output(constraint: VirtualConstraint, q: np.ndarray, qd: np.ndarray) -> tupl
     return y, float(qd[0] - dh * qd[1]), dh, ddh
 
 
-def _affine_terms(model: TabulatedModel, q: np.ndarray, qd: np.ndarray, stance: str):
+def _affine_terms(
+    model: TabulatedModel, q: np.ndarray, qd: np.ndarray, stance: str
+) -> tuple[np.ndarray, np.ndarray, Sample]:
     """(a0, b, sample) of qdd = a0 + b u in ``model`` at the state."""
     sample, c_qd, grav, b = model.terms(q, qd, stance)
     d_inv = np.linalg.inv(sample.mass_matrix)

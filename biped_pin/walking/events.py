@@ -47,6 +47,9 @@ def _progress(ctx: StepContext, theta: float, theta_plus: float, theta_minus: fl
         return 1.0
     return (theta - theta_plus) / (theta_minus - theta_plus)
 
+#: A solve_ivp event function g(t, x): the event is where it crosses zero.
+_Event = Callable[[float, np.ndarray], float]
+
 
 class Segments:
     """Dense outputs of consecutive integration phases of one step."""
@@ -54,7 +57,7 @@ class Segments:
     def __init__(self) -> None:
         self.parts: list[tuple[float, float, Callable[[float], np.ndarray]]] = []
 
-    def add(self, sol) -> None:
+    def add(self, sol: Any) -> None:  # scipy's OdeResult (untyped)
         self.parts.append((float(sol.t[0]), float(sol.t[-1]), sol.sol))
 
     def __call__(self, t: np.ndarray) -> np.ndarray:
@@ -67,7 +70,9 @@ class Segments:
         return out
 
 
-def integrate_step(ctx: StepContext, t0: float, x0: np.ndarray, stance: str, theta_plus: float, theta_minus: float):
+def integrate_step(
+    ctx: StepContext, t0: float, x0: np.ndarray, stance: str, theta_plus: float, theta_minus: float
+) -> tuple[Segments, str | None, float, np.ndarray, str]:
     """One single-support phase in two parts: until touchdown is armed, then until touchdown.
 
     Returns (segments, event name or None, event time, event state, last solver message).
@@ -157,7 +162,7 @@ class _StepFailure(Exception):
 
 def _event_functions(
     ctx: StepContext, x0: np.ndarray, stance: str, theta_plus: float, theta_minus: float
-) -> tuple[Callable, dict[str, Callable], list[dict[str, Callable]]]:
+) -> tuple[_Event, dict[str, _Event], list[dict[str, _Event]]]:
     """The arming test, the limits checked all step, and the events of the two phases of a step."""
     opts = ctx.options
     direction = math.copysign(1.0, theta_minus - theta_plus)
@@ -165,7 +170,8 @@ def _event_functions(
     min_base = min(opts.min_base_height, 0.5 * base0)
 
     def swing(x: np.ndarray) -> np.ndarray:
-        return ctx.model.point_state("swing_foot", x[:2], x[2:], None, stance)[0]
+        result: np.ndarray = ctx.model.point_state("swing_foot", x[:2], x[2:], None, stance)[0]
+        return result
 
     def arm(_t: float, x: np.ndarray) -> float:
         # Armed once s >= touchdown_after_s, the swing foot is far enough ahead and above ground.
@@ -205,6 +211,11 @@ def _event_functions(
     def base_fall(_t: float, x: np.ndarray) -> float:
         return float(ctx.model.point_state("base", x[:2], x[2:], None, stance)[0][1]) - min_base
 
-    common = {"theta": theta_reversal, "normal": normal_force, "friction": friction, "base": base_fall}
-    phases = [{"armed": arm, "scuff": scuff, **common}, {"touchdown": touchdown, **common}]
+    common: dict[str, _Event] = {
+        "theta": theta_reversal,
+        "normal": normal_force,
+        "friction": friction,
+        "base": base_fall,
+    }
+    phases: list[dict[str, _Event]] = [{"armed": arm, "scuff": scuff, **common}, {"touchdown": touchdown, **common}]
     return arm, common, phases

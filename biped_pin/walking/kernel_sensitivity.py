@@ -170,7 +170,11 @@ def step_jacobian(packed: Packed, x0: np.ndarray, stance: str) -> tuple[np.ndarr
 
 
 def directional_derivatives(
-    packed: Packed, x0: np.ndarray, st: int, directions: np.ndarray, record: tuple
+    packed: Packed,
+    x0: np.ndarray,
+    st: int,
+    directions: np.ndarray,
+    record: tuple[np.ndarray, np.ndarray, int, int, float],
 ) -> tuple[np.ndarray, np.ndarray]:
     """Derivatives of the impact output (10,) and of t_e along the state directions (4, m).
 

@@ -29,9 +29,10 @@ import concurrent.futures as cf
 import math
 import os
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from biped_pin._checks import INTEGER, NUMBER, door
 from biped_pin._common import readonly
@@ -118,7 +119,8 @@ class RolloutResult:
     @property
     def steps_completed(self) -> NDArray[np.int64]:
         """Valid impacts of each walk (N,)."""
-        return np.sum(self.outcome == OUT_TOUCHDOWN, axis=1)
+        result: NDArray[np.int64] = np.sum(self.outcome == OUT_TOUCHDOWN, axis=1)
+        return result
 
     @property
     def reasons(self) -> tuple[StopReason, ...]:
@@ -143,7 +145,8 @@ def _schedule(name: str, value: object, shape: tuple[int, ...], default: float) 
         array = np.asarray(value, dtype=float)
         out = np.ascontiguousarray(np.broadcast_to(array if array.ndim else array[()], shape), dtype=float)
     except (TypeError, ValueError) as e:
-        got = np.shape(value) if not isinstance(value, str) else "a string"
+        # cast: np.shape takes any object (a scalar or an object array when not numbers)
+        got = np.shape(cast(ArrayLike, value)) if not isinstance(value, str) else "a string"
         raise RolloutError(
             f"disturbances.{name}: expected numbers of shape {shape} (or broadcastable to it), got {got}"
         ) from e

@@ -45,6 +45,7 @@ from biped_pin.walking.control import Controller, Passive
 from biped_pin.walking.events import Segments, StepContext, evaluate_state, integrate_step
 from biped_pin.walking.trajectory import (
     SimulationOptions,
+    StepSummary,
     StopReason,
     Trajectory,
     make_trajectory,
@@ -199,7 +200,19 @@ def _sampled(
     return times, samples, step_u, grf
 
 
-def _trajectory(ctx, ts, xs, steps_idx, feet, summaries, reason, detail, post, pre, stances) -> Trajectory:
+def _trajectory(
+    ctx: StepContext,
+    ts: list[FloatArray],
+    xs: list[FloatArray],
+    steps_idx: list[NDArray[np.int64]],
+    feet: list[FloatArray],
+    summaries: list[StepSummary],
+    reason: StopReason,
+    detail: str,
+    post: list[FloatArray],
+    pre: list[FloatArray],
+    stances: list[str],
+) -> Trajectory:
     """The frozen trajectory of the samples and summaries of every step walked."""
     t = np.concatenate(ts)
     states = np.vstack(xs)

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -124,7 +126,7 @@ class StepSummary:
     cost_u4: float
     impulse: tuple[float, float]
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         """JSON-able dict (SI units in the key names)."""
         return {
             "index": self.index,
@@ -182,7 +184,7 @@ class Trajectory:
         """True when all requested steps were walked."""
         return self.reason is StopReason.COMPLETED
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
         """JSON-able per-step summary and totals."""
         return {
             "reason": self.reason.name,
@@ -198,7 +200,16 @@ def summary_spacing(sample_dt: float) -> float | None:
     return SUMMARY_DT if sample_dt > SUMMARY_DT else None
 
 
-def step_summary(k, stance, times, u, states, grf, length, impulse) -> StepSummary:
+def step_summary(
+    k: int,
+    stance: str,
+    times: FloatArray,
+    u: FloatArray,
+    states: FloatArray,
+    grf: FloatArray,
+    length: float,
+    impulse: tuple[float, float],
+) -> StepSummary:
     """The :class:`StepSummary` of one step's samples (shared by the scipy and compiled routes).
 
     The samples must be no coarser than :data:`SUMMARY_DT` (see :func:`summary_spacing`): the
@@ -223,7 +234,20 @@ def step_summary(k, stance, times, u, states, grf, length, impulse) -> StepSumma
     )
 
 
-def make_trajectory(t, states, u, grf, steps_idx, feet, summaries, reason, detail, post, pre, stances) -> Trajectory:
+def make_trajectory(
+    t: FloatArray,
+    states: FloatArray,
+    u: FloatArray,
+    grf: FloatArray,
+    steps_idx: Sequence[NDArray[np.int64]],
+    feet: Sequence[FloatArray],
+    summaries: Sequence[StepSummary],
+    reason: StopReason,
+    detail: str,
+    post: Sequence[FloatArray],
+    pre: Sequence[FloatArray],
+    stances: Sequence[str],
+) -> Trajectory:
     """The frozen Trajectory of a walk's samples and per-step lists (shared by both routes)."""
     return Trajectory(
         t=readonly(t),

@@ -75,7 +75,8 @@ class VirtualConstraint:
 
     def s(self, theta: ArrayLike) -> FloatArray:
         """Step progression (4)."""
-        return (np.asarray(theta, float) - self.theta_plus) / self.span
+        result: FloatArray = (np.asarray(theta, float) - self.theta_plus) / self.span
+        return result
 
     def evaluate(self, theta: float) -> tuple[float, float, float]:
         """(h_d, dh_d/dtheta, d2h_d/dtheta2) at ``theta`` [rad, -, 1/rad]."""
@@ -119,7 +120,8 @@ def bernstein(degree: int, s: ArrayLike) -> FloatArray:
     r"""Bernstein basis :math:`\binom{M}{k} s^k (1-s)^{M-k}`, k = 0..M, at ``s`` (..., M + 1)."""
     k = np.arange(degree + 1)
     s = np.asarray(s, dtype=float)[..., None]
-    return np.array([comb(degree, j) for j in k]) * s**k * (1.0 - s) ** (degree - k)
+    result: FloatArray = np.array([comb(degree, j) for j in k]) * s**k * (1.0 - s) ** (degree - k)
+    return result
 
 
 def _bezier(alphas: tuple[float, ...], s: float) -> tuple[float, float, float]:
