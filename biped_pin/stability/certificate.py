@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -32,7 +33,7 @@ from biped_pin.errors import (
     StabilityError,
 )
 from biped_pin.mechanism.design import BipedDesign
-from biped_pin.model.compass_gait import compass_gait_walker
+from biped_pin.model.compass_gait import CompassGait, compass_gait_walker
 from biped_pin.model.walker import Walker
 from biped_pin.model.walker_build import paper_walker
 from biped_pin.stability.poincare import FixedPoint, ReturnMap, find_fixed_point
@@ -187,8 +188,8 @@ def certify_orbit(
     progress=(Callable, None),
 )
 def analyse_gait(
-    design,
-    gait,
+    design: BipedDesign,
+    gait: Gait,
     steps: int,
     options: SimulationOptions | None = None,
     *,
@@ -251,7 +252,9 @@ def analyse_gait(
     return replace(analysis, return_map=return_map, warm_start=z0, fixed_point=fp, fixed_point_error=error, orbit=orbit)
 
 
-def analyse_compass_gait(params=None, slope_deg: float = 3.0, z0: Sequence[float] | None = None) -> GaitAnalysis:
+def analyse_compass_gait(
+    params: CompassGait | None = None, slope_deg: float = 3.0, z0: Sequence[float] | None = None
+) -> GaitAnalysis:
     """The passive compass gait on a slope: warm-up walk, fixed point, eigenvalues.
 
     Without ``z0``, the walker first walks :data:`COMPASS_GAIT_WARM_STEPS` steps from
@@ -327,7 +330,7 @@ def _num(value: float | None) -> float | None:
 
 
 @door(analysis=GaitAnalysis)
-def stability_report(analysis: GaitAnalysis) -> dict:
+def stability_report(analysis: GaitAnalysis) -> dict[str, Any]:
     """JSON-able summary of an analysis (None where a quantity does not exist).
 
     Keys: the zero-dynamics quantities (delta_zero_sq, zeta2_star, v_zero_minus, condition_11,
@@ -343,7 +346,7 @@ def stability_report(analysis: GaitAnalysis) -> dict:
     fp = analysis.fixed_point
     step = analysis.orbit_step
     traj = analysis.trajectory
-    report: dict = {
+    report: dict[str, Any] = {
         "name": analysis.name,
         "slope_rad": analysis.slope,
         "delta_zero_sq": _num(zd.delta_zero_sq) if zd else None,

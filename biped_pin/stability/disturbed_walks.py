@@ -21,7 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from biped_pin._common import readonly
 from biped_pin.dynamics.tabulated import TabulatedModel
@@ -109,7 +109,7 @@ class Survival:
     failure: tuple[str, ...]
 
 
-def survival(result: RolloutResult, reference: np.ndarray | None, tol: float, mu: object) -> Survival:
+def survival(result: RolloutResult, reference: np.ndarray | None, tol: float, mu: ArrayLike) -> Survival:
     """Survivors of ``result``: every step walked, no slip on the extremes' grid, the last post-impact
     state within ``tol``.
 

@@ -109,7 +109,9 @@ def _section(x: np.ndarray) -> np.ndarray:
     return np.stack([x[..., 0], x[..., 2], x[..., 3]], axis=-1)
 
 
-def gait_sensitivities(setting: WalkSetting, return_map: ReturnMap, z: np.ndarray, a: np.ndarray) -> tuple:
+def gait_sensitivities(
+    setting: WalkSetting, return_map: ReturnMap, z: np.ndarray, a: np.ndarray
+) -> tuple[GaitSensitivity, ...]:
     """The GSN of a ground-height step and of a push at the fixed point ``z`` whose exact Jacobian is ``a``.
 
     One rollout of 8 one-step walks: z +- h e_j (C) and x* with the touchdown at +- HEIGHT_STEP

@@ -71,7 +71,9 @@ class ReturnMap:
             return None
         return packed_for(self.model, self.constraint, self.controller, opts, x0)
 
-    def _kernel_step(self, z: np.ndarray, packed: Packed) -> tuple[np.ndarray, tuple]:
+    def _kernel_step(
+        self, z: np.ndarray, packed: Packed
+    ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, int, int, float]]:
         """(next post-impact state, step record) on the kernel; raises PoincareError when the step fails."""
         x0 = self.state(z)
         st = packed.stance_index(self.stance)
@@ -109,7 +111,8 @@ class ReturnMap:
         p = self(z)
         r = p - z
         r[0] = math.remainder(r[0], 2.0 * math.pi)
-        return r
+        result: FloatArray = r
+        return result
 
     def jacobian(self, z: np.ndarray, step: float = 1e-6, method: str = "auto") -> FloatArray:
         """dP/dz (3, 3).

@@ -26,10 +26,13 @@ import itertools
 import math
 import time
 from dataclasses import asdict, dataclass, fields, replace
+from typing import Any
 
 import numpy as np
 
+from biped_pin.dynamics.impact import DEFAULT_MU
 from biped_pin.errors import RobustnessError
+from biped_pin.mechanism.design import BipedDesign
 from biped_pin.stability.basin import BasinSlice, basin_slice
 from biped_pin.stability.certificate import analyse_gait
 from biped_pin.stability.disturbed_walks import WalkSetting
@@ -37,8 +40,9 @@ from biped_pin.stability.first_passage import FirstPassage, SigmaCrossing, rando
 from biped_pin.stability.gait_sensitivity import GaitSensitivity, gait_sensitivities
 from biped_pin.stability.poincare import ReturnMap
 from biped_pin.stability.robustness_margins import Margin, survivable_margins
+from biped_pin.walking.gait import Gait
 from biped_pin.walking.rollout import thread_count
-from biped_pin.walking.trajectory import DEFAULT_MU, SimulationOptions
+from biped_pin.walking.trajectory import SimulationOptions
 
 
 @dataclass(frozen=True)
@@ -183,7 +187,7 @@ class RobustnessCertificate:
 
 
 def robustness_certificate(
-    design, gait, settings: RobustnessSettings | None = None, *, threads: int | None = None
+    design: BipedDesign, gait: Gait, settings: RobustnessSettings | None = None, *, threads: int | None = None
 ) -> RobustnessCertificate:
     """The robustness certificate of ``gait`` on ``design`` (a stable fixed point is required).
 
@@ -207,6 +211,7 @@ def robustness_certificate(
             "a robustness certificate needs a stable fixed point (`biped-pin stability`)"
         )
     lap("fixed point")
+    assert a.return_map is not None  # analyse_gait(fixed_point=True) found fp on it
     floquet = floquet_multipliers(a.return_map, fp.z)
     lap("floquet")
     opts = replace(a.options, steps=s.steps, rtol=s.rtol, atol=s.rtol, mu=s.mu)
@@ -240,7 +245,7 @@ def _pairs(values: tuple[complex, ...]) -> list[list[float]]:
     return [[v.real, v.imag] for v in values]
 
 
-def robustness_report(cert: RobustnessCertificate) -> dict:
+def robustness_report(cert: RobustnessCertificate) -> dict[str, Any]:
     """JSON-able summary of a certificate (infinities and NaN as given; the JSON writer nulls them)."""
     f = cert.floquet
     b = cert.basin

@@ -25,14 +25,46 @@ from __future__ import annotations
 import concurrent.futures as cf
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import Protocol
 
 import numpy as np
+from numpy.typing import NDArray
 
 from biped_pin.dynamics.tabulated import tabulate
+from biped_pin.mechanism.design import BipedDesign
 from biped_pin.model.walker_build import paper_walker
-from biped_pin.stability.disturbed_walks import WalkSetting, push_velocity_jump, survival
-from biped_pin.walking.control import ComputedTorque
+from biped_pin.stability.disturbed_walks import Survival, WalkSetting, push_velocity_jump, survival
+from biped_pin.walking.control import ComputedTorque, Controller
 from biped_pin.walking.rollout import Disturbances
+
+#: One walk's start and floor: (x0 (4,), mu (S,), ground height (S,)).
+_Rows = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]
+
+
+class MarginSettings(Protocol):
+    """What the bisection reads of :class:`~biped_pin.stability.robustness.RobustnessSettings`
+    (a protocol: that module imports this one)."""
+
+    @property
+    def return_tol(self) -> float: ...
+    @property
+    def candidates(self) -> int: ...
+    @property
+    def rounds(self) -> int: ...
+    @property
+    def model_candidates(self) -> int: ...
+    @property
+    def model_rounds(self) -> int: ...
+    @property
+    def step_up_max(self) -> float: ...
+    @property
+    def step_down_max(self) -> float: ...
+    @property
+    def push_max(self) -> float: ...
+    @property
+    def mu_floor(self) -> float: ...
+    @property
+    def mass_error_max(self) -> float: ...
 
 
 @dataclass(frozen=True)
@@ -66,7 +98,7 @@ class _Kind:
     quantity: str
     range_max: float
     value: Callable[[float], float]
-    rows: Callable[[float], tuple] | None = None  # magnitude -> (x0 (4,), mu (S,), ground (S,))
+    rows: Callable[[float], _Rows] | None = None  # magnitude -> (x0 (4,), mu (S,), ground (S,))
     plant: Callable[[float], WalkSetting] | None = None  # magnitude -> the plant's setting
 
 
@@ -99,22 +131,22 @@ class _Bracket:
         return Margin(k.name, k.quantity, k.value(self.lo), beyond, self.failure, self.lo, k.range_max, self.walks)
 
 
-def _walk_kinds(setting: WalkSetting, settings) -> list[_Kind]:
+def _walk_kinds(setting: WalkSetting, settings: MarginSettings) -> list[_Kind]:
     steps = int(setting.options.steps)
     mu0 = float(setting.options.mu)
     x_star = np.asarray(setting.state, float)
     push = push_velocity_jump(setting.model, x_star, setting.stance, 1.0)
 
-    def ground(sign: float) -> Callable[[float], tuple]:
-        def rows(s: float) -> tuple:
+    def ground(sign: float) -> Callable[[float], _Rows]:
+        def rows(s: float) -> _Rows:
             g = np.zeros(steps)
             g[0] = sign * s
             return x_star, np.full(steps, mu0), g
 
         return rows
 
-    def pushed(sign: float) -> Callable[[float], tuple]:
-        def rows(s: float) -> tuple:
+    def pushed(sign: float) -> Callable[[float], _Rows]:
+        def rows(s: float) -> _Rows:
             x = x_star.copy()
             x[2:] += sign * s * push
             return x, np.full(steps, mu0), np.zeros(steps)
@@ -136,7 +168,7 @@ def _walk_kinds(setting: WalkSetting, settings) -> list[_Kind]:
     ]
 
 
-def _model_kinds(setting: WalkSetting, design, controller) -> list[_Kind]:
+def _model_kinds(setting: WalkSetting, design: BipedDesign, controller: Controller | None) -> list[_Kind]:
     """The model-error kinds (none for a controller without a model, or a design with its own inertials)."""
     if not isinstance(controller, ComputedTorque) or design.inertials is not None:
         return []
@@ -167,7 +199,10 @@ def _batched_round(setting: WalkSetting, brackets: list[_Bracket], m: int, tol: 
     if not open_:
         return
     cands = [b.candidates(m) for b in open_]
-    rows = [b.kind.rows(float(s)) for b, c in zip(open_, cands, strict=True) for s in c]
+    rows: list[_Rows] = []
+    for b, c in zip(open_, cands, strict=True):
+        assert b.kind.rows is not None  # the walk kinds (_walk_kinds) all have rows
+        rows += [b.kind.rows(float(s)) for s in c]
     x0 = np.array([r[0] for r in rows])
     mu = np.array([r[1] for r in rows])
     dist = Disturbances(mu=mu, ground_height=np.array([r[2] for r in rows]))
@@ -181,8 +216,9 @@ def _plant_round(brackets: list[_Bracket], m: int, tol: float, threads: int) -> 
     """One round of the model-error kinds: one plant per candidate, walked on a pool of threads."""
     jobs = [(b, float(s)) for b in brackets if not b.done for s in b.candidates(m)]
 
-    def walk(job):
+    def walk(job: tuple[_Bracket, float]) -> Survival:
         b, s = job
+        assert b.kind.plant is not None  # the model-error kinds (_model_kinds) all have a plant
         plant = b.kind.plant(s)
         return survival(plant.walk(plant.starts(1)), None, tol, plant.options.mu)
 
@@ -197,7 +233,13 @@ def _plant_round(brackets: list[_Bracket], m: int, tol: float, threads: int) -> 
         )
 
 
-def survivable_margins(setting: WalkSetting, settings, design=None, controller=None, threads: int = 1) -> tuple:
+def survivable_margins(
+    setting: WalkSetting,
+    settings: MarginSettings,
+    design: BipedDesign | None = None,
+    controller: Controller | None = None,
+    threads: int = 1,
+) -> tuple[Margin, ...]:
     """The :class:`Margin` of every kind (model error only with ``design`` and a computed torque).
 
     Args:

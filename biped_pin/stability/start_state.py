@@ -104,7 +104,7 @@ def initial_state(
             raise NoZeroDynamicsFixedPointError(zd)
         theta_dot = zd.theta_dot_plus
     else:
-        theta_dot = float(value)  # type: ignore[arg-type]
+        theta_dot = float(value)
     if not math.isfinite(theta_dot):
         raise StabilityError(f"initial.theta_dot: must be a finite number, got {theta_dot!r}")
     h, dh, _ = constraint.evaluate(constraint.theta_plus)

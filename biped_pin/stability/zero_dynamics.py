@@ -212,7 +212,10 @@ def _integrands(
     ``packed``, else the reference Python loop (:func:`_kappa_and_rate`)."""
     if packed is not None:
         p = packed
-        return zero_dynamics_integrands(p.re, p.im, p.par, p.alphas, p.binom, p.stance_index(stance), theta)
+        result: tuple[FloatArray, FloatArray] = zero_dynamics_integrands(
+            p.re, p.im, p.par, p.alphas, p.binom, p.stance_index(stance), theta
+        )
+        return result
     kappas = np.empty(theta.size)
     rate = np.empty(theta.size)
     for k, th in enumerate(theta):
