@@ -36,6 +36,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -189,7 +190,7 @@ def solve_stage(
     x0: GaitPoint,
     max_iter: int,
     settings: MarchSettings,
-    progress: Callable[[int, dict], None] | None,
+    progress: Callable[[int, dict[str, Any]], None] | None,
 ) -> OptimizationResult:
     """SLSQP from ``x0``; once more from its best point when it stopped close to a gait."""
     res = optimize(problem, x0=x0, max_iter=max_iter, progress=progress)
@@ -206,7 +207,7 @@ def march(
     first: OptimizationResult,
     stage_of: Callable[[float], GaitProblem | None],
     settings: MarchSettings,
-    progress: Callable[[int, dict], None] | None,
+    progress: Callable[[int, dict[str, Any]], None] | None,
 ) -> tuple[list[Stage], OptimizationResult | None, OptimizationResult | None, bool]:
     """From the solved first stage ``first`` to lambda = 1: (stages, last feasible, blocked, reached).
 
@@ -303,7 +304,7 @@ def continue_to_request(
     settings: MarchSettings = DEFAULT_MARCH,
     friction_margin: float = 1.1,
     max_mu: float = 1.5,
-    progress: Callable[[int, dict], None] | None = None,
+    progress: Callable[[int, dict[str, Any]], None] | None = None,
 ) -> Continuation:
     """The step-rate continuation from ``start`` at its own step rate to ``problem``'s (module docstring).
 
@@ -350,7 +351,7 @@ def continue_from_family(
     members: tuple[FamilyMember, ...],
     count: int = 3,
     settings: MarchSettings = DEFAULT_MARCH,
-    progress: Callable[[int, dict], None] | None = None,
+    progress: Callable[[int, dict[str, Any]], None] | None = None,
 ) -> Continuation | None:
     """:func:`continue_to_request` from each of the family's :func:`anchors` until one reaches
     the request; the one that got furthest (None without a usable member)."""

@@ -53,7 +53,7 @@ def continue_from_design(
     problem: GaitProblem,
     reference: BipedDesign,
     settings: MarchSettings = DEFAULT_MARCH,
-    progress: Callable[[int, dict], None] | None = None,
+    progress: Callable[[int, dict[str, Any]], None] | None = None,
     name: str = "the paper's design",
 ) -> Continuation | None:
     """The design continuation from ``reference`` solved at ``problem``'s request to

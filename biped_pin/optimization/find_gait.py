@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import replace
+from typing import Any
 
 from biped_pin.errors import NoFeasibleGaitError, OptimizationError
 from biped_pin.mechanism.composition import upright_step_lengths
@@ -42,7 +43,7 @@ def check_reach(problem: GaitProblem) -> None:
 
 def discover_gait(
     problem: GaitProblem,
-    progress: Callable[[int, dict], None] | None = None,
+    progress: Callable[[int, dict[str, Any]], None] | None = None,
     max_iter: int = 40,
     starts: int = 1,
     seed: int = 0,

@@ -43,10 +43,12 @@ class _Objective:
         self.first_progress = 0 if problem.fixed_masses is not None else 2
 
     def x(self, z: np.ndarray) -> FloatArray:
-        return self.lo + np.clip(z, 0.0, 1.0) * (self.hi - self.lo)
+        result: FloatArray = self.lo + np.clip(z, 0.0, 1.0) * (self.hi - self.lo)
+        return result
 
     def z(self, x: np.ndarray) -> FloatArray:
-        return (np.asarray(x, float) - self.lo) / (self.hi - self.lo)
+        result: FloatArray = (np.asarray(x, float) - self.lo) / (self.hi - self.lo)
+        return result
 
     def evaluation(self, z: np.ndarray) -> Evaluation:
         key = np.asarray(z, float).tobytes()

@@ -9,6 +9,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -347,7 +348,7 @@ class GaitPoint:
         return readonly([*masses, *self.crank_progress, self.theta_dot_minus])
 
     @staticmethod
-    def from_vector(problem: GaitProblem, x: Sequence[float]) -> GaitPoint:
+    def from_vector(problem: GaitProblem, x: Sequence[float] | NDArray[np.float64]) -> GaitPoint:
         """The point of a decision vector of ``problem``."""
         x = [float(v) for v in x]
         n = len(problem.variable_names)
@@ -360,7 +361,7 @@ class GaitPoint:
             m_m, m_9, rest = x[0], x[1], x[2:]
         return GaitPoint(m_m, m_9, tuple(rest[:-1]), rest[-1])
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         """JSON-able dict (SI units in the key names)."""
         return {
             "femur_mass_kg": self.femur_mass,

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import Any, TypedDict
 
 import numpy as np
 
@@ -41,8 +42,18 @@ from biped_pin.walking.gait import Gait
 from biped_pin.walking.rollout import Disturbances
 from biped_pin.walking.trajectory import SimulationOptions
 
+
+class RobustMargins(TypedDict):
+    """The margins of :func:`robust_problem`, each a :class:`GaitProblem` field of that name."""
+
+    friction_margin: float
+    normal_force_margin: float
+    impulse_margin: float
+    clearance_margin: float
+
+
 #: The robust preset's margins (see :func:`robust_problem` for why each value).
-ROBUST_MARGINS: dict[str, float] = {
+ROBUST_MARGINS: RobustMargins = {
     "friction_margin": 0.10,
     "normal_force_margin": 0.10,
     "impulse_margin": 0.05,
@@ -118,7 +129,7 @@ class UncertaintySet:
         """The first touchdown's heights walked [m]: -g, +g (just 0 without a ground error)."""
         return (0.0,) if self.ground == 0.0 else (-self.ground, self.ground)
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         """JSON-able (SI units in the key names)."""
         return {
             "femur_tibia_mass_error": self.mass_error,
@@ -157,7 +168,7 @@ class CornerCheck:
         """Both conditions of the module docstring hold."""
         return self.spectral_radius < 1.0 and self.orbit_friction_ratio <= self.mu and self.survived
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         """JSON-able (SI units in the key names)."""
         return {
             "mass_factor": self.mass_factor,
@@ -237,7 +248,7 @@ def corner_checks(
     return tuple(out)
 
 
-def corners_summary(checks: tuple[CornerCheck, ...]) -> dict:
+def corners_summary(checks: tuple[CornerCheck, ...]) -> dict[str, Any]:
     """JSON-able: every corner and how many are certified."""
     return {
         "corners": [c.as_dict() for c in checks],

@@ -7,6 +7,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -122,7 +123,7 @@ class Evaluation:
             worst = max(worst, -m / scales[name])
         return worst
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         """JSON-able dict (None for non-finite numbers)."""
 
         def num(v: float) -> float | None:
@@ -289,7 +290,7 @@ def _step_measures(
     return cost, min_normal, max_ratio, peak_power, min_clear
 
 
-def _checked_point(problem: GaitProblem, point: GaitPoint | Sequence[float]) -> GaitPoint:
+def _checked_point(problem: GaitProblem, point: GaitPoint | Sequence[float] | FloatArray) -> GaitPoint:
     """``point`` as a GaitPoint with the problem's number of crank_progress values.
 
     Raises:
@@ -313,7 +314,7 @@ def _impact_margins(problem: GaitProblem, imp: ImpactResult, margins: dict[str, 
     return impulse
 
 
-def evaluate(problem: GaitProblem, point: GaitPoint | Sequence[float]) -> Evaluation:
+def evaluate(problem: GaitProblem, point: GaitPoint | Sequence[float] | FloatArray) -> Evaluation:
     """One-step shooting evaluation of ``point`` (a GaitPoint or a decision vector).
 
     Never raises for a bad point: a step that cannot be simulated gives an Evaluation with
@@ -326,7 +327,13 @@ def evaluate(problem: GaitProblem, point: GaitPoint | Sequence[float]) -> Evalua
     point = _checked_point(problem, point)
     margins = _variable_margins(problem, point)
 
-    def failed(reason: str, pre=_NAN4, post=_NAN4, impulse=(math.nan, math.nan), kind: str = "step") -> Evaluation:
+    def failed(
+        reason: str,
+        pre: FloatArray = _NAN4,
+        post: FloatArray = _NAN4,
+        impulse: tuple[float, float] = (math.nan, math.nan),
+        kind: str = "step",
+    ) -> Evaluation:
         return _failed(point, margins, reason, pre, post, impulse, kind)
 
     try:

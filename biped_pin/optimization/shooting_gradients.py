@@ -18,6 +18,7 @@ friction and lift-off); extrema over the samples are differentiated at their sam
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,7 +29,7 @@ from biped_pin.walking.compiled_simulation import packed_for
 from biped_pin.walking.kernel import N_DYN, P_MASS, impact
 from biped_pin.walking.kernel_sensitivity import EPS, step_derivative, touchdown_heights
 from biped_pin.walking.kernel_step import OUT_TOUCHDOWN, sample, walk_step
-from biped_pin.walking.virtual_constraint import crank_progress_constraint
+from biped_pin.walking.virtual_constraint import VirtualConstraint, crank_progress_constraint
 
 FloatArray = NDArray[np.float64]
 
@@ -47,12 +48,24 @@ OUTPUTS: tuple[str, ...] = (
 )
 
 
-def _cabs(z):
+def _cabs(z: NDArray[Any] | complex) -> Any:  # returns z's kind: an array or a number
     """|z| for real z, and its complex-step extension (sign of the real part) for complex z."""
     return z * np.sign(np.real(z))
 
 
-def _measures(problem, constraint, heights, times, t_end, states, u, grf, imp, x_end, td) -> dict:
+def _measures(
+    problem: GaitProblem,
+    constraint: VirtualConstraint,
+    heights: NDArray[Any],
+    times: FloatArray,
+    t_end: complex,
+    states: NDArray[Any],
+    u: NDArray[Any],
+    grf: NDArray[Any],
+    imp: NDArray[Any],
+    x_end: NDArray[Any],
+    td: complex,
+) -> dict[str, Any]:
     """evaluate()'s cost, residuals and margins from one step's samples (real or complex-step
     arrays; every max/min picks its sample by the real part, so the complex run differentiates
     the same formula). ``times`` excludes the end point ``t_end``."""
@@ -81,7 +94,7 @@ def _measures(problem, constraint, heights, times, t_end, states, u, grf, imp, x
     return out
 
 
-def _cost(u, times: np.ndarray, t_end: float, d_t_end: float | None = None):
+def _cost(u: NDArray[Any], times: np.ndarray, t_end: float, d_t_end: float | None = None) -> float:
     """simpson(u^4, t) as evaluate() has it; with ``d_t_end`` its derivative along a direction
     in which u changes by Im(u)/EPS and the last node by d_t_end (simpson is linear in the
     values; the end node's weight derivative by a central difference of the quadrature alone)."""
@@ -97,7 +110,7 @@ def _cost(u, times: np.ndarray, t_end: float, d_t_end: float | None = None):
     xp, xm = x.copy(), x.copy()
     xp[-1] += h
     xm[-1] -= h
-    d_node = (float(simpson(u_r**4, x=xp)) - float(simpson(u_r**4, x=xm))) / (2.0 * h)
+    d_node: float = (float(simpson(u_r**4, x=xp)) - float(simpson(u_r**4, x=xm))) / (2.0 * h)
     return d_values + d_node * d_t_end
 
 

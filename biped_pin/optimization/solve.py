@@ -7,6 +7,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from types import MappingProxyType
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -116,7 +117,7 @@ class OptimizationResult:
         ]
         return tuple(names)
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
         """JSON-able summary."""
         return {
             "success": self.success,
@@ -226,10 +227,10 @@ def _gait_of(problem: GaitProblem, best: Evaluation) -> Gait | None:
 def _iteration_callback(
     problem: GaitProblem,
     objective: _Objective,
-    history: list,
-    progress: Callable[[int, dict], None] | None,
+    history: list[tuple[int, float, float]],
+    progress: Callable[[int, dict[str, Any]], None] | None,
     j: int,
-    counter: dict,
+    counter: dict[str, int],
     t_begin: float,
 ) -> Callable[[np.ndarray], None]:
     """The SLSQP callback of start ``j``: counts iterations, records history, reports progress."""
@@ -268,7 +269,7 @@ def _iteration_callback(
 def optimize(
     problem: GaitProblem,
     x0: GaitPoint | Sequence[float] | None = None,
-    progress: Callable[[int, dict], None] | None = None,
+    progress: Callable[[int, dict[str, Any]], None] | None = None,
     max_iter: int = 40,
     starts: int = 1,
     seed: int = 0,
@@ -309,7 +310,8 @@ def optimize(
     first = _first_point(problem, x0)
     rng = np.random.default_rng(seed)
     objective, first_eval = _scaled_objective(problem, first, gradients == "exact")
-    messages, history = [], []
+    messages: list[str] = []
+    history: list[tuple[int, float, float]] = []
     total_iter = 0
     for j in range(starts):
         start = first if j == 0 else _random_start(problem, first, rng, spread)

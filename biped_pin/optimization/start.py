@@ -31,7 +31,7 @@ def fit_progress(progress: Sequence[float], degree: int, gap: float) -> tuple[fl
     basis = bernstein(degree, s)
     rhs = target - basis[:, -1]  # c_0 = 0, c_M = 1
     inner, *_ = np.linalg.lstsq(basis[:, 1:-1], rhs, rcond=None)
-    out = []
+    out: list[float] = []
     for k, f in enumerate(inner):
         low = gap * (k + 1) if not out else out[-1] + gap
         out.append(float(min(max(f, low), 1.0 - gap * (degree - 1 - k))))

@@ -15,10 +15,10 @@ from biped_pin.errors import OptimizationError
 from biped_pin.optimization.shooting import problem_walker
 from biped_pin.optimization.solve import OptimizationResult
 from biped_pin.stability.certificate import certify_orbit
-from biped_pin.stability.poincare import ReturnMap
-from biped_pin.stability.zero_dynamics import zero_dynamics
+from biped_pin.stability.poincare import FixedPoint, ReturnMap
+from biped_pin.stability.zero_dynamics import ZeroDynamics, zero_dynamics
 from biped_pin.walking.simulation import simulate
-from biped_pin.walking.trajectory import SimulationOptions
+from biped_pin.walking.trajectory import SimulationOptions, Trajectory
 from biped_pin.walking.virtual_constraint import crank_progress_constraint
 
 FloatArray = NDArray[np.float64]
@@ -44,11 +44,11 @@ class Verification:
             (q_i, dq_i, dq_m): how far the scalar one-step shooting is from the full orbit.
     """
 
-    walk: object
-    fixed_point: object | None
+    walk: Trajectory
+    fixed_point: FixedPoint | None
     fixed_point_error: str | None
-    orbit: object | None
-    zero_dynamics: object
+    orbit: Trajectory | None
+    zero_dynamics: ZeroDynamics
     shooting_offset: float
 
     @property
