@@ -38,12 +38,13 @@ from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from biped_pin.output import path_inside
 from biped_pin.studies import journal
-from biped_pin.studies.executors import PointFn, check_scheduler_address, make_executor
+from biped_pin.studies.executors import Executor, PointFn, check_scheduler_address, make_executor
 from biped_pin.studies.schedule import NearestSolved, levels, scaled_coordinates, settled_parents
-from biped_pin.studies.spec import SweepSpec
+from biped_pin.studies.spec import Points, SweepSpec
 from biped_pin.studies.table import FAILED_STATUSES, empty_outcome, write_tables
 
 #: Attempts of a point whose worker process died before it is recorded as "worker died".
@@ -142,7 +143,18 @@ def run_sweep(
 class _Run:
     """The state of one :func:`run_sweep`: what waits, what runs, what is done."""
 
-    def __init__(self, spec, out, point_fn, engine, points, level, rows, point_timeout, progress) -> None:
+    def __init__(
+        self,
+        spec: SweepSpec,
+        out: Path,
+        point_fn: PointFn,
+        engine: Executor,
+        points: Points,
+        level: tuple[int, ...],
+        rows: dict[int, dict[str, Any]],
+        point_timeout: float | None,
+        progress: Callable[[int, int, int, float], None] | None,
+    ) -> None:
         self.spec, self.point_fn, self.engine, self.points, self.level = spec, point_fn, engine, points, level
         self.rows, self.point_timeout, self.progress = rows, point_timeout, progress
         self.csv_path, self.journal_path = path_inside(out, f"{spec.name}.csv"), out / journal.JOURNAL_NAME
@@ -159,13 +171,13 @@ class _Run:
         self.early_seen = -1
         self.ready: deque[int] = deque()
         self.nearest = NearestSolved(self.scaled, ())
-        self.inflight: dict = {}
+        self.inflight: dict[Any, tuple[int, str]] = {}  # future (the engine's kind) -> (point, warm from)
         self.started: dict[int, float] = {}
         self.computed, self.last_csv, self.csv_cost = 0, 0.0, 0.0
         self.failures = sum(r.get("status") in FAILED_STATUSES for r in rows.values())
         self.grace = None if point_timeout is None else 2.0 * point_timeout + 30.0
 
-    def record(self, row: dict) -> None:
+    def record(self, row: dict[str, Any]) -> None:
         i = int(row["point"])
         row["attempts"] = self.attempts.get(i, 1)
         self.rows[i] = row
@@ -236,7 +248,7 @@ class _Run:
             if self.grace is not None:
                 self.abandon_overdue()
 
-    def collect(self, future) -> None:
+    def collect(self, future: Any) -> None:  # the engine's future
         i, warm_from = self.inflight.pop(future)
         try:
             row = future.result()

@@ -25,19 +25,30 @@ import socket
 import sys
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
+from types import FrameType
+from typing import Any, NoReturn, Protocol
 
 from biped_pin.errors import SchedulerError, SweepSpecError, in_chain
 from biped_pin.studies.table import empty_outcome
 
-PointFn = Callable[[Mapping[str, float], Mapping[str, object], "tuple[float, ...] | None", Callable[[], None]], dict]
+PointFn = Callable[
+    [Mapping[str, float], Mapping[str, object], "tuple[float, ...] | None", Callable[[], None]], dict[str, Any]
+]
 
 
 class PointTimeout(Exception):
     """A point ran past its time limit."""
 
 
-def run_point(point_fn: PointFn, index: int, params: dict, base: dict, warm, timeout: float | None) -> dict:
+def run_point(
+    point_fn: PointFn,
+    index: int,
+    params: dict[str, Any],
+    base: dict[str, Any],
+    warm: tuple[float, ...] | None,
+    timeout: float | None,
+) -> dict[str, Any]:
     """Computes one point and returns its row; raises only when interrupted (what failed is the row's reason).
 
     A ``KeyboardInterrupt`` (SIGINT, or the command line's SIGTERM) propagates, also when an
@@ -55,7 +66,7 @@ def run_point(point_fn: PointFn, index: int, params: dict, base: dict, warm, tim
     hard = timeout is not None and threading.current_thread() is threading.main_thread()
     if hard and timeout is not None:
 
-        def on_alarm(_signum, _frame):
+        def on_alarm(_signum: int, _frame: FrameType | None) -> NoReturn:
             raise PointTimeout
 
         previous = signal.signal(signal.SIGALRM, on_alarm)
@@ -159,15 +170,30 @@ def start_method() -> str:
     return "spawn"
 
 
+class Executor(Protocol):
+    """What the sweep engine asks of an executor: ``submit`` takes :func:`run_point`'s arguments
+    and returns a future (a ``concurrent.futures`` one, or Dask's)."""
+
+    capacity: int
+
+    def submit(self, *args: Any) -> Any: ...
+
+    def wait(self, futures: Iterable[Any], timeout: float) -> set[Any]: ...
+
+    def rebuild(self) -> None: ...
+
+    def close(self, wait: bool = False) -> None: ...
+
+
 class _SerialExecutor:
     capacity = 1
 
-    def submit(self, *args) -> cf.Future:
-        future: cf.Future = cf.Future()
+    def submit(self, *args: Any) -> cf.Future[dict[str, Any]]:
+        future: cf.Future[dict[str, Any]] = cf.Future()
         future.set_result(run_point(*args))
         return future
 
-    def wait(self, futures, timeout: float):
+    def wait(self, futures: Iterable[Any], timeout: float) -> set[Any]:
         return set(futures)
 
     def rebuild(self) -> None:  # pragma: no cover - nothing can break
@@ -198,10 +224,10 @@ class _ProcessExecutor:
             initargs=(os.getpid(),),
         )
 
-    def submit(self, *args) -> cf.Future:
+    def submit(self, *args: Any) -> cf.Future[dict[str, Any]]:
         return self._pool.submit(run_point, *args)
 
-    def wait(self, futures, timeout: float):
+    def wait(self, futures: Iterable[Any], timeout: float) -> set[Any]:
         return cf.wait(futures, timeout=timeout, return_when=cf.FIRST_COMPLETED).done
 
     def rebuild(self) -> None:
@@ -248,12 +274,13 @@ class _DaskExecutor:
             ) from e
         self.capacity = max(1, sum(self.client.nthreads().values()))
 
-    def submit(self, *args):
+    def submit(self, *args: Any) -> Any:  # a distributed.Future
         return self.client.submit(run_point, *args, pure=False)
 
-    def wait(self, futures, timeout: float):
+    def wait(self, futures: Iterable[Any], timeout: float) -> set[Any]:
         try:
-            return self._distributed.wait(list(futures), timeout=timeout, return_when="FIRST_COMPLETED").done
+            done: set[Any] = self._distributed.wait(list(futures), timeout=timeout, return_when="FIRST_COMPLETED").done
+            return done
         except (TimeoutError, self._distributed.TimeoutError):
             return set()
 
@@ -304,7 +331,7 @@ def check_scheduler_address(address: str, timeout: float = SCHEDULER_TIMEOUT) ->
 
 async def _identity(address: str) -> object:
     """The scheduler's reply to Dask's ``identity`` request."""
-    from distributed.comm import connect
+    from distributed.comm.core import connect
 
     comm = await connect(address)
     try:
@@ -314,7 +341,7 @@ async def _identity(address: str) -> object:
         comm.abort()
 
 
-def make_executor(mode: str, workers: int | None, scheduler: str | None):
+def make_executor(mode: str, workers: int | None, scheduler: str | None) -> Executor:
     """The executor of ``mode`` (``"serial"``, ``"processes"`` or ``"dask"``)."""
     if mode == "serial":
         return _SerialExecutor()

@@ -116,7 +116,7 @@ def gait_point(
     base: Mapping[str, Any],
     warm: tuple[float, ...] | None,
     check: Callable[[], None],
-) -> dict:
+) -> dict[str, Any]:
     """Optimises and certifies one point; returns its outcome columns (see
     :data:`biped_pin.studies.table.OUTCOME_COLUMNS`)."""
     problem = point_problem(params, base)

@@ -28,7 +28,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -41,7 +41,7 @@ from biped_pin.errors import BipedPinError, SweepSpecError
 from biped_pin.io.design_toml import save_design
 from biped_pin.io.gait_toml import default_gait
 from biped_pin.mechanism.design import BipedDesign
-from biped_pin.optimization.discovery import family_start, scan_family
+from biped_pin.optimization.discovery import FamilyMember, family_start, scan_family
 from biped_pin.optimization.problem import GaitPoint
 from biped_pin.optimization.shooting import problem_walker
 from biped_pin.scratch import owned_folder
@@ -133,7 +133,7 @@ def _solution(row: Mapping[str, Any]) -> tuple[float, ...] | None:
     return tuple(json.loads(text)) if text else None
 
 
-def _family(base: dict, rate: float) -> tuple[tuple, tuple[float, float]]:
+def _family(base: dict[str, Any], rate: float) -> tuple[tuple[FamilyMember, ...], tuple[float, float]]:
     """The family's members at the paper's request and their walking rates' range [m/s]."""
     problem = point_problem({"walking_rate": rate}, base)
     try:
@@ -144,10 +144,12 @@ def _family(base: dict, rate: float) -> tuple[tuple, tuple[float, float]]:
     return members, ((min(rates), max(rates)) if rates else (math.nan, math.nan))
 
 
-def _starts(base: dict, rate: float, members: tuple, solved: dict[float, Mapping[str, Any]]) -> list:
+def _starts(
+    base: dict[str, Any], rate: float, members: tuple[FamilyMember, ...], solved: dict[float, Mapping[str, Any]]
+) -> list[tuple[float, ...] | None]:
     """Warm starts to try at ``rate``, in order: the nearest solved rate's solution, the family
     member nearest its step time, the default start (None)."""
-    starts: list = []
+    starts: list[tuple[float, ...] | None] = []
     if solved:
         starts.append(_solution(solved[min(solved, key=lambda r: abs(r - rate))]))
     start = family_start(point_problem({"walking_rate": rate}, base), members) if members else None
@@ -157,7 +159,13 @@ def _starts(base: dict, rate: float, members: tuple, solved: dict[float, Mapping
     return [*starts, None]
 
 
-def _scan_rate(base: dict, rate: float, starts: list, timeout, rows: list) -> Mapping[str, Any]:
+def _scan_rate(
+    base: dict[str, Any],
+    rate: float,
+    starts: list[tuple[float, ...] | None],
+    timeout: float | None,
+    rows: list[Mapping[str, Any]],
+) -> Mapping[str, Any]:
     """The row at ``rate`` from the first start that gives a solved gait (else the first start's row)."""
     first = None
     for warm in starts:
@@ -170,7 +178,14 @@ def _scan_rate(base: dict, rate: float, starts: list, timeout, rows: list) -> Ma
     return first
 
 
-def _band_end(base: dict, seed: Mapping[str, Any], bounds: list[float], tol: float, timeout, log) -> BandEnd:
+def _band_end(
+    base: dict[str, Any],
+    seed: Mapping[str, Any],
+    bounds: list[float],
+    tol: float,
+    timeout: float | None,
+    log: Callable[[float, Mapping[str, Any]], None] | None,
+) -> BandEnd:
     """The band's end towards ``bounds`` (grid rates beyond the seed, nearest first)."""
     current = seed
     end = BandEnd(float(seed["walking_rate"]), None, "search bound reached, still stable", seed)
@@ -182,7 +197,7 @@ def _band_end(base: dict, seed: Mapping[str, Any], bounds: list[float], tol: flo
     return end
 
 
-def _zero_dynamics_at(base: dict, row: Mapping[str, Any]) -> tuple[float, float]:
+def _zero_dynamics_at(base: dict[str, Any], row: Mapping[str, Any]) -> tuple[float, float]:
     """(delta_zero^2, zeta_2*) of a solved row's h_d (the analysis :func:`verify` makes)."""
     problem = point_problem({"walking_rate": float(row["walking_rate"])}, base)
     solution = _solution(row)

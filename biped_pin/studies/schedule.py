@@ -15,7 +15,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.spatial import cKDTree  # type: ignore[import-untyped]
+from scipy.spatial import cKDTree
 
 
 def _bisection_levels(m: int) -> list[int]:
@@ -46,7 +46,8 @@ def scaled_coordinates(points: Sequence[dict[str, float]]) -> np.ndarray:
     names = list(points[0]) if points else []
     coords = np.array([[p[k] for k in names] for p in points], float).reshape(len(points), len(names))
     lo, hi = coords.min(axis=0, initial=np.inf), coords.max(axis=0, initial=-np.inf)
-    return (coords - lo) / np.where(hi > lo, hi - lo, 1.0)
+    result: np.ndarray = (coords - lo) / np.where(hi > lo, hi - lo, 1.0)
+    return result
 
 
 def levels(points: Sequence[dict[str, float]], random_names: Sequence[str] = (), samples: int = 1) -> tuple[int, ...]:

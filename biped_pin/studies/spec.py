@@ -47,7 +47,7 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 
@@ -201,7 +201,7 @@ class SweepSpec:
         return hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()
 
 
-class Points(Sequence):
+class Points(Sequence[dict[str, float]]):
     """The points of a spec as a read-only sequence: point ``i`` is computed when asked for.
 
     Point ``i`` is grid combination ``i // samples`` (the last grid or list parameter varies
@@ -224,7 +224,13 @@ class Points(Sequence):
     def __len__(self) -> int:
         return self._size
 
-    def __getitem__(self, i):  # type: ignore[override]
+    @overload
+    def __getitem__(self, i: int) -> dict[str, float]: ...
+
+    @overload
+    def __getitem__(self, i: slice) -> list[dict[str, float]]: ...
+
+    def __getitem__(self, i: int | slice) -> dict[str, float] | list[dict[str, float]]:
         if isinstance(i, slice):
             return [self[k] for k in range(*i.indices(self._size))]
         i = int(i) + (self._size if i < 0 else 0)

@@ -70,7 +70,14 @@ class BandEnd:
         return self.stable_rate if self.failing_rate is None else 0.5 * (self.stable_rate + self.failing_rate)
 
 
-def _evaluate(point_fn, params, base, rate, warm, timeout) -> dict:
+def _evaluate(
+    point_fn: PointFn,
+    params: Mapping[str, float],
+    base: Mapping[str, Any],
+    rate: float,
+    warm: tuple[float, ...] | None,
+    timeout: float | None,
+) -> dict[str, Any]:
     return run_point(point_fn, 0, {**params, "walking_rate": rate}, dict(base), warm, timeout)
 
 

@@ -150,13 +150,13 @@ def _typed(value: object, kind: type) -> object:
     value = stored_value(value)
     if value is None or value == "":
         return None
-    return kind(value)  # type: ignore[call-arg]
+    return kind(value)
 
 
 def parquet_bytes(rows: Iterable[Mapping[str, Any]], parameter_names: Sequence[str], name: str) -> bytes:
     """The stamped Parquet file of ``rows`` (sorted by point index; see the module docstring)."""
-    import pyarrow as pa  # type: ignore[import-untyped]
-    import pyarrow.parquet as pq  # type: ignore[import-untyped]
+    import pyarrow as pa
+    import pyarrow.parquet as pq
 
     arrow = {int: pa.int64(), bool: pa.bool_(), str: pa.string(), float: pa.float64()}
     types = column_types(parameter_names)

@@ -17,6 +17,7 @@ import os
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -31,7 +32,7 @@ def toy_point(
     fail_on: int | None = None,
     log_dir: str | None = None,
     spin: float = 0.0,
-) -> dict:
+) -> dict[str, Any]:
     """Row of a point: "feasible" when sum(x^2) <= 1, "stable" when also sum(x) < 1.
 
     Args:
@@ -83,12 +84,12 @@ def toy_point(
 
 
 @functools.cache
-def _compiled_step():
+def _compiled_step() -> Callable[[np.ndarray], tuple[np.ndarray, float]]:
     """A numba-compiled function returning a new array and a float (numba boxes them in Python)."""
     from numba import njit
 
     @njit(cache=False)
-    def step(state):
+    def step(state: np.ndarray) -> tuple[np.ndarray, float]:
         out = np.empty_like(state)
         for k in range(state.shape[0]):
             out[k] = math.sin(state[k]) + 1.0
