@@ -13,6 +13,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
     from biped_pin.mechanism.synthesis_result import SynthesisResult
     from biped_pin.walking.trajectory import Trajectory
 
@@ -139,7 +142,9 @@ def _two_panels(height: float) -> tuple[Any, Any, Any]:
     return fig, top, fig.add_subplot(2, 1, 2, sharex=top)
 
 
-def _finish(fig, top, bottom, traj: Trajectory, what: str, path: str | Path, dpi: int, *, legends: bool) -> Path:
+def _finish(
+    fig: Figure, top: Axes, bottom: Axes, traj: Trajectory, what: str, path: str | Path, dpi: int, *, legends: bool
+) -> Path:
     """Time label, title, step marks (and legends) of a two-panel walk figure; writes it."""
     bottom.set_xlabel("time [s]")
     top.set_title(_title(traj, what), fontsize=9)

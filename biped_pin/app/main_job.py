@@ -27,6 +27,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from biped_pin import paper
 from biped_pin.app.main_robust import RobustGaits, robust_gaits
@@ -129,7 +130,7 @@ class MainJobResult:
         """The design with the optimised masses."""
         return self.optimization.design()
 
-    def results(self) -> dict:
+    def results(self) -> dict[str, Any]:
         """The results.json content (SI units in the key names)."""
         opt, check = self.optimization, self.verification
         zd, fp = check.zero_dynamics, check.fixed_point
@@ -186,9 +187,11 @@ class MainJobResult:
         return out
 
 
-def _study_plan(design: BipedDesign, result: OptimizationResult, s: MainJobSettings, design_path: str | None):
+def _study_plan(
+    design: BipedDesign, result: OptimizationResult, s: MainJobSettings, design_path: str | None
+) -> StudyPlan:
     point = result.point
-    base: dict = {
+    base: dict[str, Any] = {
         "walking_rate": s.walking_rate,
         "steps_per_s": s.steps_per_s,
         "mu": s.mu,
@@ -218,7 +221,7 @@ def _study_plan(design: BipedDesign, result: OptimizationResult, s: MainJobSetti
 def solve_gait(
     design: BipedDesign,
     settings: MainJobSettings,
-    progress: Callable[[int, dict], None] | None = None,
+    progress: Callable[[int, dict[str, Any]], None] | None = None,
     starts: int = 1,
     seed: int = 0,
 ) -> OptimizationResult:

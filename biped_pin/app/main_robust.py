@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -74,7 +75,7 @@ class GaitRobustness:
     corners: tuple[CornerCheck, ...]
     corners_error: str | None
 
-    def as_dict(self, mu: float) -> dict:
+    def as_dict(self, mu: float) -> dict[str, Any]:
         """JSON-able: the gait's figures, its certificate and its corners (SI units in the key names)."""
         ev, fp = self.optimization.evaluation, self.verification.fixed_point
         orbit = self.verification.orbit
@@ -121,7 +122,7 @@ class RobustGaits:
     robust_is_nominal: bool
     seconds: float
 
-    def as_dict(self, mu: float) -> dict:
+    def as_dict(self, mu: float) -> dict[str, Any]:
         """The results.json "robustness" section."""
         return {
             "method": (
@@ -141,7 +142,9 @@ class RobustGaits:
         }
 
 
-def _certificate(result: OptimizationResult, settings: RobustnessSettings, threads: int | None):
+def _certificate(
+    result: OptimizationResult, settings: RobustnessSettings, threads: int | None
+) -> tuple[RobustnessCertificate | None, str | None]:
     from biped_pin.stability.robustness import robustness_certificate
 
     if result.gait is None:
@@ -152,7 +155,9 @@ def _certificate(result: OptimizationResult, settings: RobustnessSettings, threa
         return None, str(e)
 
 
-def _corners(result: OptimizationResult, uncertainty: UncertaintySet, threads: int | None):
+def _corners(
+    result: OptimizationResult, uncertainty: UncertaintySet, threads: int | None
+) -> tuple[tuple[CornerCheck, ...], str | None]:
     if result.gait is None:
         return (), "the optimum has no gait"
     try:
@@ -201,7 +206,7 @@ def robust_gaits(
     return RobustGaits(first, second, None, u, s, same, time.perf_counter() - start)
 
 
-def survival_limits(section: dict, label: str) -> dict[str, float | None]:
+def survival_limits(section: dict[str, Any], label: str) -> dict[str, float | None]:
     """kind -> survived limit of one gait of a results.json "robustness" section (None: no certificate)."""
     cert = section[label]["certificate"]
     if cert is None:

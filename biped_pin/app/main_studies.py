@@ -102,13 +102,13 @@ class SpeedBand:
     masses: str
     lower: BandEnd | None
     upper: BandEnd | None
-    rows: tuple[dict, ...]
+    rows: tuple[dict[str, Any], ...]
     bounds: tuple[float, float] = (math.nan, math.nan)
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         """results.json form."""
 
-        def end(e: BandEnd | None) -> dict | None:
+        def end(e: BandEnd | None) -> dict[str, Any] | None:
             if e is None:
                 return None
             return {
@@ -135,7 +135,7 @@ class _Band:
     def __init__(self, pool: PointPool, plan: StudyPlan, masses: str) -> None:
         self.masses = masses
         self.bounds = plan.band_bounds(masses)
-        self.rows: list[dict] = []
+        self.rows: list[dict[str, Any]] = []
         self.ends: dict[float, BandEnd] = {}
         self._lock = threading.Lock()
         base = {**plan.base, "masses": "free" if masses == "optimised" else "fixed"}
@@ -148,7 +148,15 @@ class _Band:
         for t in self.threads:
             t.start()
 
-    def _end(self, pool, base, start, bound, tol, params) -> None:
+    def _end(
+        self,
+        pool: PointPool,
+        base: dict[str, Any],
+        start: dict[str, Any],
+        bound: float,
+        tol: float,
+        params: dict[str, float],
+    ) -> None:
         end = band_end(pool.remote(), base, start, bound, tol, params, log=self._log)
         with self._lock:
             self.ends[bound] = end
@@ -186,8 +194,8 @@ class StudyResults:
     """
 
     bands: tuple[SpeedBand, ...]
-    motor: tuple[dict, ...]
-    mass_map: tuple[dict, ...]
+    motor: tuple[dict[str, Any], ...]
+    mass_map: tuple[dict[str, Any], ...]
     femur_grid: tuple[float, ...]
     tibia_grid: tuple[float, ...]
     workers: int
@@ -198,7 +206,7 @@ class StudyResults:
     tol: float = math.nan
     note: str = ""
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         """The results.json sections ``speed_band``, ``motor_study``, ``mass_map``, ``studies``."""
         work = float(sum(self.point_seconds))
         return {

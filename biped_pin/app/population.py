@@ -176,8 +176,9 @@ def run_case(
         if "swing foot hits the ground" in text:
             binding = "swing clearance at the step"
         return done("diagnosed", binding, text)
-    if check.stable and check.walked:
-        return done("certified", "", f"stable, spectral radius {check.fixed_point.spectral_radius:.3g}")
+    fp = check.fixed_point
+    if check.stable and check.walked and fp is not None:  # stable: the fixed point converged
+        return done("certified", "", f"stable, spectral radius {fp.spectral_radius:.3g}")
     reason = check.fixed_point_error or f"walk stopped: {check.walk.reason.name}"
     return done("diagnosed", "full-order verification", reason)
 

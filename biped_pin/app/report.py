@@ -10,6 +10,7 @@ import base64
 import html
 import math
 from pathlib import Path
+from typing import Any
 
 from biped_pin.app.report_cells import cell as _fmt
 from biped_pin.app.study_figures import STUDY_FIGURES
@@ -51,7 +52,7 @@ _TABLE = [
 ]
 
 
-def _comparison_rows(results: dict) -> list[list[str]]:
+def _comparison_rows(results: dict[str, Any]) -> list[list[str]]:
     paper = results.get("paper", {})
     rows = []
     for key, label, unit, paper_key, why in _TABLE:
@@ -66,7 +67,7 @@ def _comparison_rows(results: dict) -> list[list[str]]:
     return rows
 
 
-def _checks(results: dict) -> list[list[str]]:
+def _checks(results: dict[str, Any]) -> list[list[str]]:
     mu = results["requested"]["mu"]
     rate = results["requested"]["walking_rate_mps"]
     eig = results.get("full_order_eigenvalues") or []
@@ -131,7 +132,7 @@ _MAP_COLUMNS = (
 _TEXT = {"masses", "status", "limit", "role", "reason", "masses_kg"}
 
 
-def _study_table(cases: list[dict], columns: tuple[tuple[str, str], ...]) -> tuple[list[str], list[list[str]]]:
+def _study_table(cases: list[dict[str, Any]], columns: tuple[tuple[str, str], ...]) -> tuple[list[str], list[list[str]]]:
     """Header and rows of a study: text columns as they are, numbers formatted."""
     rows = []
     for c in cases:
@@ -140,7 +141,7 @@ def _study_table(cases: list[dict], columns: tuple[tuple[str, str], ...]) -> tup
     return [title for title, _ in columns], rows
 
 
-def _end_text(end: dict | None, side: str) -> str:
+def _end_text(end: dict[str, Any] | None, side: str) -> str:
     if end is None:
         return f"{side} end: not computed"
     failing = (
@@ -151,7 +152,7 @@ def _end_text(end: dict | None, side: str) -> str:
     return f"{side} end {_fmt(end['rate_mps'])} m/s (stable at {_fmt(end['stable_rate_mps'])}, {failing})"
 
 
-def _band_section(results: dict) -> Section:
+def _band_section(results: dict[str, Any]) -> Section:
     band = results["speed_band"]
     parts = []
     rows = []
@@ -172,7 +173,7 @@ def _band_section(results: dict) -> Section:
     return ("Beyond the paper: stable speed band", text, *_study_table(rows, _BAND_COLUMNS))
 
 
-def _motor_section(results: dict) -> Section:
+def _motor_section(results: dict[str, Any]) -> Section:
     text = (
         "The gait re-optimised (masses free) with a reflected rotor inertia J N^2 on the crank (armature) and the "
         "motor's mass at the crank pivot O, both in the gait problem and in the full-order certificate; the "
@@ -185,7 +186,7 @@ def _motor_section(results: dict) -> Section:
     )
 
 
-def _map_section(results: dict) -> Section:
+def _map_section(results: dict[str, Any]) -> Section:
     points = results["mass_map"]["points"]
     marked = []
     for row in points:
@@ -206,7 +207,7 @@ def _map_section(results: dict) -> Section:
     return ("Beyond the paper: femur x tibia mass map", text, *_study_table(points, _MAP_COLUMNS))
 
 
-def _timing_section(results: dict) -> Section:
+def _timing_section(results: dict[str, Any]) -> Section:
     t = results["studies"]
     text = (
         f"{t['points']} study points on {t['workers']} worker process(es): {_fmt(t['wall_time_s'], 3)} s wall, "
@@ -217,7 +218,7 @@ def _timing_section(results: dict) -> Section:
     return ("Beyond the paper: how the studies ran", text, [], [])
 
 
-def _certificate_text(results: dict) -> str:
+def _certificate_text(results: dict[str, Any]) -> str:
     eig = results.get("full_order_eigenvalues") or []
     eig_text = ", ".join(f"{a:.4g}{b:+.3g}i" if b else f"{a:.4g}" for a, b in eig) or "none"
     return (
@@ -229,7 +230,7 @@ def _certificate_text(results: dict) -> str:
     )
 
 
-def _sections(results: dict) -> list[Section]:
+def _sections(results: dict[str, Any]) -> list[Section]:
     """(title, text, table header, rows) of the report, shared by Markdown and HTML."""
     syn = results["synthesis_check"]
     variables = [
@@ -282,7 +283,7 @@ FIGURES = [
 ]
 
 
-def _figures(results: dict) -> list[tuple[str, str]]:
+def _figures(results: dict[str, Any]) -> list[tuple[str, str]]:
     from biped_pin.app.report_robustness import ROBUSTNESS_FIGURES
 
     robust = results.get("robustness") or {}
@@ -291,7 +292,7 @@ def _figures(results: dict) -> list[tuple[str, str]]:
     return FIGURES + (list(STUDY_FIGURES) if "speed_band" in results else []) + basins
 
 
-def report_markdown(results: dict) -> str:
+def report_markdown(results: dict[str, Any]) -> str:
     """report.md text (figures referenced by file name)."""
     parts = [f"# biped_pin report: {results['design']}", ""]
     for title, text, header, rows in _sections(results):
@@ -303,7 +304,7 @@ def report_markdown(results: dict) -> str:
     return "\n".join(parts) + "\n"
 
 
-def report_html(results: dict, figure_dir: Path) -> str:
+def report_html(results: dict[str, Any], figure_dir: Path) -> str:
     """Self-contained report.html: the same content, figures embedded as base64 PNG."""
     esc = html.escape
     body = [f"<h1>biped_pin report: {esc(str(results['design']))}</h1>"]

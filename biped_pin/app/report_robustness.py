@@ -6,6 +6,9 @@ Pure text from the ``robustness`` section of :meth:`biped_pin.app.main_job.MainJ
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 from biped_pin.app.report_cells import cell as _fmt
 
 #: The basin figures of ``biped-pin reproduce`` (file, caption).
@@ -15,7 +18,7 @@ ROBUSTNESS_FIGURES = (
 )
 
 
-def _survival(cert: dict | None, kind: str) -> str:
+def _survival(cert: dict[str, Any] | None, kind: str) -> str:
     if cert is None:
         return "-"
     for m in cert["survival"]["margins"]:
@@ -25,13 +28,13 @@ def _survival(cert: dict | None, kind: str) -> str:
     return "-"
 
 
-def _gsn(cert: dict | None, disturbance: str) -> str:
+def _gsn(cert: dict[str, Any] | None, disturbance: str) -> str:
     if cert is None:
         return "-"
     return next((_fmt(g["norm"]) for g in cert["gait_sensitivity"] if g["disturbance"] == disturbance), "-")
 
 
-def _sigma(cert: dict | None) -> str:
+def _sigma(cert: dict[str, Any] | None) -> str:
     if cert is None:
         return "-"
     crossing = cert["first_passage"]["sigma_at_level"]
@@ -39,7 +42,7 @@ def _sigma(cert: dict | None) -> str:
     return f"{value} ({crossing['note']})"
 
 
-def _corners(row: dict) -> str:
+def _corners(row: dict[str, Any]) -> str:
     corners = row.get("uncertainty_corners")
     if corners is None:
         return f"not walked: {row.get('corners_error')}"
@@ -52,13 +55,13 @@ def _corners(row: dict) -> str:
     return f"{corners['certified']} of {corners['of']}{radius}" + (f" (fails: {worst})" if worst else "")
 
 
-def _rows(nominal: dict, robust: dict | None) -> list[list[str]]:
+def _rows(nominal: dict[str, Any], robust: dict[str, Any] | None) -> list[list[str]]:
     gaits = [nominal, robust or {}]
 
-    def row(label: str, get) -> list[str]:
+    def row(label: str, get: Callable[[dict[str, Any]], str]) -> list[str]:
         return [label] + [get(g) if g else "-" for g in gaits]
 
-    def cert(g: dict) -> dict | None:
+    def cert(g: dict[str, Any]) -> dict[str, Any] | None:
         return g.get("certificate")
 
     listed = (cert(nominal) or {"survival": {"margins": []}})["survival"]["margins"]
@@ -74,24 +77,27 @@ def _rows(nominal: dict, robust: dict | None) -> list[list[str]]:
         row("verdict, spectral radius", lambda g: f"{g['verdict']}, {_fmt(g['spectral_radius'])}"),
         row(
             "Floquet multipliers: exact vs central differences",
-            lambda g: "-" if cert(g) is None else f"within {_fmt(cert(g)['floquet']['eigenvalue_difference'], 2)}",
+            lambda g: "-" if (c := cert(g)) is None else f"within {_fmt(c['floquet']['eigenvalue_difference'], 2)}",
         ),
     ]
-    rows += [row(f"survives: {quantities[k]}", lambda g, k=k: _survival(cert(g), k)) for k in kinds]
+    def survives(kind: str) -> Callable[[dict[str, Any]], str]:
+        return lambda g: _survival(cert(g), kind)
+
+    rows += [row(f"survives: {quantities[k]}", survives(k)) for k in kinds]
     rows += [
         row("gait sensitivity norm, ground height [per m]", lambda g: _gsn(cert(g), "ground_height")),
         row("gait sensitivity norm, push [per N s]", lambda g: _gsn(cert(g), "push")),
         row("floor roughness where the MFPT drops below 1,000 steps", lambda g: _sigma(cert(g))),
         row(
             "basin slice converged",
-            lambda g: "-" if cert(g) is None else f"{cert(g)['basin']['fraction_converged']:.0%}",
+            lambda g: "-" if (c := cert(g)) is None else f"{c['basin']['fraction_converged']:.0%}",
         ),
         row("uncertainty corners certified", _corners),
     ]
     return rows
 
 
-def robustness_section(results: dict) -> tuple[str, str, list[str], list[list[str]]]:
+def robustness_section(results: dict[str, Any]) -> tuple[str, str, list[str], list[list[str]]]:
     """(title, text, header, rows) of the report's robustness section."""
     r = results["robustness"]
     u, s = r["uncertainty_set"], r["settings"]

@@ -32,7 +32,8 @@ def plot_basin(basin: BasinSlice, path: str | Path, *, title: str = "", dpi: int
     dt, dc = basin.theta_rate, basin.crank_rate
     half_t = 0.5 * (dt[1] - dt[0])
     half_c = 0.5 * (dc[1] - dc[0])
-    colours = ListedColormap(["#4daf4a", "#ff7f00", "#e41a1c"])
+    palette = ["#4daf4a", "#ff7f00", "#e41a1c"]
+    colours = ListedColormap(palette)
     ax.imshow(
         np.asarray(basin.cells),
         origin="lower",
@@ -45,7 +46,7 @@ def plot_basin(basin: BasinSlice, path: str | Path, *, title: str = "", dpi: int
     )
     ax.plot([0.0], [0.0], "k+", markersize=12, label="fixed point")
     labels = ("converged", "walked, not back", "stopped (fall, slip, ...)")
-    for colour, label in zip(colours.colors, labels, strict=True):
+    for colour, label in zip(palette, labels, strict=True):
         ax.plot([], [], "s", color=colour, label=label)
     ax.set_xlabel("post-impact theta_dot deviation [rad/s]")
     ax.set_ylabel("post-impact crank-rate deviation [rad/s]")

@@ -22,11 +22,11 @@ STUDY_FIGURES = (
 )
 
 
-def _colour(row: dict) -> str:
+def _colour(row: dict[str, Any]) -> str:
     return _COLOURS.get(str(row.get("status")), "0.4")
 
 
-def plot_speed_band(band: dict, path: str | Path, *, dpi: int = 120) -> Path:
+def plot_speed_band(band: dict[str, Any], path: str | Path, *, dpi: int = 120) -> Path:
     """Each evaluated rate of both bands (one row each), coloured by status; the bands shaded."""
     fig = _new_figure(7.0, 3.2)
     ax = fig.add_subplot(1, 1, 1)
@@ -55,7 +55,7 @@ def plot_speed_band(band: dict, path: str | Path, *, dpi: int = 120) -> Path:
     return _save(fig, path, dpi)
 
 
-def plot_motor_study(rows: list[dict], path: str | Path, *, dpi: int = 120) -> Path:
+def plot_motor_study(rows: list[dict[str, Any]], path: str | Path, *, dpi: int = 120) -> Path:
     """Peak torque, peak power and cost ratio of the re-optimised gait against the rotor inertia."""
     fig = _new_figure(7.0, 3.2)
     axes = [fig.add_subplot(1, 3, k + 1) for k in range(3)]
@@ -73,7 +73,7 @@ def plot_motor_study(rows: list[dict], path: str | Path, *, dpi: int = 120) -> P
     return _save(fig, path, dpi)
 
 
-def plot_mass_map(mass_map: dict, path: str | Path, *, dpi: int = 120) -> Path:
+def plot_mass_map(mass_map: dict[str, Any], path: str | Path, *, dpi: int = 120) -> Path:
     """The femur x tibia points on log axes, coloured by status, labelled with what limits them."""
     fig = _new_figure(7.0, 5.0)
     ax = fig.add_subplot(1, 1, 1)
@@ -104,7 +104,7 @@ def plot_mass_map(mass_map: dict, path: str | Path, *, dpi: int = 120) -> Path:
     return _save(fig, path, dpi)
 
 
-def write_study_figures(results: dict, folder: str | Path) -> list[Path]:
+def write_study_figures(results: dict[str, Any], folder: str | Path) -> list[Path]:
     """Writes the studies' figures of ``results`` (nothing when the studies did not run)."""
     folder = Path(folder)
     if "speed_band" not in results:

@@ -36,7 +36,13 @@ def _warm_up() -> int:
     return os.getpid()
 
 
-def _cpu_timed(point_fn: PointFn, params, base, warm, check) -> dict:
+def _cpu_timed(
+    point_fn: PointFn,
+    params: Mapping[str, float],
+    base: Mapping[str, object],
+    warm: tuple[float, ...] | None,
+    check: Callable[[], None],
+) -> dict[str, Any]:
     """``point_fn``'s row with ``cpu_s``, the CPU time of this process spent on it [s]."""
     t0 = time.process_time()
     row = dict(point_fn(params, base, warm, check))
@@ -72,30 +78,38 @@ class PointPool:
         else:
             self._executor = cf.ThreadPoolExecutor(1)
 
-    def submit(self, params: Mapping[str, float], base: Mapping[str, Any], warm: tuple[float, ...] | None) -> cf.Future:
+    def submit(
+        self, params: Mapping[str, float], base: Mapping[str, Any], warm: tuple[float, ...] | None
+    ) -> cf.Future[dict[str, Any]]:
         """Runs one point; the future's result is its row (with ``elapsed_s``, its compute time)."""
         future = self._executor.submit(run_point, self.point_fn, 0, dict(params), dict(base), warm, self.timeout)
         future.add_done_callback(self._count)
         return future
 
-    def _count(self, future: cf.Future) -> None:
+    def _count(self, future: cf.Future[dict[str, Any]]) -> None:
         if not future.cancelled() and future.exception() is None:
             with self._lock:
                 row = future.result()
                 self._seconds.append((float(row["elapsed_s"]), float(row.get("cpu_s", math.nan))))
 
     @staticmethod
-    def row(future: cf.Future) -> dict:
+    def row(future: cf.Future[dict[str, Any]]) -> dict[str, Any]:
         """The point's row; a point whose worker died (the pool broke) is a row saying so."""
         try:
-            return future.result()
+            value: dict[str, Any] = future.result()
+            return value
         except Exception as e:  # noqa: BLE001 - run_point never raises: this is the pool failing
             return {**empty_outcome("worker died", f"{type(e).__name__}: {e}"), "elapsed_s": 0.0}
 
-    def remote(self) -> Callable[..., dict]:
+    def remote(self) -> Callable[..., dict[str, Any]]:
         """A point function that computes on the pool and waits (``compute_s``: the point's own time)."""
 
-        def point(params, base, warm, check) -> dict:
+        def point(
+            params: Mapping[str, float],
+            base: Mapping[str, Any],
+            warm: tuple[float, ...] | None,
+            check: Callable[[], None],
+        ) -> dict[str, Any]:
             check()
             row = self.row(self.submit(params, base, warm))
             return {**row, "compute_s": row["elapsed_s"]}

@@ -10,11 +10,15 @@ import io
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from biped_pin.app.figures import _new_figure
 from biped_pin.output import generator_version, stamp_png, write_bytes_atomic
+
+if TYPE_CHECKING:  # pragma: no cover - matplotlib is imported when a figure is drawn
+    from matplotlib.figure import Figure
 
 #: status -> (marker, colour, label, map level)
 _STYLE = {
@@ -36,7 +40,7 @@ def _num(v: object) -> float:
         return math.nan
 
 
-def _line(fig, rows: Sequence[Mapping[str, object]], name: str) -> None:
+def _line(fig: Figure, rows: Sequence[Mapping[str, object]], name: str) -> None:
     top, bottom = fig.add_subplot(2, 1, 1), fig.add_subplot(2, 1, 2, sharex=None)
     rows = sorted(rows, key=lambda r: _num(r[name]))
     x = np.array([_num(r[name]) for r in rows])
@@ -59,7 +63,7 @@ def _line(fig, rows: Sequence[Mapping[str, object]], name: str) -> None:
     bottom.set_xlabel(name)
 
 
-def _map(fig, rows: Sequence[Mapping[str, object]], xname: str, yname: str) -> None:
+def _map(fig: Figure, rows: Sequence[Mapping[str, object]], xname: str, yname: str) -> None:
     ax = fig.add_subplot(1, 1, 1)
     xs = sorted({_num(r[xname]) for r in rows})
     ys = sorted({_num(r[yname]) for r in rows})

@@ -172,7 +172,8 @@ def static_html(robot: RobotModel | None, trajectory: Trajectory | None, fps: fl
         schedule = frame_schedule(trajectory, fps)
         scene, shapes = load_scene(vis, robot, schedule)
         vis.set_animation(animation(scene, robot, schedule, shapes), play=True, repetitions=1_000_000)
-    return vis.static_html()
+    result: str = vis.static_html()
+    return result
 
 
 def write_static_html(
@@ -235,7 +236,7 @@ except KeyboardInterrupt:
 
 @dataclass
 class _Server:
-    process: subprocess.Popen
+    process: subprocess.Popen[str]
     zmq_url: str
     web_url: str
 
@@ -270,7 +271,7 @@ def _start_server(port: int | None) -> _Server:
         raise
 
 
-def _await_urls(process: subprocess.Popen, port: int | None) -> _Server:
+def _await_urls(process: subprocess.Popen[str], port: int | None) -> _Server:
     """The server's URLs from its first lines, waiting at most :data:`_SERVER_START_TIMEOUT` in all."""
     deadline = time.monotonic() + _SERVER_START_TIMEOUT
     assert process.stdout is not None
@@ -310,7 +311,7 @@ def _window(mc: Any, zmq_url: str) -> Any:
     """
     import zmq
 
-    class TimedWindow(mc.visualizer.ViewerWindow):
+    class TimedWindow(mc.visualizer.ViewerWindow):  # type: ignore[misc]  # meshcat has no types: its class is Any
         def connect_zmq(self) -> None:
             super().connect_zmq()
             for option in (zmq.RCVTIMEO, zmq.SNDTIMEO):
@@ -391,7 +392,9 @@ def serve(
     return server.web_url
 
 
-def _play(vis: Any, shapes: Any, robot: RobotModel, schedule: Any, frames: list, fps: float, loops: int | None) -> None:
+def _play(
+    vis: Any, shapes: Any, robot: RobotModel, schedule: Any, frames: list[Any], fps: float, loops: int | None
+) -> None:
     """Sends ``frames`` to the viewer at ``fps``, ``loops`` times (None: until KeyboardInterrupt)."""
     passes = 0
     while loops is None or passes < loops:

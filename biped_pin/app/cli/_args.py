@@ -8,12 +8,17 @@ import logging
 import math
 import sys
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from biped_pin import paper
 from biped_pin.errors import NonFiniteResultError
 from biped_pin.ranges import Range
+
+if TYPE_CHECKING:  # annotations only: the command line imports the library when a command runs
+    from biped_pin.mechanism.design import BipedDesign
+    from biped_pin.walking.gait import Gait
 
 #: ``add(name, func, help, example)``: creates a subcommand's parser (see :func:`~biped_pin.app.cli.main.build_parser`).
 AddFn = Callable[[str, Callable[[argparse.Namespace], int], str, str], argparse.ArgumentParser]
@@ -26,7 +31,7 @@ log = logging.getLogger("biped_pin")
 PAPER_STEP_LENGTH: float = paper.STEP_LENGTH
 
 
-def load_design_or_paper(path: str | None):
+def load_design_or_paper(path: str | None) -> BipedDesign:
     from biped_pin.io.design_toml import load_design
     from biped_pin.mechanism.design import paper_design
 
@@ -149,7 +154,7 @@ def require_finite(what: str, values: dict[str, object]) -> None:
         )
 
 
-def load_gait_for(path: str | None, design: object, design_path: str | None):
+def load_gait_for(path: str | None, design: BipedDesign, design_path: str | None) -> Gait:
     """The gait to walk on ``design``: the file given, else one made for this design.
 
     A gait file records the content hash of the design it was made for; a given gait made for
@@ -166,7 +171,7 @@ def load_gait_for(path: str | None, design: object, design_path: str | None):
     from biped_pin.io.design_toml import design_hash
     from biped_pin.io.gait_toml import default_gait, load_gait
 
-    made_for = design_hash(design)  # type: ignore[arg-type]
+    made_for = design_hash(design)
     if path is not None:
         gait = load_gait(path)
         if gait.design_hash is not None and gait.design_hash != made_for:

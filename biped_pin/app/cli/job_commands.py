@@ -11,6 +11,7 @@ import sys
 import time
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from biped_pin import paper, ranges
 from biped_pin.app.cli._args import (
@@ -22,6 +23,10 @@ from biped_pin.app.cli._args import (
     model_file_kinds,
     number_list,
 )
+
+if TYPE_CHECKING:  # annotations only: the command line imports the library when a command runs
+    from biped_pin.app.main_robust import RobustGaits
+    from biped_pin.mechanism.design import BipedDesign
 
 #: Files of ``biped-pin reproduce`` outside ``urdf/`` and their kinds (checked before the main job).
 REPRODUCE_FILES = (
@@ -42,7 +47,7 @@ REPRODUCE_FILES = (
 )
 
 
-def _composition_summary(design, step_length: float) -> dict:
+def _composition_summary(design: BipedDesign, step_length: float) -> dict[str, Any]:
     from biped_pin.mechanism.assembly import check_assembly
     from biped_pin.mechanism.composition import design_double_support, swing_clearance
 
@@ -143,7 +148,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
-def _write_robust_gaits(robust, folder: Path) -> None:
+def _write_robust_gaits(robust: RobustGaits | None, folder: Path) -> None:
     """The robust gait's design and gait files and the basin figure of each gait (nothing without them)."""
     from biped_pin.app.robustness_figure import plot_basin
     from biped_pin.io.design_toml import design_hash, save_design
@@ -187,7 +192,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         args.mu,
     )
 
-    def progress(k: int, info: dict) -> None:
+    def progress(k: int, info: dict[str, Any]) -> None:
         log.info(
             "  iteration %d: cost %.5g, max violation %.3g, %d evaluations, %.0f s",
             k,
@@ -205,7 +210,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         log.info("optimum found in %.0f s; verifying on the full-order closed loop", result.wall_time)
         check = verify(result, steps=3)
         fp = check.fixed_point
-        summary = {
+        summary: dict[str, Any] = {
             "design": design.name,
             "request": {
                 "walking_rate_mps": args.rate,

@@ -97,7 +97,8 @@ class _Stopped(KeyboardInterrupt):
         super().__init__(signal.Signals(signum).name)
         self.signum = signum
 
-    def __reduce__(self):  # pickled by a worker's pool: rebuilt from the signal number
+    # Pickled by a worker's pool: rebuilt from the signal number.
+    def __reduce__(self) -> tuple[type[_Stopped], tuple[int]]:
         return (type(self), (self.signum,))
 
 
@@ -134,7 +135,7 @@ class _Stopper:
         if not self.signum or self.finished.is_set():
             self._previous_hook(unraisable)
             return
-        if in_chain(unraisable.exc_value, _Stopped) is not None:
+        if unraisable.exc_value is not None and in_chain(unraisable.exc_value, _Stopped) is not None:
             self.lost = True  # the watchdog delivers it again, from outside this hook
         logging.getLogger(__name__).debug("while stopping, ignored in %r: %r", unraisable.object, unraisable.exc_value)
 
@@ -151,7 +152,8 @@ class _Stopper:
                 sys.stderr.flush()
                 os._exit(128 + self.signum)
             if self.lost:
-                _thread.interrupt_main(self.signum)  # handle() runs again in the main thread, and raises
+                # handle() runs again in the main thread, and raises
+                _thread.interrupt_main(signal.Signals(self.signum))
 
 
 #: Seconds between two looks of the watchdog at a swallowed stop.

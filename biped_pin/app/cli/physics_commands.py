@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from typing import TYPE_CHECKING
 
 from biped_pin import paper, ranges
 from biped_pin.app.cli._args import (
@@ -21,8 +22,11 @@ from biped_pin.app.cli._args import (
     require_finite,
 )
 
+if TYPE_CHECKING:  # annotations only: the command line imports the library when a command runs
+    from biped_pin.model.walker import Walker
 
-def _walker(args: argparse.Namespace):
+
+def _walker(args: argparse.Namespace) -> Walker:
     from biped_pin.model.walker_build import paper_walker
 
     return paper_walker(load_design_or_paper(args.design))

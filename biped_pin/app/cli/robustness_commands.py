@@ -8,9 +8,15 @@ import math
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from biped_pin import paper, ranges
 from biped_pin.app.cli._args import AddFn, in_range, json_dump, json_file, load_design_or_paper, load_gait_for, log
+
+if TYPE_CHECKING:  # annotations only: the command line imports the library when a command runs
+    from biped_pin.mechanism.design import BipedDesign
+    from biped_pin.stability.robustness import RobustnessSettings
+    from biped_pin.walking.gait import Gait
 
 #: Files ``biped-pin robustness --out DIR`` writes.
 ROBUSTNESS_FILES = (("robustness.json", "robustness"), ("basin.png", "figure"))
@@ -22,7 +28,7 @@ def _num(value: float | None, spec: str = ".4g") -> str:
     return f"{value:{spec}}"
 
 
-def _print_report(report: dict) -> None:
+def _print_report(report: dict[str, Any]) -> None:
     """The certificate as a readable table (the JSON has every field)."""
     print(f"robustness of {report['name']}")
     print(f"accuracy: {report['accuracy']}")
@@ -82,7 +88,9 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     return code
 
 
-def _run(design, gait, settings, args: argparse.Namespace, folder: Path | None) -> int:
+def _run(
+    design: BipedDesign, gait: Gait, settings: RobustnessSettings, args: argparse.Namespace, folder: Path | None
+) -> int:
     from biped_pin.stability.robustness import robustness_certificate, robustness_report
 
     log.info("robustness of gait %s on design %s: margins, GSN, MFPT, basin", gait.name, design.name)

@@ -33,7 +33,8 @@ class _GuardedStdout:
 
     def write(self, text: str) -> int:
         try:
-            return self.stream.write(text)
+            result: int = self.stream.write(text)
+            return result
         except OSError as e:
             raise StdoutLost(e) from e
 
@@ -64,7 +65,7 @@ def replace_encoding_errors() -> None:
 
 def _to_devnull(stream: Any) -> None:
     """Points the process's stdout file descriptor at ``os.devnull`` (what is still buffered goes there)."""
-    if stream is not sys.__stdout__:  # a test's capture, not the process's stdout
+    if stream is not sys.__stdout__ or stream is None:  # a test's capture (or none), not the process's stdout
         return
     try:
         null = os.open(os.devnull, os.O_WRONLY)

@@ -11,6 +11,7 @@ import math
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from biped_pin import paper, ranges
 from biped_pin.app.cli._args import (
@@ -25,6 +26,9 @@ from biped_pin.app.cli._args import (
     log,
 )
 from biped_pin.errors import BipedPinError
+
+if TYPE_CHECKING:  # annotations only: the command line imports the library when a command runs
+    from biped_pin.walking.trajectory import Trajectory
 
 TRAJECTORY_COLUMNS = (
     "t_s",
@@ -56,7 +60,7 @@ def _cell(value: float) -> str:
     return f"{value:.12g}" if math.isfinite(value) else ""
 
 
-def _trajectory_csv(traj) -> str:
+def _trajectory_csv(traj: Trajectory) -> str:
     """The sampled trajectory as CSV text (one header row of TRAJECTORY_COLUMNS, SI units).
 
     The first line is biped_pin's stamp as a ``#`` comment (``comments='#'`` in numpy and pandas).
@@ -146,7 +150,7 @@ def _fmt(value: object, unit: str = "", spec: str = ".6g") -> str:
     return str(value)
 
 
-def _print_stability(report: dict) -> None:
+def _print_stability(report: dict[str, Any]) -> None:
     """The stability report as a readable table (the JSON has every field)."""
     paper = report["paper"] or {}
     step_ref = f"{1 / paper['steps_per_s']:g} s" if paper else ""
