@@ -132,7 +132,9 @@ _MAP_COLUMNS = (
 _TEXT = {"masses", "status", "limit", "role", "reason", "masses_kg"}
 
 
-def _study_table(cases: list[dict[str, Any]], columns: tuple[tuple[str, str], ...]) -> tuple[list[str], list[list[str]]]:
+def _study_table(
+    cases: list[dict[str, Any]], columns: tuple[tuple[str, str], ...]
+) -> tuple[list[str], list[list[str]]]:
     """Header and rows of a study: text columns as they are, numbers formatted."""
     rows = []
     for c in cases:

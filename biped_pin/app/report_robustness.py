@@ -80,6 +80,7 @@ def _rows(nominal: dict[str, Any], robust: dict[str, Any] | None) -> list[list[s
             lambda g: "-" if (c := cert(g)) is None else f"within {_fmt(c['floquet']['eigenvalue_difference'], 2)}",
         ),
     ]
+
     def survives(kind: str) -> Callable[[dict[str, Any]], str]:
         return lambda g: _survival(cert(g), kind)
 

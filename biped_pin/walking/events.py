@@ -47,6 +47,7 @@ def _progress(ctx: StepContext, theta: float, theta_plus: float, theta_minus: fl
         return 1.0
     return (theta - theta_plus) / (theta_minus - theta_plus)
 
+
 #: A solve_ivp event function g(t, x): the event is where it crosses zero.
 _Event = Callable[[float, np.ndarray], float]
 
