@@ -210,12 +210,6 @@ def stamped_origin(data: bytes) -> tuple[str, str | None] | None:
     return kind, match.group(2).decode() if match.group(2) else None
 
 
-def stamped_kind(data: bytes) -> str | None:
-    """The kind of a file's content stamped by biped_pin and not edited since, else None."""
-    origin = stamped_origin(data)
-    return None if origin is None else origin[0]
-
-
 def _existing_origin(path: Path) -> tuple[str, str | None] | None:
     try:
         with open(path, "rb") as f:

@@ -187,9 +187,7 @@ class MainJobResult:
         return out
 
 
-def _study_plan(
-    design: BipedDesign, result: OptimizationResult, s: MainJobSettings, design_path: str | None
-) -> StudyPlan:
+def _study_plan(result: OptimizationResult, s: MainJobSettings, design_path: str | None) -> StudyPlan:
     point = result.point
     base: dict[str, Any] = {
         "walking_rate": s.walking_rate,
@@ -285,7 +283,7 @@ def run_main_job(
             if pool is not None:
                 path = None if design == paper_design() else str(save_design(design, Path(tmp) / "design.toml"))
                 say(f"studies: speed band, motor, mass map on {pool.workers or 'no'} worker process(es)")
-                pending = PendingStudies(pool, _study_plan(design, result, s, path), time.perf_counter)
+                pending = PendingStudies(pool, _study_plan(result, s, path), time.perf_counter)
             robust = None
             if s.robustness and check.stable:
                 say("robust gait: eq. (18) with margins, certificates of both gaits, uncertainty corners")

@@ -102,20 +102,17 @@ class LegKinematics:
     angle_rates: Mapping[str, FloatArray]
 
 
-def _femur_loop_hint(g: LegGeometry) -> str:
-    return (
-        "Change r_i, r_3 or r_4 (crank_length, femur_coupler_length, femur_lever_length) so "
-        "that |r_3 - r_4| <= |C - B| <= r_3 + r_4 at every crank angle (a Grashof crank needs "
-        "r_i + max <= the sum of the other two)."
-    )
-
-
-def _tibia_loop_hint(g: LegGeometry) -> str:
-    return (
-        "Change r_5, r_6, r_7, r_m or alpha_mech (crank_arm_length, tibia_coupler_length, "
-        "tibia_lever_length, femur_length) so that |r_6 - r_7| <= |K - E| <= r_6 + r_7 "
-        "over the whole crank turn."
-    )
+#: What to change when a loop does not close (the message of a LinkageAssemblyError).
+_FEMUR_LOOP_HINT = (
+    "Change r_i, r_3 or r_4 (crank_length, femur_coupler_length, femur_lever_length) so "
+    "that |r_3 - r_4| <= |C - B| <= r_3 + r_4 at every crank angle (a Grashof crank needs "
+    "r_i + max <= the sum of the other two)."
+)
+_TIBIA_LOOP_HINT = (
+    "Change r_5, r_6, r_7, r_m or alpha_mech (crank_arm_length, tibia_coupler_length, "
+    "tibia_lever_length, femur_length) so that |r_6 - r_7| <= |K - E| <= r_6 + r_7 "
+    "over the whole crank turn."
+)
 
 
 def solve_loops(
@@ -161,7 +158,7 @@ def _raise_if_open(
                 "r_4 (femur_lever_length)": g.femur_lever_length,
             },
             {"r_i (crank_length)": g.crank_length, "r_b (body_length)": g.body_length},
-            _femur_loop_hint,
+            _FEMUR_LOOP_HINT,
         ),
         (
             "tibia",
@@ -172,7 +169,7 @@ def _raise_if_open(
                 "r_7 (tibia_lever_length)": g.tibia_lever_length,
             },
             {"r_5 (crank_arm_length)": g.crank_arm_length, "r_m (femur_length)": g.femur_length},
-            _tibia_loop_hint,
+            _TIBIA_LOOP_HINT,
         ),
     )
     for loop, margin, (a, b), sides, drivers, hint in loops:
@@ -181,7 +178,7 @@ def _raise_if_open(
             k = np.flatnonzero(bad.ravel())[0]
             dist = float(np.linalg.norm((points[a] - points[b]).reshape(-1, 2)[k]))
             lengths = {**sides, f"|{a} - {b}|": dist, **drivers}
-            raise LinkageAssemblyError(loop, float(q.ravel()[k]), lengths, hint(g))
+            raise LinkageAssemblyError(loop, float(q.ravel()[k]), lengths, hint)
 
 
 def _femur_loop_rates(

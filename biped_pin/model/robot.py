@@ -171,12 +171,6 @@ class RobotModel:
         """Legs of the model, in the sidecar's order."""
         return tuple(self.feet)
 
-    def constraint_model_vector(
-        self, extra: Sequence[pin.RigidConstraintModel] = ()
-    ) -> pin.StdVec_RigidConstraintModel:
-        """The closures (and ``extra``, e.g. a stance contact) as Pinocchio's std::vector."""
-        return pin.StdVec_RigidConstraintModel(list(self.constraint_models) + list(extra))
-
 
 # --------------------------------------------------------------------------- configurations
 

@@ -81,7 +81,6 @@ class Continuation:
         path: ``"step rate"`` or ``"design"``.
         origin: What the march started from (for the diagnosis).
         start_steps_per_s: The first stage's step rate [1/s] (NaN when the start completes no step).
-        start_mu: The first stage's friction coefficient (NaN likewise).
         stages: Every stage tried, in order (failed ones included).
         reached: The last stage is the request and is feasible.
         result: The optimisation at the request when reached, else the last feasible stage's
@@ -95,7 +94,6 @@ class Continuation:
     path: str
     origin: str
     start_steps_per_s: float
-    start_mu: float
     stages: tuple[Stage, ...]
     reached: bool
     result: OptimizationResult | None
@@ -323,7 +321,15 @@ def continue_to_request(
     step_time = first.step_time if first.failure is None else math.nan
     if not (math.isfinite(step_time) and step_time > 0.0):
         return Continuation(
-            problem, "step rate", origin, math.nan, math.nan, (), False, None, None, time.perf_counter() - t_begin
+            problem=problem,
+            path="step rate",
+            origin=origin,
+            start_steps_per_s=math.nan,
+            stages=(),
+            reached=False,
+            result=None,
+            blocked=None,
+            wall_time=time.perf_counter() - t_begin,
         )
     f0, f1 = 1.0 / step_time, problem.steps_per_s
     mu0 = _start_mu(problem.mu, friction_needed(first), friction_margin, max_mu)
@@ -342,7 +348,15 @@ def continue_to_request(
     origin = f"the start's own {f0:.3g} steps/s" + (f" and mu {mu0:.3g}" if mu0 > problem.mu * (1.0 + 1e-6) else "")
     stages, last, blocked, reached = march(res0, stage_of, settings, progress)
     return Continuation(
-        problem, "step rate", origin, f0, mu0, tuple(stages), reached, last, blocked, time.perf_counter() - t_begin
+        problem=problem,
+        path="step rate",
+        origin=origin,
+        start_steps_per_s=f0,
+        stages=tuple(stages),
+        reached=reached,
+        result=last,
+        blocked=blocked,
+        wall_time=time.perf_counter() - t_begin,
     )
 
 

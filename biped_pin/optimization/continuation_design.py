@@ -89,5 +89,13 @@ def continue_from_design(
     stages, last, blocked, reached = march(res0, stage_of, settings, progress)
     f0 = problem.steps_per_s
     return Continuation(
-        problem, "design", origin, f0, problem.mu, tuple(stages), reached, last, blocked, time.perf_counter() - t_begin
+        problem=problem,
+        path="design",
+        origin=origin,
+        start_steps_per_s=f0,
+        stages=tuple(stages),
+        reached=reached,
+        result=last,
+        blocked=blocked,
+        wall_time=time.perf_counter() - t_begin,
     )

@@ -57,7 +57,6 @@ def _measures(
     problem: GaitProblem,
     constraint: VirtualConstraint,
     heights: NDArray[Any],
-    times: FloatArray,
     t_end: complex,
     states: NDArray[Any],
     u: NDArray[Any],
@@ -68,7 +67,7 @@ def _measures(
 ) -> dict[str, Any]:
     """evaluate()'s cost, residuals and margins from one step's samples (real or complex-step
     arrays; every max/min picks its sample by the real part, so the complex run differentiates
-    the same formula). ``times`` excludes the end point ``t_end``."""
+    the same formula)."""
     normal = grf[:, 1]
     out = {
         "step_time": t_end - problem.step_time,
@@ -168,7 +167,7 @@ def shooting_gradients(problem: GaitProblem, point: GaitPoint) -> tuple[FloatArr
     times = np.arange(0.0, t_end, problem.sample_dt)
     states, u, grf = sample(*args, st, times, seg_t, seg_h, out[6], out[7], nseg, n_first, x_end)
     heights = touchdown_heights(packed.re, packed.im, st, states)
-    real = _measures(problem, constraint, heights, times, t_end, states, u, grf, imp, x_end, td)
+    real = _measures(problem, constraint, heights, t_end, states, u, grf, imp, x_end, td)
     real["cost"] = _cost(u, times, t_end)
     values = np.array([float(real[name]) for name in OUTPUTS])
     jac = np.zeros((len(OUTPUTS), len(directions)))
@@ -188,9 +187,7 @@ def shooting_gradients(problem: GaitProblem, point: GaitPoint) -> tuple[FloatArr
         )
         heights_c = touchdown_heights(re, im, st, states_c)
         td_c = td + 1j * EPS * dir_pre[3]
-        cplx = _measures(
-            problem, constraint, heights_c, times, t_end + 1j * EPS * dt, states_c, u_c, grf_c, imp_c, xe, td_c
-        )
+        cplx = _measures(problem, constraint, heights_c, t_end + 1j * EPS * dt, states_c, u_c, grf_c, imp_c, xe, td_c)
         for row, name in enumerate(OUTPUTS):
             jac[row, j] = _cost(u_c, times, t_end, dt) if name == "cost" else float(np.imag(cplx[name])) / EPS
     return values, jac

@@ -228,7 +228,7 @@ def find_fixed_point(
                 r_trial = return_map.residual(trial)
             except PoincareError as e:
                 r_trial, last_error = None, str(e)
-            if r_trial is not None and (float(np.max(np.abs(r_trial))) < current or step < 1e-3):
+            if r_trial is not None and float(np.max(np.abs(r_trial))) < current:
                 break
             step *= 0.5
             if step < 1e-3:
