@@ -1,7 +1,8 @@
 """biped_pin: design, simulate and certify single-DOF linkage-coordinated planar bipeds.
 
 The package is laid out like the pipeline, one subpackage per layer, each importing only
-from the layers before it:
+from the layers before it (the order is ``_LAYERS`` below; ``tests/test_imports.py`` checks the
+imports, this list and the docs against it):
 
 * :mod:`biped_pin.mechanism` — target gait, leg geometry and inertia, kinematics, synthesis,
   biped composition (double support);
@@ -12,6 +13,7 @@ from the layers before it:
 * :mod:`biped_pin.stability` — zero dynamics, Poincare map, the gait certificate;
 * :mod:`biped_pin.optimization` — the u^4 gait optimisation (eq. 18) and its verification;
 * :mod:`biped_pin.io` — design and gait files;
+* :mod:`biped_pin.studies` — sweeps, their journal and executors, the speed band and readings;
 * :mod:`biped_pin.app` — the main job, report, figures, viewer and the ``biped-pin`` CLI.
 
 Conventions (axes, signs, coordinates) are in :mod:`biped_pin.conventions`, the paper's
@@ -27,6 +29,30 @@ import importlib
 from typing import Any
 
 __version__ = "0.1.0"
+
+#: The layers in pipeline order, written once: a module belongs to the first entry it starts with
+#: and imports only from its own layer or earlier ones. The first is the base (no pipeline imports).
+_LAYERS: tuple[tuple[str, ...], ...] = (
+    (
+        "biped_pin.conventions",
+        "biped_pin.errors",
+        "biped_pin.paper",
+        "biped_pin._common",
+        "biped_pin.output",
+        "biped_pin.scratch",
+        "biped_pin.ranges",
+        "biped_pin._checks",
+    ),
+    ("biped_pin.mechanism",),
+    ("biped_pin.model",),
+    ("biped_pin.dynamics",),
+    ("biped_pin.walking",),
+    ("biped_pin.stability",),
+    ("biped_pin.optimization",),
+    ("biped_pin.io",),
+    ("biped_pin.studies",),
+    ("biped_pin.app",),
+)
 
 #: Public name -> module that defines it.
 _API: dict[str, str] = {

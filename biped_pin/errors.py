@@ -7,10 +7,22 @@ The CLI turns any :class:`BipedPinError` into a one-line message and exit code 1
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Protocol
 
-if TYPE_CHECKING:  # for annotations only: errors import nothing from the pipeline
-    from biped_pin.stability.zero_dynamics import ZeroDynamics
+
+class ZeroDynamicsNumbers(Protocol):
+    """What :class:`NoZeroDynamicsFixedPointError` reads of a
+    :class:`~biped_pin.stability.zero_dynamics.ZeroDynamics` (a protocol: errors import nothing
+    from the pipeline, every layer imports them)."""
+
+    @property
+    def delta_zero_sq(self) -> float: ...
+    @property
+    def v_zero_minus(self) -> float: ...
+    @property
+    def v_zero_max(self) -> float: ...
+    @property
+    def zeta2_star(self) -> float: ...
 
 
 class BipedPinError(Exception):
@@ -137,7 +149,7 @@ class NoZeroDynamicsFixedPointError(StabilityError):
         zero_dynamics: The analysis that failed.
     """
 
-    def __init__(self, zd: ZeroDynamics) -> None:
+    def __init__(self, zd: ZeroDynamicsNumbers) -> None:
         self.zero_dynamics = zd
         super().__init__(
             "the zero dynamics has no fixed point (condition (11) fails: "

@@ -1,8 +1,10 @@
 """The package's import structure: every module imports on its own, in any order, without cycles.
 
-Layers follow the pipeline; a module imports only from its own layer or the ones before it.
-The graph is read from the source (every ``import``, at module level or inside a function,
-except ``if TYPE_CHECKING:`` blocks), so a lazy import cannot hide a cycle.
+Layers follow the pipeline (``biped_pin._LAYERS``, the one place the order is written); a module
+imports only from its own layer or the ones before it. The graph is read from the source: every
+``import``, at module level, inside a function or under ``if TYPE_CHECKING:`` (a type-only
+dependency is a dependency: it goes through a protocol or moves down a layer), so neither a lazy
+nor a type-only import can hide a cycle or an upward dependency.
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ from __future__ import annotations
 import ast
 import pkgutil
 import random
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -20,28 +23,13 @@ import biped_pin
 
 PACKAGE = Path(biped_pin.__file__).resolve().parent
 
+ROOT = PACKAGE.parent
+
 #: The layers in pipeline order; a module belongs to the first prefix it starts with.
-LAYERS: tuple[tuple[str, ...], ...] = (
-    (
-        "biped_pin.conventions",
-        "biped_pin.errors",
-        "biped_pin.paper",
-        "biped_pin._common",
-        "biped_pin.output",
-        "biped_pin.scratch",
-        "biped_pin.ranges",
-        "biped_pin._checks",
-    ),
-    ("biped_pin.mechanism",),
-    ("biped_pin.model",),
-    ("biped_pin.dynamics",),
-    ("biped_pin.walking",),
-    ("biped_pin.stability",),
-    ("biped_pin.optimization",),
-    ("biped_pin.io",),
-    ("biped_pin.studies",),
-    ("biped_pin.app",),
-)
+LAYERS = biped_pin._LAYERS
+
+#: The subpackages' names in layer order (the base layer is modules, not a subpackage).
+SUBPACKAGES = [prefixes[0].removeprefix("biped_pin.") for prefixes in LAYERS[1:]]
 
 #: Lazy upward imports that are deliberate (importer, imported, why).
 ALLOWED_UPWARD: frozenset[tuple[str, str]] = frozenset(
@@ -66,24 +54,15 @@ def _path(module: str) -> Path:
     return package if package.exists() else (PACKAGE / rel).with_suffix(".py")
 
 
-def _is_type_checking(node: ast.If) -> bool:
-    test = node.test
-    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
-        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
-    )
-
-
 def _imports(module: str, known: set[str]) -> set[str]:
     """biped_pin modules that ``module`` imports (resolved to modules, not names)."""
-    tree = ast.parse(_path(module).read_text(encoding="utf-8"))
-    skip: set[int] = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.If) and _is_type_checking(node):
-            skip.update(id(n) for n in ast.walk(node))
+    return _imports_in(_path(module).read_text(encoding="utf-8"), module, known)
+
+
+def _imports_in(source: str, module: str, known: set[str]) -> set[str]:
+    """biped_pin modules imported anywhere in ``source`` (module level, functions, TYPE_CHECKING blocks)."""
     found: set[str] = set()
-    for node in ast.walk(tree):
-        if id(node) in skip:
-            continue
+    for node in ast.walk(ast.parse(source)):
         if isinstance(node, ast.Import):
             found.update(a.name for a in node.names if a.name.startswith("biped_pin"))
         elif isinstance(node, ast.ImportFrom):
@@ -128,6 +107,45 @@ def _find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
         if node not in state and (cycle := visit(node)):
             return cycle
     return None
+
+
+def test_type_only_and_function_level_imports_are_counted():
+    source = (
+        "from typing import TYPE_CHECKING\n"
+        "if TYPE_CHECKING:\n"
+        "    from biped_pin.app.report import report_markdown\n"
+        "def f():\n"
+        "    import biped_pin.studies.engine\n"
+        "    from biped_pin.model import robot\n"
+    )
+    known = {"biped_pin.app.report", "biped_pin.studies.engine", "biped_pin.model", "biped_pin.model.robot"}
+    found = _imports_in(source, "biped_pin.errors", known)
+    assert found == {"biped_pin.app.report", "biped_pin.studies.engine", "biped_pin.model.robot"}
+
+
+def _quoted_order(text: str, pattern: str) -> list[str]:
+    """The subpackage names in ``text`` matched by ``pattern``, in order of first appearance."""
+    names = [m for m in re.findall(pattern, text) if m in SUBPACKAGES]
+    return list(dict.fromkeys(names))
+
+
+@pytest.mark.parametrize(
+    ("where", "pattern"),
+    [
+        ("biped_pin/__init__.py docstring", r":mod:`biped_pin\.(\w+)`"),
+        ("README.md, Layout", r"`(\w+)/`"),
+        ("docs/index.md, the pipeline table", r"^\| `(\w+)/` \|"),
+    ],
+)
+def test_the_layer_order_is_quoted_as_written(where: str, pattern: str):
+    """The docstring and the docs list every subpackage, in ``_LAYERS``' order."""
+    if where.startswith("biped_pin/"):
+        text = biped_pin.__doc__ or ""
+    elif where.startswith("README"):
+        text = (ROOT / "README.md").read_text().split("## Layout", 1)[1].split("\n## ", 1)[0]
+    else:
+        text = (ROOT / "docs" / "index.md").read_text()
+    assert _quoted_order(text, re.compile(pattern, re.M)) == SUBPACKAGES, f"{where}: the layers in another order"
 
 
 def test_cycle_finder_finds_a_cycle():

@@ -8,18 +8,55 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
+from numpy.typing import NDArray
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from biped_pin.mechanism.synthesis_result import SynthesisResult
     from biped_pin.walking.trajectory import Trajectory
 
 __all__ = ["plot_synthesis", "plot_joint_trajectories", "plot_torque_power", "plot_ground_reaction"]
+
+
+class _Curves(Protocol):
+    """Generated and target angles (n,) [rad] over the stride phase (n,) [-]."""
+
+    @property
+    def phase(self) -> NDArray[np.float64]: ...
+    @property
+    def femur(self) -> NDArray[np.float64]: ...
+    @property
+    def tibia(self) -> NDArray[np.float64]: ...
+    @property
+    def femur_target(self) -> NDArray[np.float64]: ...
+    @property
+    def tibia_target(self) -> NDArray[np.float64]: ...
+
+
+class _Source(Protocol):
+    @property
+    def source(self) -> str: ...
+
+
+class SynthesisFit(Protocol):
+    """What :func:`plot_synthesis` draws of a :class:`~biped_pin.mechanism.synthesis_result.SynthesisResult`
+    (a protocol: that module imports this one for its lazy ``.plot()``, so this one cannot import it)."""
+
+    @property
+    def curves(self) -> _Curves: ...
+    @property
+    def target(self) -> _Source: ...
+    @property
+    def window(self) -> str: ...
+    @property
+    def femur_rms_deg(self) -> float: ...
+    @property
+    def tibia_rms_deg(self) -> float: ...
+
 
 _INSTALL_HINT = "plotting needs matplotlib: pip install 'matplotlib>=3.8'"
 
@@ -35,7 +72,7 @@ def _new_figure(width_in: float, height_in: float) -> Any:
     return fig
 
 
-def plot_synthesis(result: SynthesisResult, path: str | Path, *, dpi: int = 150) -> Path:
+def plot_synthesis(result: SynthesisFit, path: str | Path, *, dpi: int = 150) -> Path:
     """Fig. 3 of the paper: mechanism-generated vs target femur and tibia angles over a stride.
 
     Generated femur dash-dot, generated tibia dashed, target femur solid, target tibia dotted;

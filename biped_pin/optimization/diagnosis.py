@@ -11,14 +11,22 @@ point needs. No optimiser's internal message is repeated.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 from biped_pin.optimization.discovery import FamilyMember, FamilyStart
 from biped_pin.optimization.problem import GaitProblem
 from biped_pin.optimization.solve import OptimizationResult
 
-if TYPE_CHECKING:  # continuation imports this module
-    from biped_pin.optimization.continuation import Continuation
+
+class MarchOutcome(Protocol):
+    """What :func:`explain_infeasible` reads of a
+    :class:`~biped_pin.optimization.continuation.Continuation` (a protocol: continuation imports
+    this module)."""
+
+    def diagnosis(self) -> str: ...
+
+    def nearest_request(self) -> tuple[float, float, float] | None: ...
+
 
 #: SI unit of each constraint's residual or margin (for the message).
 UNITS: dict[str, str] = {
@@ -69,7 +77,7 @@ def explain_infeasible(
     result: OptimizationResult,
     members: tuple[FamilyMember, ...],
     start: FamilyStart | None = None,
-    continued: tuple[Continuation, ...] = (),
+    continued: tuple[MarchOutcome, ...] = (),
 ) -> str:
     """One line: the request, what binds (with its margin), and the nearest feasible request."""
     request = f"{problem.walking_rate:g} m/s at {problem.steps_per_s:g} steps/s with mu {problem.mu:g}"
