@@ -30,6 +30,7 @@ import tempfile
 import zlib
 from collections.abc import Iterable, Iterator
 from pathlib import Path
+from types import TracebackType
 
 from biped_pin import scratch
 from biped_pin.errors import OutputError, OutputExistsError
@@ -207,12 +208,6 @@ def stamped_origin(data: bytes) -> tuple[str, str | None] | None:
         return None
     kind = match.group(1).decode() if match.group(1) else LEGACY_KIND
     return kind, match.group(2).decode() if match.group(2) else None
-
-
-def stamped_kind(data: bytes) -> str | None:
-    """The kind of a file's content stamped by biped_pin and not edited since, else None."""
-    origin = stamped_origin(data)
-    return None if origin is None else origin[0]
 
 
 def _existing_origin(path: Path) -> tuple[str, str | None] | None:
@@ -437,7 +432,9 @@ class StagedDirectory:
     def __enter__(self) -> StagedDirectory:
         return self
 
-    def __exit__(self, exc_type, exc, tb) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         try:
             if exc_type is None:
                 self._commit()

@@ -84,7 +84,9 @@ def _pinned_mujoco(mujoco, mjcf_text: str, dt: float):
     return mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"))
 
 
-def mujoco_matched(duration: float, tol: float) -> tuple[float, float, float, int, object, np.ndarray, np.ndarray] | None:
+def mujoco_matched(
+    duration: float, tol: float
+) -> tuple[float, float, float, int, object, np.ndarray, np.ndarray] | None:
     """(dt, wall time, max error, mj_step count, model, qpos0, qvel0) of MuJoCo's pinned passive
     motion at the largest dt in a halving ladder whose error against biped_pin's reduced dynamics
     is <= tol rad."""

@@ -110,7 +110,14 @@ def main(argv: list[str] | None = None) -> int:
             pool.rollout(model, datas, initial, nstep=nstep)
             t_mj = per_call(lambda: pool.rollout(model, datas, initial, nstep=nstep), args.repeat)
         ours = min(r["all_threads_s"] for r in rows if r["tolerance"].startswith("Monte") and r["check_dt_s"] == 2e-3)
-        mujoco_row = {"dt_s": dt, "steps": nstep, "walks": args.walks, "threads": cores, "wall_s": t_mj, "ratio": ours / t_mj}
+        mujoco_row = {
+            "dt_s": dt,
+            "steps": nstep,
+            "walks": args.walks,
+            "threads": cores,
+            "wall_s": t_mj,
+            "ratio": ours / t_mj,
+        }
 
     load = os.getloadavg()
     print(f"machine: {platform.processor() or platform.machine()}, {cores} cores, load {load[0]:.2f} {load[1]:.2f}")
@@ -118,7 +125,9 @@ def main(argv: list[str] | None = None) -> int:
     print("integrator tolerance ladder (largest deviation from the rtol 1e-12 walk over the walk):")
     for rtol, err in ladder:
         print(f"  rtol {rtol:7.0e}: {err:9.2e}{'  <- Monte Carlo tolerance' if rtol == mc_rtol else ''}")
-    print(f"{'tolerance':28s} {'grid':>6s} {'1 thread':>10s} {f'{cores} threads':>10s} {'steps/s/core':>13s} {'(1)':>8s} {'eff.':>6s}")
+    print(
+        f"{'tolerance':28s} {'grid':>6s} {'1 thread':>10s} {f'{cores} threads':>10s} {'steps/s/core':>13s} {'(1)':>8s} {'eff.':>6s}"
+    )
     for r in rows:
         print(
             f"{r['tolerance']:28s} {r['check_dt_s'] * 1e3:4.1f}ms {r['one_thread_s'] * 1e3:8.1f}ms "

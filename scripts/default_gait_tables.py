@@ -60,7 +60,7 @@ def stability_table(s: dict) -> str:
         ("delta_zero^2", f"{ref['delta_zero_sq']:.2f}", _g(s["delta_zero_sq"])),
         (
             "zeta_2*-",
-            f"{ref['zeta2_star']:.2f} (printed \"N-m-s\")",
+            f'{ref["zeta2_star"]:.2f} (printed "N-m-s")',
             f"{_g(s['zeta2_star'])} (kg m^2/s)^2 / 2 (sigma = {_g(sigma, 2)} kg m^2/s)",
         ),
         ("conditions (11), (13)", "met", "met" if s["condition_11"] and s["condition_13"] else "**not met**"),

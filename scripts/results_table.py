@@ -62,7 +62,12 @@ def results_table(r: dict, docs: str = "docs/") -> str:
             "EQ1 imposed; measured on the full-order orbit",
         ),
         ("delta_zero^2", f"{ref['delta_zero_sq']:.2f}", _g(r["delta_zero_sq"]), ""),
-        ("zeta_2*-", f"{ref['zeta2_star']:.2f}", _g(r["zeta2_star"]), f"the unit question: [our reading]({docs}paper-reading.md)"),
+        (
+            "zeta_2*-",
+            f"{ref['zeta2_star']:.2f}",
+            _g(r["zeta2_star"]),
+            f"the unit question: [our reading]({docs}paper-reading.md)",
+        ),
         (
             "peak torque, peak power",
             f"{ref['peak_torque_Nm']:g} N m, {ref['peak_power_W']:g} W",

@@ -133,7 +133,9 @@ def stage0(setup: Setup, length: float) -> None:
 def transient_ratio(setup: Setup, length: float, progress, kd: float, steps: int) -> tuple[float, float]:
     """(max |F_T/F_N|, peak torque) over ``steps`` steps with CT(2500, kd); inf if it stops."""
     progress = tuple(float(f) for f in progress)
-    if any(not (0.0 < f < 1.0) for f in progress) or any(b <= a + 1e-3 for a, b in zip(progress, progress[1:], strict=False)):
+    if any(not (0.0 < f < 1.0) for f in progress) or any(
+        b <= a + 1e-3 for a, b in zip(progress, progress[1:], strict=False)
+    ):
         return math.inf, math.inf
     gait = Gait("candidate", length, progress, ComputedTorque(KP, float(kd)))
     try:

@@ -149,9 +149,21 @@ def test_reproduce_writes_the_whole_folder(tmp_path, capsys):
     """The main job (studies skipped to keep CI short): every file, and the must-show conditions."""
     out = tmp_path / "results"
     assert main(["-q", "reproduce", "--out", str(out), "--no-studies"]) == 0
-    for rel in ["design.toml", "gait.toml", "results.json", "report.md", "report.html", "animation.html",
-                "fig3_synthesis.png", "fig4_joint_angles.png", "fig5_torque_power.png", "fig6_grf.png",
-                "urdf/paper_biped.urdf", "urdf/paper_biped.closures.json", "urdf/paper_biped.xml"]:
+    for rel in [
+        "design.toml",
+        "gait.toml",
+        "results.json",
+        "report.md",
+        "report.html",
+        "animation.html",
+        "fig3_synthesis.png",
+        "fig4_joint_angles.png",
+        "fig5_torque_power.png",
+        "fig6_grf.png",
+        "urdf/paper_biped.urdf",
+        "urdf/paper_biped.closures.json",
+        "urdf/paper_biped.xml",
+    ]:
         assert (out / rel).is_file(), rel
     r = json.loads((out / "results.json").read_text())
     assert r["condition_11"] and r["condition_13"]
@@ -160,9 +172,23 @@ def test_reproduce_writes_the_whole_folder(tmp_path, capsys):
     assert r["walking_rate_mps"] == pytest.approx(0.49, rel=0.01)
     assert r["max_friction_ratio"] <= 0.65 and r["min_normal_grf_N"] > 0.0
     assert r["verdict"] == "stable"
-    for key in ["total_mass_kg", "step_length_m", "step_time_s", "steps_per_s", "delta_zero_sq", "zeta2_star",
-                "v_zero_minus", "impact_invariance_defect", "peak_torque_Nm", "peak_power_W", "cost_int_u4",
-                "femur_mass_kg", "tibia_mass_kg", "crank_progress", "theta_dot_minus_rad_s"]:
+    for key in [
+        "total_mass_kg",
+        "step_length_m",
+        "step_time_s",
+        "steps_per_s",
+        "delta_zero_sq",
+        "zeta2_star",
+        "v_zero_minus",
+        "impact_invariance_defect",
+        "peak_torque_Nm",
+        "peak_power_W",
+        "cost_int_u4",
+        "femur_mass_kg",
+        "tibia_mass_kg",
+        "crank_progress",
+        "theta_dot_minus_rad_s",
+    ]:
         assert key in r and r[key] is not None, key
     html_text = (out / "report.html").read_text()
     assert html_text.count("data:image/png;base64,") == 6 and "http://" not in html_text  # 4 + two basins

@@ -118,8 +118,6 @@ def test_the_wheel_carries_its_data_and_runs_stability_from_a_fresh_venv(tmp_pat
     assert where.stdout.strip().startswith(site), where.stdout + where.stderr
     entry = env_dir / "bin" / "biped-pin"
     assert entry.is_file(), "the wheel's console script"
-    result = subprocess.run(
-        [entry, "stability"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900
-    )
+    result = subprocess.run([entry, "stability"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900)
     assert result.returncode == 0, result.stderr[-3000:]
     assert "verdict: stable" in result.stdout, result.stdout

@@ -34,7 +34,12 @@ def test_an_ascii_terminal_gets_the_non_ascii_path_escaped(tmp_path) -> None:
 def test_stdout_on_a_full_disk_is_one_line_and_exit_1(tmp_path, argv) -> None:
     with open("/dev/full", "w") as full:
         done = subprocess.run(
-            [*CLI, *argv], stdout=full, stderr=subprocess.PIPE, text=True, timeout=120, cwd=tmp_path,
+            [*CLI, *argv],
+            stdout=full,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=120,
+            cwd=tmp_path,
             stdin=subprocess.DEVNULL,
         )
     lines = done.stderr.strip().splitlines()

@@ -27,6 +27,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from biped_pin import paper
 from biped_pin.app.main_robust import RobustGaits, robust_gaits
@@ -129,7 +130,7 @@ class MainJobResult:
         """The design with the optimised masses."""
         return self.optimization.design()
 
-    def results(self) -> dict:
+    def results(self) -> dict[str, Any]:
         """The results.json content (SI units in the key names)."""
         opt, check = self.optimization, self.verification
         zd, fp = check.zero_dynamics, check.fixed_point
@@ -186,9 +187,9 @@ class MainJobResult:
         return out
 
 
-def _study_plan(design: BipedDesign, result: OptimizationResult, s: MainJobSettings, design_path: str | None):
+def _study_plan(result: OptimizationResult, s: MainJobSettings, design_path: str | None) -> StudyPlan:
     point = result.point
-    base: dict = {
+    base: dict[str, Any] = {
         "walking_rate": s.walking_rate,
         "steps_per_s": s.steps_per_s,
         "mu": s.mu,
@@ -218,7 +219,7 @@ def _study_plan(design: BipedDesign, result: OptimizationResult, s: MainJobSetti
 def solve_gait(
     design: BipedDesign,
     settings: MainJobSettings,
-    progress: Callable[[int, dict], None] | None = None,
+    progress: Callable[[int, dict[str, Any]], None] | None = None,
     starts: int = 1,
     seed: int = 0,
 ) -> OptimizationResult:
@@ -284,7 +285,7 @@ def run_main_job(
                 path = None if design == paper_design() else str(save_design(design, Path(tmp) / "design.toml"))
                 workers = f"{pool.workers or 'no'} worker process(es), {pool.start_method}"
                 say(f"studies: speed band, motor, mass map on {workers}")
-                pending = PendingStudies(pool, _study_plan(design, result, s, path), time.perf_counter)
+                pending = PendingStudies(pool, _study_plan(result, s, path), time.perf_counter)
             robust = None
             if s.robustness and check.stable:
                 say("robust gait: eq. (18) with margins, certificates of both gaits, uncertainty corners")

@@ -86,8 +86,10 @@ def link_mass_sums(design: BipedDesign) -> list[tuple[tuple[str, ...], float]]:
     design refuses them where the user gave them, not the model export later.
     """
     if design.inertials is not None:
-        return [(("inertials.crank.mass",), 2.0 * design.inertials.crank.mass),
-                (("inertials.body.mass",), 2.0 * design.inertials.body.mass)]
+        return [
+            (("inertials.crank.mass",), 2.0 * design.inertials.crank.mass),
+            (("inertials.body.mass",), 2.0 * design.inertials.body.mass),
+        ]
     m = design.masses
     return [
         (("masses.crank", "masses.crank_arm", "masses.crank_web"), 2.0 * (m.crank + m.crank_arm + m.crank_web)),

@@ -50,11 +50,12 @@ def _unit_rate(angle: np.ndarray) -> np.ndarray:
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    result: np.ndarray = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return result
 
 
 def circle_intersection(
-    center1: np.ndarray, radius1: float, center2: np.ndarray, radius2: float, branch: int
+    center1: np.ndarray, radius1: float | np.ndarray, center2: np.ndarray, radius2: float | np.ndarray, branch: int
 ) -> tuple[np.ndarray, np.ndarray]:
     """Intersection of two circles, vectorised over the centres ``(..., 2)``.
 
@@ -101,23 +102,22 @@ class LegKinematics:
     angle_rates: Mapping[str, FloatArray]
 
 
-def _femur_loop_hint(g: LegGeometry) -> str:
-    return (
-        "Change r_i, r_3 or r_4 (crank_length, femur_coupler_length, femur_lever_length) so "
-        "that |r_3 - r_4| <= |C - B| <= r_3 + r_4 at every crank angle (a Grashof crank needs "
-        "r_i + max <= the sum of the other two)."
-    )
+#: What to change when a loop does not close (the message of a LinkageAssemblyError).
+_FEMUR_LOOP_HINT = (
+    "Change r_i, r_3 or r_4 (crank_length, femur_coupler_length, femur_lever_length) so "
+    "that |r_3 - r_4| <= |C - B| <= r_3 + r_4 at every crank angle (a Grashof crank needs "
+    "r_i + max <= the sum of the other two)."
+)
+_TIBIA_LOOP_HINT = (
+    "Change r_5, r_6, r_7, r_m or alpha_mech (crank_arm_length, tibia_coupler_length, "
+    "tibia_lever_length, femur_length) so that |r_6 - r_7| <= |K - E| <= r_6 + r_7 "
+    "over the whole crank turn."
+)
 
 
-def _tibia_loop_hint(g: LegGeometry) -> str:
-    return (
-        "Change r_5, r_6, r_7, r_m or alpha_mech (crank_arm_length, tibia_coupler_length, "
-        "tibia_lever_length, femur_length) so that |r_6 - r_7| <= |K - E| <= r_6 + r_7 "
-        "over the whole crank turn."
-    )
-
-
-def solve_loops(g: LegGeometry, q: np.ndarray) -> tuple[dict, dict, np.ndarray, np.ndarray]:
+def solve_loops(
+    g: LegGeometry, q: np.ndarray
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], np.ndarray, np.ndarray]:
     """Positions and angles; returns also the two loops' closure margins (h^2)."""
     shape = q.shape
     origin = np.zeros(shape + (2,))
@@ -146,7 +146,7 @@ def solve_loops(g: LegGeometry, q: np.ndarray) -> tuple[dict, dict, np.ndarray, 
 
 
 def _raise_if_open(
-    g: LegGeometry, q: np.ndarray, points: dict, margin_femur: np.ndarray, margin_tibia: np.ndarray
+    g: LegGeometry, q: np.ndarray, points: dict[str, np.ndarray], margin_femur: np.ndarray, margin_tibia: np.ndarray
 ) -> None:
     loops = (
         (
@@ -158,7 +158,7 @@ def _raise_if_open(
                 "r_4 (femur_lever_length)": g.femur_lever_length,
             },
             {"r_i (crank_length)": g.crank_length, "r_b (body_length)": g.body_length},
-            _femur_loop_hint,
+            _FEMUR_LOOP_HINT,
         ),
         (
             "tibia",
@@ -169,7 +169,7 @@ def _raise_if_open(
                 "r_7 (tibia_lever_length)": g.tibia_lever_length,
             },
             {"r_5 (crank_arm_length)": g.crank_arm_length, "r_m (femur_length)": g.femur_length},
-            _tibia_loop_hint,
+            _TIBIA_LOOP_HINT,
         ),
     )
     for loop, margin, (a, b), sides, drivers, hint in loops:
@@ -178,10 +178,12 @@ def _raise_if_open(
             k = np.flatnonzero(bad.ravel())[0]
             dist = float(np.linalg.norm((points[a] - points[b]).reshape(-1, 2)[k]))
             lengths = {**sides, f"|{a} - {b}|": dist, **drivers}
-            raise LinkageAssemblyError(loop, float(q.ravel()[k]), lengths, hint(g))
+            raise LinkageAssemblyError(loop, float(q.ravel()[k]), lengths, hint)
 
 
-def _femur_loop_rates(g: LegGeometry, q: np.ndarray, angles: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _femur_loop_rates(
+    g: LegGeometry, q: np.ndarray, angles: dict[str, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(dC/dq, dth_m/dq, dth_3/dq) from the femur loop: r_4 e'(th_m) dth_m - r_3 e'(th_3) dth_3 = dC/dq.
 
     Raises:

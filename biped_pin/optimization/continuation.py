@@ -36,6 +36,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -80,7 +81,6 @@ class Continuation:
         path: ``"step rate"`` or ``"design"``.
         origin: What the march started from (for the diagnosis).
         start_steps_per_s: The first stage's step rate [1/s] (NaN when the start completes no step).
-        start_mu: The first stage's friction coefficient (NaN likewise).
         stages: Every stage tried, in order (failed ones included).
         reached: The last stage is the request and is feasible.
         result: The optimisation at the request when reached, else the last feasible stage's
@@ -94,7 +94,6 @@ class Continuation:
     path: str
     origin: str
     start_steps_per_s: float
-    start_mu: float
     stages: tuple[Stage, ...]
     reached: bool
     result: OptimizationResult | None
@@ -189,7 +188,7 @@ def solve_stage(
     x0: GaitPoint,
     max_iter: int,
     settings: MarchSettings,
-    progress: Callable[[int, dict], None] | None,
+    progress: Callable[[int, dict[str, Any]], None] | None,
 ) -> OptimizationResult:
     """SLSQP from ``x0``; once more from its best point when it stopped close to a gait."""
     res = optimize(problem, x0=x0, max_iter=max_iter, progress=progress)
@@ -206,7 +205,7 @@ def march(
     first: OptimizationResult,
     stage_of: Callable[[float], GaitProblem | None],
     settings: MarchSettings,
-    progress: Callable[[int, dict], None] | None,
+    progress: Callable[[int, dict[str, Any]], None] | None,
 ) -> tuple[list[Stage], OptimizationResult | None, OptimizationResult | None, bool]:
     """From the solved first stage ``first`` to lambda = 1: (stages, last feasible, blocked, reached).
 
@@ -303,7 +302,7 @@ def continue_to_request(
     settings: MarchSettings = DEFAULT_MARCH,
     friction_margin: float = 1.1,
     max_mu: float = 1.5,
-    progress: Callable[[int, dict], None] | None = None,
+    progress: Callable[[int, dict[str, Any]], None] | None = None,
 ) -> Continuation:
     """The step-rate continuation from ``start`` at its own step rate to ``problem``'s (module docstring).
 
@@ -322,7 +321,15 @@ def continue_to_request(
     step_time = first.step_time if first.failure is None else math.nan
     if not (math.isfinite(step_time) and step_time > 0.0):
         return Continuation(
-            problem, "step rate", origin, math.nan, math.nan, (), False, None, None, time.perf_counter() - t_begin
+            problem=problem,
+            path="step rate",
+            origin=origin,
+            start_steps_per_s=math.nan,
+            stages=(),
+            reached=False,
+            result=None,
+            blocked=None,
+            wall_time=time.perf_counter() - t_begin,
         )
     f0, f1 = 1.0 / step_time, problem.steps_per_s
     mu0 = _start_mu(problem.mu, friction_needed(first), friction_margin, max_mu)
@@ -341,7 +348,15 @@ def continue_to_request(
     origin = f"the start's own {f0:.3g} steps/s" + (f" and mu {mu0:.3g}" if mu0 > problem.mu * (1.0 + 1e-6) else "")
     stages, last, blocked, reached = march(res0, stage_of, settings, progress)
     return Continuation(
-        problem, "step rate", origin, f0, mu0, tuple(stages), reached, last, blocked, time.perf_counter() - t_begin
+        problem=problem,
+        path="step rate",
+        origin=origin,
+        start_steps_per_s=f0,
+        stages=tuple(stages),
+        reached=reached,
+        result=last,
+        blocked=blocked,
+        wall_time=time.perf_counter() - t_begin,
     )
 
 
@@ -350,7 +365,7 @@ def continue_from_family(
     members: tuple[FamilyMember, ...],
     count: int = 3,
     settings: MarchSettings = DEFAULT_MARCH,
-    progress: Callable[[int, dict], None] | None = None,
+    progress: Callable[[int, dict[str, Any]], None] | None = None,
 ) -> Continuation | None:
     """:func:`continue_to_request` from each of the family's :func:`anchors` until one reaches
     the request; the one that got furthest (None without a usable member)."""

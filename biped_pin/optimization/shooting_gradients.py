@@ -18,6 +18,7 @@ friction and lift-off); extrema over the samples are differentiated at their sam
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,7 +29,7 @@ from biped_pin.walking.compiled_simulation import packed_for
 from biped_pin.walking.kernel import N_DYN, P_MASS, impact
 from biped_pin.walking.kernel_sensitivity import EPS, step_derivative, touchdown_heights
 from biped_pin.walking.kernel_step import OUT_TOUCHDOWN, sample, walk_step
-from biped_pin.walking.virtual_constraint import crank_progress_constraint
+from biped_pin.walking.virtual_constraint import VirtualConstraint, crank_progress_constraint
 
 FloatArray = NDArray[np.float64]
 
@@ -47,15 +48,26 @@ OUTPUTS: tuple[str, ...] = (
 )
 
 
-def _cabs(z):
+def _cabs(z: NDArray[Any] | complex) -> Any:  # returns z's kind: an array or a number
     """|z| for real z, and its complex-step extension (sign of the real part) for complex z."""
     return z * np.sign(np.real(z))
 
 
-def _measures(problem, constraint, heights, times, t_end, states, u, grf, imp, x_end, td) -> dict:
+def _measures(
+    problem: GaitProblem,
+    constraint: VirtualConstraint,
+    heights: NDArray[Any],
+    t_end: complex,
+    states: NDArray[Any],
+    u: NDArray[Any],
+    grf: NDArray[Any],
+    imp: NDArray[Any],
+    x_end: NDArray[Any],
+    td: complex,
+) -> dict[str, Any]:
     """evaluate()'s cost, residuals and margins from one step's samples (real or complex-step
     arrays; every max/min picks its sample by the real part, so the complex run differentiates
-    the same formula). ``times`` excludes the end point ``t_end``."""
+    the same formula)."""
     normal = grf[:, 1]
     out = {
         "step_time": t_end - problem.step_time,
@@ -81,7 +93,7 @@ def _measures(problem, constraint, heights, times, t_end, states, u, grf, imp, x
     return out
 
 
-def _cost(u, times: np.ndarray, t_end: float, d_t_end: float | None = None):
+def _cost(u: NDArray[Any], times: np.ndarray, t_end: float, d_t_end: float | None = None) -> float:
     """simpson(u^4, t) as evaluate() has it; with ``d_t_end`` its derivative along a direction
     in which u changes by Im(u)/EPS and the last node by d_t_end (simpson is linear in the
     values; the end node's weight derivative by a central difference of the quadrature alone)."""
@@ -97,7 +109,7 @@ def _cost(u, times: np.ndarray, t_end: float, d_t_end: float | None = None):
     xp, xm = x.copy(), x.copy()
     xp[-1] += h
     xm[-1] -= h
-    d_node = (float(simpson(u_r**4, x=xp)) - float(simpson(u_r**4, x=xm))) / (2.0 * h)
+    d_node: float = (float(simpson(u_r**4, x=xp)) - float(simpson(u_r**4, x=xm))) / (2.0 * h)
     return d_values + d_node * d_t_end
 
 
@@ -155,7 +167,7 @@ def shooting_gradients(problem: GaitProblem, point: GaitPoint) -> tuple[FloatArr
     times = np.arange(0.0, t_end, problem.sample_dt)
     states, u, grf = sample(*args, st, times, seg_t, seg_h, out[6], out[7], nseg, n_first, x_end)
     heights = touchdown_heights(packed.re, packed.im, st, states)
-    real = _measures(problem, constraint, heights, times, t_end, states, u, grf, imp, x_end, td)
+    real = _measures(problem, constraint, heights, t_end, states, u, grf, imp, x_end, td)
     real["cost"] = _cost(u, times, t_end)
     values = np.array([float(real[name]) for name in OUTPUTS])
     jac = np.zeros((len(OUTPUTS), len(directions)))
@@ -175,9 +187,7 @@ def shooting_gradients(problem: GaitProblem, point: GaitPoint) -> tuple[FloatArr
         )
         heights_c = touchdown_heights(re, im, st, states_c)
         td_c = td + 1j * EPS * dir_pre[3]
-        cplx = _measures(
-            problem, constraint, heights_c, times, t_end + 1j * EPS * dt, states_c, u_c, grf_c, imp_c, xe, td_c
-        )
+        cplx = _measures(problem, constraint, heights_c, t_end + 1j * EPS * dt, states_c, u_c, grf_c, imp_c, xe, td_c)
         for row, name in enumerate(OUTPUTS):
             jac[row, j] = _cost(u_c, times, t_end, dt) if name == "cost" else float(np.imag(cplx[name])) / EPS
     return values, jac

@@ -23,7 +23,8 @@ import numpy as np
 
 from biped_pin.errors import RobustnessError
 from biped_pin.stability.disturbed_walks import WalkSetting
-from biped_pin.walking.rollout import OUT_TOUCHDOWN, Disturbances
+from biped_pin.walking.disturbances import Disturbances
+from biped_pin.walking.rollout import OUT_TOUCHDOWN
 
 #: Confidence level of the MFPT's interval.
 CONFIDENCE: float = 0.95

@@ -26,6 +26,9 @@ from biped_pin.walking.virtual_constraint import VirtualConstraint
 
 FloatArray = NDArray[np.float64]
 
+#: An event function of solve_ivp: g(t, x), a stop where it crosses zero.
+EventFn = Callable[[float, np.ndarray], float]
+
 
 @dataclass(frozen=True)
 class StepContext:
@@ -61,13 +64,17 @@ def _progress(ctx: StepContext, theta: float, theta_plus: float, theta_minus: fl
     return (theta - theta_plus) / (theta_minus - theta_plus)
 
 
+#: A solve_ivp event function g(t, x): the event is where it crosses zero.
+_Event = Callable[[float, np.ndarray], float]
+
+
 class Segments:
     """Dense outputs of consecutive integration phases of one step."""
 
     def __init__(self) -> None:
         self.parts: list[tuple[float, float, Callable[[float], np.ndarray]]] = []
 
-    def add(self, sol) -> None:
+    def add(self, sol: Any) -> None:  # scipy's OdeResult (untyped)
         self.parts.append((float(sol.t[0]), float(sol.t[-1]), sol.sol))
 
     def __call__(self, t: np.ndarray) -> np.ndarray:
@@ -153,7 +160,7 @@ def integrate_step(
 
 
 def _broken_limit(
-    ctx: StepContext, common: dict[str, Callable], t: float, x: np.ndarray, stance: str
+    ctx: StepContext, common: dict[str, EventFn], t: float, x: np.ndarray, stance: str
 ) -> tuple[str, str] | None:
     """(event, message) of a failure of the closed loop or a limit already broken at x (a limit broken
     at the start of a step or right after a push never crosses zero: it is reported at once), or None."""
@@ -171,8 +178,8 @@ def _broken_limit(
 
 
 def _solve(
-    rhs: Callable,
-    events: dict[str, Callable],
+    rhs: Callable[[float, np.ndarray], np.ndarray],
+    events: dict[str, EventFn],
     t_start: float,
     x_start: np.ndarray,
     t_bound: float,
@@ -204,7 +211,7 @@ def _solve(
         return e.kind, e.t, e.x, e.message
 
 
-def _first_event(events: dict[str, Callable], sol: Any) -> tuple[str, float, np.ndarray] | None:
+def _first_event(events: dict[str, EventFn], sol: Any) -> tuple[str, float, np.ndarray] | None:
     """(name, time, state) of the first of ``events`` (in their order) that stopped ``sol``, or None."""
     for name, t_ev, x_ev in zip(events, sol.t_events, sol.y_events, strict=True):
         if len(t_ev):
@@ -222,7 +229,7 @@ class _StepFailure(Exception):
 
 def _event_functions(
     ctx: StepContext, x0: np.ndarray, stance: str, theta_plus: float, theta_minus: float
-) -> tuple[Callable, dict[str, Callable], list[dict[str, Callable]]]:
+) -> tuple[_Event, dict[str, _Event], list[dict[str, _Event]]]:
     """The arming test, the limits checked all step, and the events of the two phases of a step."""
     opts = ctx.options
     direction = math.copysign(1.0, theta_minus - theta_plus)
@@ -231,7 +238,8 @@ def _event_functions(
     ground = ctx.ground_height  # the touchdown guard's height (scuff stays on the stance foot's ground)
 
     def swing(x: np.ndarray) -> np.ndarray:
-        return ctx.model.point_state("swing_foot", x[:2], x[2:], None, stance)[0]
+        result: np.ndarray = ctx.model.point_state("swing_foot", x[:2], x[2:], None, stance)[0]
+        return result
 
     def arm(_t: float, x: np.ndarray) -> float:
         # Armed once s >= touchdown_after_s, the swing foot is far enough ahead and above ground.
@@ -271,6 +279,11 @@ def _event_functions(
     def base_fall(_t: float, x: np.ndarray) -> float:
         return float(ctx.model.point_state("base", x[:2], x[2:], None, stance)[0][1]) - min_base
 
-    common = {"theta": theta_reversal, "normal": normal_force, "friction": friction, "base": base_fall}
-    phases = [{"armed": arm, "scuff": scuff, **common}, {"touchdown": touchdown, **common}]
+    common: dict[str, _Event] = {
+        "theta": theta_reversal,
+        "normal": normal_force,
+        "friction": friction,
+        "base": base_fall,
+    }
+    phases: list[dict[str, _Event]] = [{"armed": arm, "scuff": scuff, **common}, {"touchdown": touchdown, **common}]
     return arm, common, phases

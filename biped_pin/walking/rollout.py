@@ -98,7 +98,8 @@ class RolloutResult:
     @property
     def steps_completed(self) -> NDArray[np.int64]:
         """Valid impacts of each walk (N,)."""
-        return np.sum(self.outcome == OUT_TOUCHDOWN, axis=1)
+        result: NDArray[np.int64] = np.sum(self.outcome == OUT_TOUCHDOWN, axis=1)
+        return result
 
     @property
     def reasons(self) -> tuple[StopReason, ...]:
