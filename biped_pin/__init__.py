@@ -80,6 +80,9 @@ _API: dict[str, str] = {
     "GaitProblem": "biped_pin.optimization.problem",
     "optimize": "biped_pin.optimization.solve",
     "verify": "biped_pin.optimization.verify",
+    "walking_envelope": "biped_pin.optimization.envelope",
+    "EnvelopeSettings": "biped_pin.optimization.envelope",
+    "solve_in_envelope": "biped_pin.optimization.envelope_request",
     # errors
     "BipedPinError": "biped_pin.errors",
 }

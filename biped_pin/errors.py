@@ -91,6 +91,10 @@ class OptimizationError(BipedPinError, ValueError):
     """A gait problem or point is malformed (names the field and the remedy)."""
 
 
+class EnvelopeError(OptimizationError):
+    """A walking-envelope request is malformed (an empty or inverted range, a bad setting)."""
+
+
 class NoFeasibleGaitError(OptimizationError):
     """No feasible gait was found for a request (the message is the measured diagnosis).
 

@@ -54,6 +54,8 @@ WRONG_TYPES: list[tuple[str, dict, str, str]] = [
     ("initial_state", {"model": None, "constraint": None, "gait_or_theta_dot": 1.0, "stance": "right"}, "model", "Tab"),
     ("optimize", {"problem": "paper"}, "problem", "GaitProblem"),
     ("verify", {"result": None}, "result", "OptimizationResult"),
+    ("walking_envelope", {"problem": "paper"}, "problem", "GaitProblem"),
+    ("solve_in_envelope", {"envelope": None, "problem": None}, "envelope", "Envelope"),
 ]
 
 

@@ -65,7 +65,8 @@ class SearchSpace:
         samples_per_degree: Samples of each higher degree.
         mass_points: Points per mass axis (log grid inside the problem's bounds) when the masses
             are free.
-        step_lengths: Step lengths of the grid, from ``shortest_step`` x reach to 0.99 x reach.
+        step_lengths: Step lengths of the grid, from ``shortest_step`` x reach to 0.99 x reach (the
+            problem's own step length is added to them).
         shortest_step: The shortest step of the grid as a fraction of the leg's reach.
         samples: theta samples of each zero-dynamics integral (Simpson).
         seed: Seed of the higher-degree samples.
@@ -375,7 +376,9 @@ def search_family(problem: GaitProblem, space: SearchSpace = SearchSpace()) -> G
     reach = float(upright_step_lengths(problem.design.geometry).max())
     if not reach > 0.0:
         raise OptimizationError("the design has no level double support at any step length; check the geometry")
-    lengths = tuple(float(v) for v in np.linspace(space.shortest_step * reach, 0.99 * reach, space.step_lengths))
+    spread = np.linspace(space.shortest_step * reach, 0.99 * reach, space.step_lengths)
+    own = {problem.step_length} if problem.step_length < reach else set()
+    lengths = tuple(sorted({float(v) for v in spread} | own))
     cubic, radius = monotone_cubic_grid(space.cubic_points)
     rng = np.random.default_rng(space.seed)
     shapes = [cubic, *(seeded_progress(d, space.samples_per_degree, rng) for d in space.degrees)]

@@ -47,6 +47,7 @@ from collections.abc import Callable, Iterator, Sequence
 from biped_pin import __version__
 from biped_pin.app.cli import (
     design_commands,
+    envelope_commands,
     job_commands,
     physics_commands,
     robustness_commands,
@@ -59,7 +60,10 @@ from biped_pin.errors import BipedPinError, in_chain
 from biped_pin.output import writing_command
 
 #: Subcommand groups in pipeline order; each ``register(sub, add)`` adds its parsers.
-_GROUPS = (design_commands, physics_commands, walking_commands, robustness_commands, job_commands, sweep_commands, viz)
+_GROUPS = (
+    design_commands, physics_commands, walking_commands, robustness_commands, job_commands, envelope_commands,
+    sweep_commands, viz,
+)  # fmt: skip
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,162 @@
+"""The walking envelope: its queries, table and figure (synthetic envelopes), bad input, and the
+paper design's envelope against optimize (slow)."""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from biped_pin.app.cli.main import main
+from biped_pin.app.envelope_outputs import PARAMETERS, envelope_csv, envelope_rows, plot_envelope
+from biped_pin.errors import EnvelopeError, NoFeasibleGaitError
+from biped_pin.io.design_toml import design_to_toml
+from biped_pin.mechanism.design import paper_design
+from biped_pin.optimization.discovery import with_design_bounds
+from biped_pin.optimization.envelope import (
+    Envelope,
+    EnvelopePoint,
+    EnvelopeSettings,
+    walking_envelope,
+)
+from biped_pin.optimization.envelope_cells import cost_of_transport
+from biped_pin.optimization.envelope_request import outside_message, solve_in_envelope
+from biped_pin.optimization.global_search import Coverage, GlobalSearch, SearchSpace
+from biped_pin.optimization.problem import GaitPoint, GaitProblem
+
+
+def _point(length: float, rate: float, ok: bool, limit: str = "", **kw: object) -> EnvelopePoint:
+    gait = GaitPoint(0.3, 0.2, (0.3, 0.5, 0.7), -2.0) if ok else None
+    return EnvelopePoint(length, rate, ok, limit, point=gait, cost_of_transport=0.2 if ok else math.nan, **kw)
+
+
+def _synthetic() -> Envelope:
+    """Two rows: 0.24 m certified at 1-3 steps/s with a hole at 2; 0.25 m certified at 1.5-2.5."""
+    points = (
+        _point(0.24, 1.0, True), _point(0.24, 1.5, True), _point(0.24, 2.0, False, "friction"),
+        _point(0.24, 3.0, True), _point(0.24, 4.0, False, "friction"),
+        _point(0.25, 1.5, True), _point(0.25, 2.5, True),
+        _point(0.24, 3.0, True, "friction", kind="boundary", side="fast", beyond_rate=4.0),
+        _point(0.24, 1.0, True, "step time", kind="boundary", side="slow"),
+    )  # fmt: skip
+    search = GlobalSearch((0.24, 0.25), 0.256, (), Coverage(10, 10, 0.05, 0, 10, 0.0))
+    return Envelope(GaitProblem(), search, points, 1.0)
+
+
+def test_contains_needs_two_certified_neighbours_on_the_nearest_row() -> None:
+    env = _synthetic()
+    assert env.contains(0.24 * 1.2, 1.2)
+    assert not env.contains(0.24 * 1.8, 1.8)  # between a certified cell and a failing one
+    assert not env.contains(0.24 * 3.5, 3.5)
+    assert env.contains(0.25 * 2.0, 2.0)
+    assert not env.contains(0.10 * 2.0, 2.0)  # no row near a 0.1 m step
+    assert env.band(0.241) == (1.0, 3.0)
+
+
+def test_nearest_is_a_boundary_point_with_its_limit() -> None:
+    env = _synthetic()
+    near = env.nearest(0.24 * 4.5, 4.5)
+    assert (near.side, near.limit, near.step_rate) == ("fast", "friction", 3.0)
+    message = outside_message(env, replace(GaitProblem(), walking_rate=0.24 * 4.5, steps_per_s=4.5))
+    assert "outside this design's walking envelope" in message and "friction" in message and "3 steps/s" in message
+
+
+def test_start_for_takes_the_nearest_certified_gait_into_the_problem() -> None:
+    env = _synthetic()
+    problem = GaitProblem(walking_rate=0.245 * 2.5, steps_per_s=2.5, degree=3, fixed_masses=(1.0, 0.5))
+    start = env.start_for(problem)
+    assert start is not None
+    assert (start.femur_mass, start.tibia_mass) == (1.0, 0.5)
+    assert len(start.crank_progress) == 2 and start.theta_dot_minus == -2.0
+
+
+def test_the_table_has_a_row_per_point_in_the_sweep_format(tmp_path: Path) -> None:
+    env = _synthetic()
+    text = envelope_csv(env, "synthetic")
+    rows = list(csv.DictReader(line for line in text.splitlines() if not line.startswith("#")))
+    assert len(rows) == len(env.points) == len(envelope_rows(env))
+    assert set(PARAMETERS) <= set(rows[0])
+    fast = next(r for r in rows if r["side"] == "fast")
+    assert (fast["limit"], float(fast["beyond_steps_per_s"]), fast["status"]) == ("friction", 4.0, "stable")
+    hole = rows[2]
+    assert (hole["status"], hole["cost_of_transport"], hole["limit"]) == ("infeasible", "", "friction")
+    assert float(rows[0]["walking_rate_mps"]) == pytest.approx(0.24)
+    out = plot_envelope(env, tmp_path / "envelope.png", title="synthetic")
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+class _Orbit:
+    def __init__(self) -> None:
+        import numpy as np
+
+        self.t = np.linspace(0.0, 0.5, 101)
+        self.power = -3.0 * np.ones(101)  # |u dq| = 3 W over 0.5 s: 1.5 J
+
+
+class _Result:
+    problem = GaitProblem()
+
+    def design(self):  # noqa: ANN201 - a stand-in for OptimizationResult.design
+        return self.problem.design
+
+
+def test_cost_of_transport_is_the_positive_work_over_weight_times_distance() -> None:
+    problem = _Result.problem
+    expected = 1.5 / (problem.design.total_mass() * problem.design.gravity * problem.step_length)
+    assert cost_of_transport(_Result(), _Orbit()) == pytest.approx(expected, rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("setting", "message"),
+    [
+        ({"step_range": (0.25, 0.2)}, "step_range: need 0 < low < high"),
+        ({"rate_range": (2.0, 2.0)}, "rate_range: need 0 < low < high"),
+        ({"rate_range": (1.0,)}, "rate_range: must be two numbers"),
+        ({"rate_cells": 1}, "envelope.rate_cells"),
+    ],
+)
+def test_an_empty_or_inverted_range_is_a_named_error(setting: dict, message: str) -> None:
+    with pytest.raises(EnvelopeError, match=message):
+        EnvelopeSettings(**setting)
+
+
+def _broken_design_toml() -> str:
+    """The paper's design with a femur coupler three times too long (the femur loop opens)."""
+    text = design_to_toml(paper_design())
+    assert "femur_coupler_length = 0.108" in text
+    return text.replace("femur_coupler_length = 0.108", "femur_coupler_length = 0.324")
+
+
+def test_the_command_refuses_bad_input_in_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "broken.toml"
+    path.write_text(_broken_design_toml())
+    for argv, text in (
+        (["--design", str(path)], "femur loop cannot close"),
+        (["--rate-range", "3", "1"], "rate_range: need 0 < low < high"),
+    ):
+        assert main(["envelope", "--out", str(tmp_path / "out"), *argv]) == 1
+        err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+        assert len(err) == 1 and text in err[0] and "Traceback" not in err[0], err
+        assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.slow
+def test_a_request_inside_the_paper_designs_envelope_is_certified_and_one_outside_is_diagnosed() -> None:
+    problem = with_design_bounds(GaitProblem())
+    settings = EnvelopeSettings(
+        search=SearchSpace(step_lengths=2, shortest_step=0.9, cubic_points=13, samples_per_degree=8),
+        rate_cells=3, bisections=1, workers=0, step_range=(0.244, 0.246), rate_range=(1.0, 3.0),
+    )  # fmt: skip
+    env = walking_envelope(problem, settings)
+    band = env.band(0.245)
+    assert band is not None, env.points
+    inside = math.sqrt(band[0] * band[1])  # a step rate between two certified points of the row
+    assert env.contains(0.245 * inside, inside), env.points
+    answer = solve_in_envelope(env, replace(problem, walking_rate=0.245 * inside, steps_per_s=inside), max_iter=20)
+    assert answer.certified, answer.result.violations
+    outside = 3.0 * band[1]
+    with pytest.raises(NoFeasibleGaitError, match="outside this design's walking envelope; nearest envelope point"):
+        solve_in_envelope(env, replace(problem, walking_rate=0.245 * outside, steps_per_s=outside))
