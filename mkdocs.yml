@@ -20,6 +20,7 @@ nav:
   - Dynamics, walking and stability: walking-and-stability.md
   - The main job: main-job.md
   - Designs of your own: designs-of-your-own.md
+  - The walking envelope: envelope.md
   - Design and model files: files.md
   - Model files and interop: interop.md
   - Speed: speed.md

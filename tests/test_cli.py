@@ -159,6 +159,7 @@ def test_reproduce_writes_the_whole_folder(tmp_path, capsys):
     assert r["walking_rate_mps"] == pytest.approx(0.49, rel=0.01)
     assert r["max_friction_ratio"] <= 0.65 and r["min_normal_grf_N"] > 0.0
     assert r["verdict"] == "stable"
+    assert 0.0 < r["cost_of_transport_mech"] < 1.0  # mechanical: humans ~0.05, ASIMO ~1.6 (docs/envelope.md)
     for key in ["total_mass_kg", "step_length_m", "step_time_s", "steps_per_s", "delta_zero_sq", "zeta2_star",
                 "v_zero_minus", "impact_invariance_defect", "peak_torque_Nm", "peak_power_W", "cost_int_u4",
                 "femur_mass_kg", "tibia_mass_kg", "crank_progress", "theta_dot_minus_rad_s"]:

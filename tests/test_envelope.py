@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from biped_pin.app.cli.main import main
-from biped_pin.app.envelope_outputs import PARAMETERS, envelope_csv, envelope_rows, plot_envelope
+from biped_pin.app.envelope_outputs import PARAMETERS, envelope_csv, envelope_from_csv, envelope_rows, plot_envelope
 from biped_pin.errors import EnvelopeError, NoFeasibleGaitError
 from biped_pin.io.design_toml import design_to_toml
 from biped_pin.mechanism.design import paper_design
@@ -160,3 +160,63 @@ def test_a_request_inside_the_paper_designs_envelope_is_certified_and_one_outsid
     outside = 3.0 * band[1]
     with pytest.raises(NoFeasibleGaitError, match="outside this design's walking envelope; nearest envelope point"):
         solve_in_envelope(env, replace(problem, walking_rate=0.245 * outside, steps_per_s=outside))
+
+
+def test_the_table_reads_back_into_the_same_envelope(tmp_path: Path) -> None:
+    env = _synthetic()
+    path = tmp_path / "envelope.csv"
+    path.write_text(envelope_csv(env, "synthetic"))
+    back = envelope_from_csv(path, env.problem)
+    assert [(p.step_length, p.step_rate, p.certified, p.limit, p.side) for p in back.points] == [
+        (p.step_length, p.step_rate, p.certified, p.limit, p.side) for p in env.points
+    ]
+    assert back.start_for(env.problem) == env.start_for(env.problem)
+    assert back.contains(0.24 * 1.2, 1.2) and not back.contains(0.24 * 1.8, 1.8)
+
+
+def test_optimize_outside_the_envelope_is_refused_naming_its_nearest_point(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "envelope.csv"
+    path.write_text(envelope_csv(_synthetic(), "synthetic"))
+    argv = [
+        "optimize",
+        "--out",
+        str(tmp_path / "opt"),
+        "--envelope",
+        str(path),
+        "--rate",
+        "1.08",
+        "--steps-per-s",
+        "4.5",
+    ]
+    assert main(argv) == 1
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(err) == 1 and "nearest envelope point: step 0.24 m at 3 steps/s" in err[0], err
+    assert "limited beyond by friction" in err[0] and not (tmp_path / "opt").exists()
+
+
+def _script():  # noqa: ANN202 - the module of scripts/envelope.py
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "envelope.py"
+    spec = importlib.util.spec_from_file_location("envelope_script", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_scripts_table_has_a_row_per_step_length_with_its_band_and_limits() -> None:
+    script = _script()
+    table = script.envelope_table(_synthetic(), "synthetic")
+    assert "| 0.240 | 1-3 | 0.24-0.72 | step time | friction | 0.2 |" in table
+    assert "| 0.250 | 1.5-2.5 |" in table
+    page = f"a\n{script.BEGIN}\nold\n{script.END}\nb"
+    assert script.replaced(page, "new") == f"a\n{script.BEGIN}\nnew\n{script.END}\nb"
+
+
+def test_the_docs_page_holds_the_scripts_tables() -> None:
+    script = _script()
+    page = (Path(__file__).resolve().parents[1] / "docs" / "envelope.md").read_text(encoding="utf-8")
+    generated = page.split(script.BEGIN, 1)[1].split(script.END, 1)[0]
+    assert generated.count("| step [m] | step rates [1/s] |") == 3, "run scripts/envelope.py --write docs/envelope.md"

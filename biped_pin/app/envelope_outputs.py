@@ -1,7 +1,9 @@
-"""A walking envelope's files: its table (the sweep table's format) and its figure."""
+"""A walking envelope's files: its table (the sweep table's format, read back by :func:`envelope_from_csv`) and
+its figure."""
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 from pathlib import Path
@@ -10,7 +12,10 @@ from typing import Any
 import numpy as np
 
 from biped_pin.app.figures import _new_figure, _save
+from biped_pin.errors import EnvelopeError
 from biped_pin.optimization.envelope import Envelope, EnvelopePoint
+from biped_pin.optimization.global_search import Coverage, GlobalSearch
+from biped_pin.optimization.problem import GaitPoint, GaitProblem
 from biped_pin.studies.table import csv_text, empty_outcome
 
 #: The table's parameter columns (before the sweep table's outcome columns).
@@ -103,3 +108,48 @@ def plot_envelope(envelope: Envelope, path: str | Path, *, title: str = "", dpi:
                  f"{lengths[0]:.3g}-{lengths[-1]:.3g} m (dotted)", fontsize=9)  # fmt: skip
     ax.legend(loc="upper left", fontsize=7, framealpha=0.8)
     return _save(fig, path, dpi)
+
+
+def _number(text: str) -> float:
+    return float(text) if text not in ("", None) else math.nan
+
+
+def envelope_from_csv(path: str | Path, problem: GaitProblem) -> Envelope:
+    """The envelope of a table written by ``biped-pin envelope`` (its points and gaits; no search).
+
+    Raises:
+        EnvelopeError: the file is missing or is not an envelope table.
+    """
+    try:
+        lines = Path(path).read_text(encoding="utf-8").splitlines()
+    except OSError as e:
+        raise EnvelopeError(f"{path}: cannot read the envelope table ({e.strerror}); give envelope.csv") from e
+    rows = list(csv.DictReader(line for line in lines if not line.startswith("#")))
+    if not rows or not set(PARAMETERS) <= set(rows[0]):
+        raise EnvelopeError(f"{path}: not an envelope table (write one with biped-pin envelope --out DIR)")
+    points = []
+    for r in rows:
+        gait = None
+        if r["solution"]:
+            *progress, theta_dot = json.loads(r["solution"])
+            gait = GaitPoint(float(r["femur_mass_kg"]), float(r["tibia_mass_kg"]), tuple(progress), theta_dot)
+        points.append(
+            EnvelopePoint(
+                _number(r["step_length_m"]),
+                _number(r["steps_per_s"]),
+                r["status"] == "stable",
+                r["limit"],
+                r["kind"],
+                r["side"],
+                _number(r["beyond_steps_per_s"]),
+                _number(r["cost_int_u4"]),
+                _number(r["cost_of_transport"]),
+                _number(r["spectral_radius"]),
+                gait,
+                _number(r["kp"]),
+                _number(r["kd"]),
+            )  # fmt: skip
+        )
+    lengths = tuple(sorted({p.step_length for p in points}))
+    search = GlobalSearch(lengths, math.nan, (), Coverage(0, 0, math.nan, 0, 0, 0.0))
+    return Envelope(problem, search, tuple(points), 0.0)

@@ -39,8 +39,9 @@ from biped_pin.mechanism.synthesis_offsets import fit_offsets
 from biped_pin.mechanism.synthesis_result import SynthesisResult
 from biped_pin.mechanism.target_gait import TargetGait
 from biped_pin.optimization.discovery import with_design_bounds
+from biped_pin.optimization.envelope_cells import cost_of_transport
 from biped_pin.optimization.find_gait import discover_gait
-from biped_pin.optimization.problem import GaitProblem
+from biped_pin.optimization.problem import GaitPoint, GaitProblem
 from biped_pin.optimization.solve import OptimizationResult
 from biped_pin.optimization.verify import Verification, verify
 from biped_pin.scratch import owned_folder
@@ -153,6 +154,7 @@ class MainJobResult:
             "max_friction_ratio": orbit.max_friction_ratio if orbit else math.nan,
             "min_normal_grf_N": orbit.min_normal_force if orbit else math.nan,
             "cost_int_u4": orbit.cost_u4 if orbit else math.nan,
+            "cost_of_transport_mech": cost_of_transport(opt, check.orbit),
             "full_order_eigenvalues": fp.eigenvalue_pairs() if fp is not None else None,
             "spectral_radius": fp.spectral_radius if fp is not None else None,
             "fixed_point_residual": fp.residual if fp is not None else None,
@@ -215,20 +217,8 @@ def _study_plan(design: BipedDesign, result: OptimizationResult, s: MainJobSetti
     )
 
 
-def solve_gait(
-    design: BipedDesign,
-    settings: MainJobSettings,
-    progress: Callable[[int, dict], None] | None = None,
-    starts: int = 1,
-    seed: int = 0,
-) -> OptimizationResult:
-    """The eq. (18) optimisation of ``design`` for ``settings``; raises when nothing is feasible.
-
-    Raises:
-        OptimizationError: no feasible gait; the message names the best point and the violated
-            constraints with their amounts.
-    """
-
+def gait_problem(design: BipedDesign, settings: MainJobSettings) -> GaitProblem:
+    """The eq. (18) problem of ``design`` for ``settings`` (masses free in the design's density bounds)."""
     s = settings
     problem = GaitProblem(
         design=design,
@@ -238,7 +228,25 @@ def solve_gait(
         max_power=s.max_power,
         degree=s.degree,
     )
-    return discover_gait(with_design_bounds(problem), progress, s.max_iter, starts, seed)
+    return with_design_bounds(problem)
+
+
+def solve_gait(
+    design: BipedDesign,
+    settings: MainJobSettings,
+    progress: Callable[[int, dict], None] | None = None,
+    starts: int = 1,
+    seed: int = 0,
+    x0: GaitPoint | None = None,
+) -> OptimizationResult:
+    """The eq. (18) optimisation of ``design`` for ``settings`` (from ``x0``, default the default
+    start); raises when nothing is feasible.
+
+    Raises:
+        OptimizationError: no feasible gait; the message names the best point and the violated
+            constraints with their amounts.
+    """
+    return discover_gait(gait_problem(design, settings), progress, settings.max_iter, starts, seed, x0=x0)
 
 
 def run_main_job(

@@ -84,7 +84,8 @@ def walking_envelope(problem: GaitProblem, settings: EnvelopeSettings | None = N
                 f"step_range {lo:g}-{hi:g} m holds no searched step length ({search.step_lengths[0]:.3g}-"
                 f"{search.step_lengths[-1]:.3g} m, the leg's reach {search.reach:.3g} m); widen it"
             )
-    jobs = [(problem, length, search.at(length), settings) for length in lengths]
+    # longest steps first: their rows certify most, so they take longest (two processes stay busy)
+    jobs = [(problem, length, search.at(length), settings) for length in sorted(lengths, reverse=True)]
     workers = min(len(jobs), (multiprocessing.cpu_count() if settings.workers is None else settings.workers))
     if workers > 1:
         from concurrent.futures import ProcessPoolExecutor
@@ -93,7 +94,7 @@ def walking_envelope(problem: GaitProblem, settings: EnvelopeSettings | None = N
             rows = list(pool.map(_row_job, jobs))
     else:
         rows = [_row_job(job) for job in jobs]
-    points = [p for row in rows for p in row]
+    points = sorted((p for row in rows for p in row), key=lambda p: p.step_length)
     points += _edge_points(points, search)
     return Envelope(problem, search, tuple(points), time.perf_counter() - start)
 

@@ -11,6 +11,7 @@ import sys
 import time
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from biped_pin import paper, ranges
 from biped_pin.app.cli._args import (
@@ -22,6 +23,11 @@ from biped_pin.app.cli._args import (
     model_file_kinds,
     number_list,
 )
+
+if TYPE_CHECKING:  # the library loads when a command runs
+    from biped_pin.app.main_job import MainJobSettings
+    from biped_pin.mechanism.design import BipedDesign
+    from biped_pin.optimization.problem import GaitPoint
 
 #: Files of ``biped-pin reproduce`` outside ``urdf/`` and their kinds (checked before the main job).
 REPRODUCE_FILES = (
@@ -163,6 +169,22 @@ def _write_robust_gaits(robust, folder: Path) -> None:
         save_gait(gait, folder / "gait_robust.toml")
 
 
+def _envelope_start(path: str, design: BipedDesign, settings: MainJobSettings) -> GaitPoint | None:
+    """The start of ``--envelope CSV``: the gait of the envelope's nearest certified point; a request
+    outside the envelope is refused before any work, naming the nearest boundary point and its limit."""
+    from biped_pin.app.envelope_outputs import envelope_from_csv
+    from biped_pin.app.main_job import gait_problem
+    from biped_pin.errors import NoFeasibleGaitError
+    from biped_pin.optimization.envelope_request import outside_message
+
+    problem = gait_problem(design, settings)
+    envelope = envelope_from_csv(path, problem)
+    if not envelope.contains(problem.walking_rate, problem.steps_per_s):
+        raise NoFeasibleGaitError(outside_message(envelope, problem))
+    log.info("starting from the gait of %s's nearest certified point", path)
+    return envelope.start_for(problem)
+
+
 def _cmd_optimize(args: argparse.Namespace) -> int:
     from biped_pin.app.main_job import MainJobSettings, solve_gait
     from biped_pin.io.design_toml import design_hash, save_design
@@ -197,10 +219,11 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
             info["elapsed_s"],
         )
 
+    x0 = _envelope_start(args.envelope, design, settings) if args.envelope else None
     out = Path(args.out)
     expect = [("design.toml", "design"), ("gait.toml", "gait"), ("optimization.json", "optimization")]
     with StagedDirectory(out, force=args.force, expect=expect) as stage:  # checked before the optimisation
-        result = solve_gait(design, settings, progress=progress, starts=args.starts, seed=args.seed)
+        result = solve_gait(design, settings, progress=progress, starts=args.starts, seed=args.seed, x0=x0)
         point = result.point.as_dict()
         log.info("optimum found in %.0f s; verifying on the full-order closed loop", result.wall_time)
         check = verify(result, steps=3)
@@ -276,6 +299,9 @@ def _add_optimize(add: AddFn) -> None:
     p.add_argument("--max-iter", type=in_range(ranges.ITERATIONS), default=40, help="SLSQP iterations per start")
     p.add_argument("--starts", type=in_range(ranges.STARTS), default=1, help="number of (seeded) starts")
     p.add_argument("--seed", type=in_range(ranges.SEED), default=0, help="seed of the extra starts")
+    p.add_argument(
+        "--envelope", help="envelope.csv of this design (biped-pin envelope): start from its gait, refuse outside it"
+    )
     p.add_argument("--force", action="store_true", help="replace files biped_pin did not write")
 
 
