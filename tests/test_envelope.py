@@ -220,3 +220,19 @@ def test_the_docs_page_holds_the_scripts_tables() -> None:
     page = (Path(__file__).resolve().parents[1] / "docs" / "envelope.md").read_text(encoding="utf-8")
     generated = page.split(script.BEGIN, 1)[1].split(script.END, 1)[0]
     assert generated.count("| step [m] | step rates [1/s] |") == 3, "run scripts/envelope.py --write docs/envelope.md"
+
+
+def test_a_step_range_outside_the_grid_is_refused_before_the_search() -> None:
+    with pytest.raises(EnvelopeError, match="step range 0.01-0.02 m holds no step length"):
+        walking_envelope(GaitProblem(), EnvelopeSettings(step_range=(0.01, 0.02)))
+
+
+@pytest.mark.slow
+def test_the_envelope_command_writes_the_table_and_the_figure(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "env"
+    argv = ["envelope", "--out", str(out), "--step-range", "0.244", "0.246", "--rate-range", "1.8", "2.4"]
+    assert main([*argv, "--rate-cells", "2", "--workers", "0", "--json"]) == 0
+    rows = list(csv.DictReader(line for line in (out / "envelope.csv").read_text().splitlines() if line[:1] != "#"))
+    assert rows and {float(r["step_length_m"]) for r in rows} == {0.245}
+    assert (out / "envelope.png").read_bytes()[:4] == b"\x89PNG"
+    assert '"certified_points"' in capsys.readouterr().out

@@ -29,11 +29,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from biped_pin._checks import door
-from biped_pin.errors import EnvelopeError
 from biped_pin.optimization.envelope_cells import EnvelopePoint, EnvelopeSettings, envelope_row
 from biped_pin.optimization.global_search import FamilyGait, GlobalSearch, search_family
 from biped_pin.optimization.problem import GaitPoint, GaitProblem
 from biped_pin.optimization.start import fit_progress
+from biped_pin.walking.rollout import thread_count
 
 __all__ = ["Envelope", "EnvelopePoint", "EnvelopeSettings", "walking_envelope"]
 
@@ -70,23 +70,16 @@ def walking_envelope(problem: GaitProblem, settings: EnvelopeSettings | None = N
     checks its loops; a design file that does not is refused by its loader, in one line).
 
     Raises:
-        EnvelopeError: ``settings.step_range`` holds no searched step length.
+        EnvelopeError: ``settings.step_range`` holds no step length of the search's grid (before
+            any work).
     """
     settings = settings or EnvelopeSettings()
     start = time.perf_counter()
-    search = search_family(problem, settings.search)
+    search = search_family(problem, settings.search, settings.step_range)
     lengths = list(search.step_lengths)
-    if settings.step_range is not None:
-        lo, hi = settings.step_range
-        lengths = [v for v in lengths if lo <= v <= hi]
-        if not lengths:
-            raise EnvelopeError(
-                f"step_range {lo:g}-{hi:g} m holds no searched step length ({search.step_lengths[0]:.3g}-"
-                f"{search.step_lengths[-1]:.3g} m, the leg's reach {search.reach:.3g} m); widen it"
-            )
     # longest steps first: their rows certify most, so they take longest (two processes stay busy)
     jobs = [(problem, length, search.at(length), settings) for length in sorted(lengths, reverse=True)]
-    workers = min(len(jobs), (multiprocessing.cpu_count() if settings.workers is None else settings.workers))
+    workers = min(len(jobs), thread_count(None) if settings.workers is None else settings.workers)
     if workers > 1:
         from concurrent.futures import ProcessPoolExecutor
 

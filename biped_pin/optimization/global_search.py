@@ -39,7 +39,7 @@ from scipy.integrate import cumulative_simpson, simpson
 
 from biped_pin.conventions import LEG_NAMES
 from biped_pin.dynamics.tabulated import TabulatedModel
-from biped_pin.errors import BipedPinError, OptimizationError
+from biped_pin.errors import BipedPinError, EnvelopeError, OptimizationError
 from biped_pin.mechanism.composition import DoubleSupport, biped_kinematics, design_double_support, upright_step_lengths
 from biped_pin.optimization.problem import GaitProblem
 from biped_pin.optimization.shooting import base_models
@@ -363,14 +363,18 @@ def _mass_grid(problem: GaitProblem, points: int) -> FloatArray:
     return np.array([(f, t) for f in axes[0] for t in axes[1]], float)
 
 
-def search_family(problem: GaitProblem, space: SearchSpace = SearchSpace()) -> GlobalSearch:
-    """Every shape of ``space`` at every step length and mass; the periodic gaits and the coverage.
+def search_family(
+    problem: GaitProblem, space: SearchSpace = SearchSpace(), step_range: tuple[float, float] | None = None
+) -> GlobalSearch:
+    """Every shape of ``space`` at every step length (those in ``step_range`` [m] when given) and
+    mass; the periodic gaits and the coverage.
 
     Uses the problem's design, mass bounds (or fixed masses), motor, clearance limit and stance
     (the family is evaluated on the post-impact stance, as :func:`~biped_pin.optimization.discovery.scan_family`).
 
     Raises:
         OptimizationError: the design has no level step at all.
+        EnvelopeError: ``step_range`` holds no step length of the grid.
     """
     start = time.perf_counter()
     reach = float(upright_step_lengths(problem.design.geometry).max())
@@ -379,6 +383,15 @@ def search_family(problem: GaitProblem, space: SearchSpace = SearchSpace()) -> G
     spread = np.linspace(space.shortest_step * reach, 0.99 * reach, space.step_lengths)
     own = {problem.step_length} if problem.step_length < reach else set()
     lengths = tuple(sorted({float(v) for v in spread} | own))
+    if step_range is not None:
+        kept = tuple(v for v in lengths if step_range[0] <= v <= step_range[1])
+        if not kept:
+            raise EnvelopeError(
+                f"step range {step_range[0]:g}-{step_range[1]:g} m holds no step length of the search's grid "
+                f"({lengths[0]:.3g}-{lengths[-1]:.3g} m: {space.shortest_step:g}-0.99 of the leg's reach "
+                f"{reach:.3g} m, and the request's); widen it"
+            )
+        lengths = kept
     cubic, radius = monotone_cubic_grid(space.cubic_points)
     rng = np.random.default_rng(space.seed)
     shapes = [cubic, *(seeded_progress(d, space.samples_per_degree, rng) for d in space.degrees)]
