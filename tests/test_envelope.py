@@ -4,6 +4,7 @@ paper design's envelope against optimize (slow)."""
 from __future__ import annotations
 
 import csv
+import json
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -144,7 +145,9 @@ def test_the_command_refuses_bad_input_in_one_line(tmp_path: Path, capsys: pytes
 
 
 @pytest.mark.slow
-def test_a_request_inside_the_paper_designs_envelope_is_certified_and_one_outside_is_diagnosed() -> None:
+def test_a_request_inside_the_paper_designs_envelope_is_certified_and_one_outside_is_diagnosed(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     problem = with_design_bounds(GaitProblem())
     settings = EnvelopeSettings(
         search=SearchSpace(step_lengths=2, shortest_step=0.9, cubic_points=13, samples_per_degree=8),
@@ -160,6 +163,15 @@ def test_a_request_inside_the_paper_designs_envelope_is_certified_and_one_outsid
     outside = 3.0 * band[1]
     with pytest.raises(NoFeasibleGaitError, match="outside this design's walking envelope; nearest envelope point"):
         solve_in_envelope(env, replace(problem, walking_rate=0.245 * outside, steps_per_s=outside))
+    # the command line: optimize --envelope at the same request starts from the envelope's gait, certified
+    table = tmp_path / "envelope.csv"
+    table.write_text(envelope_csv(env, "paper"))
+    out = tmp_path / "opt"
+    request = ["--rate", f"{0.245 * inside:.6f}", "--steps-per-s", f"{inside:.6f}", "--max-iter", "20"]
+    assert main(["-q", "optimize", "--out", str(out), "--envelope", str(table), *request]) == 0
+    summary = json.loads((out / "optimization.json").read_text())
+    assert summary["verification"]["verdict"] == "stable"
+    capsys.readouterr()
 
 
 def test_the_table_reads_back_into_the_same_envelope(tmp_path: Path) -> None:
