@@ -255,7 +255,7 @@ def envelope_row(
 ) -> tuple[EnvelopePoint, ...]:
     """The cells of one step length and its refined slow and fast boundary points."""
     if not gaits:
-        return (EnvelopePoint(step_length, math.nan, False, "instability"),)
+        return (EnvelopePoint(step_length, math.nan, False, "no periodic gait"),)
     rates = [g.step_rate for g in gaits]
     lo, hi = min(rates), max(rates)
     if settings.rate_range is not None:
