@@ -7,10 +7,11 @@ request (L f, f) from the family's best member (:func:`~biped_pin.optimization.d
 or its certified neighbour, with each controller setting in turn; a solved gait is certified on the
 full-order map (:func:`~biped_pin.optimization.verify.verify`: stable). Along the row the ends of the
 certified cells are refined by bisection (geometric midpoints) against their failing neighbours;
-each boundary point keeps what fails just beyond it (:data:`LIMITS`): ``reach``, ``step time``
+each boundary point keeps what fails just beyond it
+(:data:`~biped_pin.optimization.envelope_cells.LIMITS`): ``reach``, ``step time``
 (the family has no slower or faster periodic gait), ``friction``, ``normal force``,
-``torque/power``, ``clearance``, ``instability`` (the solved gait is unstable) or ``no full-order
-step`` (the step cannot be simulated). Rows run side by side on processes.
+``torque/power``, ``clearance``, ``instability`` (the solved gait is unstable), ``no full-order
+step`` (the step cannot be simulated) or ``no periodic gait`` (the row's family is empty). Rows run side by side on processes.
 
 Each certified point carries its cost J = int u^4 dt and its mechanical cost of transport
 
