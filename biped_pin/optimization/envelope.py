@@ -11,7 +11,8 @@ each boundary point keeps what fails just beyond it
 (:data:`~biped_pin.optimization.envelope_cells.LIMITS`): ``reach``, ``step time``
 (the family has no slower or faster periodic gait), ``friction``, ``normal force``,
 ``torque/power``, ``clearance``, ``instability`` (the solved gait is unstable), ``no full-order
-step`` (the step cannot be simulated) or ``no periodic gait`` (the row's family is empty). Rows run side by side on processes.
+step`` (the step cannot be simulated) or ``no periodic gait`` (the row's family is empty).
+Rows run side by side on processes.
 
 Each certified point carries its cost J = int u^4 dt and its mechanical cost of transport
 
