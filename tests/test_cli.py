@@ -172,6 +172,7 @@ def test_reproduce_writes_the_whole_folder(tmp_path, capsys):
     assert r["walking_rate_mps"] == pytest.approx(0.49, rel=0.01)
     assert r["max_friction_ratio"] <= 0.65 and r["min_normal_grf_N"] > 0.0
     assert r["verdict"] == "stable"
+    assert 0.0 < r["cost_of_transport_mech"] < 1.0  # mechanical: humans ~0.05, ASIMO ~1.6 (docs/envelope.md)
     for key in [
         "total_mass_kg",
         "step_length_m",
