@@ -67,12 +67,21 @@ from biped_pin.model.mjcf_bodies import (
     sidecar_fields,
     world_poses,
 )
+from biped_pin.model.mjcf_walking import WalkingContact, contact_lines, floor_line, walking_option_line
 from biped_pin.model.sidecar import biped_closures
 from biped_pin.model.urdf import biped_urdf
 from biped_pin.model.urdf_reader import UrdfJoint, nums, parse_urdf
 from biped_pin.output import generator_version, stamp, write_text_atomic
 
-__all__ = ["MjcfError", "biped_mjcf", "mjcf_from_model", "write_mjcf", "MJCF_CLOSURE_TOL", "FOOT_RADIUS"]
+__all__ = [
+    "MjcfError",
+    "WalkingContact",
+    "biped_mjcf",
+    "mjcf_from_model",
+    "write_mjcf",
+    "MJCF_CLOSURE_TOL",
+    "FOOT_RADIUS",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -140,37 +149,63 @@ def _connects(
     return connects
 
 
-def _preamble(robot: str, feet: Mapping[str, Any], gravity: float) -> list[str]:
+def _preamble(robot: str, feet: Mapping[str, Any], gravity: float, walking: WalkingContact | None) -> list[str]:
     """``<mujoco>`` opening, the explanation, compiler, options, equality defaults, floor and light."""
     foot_point = nums(np.asarray(feet.get("right", {}).get("point", (0.0, 0.0, 0.0)), float))
     out = [f'<mujoco model="{robot}">']
-    out.append(
-        "  <!-- Planar single-DOF biped: qpos = 0 is the assembled reference pose (level double support, right "
-        "foot at the\n       origin); joint angles are counter-clockwise in x-z (axis 0 -1 0). Units: m, kg, s, rad. "
-        "The loops are\n       closed by the <connect> constraints; pin a stance foot with e.g. "
-        f'<connect body1="right_tibia" anchor="{foot_point}"/>.\n       The timestep, RK4 and the equality '
-        "solref/solimp keep the loops rigid; see biped_pin.model.mjcf before changing them. -->"
-    )
+    if walking is None:
+        out.append(
+            "  <!-- Planar single-DOF biped: qpos = 0 is the assembled reference pose (level double support, right "
+            "foot at the\n       origin); joint angles are counter-clockwise in x-z (axis 0 -1 0). Units: m, kg, s, "
+            "rad. The loops are\n       closed by the <connect> constraints; pin a stance foot with e.g. "
+            f'<connect body1="right_tibia" anchor="{foot_point}"/>.\n       The timestep, RK4 and the equality '
+            "solref/solimp keep the loops rigid; see biped_pin.model.mjcf before changing them. -->"
+        )
+    else:
+        out.append(
+            "  <!-- Planar single-DOF biped for WALKING: qpos = 0 is the assembled reference pose (level double "
+            "support, right\n       foot at the origin); the loops are <connect> constraints, the feet point-like "
+            "spheres on the floor (their\n       centres, the model's foot points, at z = 0), a plastic contact and "
+            "implicitfast; see\n       biped_pin.model.mjcf_walking before changing them. -->"
+        )
     out.append('  <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>')
     solver = " ".join(f'{k}="{v}"' for k, v in SIM_SOLVER.items())
-    out.append(
-        f'  <option timestep="{xml_number(SIM_TIMESTEP)}" integrator="{SIM_INTEGRATOR}" {solver} '
-        f'gravity="0 0 {xml_number(-gravity)}"/>'
-    )
+    if walking is None:
+        out.append(
+            f'  <option timestep="{xml_number(SIM_TIMESTEP)}" integrator="{SIM_INTEGRATOR}" {solver} '
+            f'gravity="0 0 {xml_number(-gravity)}"/>'
+        )
+    else:
+        out.append(walking_option_line(walking, solver, gravity))
     solref = " ".join(xml_number(v) for v in EQUALITY_SOLREF)
     solimp = " ".join(xml_number(v) for v in EQUALITY_SOLIMP)
     out.append(f'  <default>\n    <equality solref="{solref}" solimp="{solimp}"/>\n  </default>')
     out.append("  <worldbody>")
-    out.append(
-        f'    <geom name="floor" type="plane" pos="0 0 {xml_number(-FOOT_RADIUS)}" size="5 1 0.05" '
-        'rgba="0.85 0.85 0.8 1" contype="0" conaffinity="1"/>'
-    )
+    out.append(floor_line(FOOT_RADIUS if walking is None else walking.foot_radius, pairs_only=walking is not None))
     out.append('    <light name="sun" pos="0 -2 3" dir="0 0.5 -1" directional="true"/>')
     return out
 
 
+def _actuator_lines(joints: Mapping[str, UrdfJoint], actuated: object, walking: bool) -> list[str]:
+    """``<actuator>``: a torque motor on the actuated joint (the URDF's effort limit; unlimited for walking)."""
+    motors = [j for j in joints.values() if j.name == actuated and j.effort]
+    if not motors:
+        return []
+    out = ["  <actuator>"]
+    for j in motors:
+        lim = xml_number(float(j.effort))  # type: ignore[arg-type]
+        limits = 'ctrllimited="false"' if walking else f'ctrlrange="-{lim} {lim}"'
+        out.append(f'    <motor name="{j.name}_motor" joint="{j.name}" gear="1" {limits}/>')
+    out.append("  </actuator>")
+    return out
+
+
 def mjcf_from_model(
-    urdf_text: str, sidecar: Mapping[str, Any], gravity: float = GRAVITY, name: str | None = None
+    urdf_text: str,
+    sidecar: Mapping[str, Any],
+    gravity: float = GRAVITY,
+    name: str | None = None,
+    walking: WalkingContact | None = None,
 ) -> str:
     """MJCF text of a generated biped URDF and its closures sidecar (no header stamp).
 
@@ -180,6 +215,9 @@ def mjcf_from_model(
             configuration becomes MJCF qpos = 0.
         gravity: Gravitational acceleration [m/s^2].
         name: Model name (default: the sidecar's robot).
+        walking: None for the pinned-motion model; contact settings for the walking model
+            (:mod:`biped_pin.model.mjcf_walking`: point-like feet, plastic contact pairs,
+            implicitfast).
 
     Raises:
         MjcfError: A moving link has no positive mass or a non-physical inertia, a loop
@@ -190,21 +228,17 @@ def mjcf_from_model(
     root = root_link(links, joints, reference)
     world = world_poses(links, joints, reference, root)
     bodies = moving_bodies(links, joints, world, base_names, root)
-    add_sites_and_geoms(links, joints, bodies, feet)
+    foot_geoms = add_sites_and_geoms(links, joints, bodies, feet, None if walking is None else walking.foot_radius)
     connects = _connects(closures, joints, world, bodies)
-    out = _preamble(robot, feet, gravity)
+    out = _preamble(robot, feet, gravity, walking)
     emit_bodies(out, bodies, joints, world, reference)
     out.append("  </worldbody>")
     out.append("  <equality>")
     out.extend(f"    {c}" for c in connects)
     out.append("  </equality>")
-    motors = [j for j in joints.values() if j.name == sidecar.get("actuated_joint") and j.effort]
-    if motors:
-        out.append("  <actuator>")
-        for j in motors:
-            lim = xml_number(float(j.effort))  # type: ignore[arg-type]
-            out.append(f'    <motor name="{j.name}_motor" joint="{j.name}" gear="1" ctrlrange="-{lim} {lim}"/>')
-        out.append("  </actuator>")
+    if walking is not None:
+        out.extend(contact_lines(walking, {leg: foot_geoms[str(f["frame"])] for leg, f in feet.items()}))
+    out.extend(_actuator_lines(joints, sidecar.get("actuated_joint"), walking is not None))
     out.append("</mujoco>")
     return "\n".join(out) + "\n"
 
@@ -217,11 +251,14 @@ def _note(robot: str) -> str:
     )
 
 
-def biped_mjcf(design: BipedDesign | None = None) -> str:
+def biped_mjcf(design: BipedDesign | None = None, walking: WalkingContact | None = None) -> str:
     """MJCF text of the biped (closed chains as ``<connect>``), stamped header first.
 
     Args:
         design: The biped (None: the paper's design).
+        walking: None: the pinned-motion model (RK4, 12 mm foot spheres); a
+            :class:`~biped_pin.model.mjcf_walking.WalkingContact`: the walking model (point-like
+            feet, plastic contact, implicitfast; its defaults are the measured settings).
 
     Raises:
         MjcfError: MuJoCo would reject the model (a link without positive mass and inertia, or
@@ -230,17 +267,30 @@ def biped_mjcf(design: BipedDesign | None = None) -> str:
 
     design = design or paper_design()
     sidecar = biped_closures(design)
-    body = mjcf_from_model(biped_urdf(design), sidecar, gravity=design.gravity)
+    body = mjcf_from_model(biped_urdf(design), sidecar, gravity=design.gravity, walking=walking)
     return stamp(body, "<!--", _note(str(sidecar["robot"])), "-->", kind="mjcf")
 
 
-@door(design=(BipedDesign, None), path=PATH, force=FLAG)
-def write_mjcf(design: BipedDesign | None, path: str | os.PathLike[str], force: bool = False) -> Path:
+@door(design=(BipedDesign, None), path=PATH, force=FLAG, walking=(WalkingContact, None))
+def write_mjcf(
+    design: BipedDesign | None,
+    path: str | os.PathLike[str],
+    force: bool = False,
+    walking: WalkingContact | None = None,
+) -> Path:
     """Writes :func:`biped_mjcf` to ``path`` completely or not at all.
+
+    Args:
+        design: The biped (None: the paper's design).
+        path: The file to write.
+        force: Replace a file biped_pin did not write.
+        walking: None: the pinned-motion model; a
+            :class:`~biped_pin.model.mjcf_walking.WalkingContact` (e.g. ``WalkingContact()``,
+            the measured defaults): the walking model.
 
     Raises:
         MjcfError: See :func:`biped_mjcf` (nothing is written).
         OutputExistsError: ``path`` exists, was not written by biped_pin (or was edited since)
             and ``force`` is False.
     """
-    return write_text_atomic(Path(path), biped_mjcf(design), force=force)
+    return write_text_atomic(Path(path), biped_mjcf(design, walking), force=force)

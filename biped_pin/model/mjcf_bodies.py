@@ -138,10 +138,19 @@ def moving_bodies(
 
 
 def add_sites_and_geoms(
-    links: Mapping[str, UrdfLink], joints: Mapping[str, UrdfJoint], bodies: Bodies, feet: Mapping[str, Any]
-) -> None:
-    """Fixed children become sites (frames) with their visuals; the foot spheres collide."""
+    links: Mapping[str, UrdfLink],
+    joints: Mapping[str, UrdfJoint],
+    bodies: Bodies,
+    feet: Mapping[str, Any],
+    foot_radius: float | None = None,
+) -> dict[str, str]:
+    """Fixed children become sites (frames) with their visuals; the foot spheres collide.
+
+    ``foot_radius`` [m] replaces the URDF's foot-sphere radius (None: keep it). Returns foot
+    frame -> the name of its colliding geom.
+    """
     foot_links = {f["frame"] for f in feet.values()} if all("frame" in f for f in feet.values()) else set()
+    foot_geoms: dict[str, str] = {}
     for link in links:
         if link not in joints or joints[link].kind != "fixed":
             continue
@@ -155,12 +164,16 @@ def add_sites_and_geoms(
         bodies.lines[parent].append(f'<site name="{link}" {pose_attrs(rel)} size="0.004"/>')
         bodies.owner[link] = parent
         for k, v in enumerate(links[link].visuals):
-            bodies.lines[parent].append(
-                geom_element(v, rel @ v["pose"], f"{link}_geom_{k}", collide=link in foot_links)
-            )
+            collide = link in foot_links
+            if collide and foot_radius is not None and v["shape"] == "sphere":
+                v = {**v, "attrs": {**v["attrs"], "radius": foot_radius}}
+            if collide:
+                foot_geoms.setdefault(link, f"{link}_geom_{k}")
+            bodies.lines[parent].append(geom_element(v, rel @ v["pose"], f"{link}_geom_{k}", collide=collide))
     for link in list(bodies.lines):
         for k, v in enumerate(links[link].visuals):
             bodies.lines[link].append(geom_element(v, v["pose"], f"{link}_geom_{k}", collide=False))
+    return foot_geoms
 
 
 def emit_bodies(

@@ -24,15 +24,18 @@ from biped_pin.app.cli._args import (
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    from biped_pin.model.mjcf import write_mjcf
+    from biped_pin.model.mjcf import WalkingContact, write_mjcf
     from biped_pin.model.urdf import write_model_files
     from biped_pin.output import StagedDirectory
 
     design = load_design_or_paper(args.design)
     out = Path(args.out)
-    with StagedDirectory(out, force=args.force, expect=model_file_kinds(design.name)) as stage:  # all or none
+    expect = model_file_kinds(design.name) + ([(f"{design.name}_walking.xml", "mjcf")] if args.walking else [])
+    with StagedDirectory(out, force=args.force, expect=expect) as stage:  # all or none
         written = list(write_model_files(design, stage.path).values())
         written.append(write_mjcf(design, stage.path / f"{design.name}.xml"))
+        if args.walking:
+            written.append(write_mjcf(design, stage.path / f"{design.name}_walking.xml", walking=WalkingContact()))
     for path in written:
         print(out / path.name)
     return 0
@@ -147,6 +150,11 @@ def _add_export(add: AddFn) -> None:
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--design", help="design TOML (default: the paper's example)")
     p.add_argument("--force", action="store_true", help="replace files biped_pin did not write")
+    p.add_argument(
+        "--walking",
+        action="store_true",
+        help="also write NAME_walking.xml: the MJCF for walking (point feet, plastic contact, implicitfast)",
+    )
 
 
 def _add_synth(add: AddFn) -> None:
