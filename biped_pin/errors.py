@@ -108,6 +108,10 @@ class MjcfError(BipedPinError, ValueError):
     """The model cannot be written as MJCF that MuJoCo would accept (names the link or closure)."""
 
 
+class MujocoWalkError(BipedPinError, ValueError):
+    """A walk in MuJoCo cannot start (MuJoCo missing, a controller other than computed torque, a bad argument)."""
+
+
 class ViewerError(BipedPinError, RuntimeError):
     """The viewer cannot show the walk (empty trajectory, port in use, server failure, ...)."""
 

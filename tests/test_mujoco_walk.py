@@ -7,6 +7,7 @@ speed and dominant eigenvalue), computed here, never typed in. MuJoCo is part of
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -14,9 +15,14 @@ import pytest
 
 import biped_pin as bp
 from biped_pin.app.mujoco_walk import per_step_contraction, walk_in_mujoco
-from biped_pin.errors import MjcfError
+from biped_pin.dynamics.tabulated import tabulate
+from biped_pin.errors import MjcfError, MujocoWalkError
 from biped_pin.model.mjcf import FOOT_RADIUS, biped_mjcf
 from biped_pin.model.mjcf_walking import WalkingContact
+from biped_pin.model.walker_build import paper_walker
+from biped_pin.walking.control import PDControl
+from biped_pin.walking.simulation import simulate
+from biped_pin.walking.trajectory import SimulationOptions
 
 
 def test_walking_mjcf_has_point_feet_plastic_contact_and_implicitfast():
@@ -56,9 +62,15 @@ def test_bad_walking_settings_are_named(field, value, message):
         WalkingContact(**{field: value})
 
 
+#: The main job's gait: ``biped-pin optimize --out DIR --rate 0.49 --steps-per-s 2`` (the paper's
+#: request; femur 0.329 kg, tibia 0.200 kg), copied from DIR; its certificate is recomputed below.
+MAIN_JOB_GAIT = Path(__file__).resolve().parent / "data" / "main_job_gait"
+
+
 @pytest.fixture(scope="module")
 def certified():
-    design, gait = bp.paper_design(), bp.default_gait()
+    design = bp.load_design(MAIN_JOB_GAIT / "design.toml")
+    gait = bp.load_gait(MAIN_JOB_GAIT / "gait.toml")
     analysis = bp.analyse_gait(design, gait, steps=3)
     assert analysis.verdict == "stable"
     return design, gait, analysis
@@ -77,36 +89,115 @@ def nominal(certified):
 
 
 @pytest.mark.slow
-def test_the_certified_gait_walks_20_steps_in_mujoco(certified, nominal):
-    """Regression bound, not the issue's target (see the next test): worst step within 1.2 %."""
+def test_the_certified_gait_walks_20_steps_at_its_step_time_and_speed(certified, nominal):
+    """Every one of 20 MuJoCo steps within 0.5 % of biped_pin's certified step time and speed.
+
+    Measured (MuJoCo 4.2.0, the shipped contact): step time -0.25 % .. +0.23 %, speed -0.22 % ..
+    +0.24 %; the stance foot never loses contact and its largest |F_T/F_N| is 0.32 (biped_pin: 0.30).
+    """
     step = certified[2].orbit_step
     assert nominal.completed, f"MuJoCo walk stopped: {nominal.reason} after {len(nominal.steps)} steps"
     times = np.array([s.duration for s in nominal.steps])
     speeds = np.array([s.speed for s in nominal.steps])
-    assert np.abs(times / step.duration - 1).max() < 0.012, times
-    assert np.abs(speeds / step.speed - 1).max() < 0.012, speeds
+    worst_t, worst_v = np.abs(times / step.duration - 1).max(), np.abs(speeds / step.speed - 1).max()
+    assert worst_t < 0.005, f"step times {times} s vs certified {step.duration:.5f} s"
+    assert worst_v < 0.005, f"speeds {speeds} m/s vs certified {step.speed:.5f} m/s"
+    assert nominal.contact_lost == 0
+    assert max(s.max_friction_ratio for s in nominal.steps) < 0.65  # never slips
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured (MuJoCo 4.2.0): step time 0.2915-0.2941 s against the certified 0.2939 s (-0.8 % .. +0.1 %), "
-    "speed -0.1 % .. +0.9 %; the stance foot's soft contact slips at the end of each step (|F_T/F_N| reaches mu = "
-    "0.65, where biped_pin's rigid foot needs 0.598) and loses contact in ~5 % of time steps (docs/interop.md)",
-)
-def test_the_certified_gait_walks_at_the_certified_step_time_and_speed_within_half_a_percent(certified, nominal):
-    step = certified[2].orbit_step
-    times = np.array([s.duration for s in nominal.steps])
-    speeds = np.array([s.speed for s in nominal.steps])
-    assert np.abs(times / step.duration - 1).max() < 0.005 and np.abs(speeds / step.speed - 1).max() < 0.005
+def _biped_pin_contraction(certified, scale: float, steady: float) -> float:
+    """The same measurement on biped_pin's own hybrid simulation (its orbit's step time as the steady one)."""
+    design, gait, analysis = certified
+    walker = paper_walker(design)
+    x0 = np.array(analysis.fixed_point.state, float)
+    x0[2:] *= scale
+    traj = simulate(
+        walker,
+        tabulate(walker),
+        gait.virtual_constraint(design.geometry),
+        gait.controller,
+        x0,
+        "right",
+        SimulationOptions(steps=6),
+    )
+    assert traj.completed, traj.detail
+    e = np.array([s.duration for s in traj.steps]) - steady
+    return float(np.exp(np.mean(np.log(np.abs(e[1:] / e[:-1])))))
 
 
-@pytest.mark.slow
-def test_a_velocity_perturbation_contracts_at_the_dominant_eigenvalue(certified, nominal):
-    """-5 % of the post-impact velocities (+5 % slips at once: the default gait's friction margin is 0.05)."""
-    eigenvalue = float(np.max(np.abs(certified[2].fixed_point.eigenvalues)))
-    perturbed = _walk(certified, 0.95, 7)
-    assert perturbed.completed, perturbed.reason
+@pytest.fixture(scope="module")
+def contractions(certified, nominal):
+    """Per-step contraction of the step-time error after +-5 % of the post-impact velocities (MuJoCo, biped_pin)."""
     steady = float(np.mean([s.duration for s in nominal.steps[5:]]))  # MuJoCo's own orbit
-    rate = per_step_contraction(perturbed, steady, first=0, count=5)
+    out = {}
+    for scale in (0.95, 1.05):
+        perturbed = _walk(certified, scale, 6)
+        assert perturbed.completed, f"{scale}: {perturbed.reason}"
+        assert max(s.max_friction_ratio for s in perturbed.steps) < 0.65, f"{scale}: the stance foot slips"
+        out[scale] = (
+            per_step_contraction(perturbed, steady, first=0, count=5),
+            _biped_pin_contraction(certified, scale, certified[2].orbit_step.duration),
+        )
+    return out
+
+
+@pytest.mark.slow
+def test_a_five_percent_velocity_perturbation_contracts_as_in_biped_pin(contractions):
+    """Each sign: MuJoCo's per-step contraction (steps 1-6) against biped_pin's simulation of the same start.
+
+    A 5 % perturbation is not small: biped_pin's own walk contracts by 0.634 (-5 %) and 0.669 (+5 %)
+    over the first steps, approaching the eigenvalue only later. Measured in MuJoCo: 0.618 and 0.669.
+    """
+    for scale, (mujoco_rate, biped_pin_rate) in contractions.items():
+        message = f"{scale}: MuJoCo {mujoco_rate:.4f}, biped_pin {biped_pin_rate:.4f}"
+        assert abs(mujoco_rate - biped_pin_rate) < 0.02, message
+
+
+@pytest.mark.slow
+def test_the_contraction_of_five_percent_perturbations_is_the_dominant_eigenvalue(certified, contractions):
+    """The mean over +5 % and -5 % (a central difference: the second-order term cancels) vs the eigenvalue.
+
+    Measured: (0.618 + 0.669) / 2 = 0.644 against 0.653; biped_pin's own walks give 0.652. One sign
+    alone is 0.035 (-5 %) or 0.016 (+5 %) from the eigenvalue, in biped_pin's simulation as in MuJoCo
+    (-5 %: 0.019 and 0.035).
+    """
+    eigenvalue = float(np.max(np.abs(certified[2].fixed_point.eigenvalues)))
+    rate = float(np.mean([c[0] for c in contractions.values()]))
     assert abs(rate - eigenvalue) < 0.02, f"MuJoCo contraction {rate:.4f} vs dominant eigenvalue {eigenvalue:.4f}"
+
+
+def test_export_walking_writes_the_walking_model_beside_the_plain_one(tmp_path, capsys):
+    from biped_pin.app.cli.main import main
+
+    assert main(["-q", "export", "--out", str(tmp_path / "plain")]) == 0
+    assert not (tmp_path / "plain" / "paper_biped_walking.xml").exists()
+    assert main(["-q", "export", "--out", str(tmp_path / "walk"), "--walking"]) == 0
+    walking = tmp_path / "walk" / "paper_biped_walking.xml"
+    m = mujoco.MjModel.from_xml_path(str(walking))
+    assert m.npair == 2 and m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    plain = mujoco.MjModel.from_xml_path(str(tmp_path / "walk" / "paper_biped.xml"))
+    assert plain.npair == 0 and plain.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+    assert str(walking) in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_the_script_walks_and_prints_each_step_beside_the_certificate():
+    import subprocess
+    import sys
+
+    script = Path(__file__).resolve().parent.parent / "scripts" / "walk_in_mujoco.py"
+    done = subprocess.run(
+        [sys.executable, str(script), "--steps", "2"], capture_output=True, text=True, timeout=600, check=False
+    )
+    assert done.returncode == 0, done.stderr
+    assert "certified: step time 0.49" in done.stdout and "MuJoCo: completed after 2 steps" in done.stdout
+
+
+def test_a_walk_without_computed_torque_is_refused_in_one_line():
+    design, gait = bp.paper_design(), bp.default_gait()
+    constraint = gait.virtual_constraint(design.geometry)
+    with pytest.raises(MujocoWalkError, match="computed-torque"):
+        walk_in_mujoco(design, constraint, PDControl(), np.zeros(4))
+    with pytest.raises(MujocoWalkError, match="steps >= 1"):
+        walk_in_mujoco(design, constraint, gait.controller, np.zeros(4), steps=0)

@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from biped_pin.conventions import LEG_NAMES
-from biped_pin.errors import BipedPinError
+from biped_pin.errors import MujocoWalkError
 from biped_pin.mechanism.design import BipedDesign
 from biped_pin.mechanism.joint_map import joint_coordinates
 from biped_pin.model.mjcf import biped_mjcf
@@ -49,17 +49,14 @@ from biped_pin.walking.virtual_constraint import VirtualConstraint
 
 FloatArray = NDArray[np.float64]
 
-#: Torque hold after a touchdown [s]: the contact transient of the default contact (time constant
-#: 1 ms, damping ratio 3) is over within ~1 ms (the impact impulse is delivered; the old stance foot's
-#: normal force has vanished).
-HOLD_TIME: float = 1e-3
+#: Torque hold after a touchdown [s]: two time constants of the default contact (1 ms, damping
+#: ratio 3), by which the impact's normal force has decayed and the old stance foot has left.
+#: Measured on the main job's gait: steady step time +0.21 % off the certified one with 2 ms,
+#: +0.33 % with 1.5 ms, +0.43 % with 1 ms.
+HOLD_TIME: float = 2e-3
 
 #: Body (crank pivot) height below which the walk is a fall [m].
 FALL_HEIGHT: float = 0.2
-
-
-class MujocoWalkError(BipedPinError):
-    """The MuJoCo walk could not be set up (MuJoCo missing, a bad start state)."""
 
 
 @dataclass(frozen=True)
@@ -75,6 +72,7 @@ class MujocoStep:
         peak_torque: Largest |u| over the step [N m].
         max_friction_ratio: Largest |F_T/F_N| of the stance foot's contact over the step
             (outside the holds) [-].
+        max_friction_time: When it occurred, from the step's start (the previous touchdown) [s].
     """
 
     stance: str
@@ -84,6 +82,7 @@ class MujocoStep:
     post_state: tuple[float, float, float, float]
     peak_torque: float
     max_friction_ratio: float
+    max_friction_time: float
 
     @property
     def speed(self) -> float:
@@ -235,6 +234,16 @@ def _other(leg: str) -> str:
     return LEG_NAMES[1] if leg == LEG_NAMES[0] else LEG_NAMES[0]
 
 
+def _check_arguments(controller: object, stance: str, steps: int, hold_time: float, max_step_time: float) -> None:
+    if not isinstance(controller, ComputedTorque):
+        raise MujocoWalkError(f"the MuJoCo walk needs a computed-torque gait controller, got {controller!r}")
+    if not (steps >= 1 and hold_time >= 0.0 and max_step_time > 0.0 and stance in LEG_NAMES):
+        raise MujocoWalkError(
+            f"walk_in_mujoco: steps >= 1, hold_time >= 0, max_step_time > 0 and stance in {LEG_NAMES} needed, got "
+            f"{steps}, {hold_time}, {max_step_time}, {stance!r}"
+        )
+
+
 def walk_in_mujoco(
     design: BipedDesign,
     constraint: VirtualConstraint,
@@ -263,20 +272,14 @@ def walk_in_mujoco(
         MujocoWalkError: MuJoCo is not installed, the controller is not computed torque, or an
             argument is out of range.
     """
-    if not isinstance(controller, ComputedTorque):
-        raise MujocoWalkError(f"the MuJoCo walk needs a computed-torque gait controller, got {controller!r}")
-    if not (steps >= 1 and hold_time >= 0.0 and max_step_time > 0.0 and stance in LEG_NAMES):
-        raise MujocoWalkError(
-            f"walk_in_mujoco: steps >= 1, hold_time >= 0, max_step_time > 0 and stance in {LEG_NAMES} needed, got "
-            f"{steps}, {hold_time}, {max_step_time}, {stance!r}"
-        )
+    _check_arguments(controller, stance, steps, hold_time, max_step_time)
     contact = contact or WalkingContact()
     plant = _Plant(design, contact)
     plant.set_state(np.asarray(start, float), stance)
     mj, m, d = plant.mj, plant.model, plant.data
     done: list[MujocoStep] = []
     armed, hold_end, u, last_touchdown = False, -1.0, 0.0, 0.0
-    peak, ratio = 0.0, 0.0
+    peak, ratio, ratio_time = 0.0, 0.0, 0.0
     pending: dict[str, float] = {}
     lost = 0  # time steps without a stance contact (outside the holds)
     while True:
@@ -286,7 +289,7 @@ def walk_in_mujoco(
             stance, hold_end, armed = _other(stance), -1.0, False
             x = plant.reduced_state(stance)
             done.append(MujocoStep(stance=_other(stance), post_state=tuple(float(v) for v in x), **pending))  # type: ignore[arg-type]
-            peak, ratio = 0.0, 0.0
+            peak, ratio, ratio_time = 0.0, 0.0, 0.0
             if len(done) == steps:
                 return MujocoWalk(tuple(done), "completed", contact, hold_time, lost)
         if hold_end < 0.0:
@@ -295,11 +298,6 @@ def walk_in_mujoco(
         d.ctrl[0] = u
         mj.mj_step2(m, d)  # the contact forces of time t, then the step to t + dt
         if hold_end < 0.0:
-            force = plant.foot_contact(stance)
-            if force is None:
-                lost += 1
-            elif force[0] > 0.0:
-                ratio = max(ratio, float(force[1] / force[0]))
             if plant.foot_contact(_other(stance)) is None:
                 armed = True
             elif armed:  # touchdown at time t: hold the torque through the contact transient
@@ -310,8 +308,15 @@ def walk_in_mujoco(
                     "length": feet_x[_other(stance)] - feet_x[stance],
                     "peak_torque": peak,
                     "max_friction_ratio": ratio,
+                    "max_friction_time": ratio_time,
                 }
                 last_touchdown, hold_end = t, t + hold_time
+        if hold_end < 0.0:  # single support: the stance foot's friction demand
+            force = plant.foot_contact(stance)
+            if force is None:
+                lost += 1
+            elif force[0] > 0.0 and force[1] / force[0] > ratio:
+                ratio, ratio_time = float(force[1] / force[0]), t - last_touchdown
         if d.xpos[plant.body][2] < FALL_HEIGHT or not np.all(np.isfinite(d.qpos)):
             return MujocoWalk(tuple(done), "fall", contact, hold_time, lost)
         if d.time - last_touchdown > max_step_time:

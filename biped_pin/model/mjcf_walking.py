@@ -1,31 +1,29 @@
 r"""The walking variant of the MJCF export: ground contact made for walking, not for pinned motion.
 
 The plain export (:mod:`biped_pin.model.mjcf`) is made for pinned passive motion: RK4, 12 mm foot
-spheres resting on a floor one radius down. Walked with contact, that file is wrong three ways
-(measured on the paper's default gait, ``tests/test_mujoco_walk.py``): a 12 mm sphere rolls
-along the floor as the tibia turns (the contact point moves ~5 mm per step relative to the
-foot point) and touches down when its rim, not the foot point, reaches the ground; MuJoCo's
-default contact (``solref="0.02 1"``) is a critically damped spring whose recovery makes the
-foot bounce; and RK4 resolves a 1 ms contact transient in a few steps and scatters.
+spheres resting on a floor one radius down. Walked with contact, that file is wrong three ways: a
+12 mm sphere rolls along the floor as the tibia turns (its centre, the foot point, moves by
+``radius * tibia rotation``, ~10 mm per step) and meets the ground with its rim, not the foot
+point; MuJoCo's default contact (``solref="0.02 1"``, critically damped) lets the foot rebound;
+and RK4 resolves a 1 ms contact transient in a few steps and scatters.
 
-:class:`WalkingContact` holds the settings written instead; each default was measured:
+:class:`WalkingContact` holds the settings written instead; each default was measured by walking
+the main job's gait (``tests/test_mujoco_walk.py``, docs: *Model files and interop*):
 
 * **Point-like feet** (:attr:`WalkingContact.foot_radius` = 0.2 mm): the foot sphere is centred
   on the model's foot point and the floor lies one radius below z = 0, so contact starts when
-  the foot point reaches z = 0 and the sphere's rolling moves the contact point by
-  ``radius * tibia rotation`` (< 0.1 mm per step). A sphere, because MuJoCo has no point geom;
-  smaller radii change nothing measurable (the penetration under load is ~1e-5 m).
-* **A plastic contact**: ``solref = (time constant, damping ratio)`` with ratio
-  :attr:`~WalkingContact.damping_ratio` = 3, an over-damped constraint that comes to rest without
-  recoil (with MuJoCo's ratio 1 the foot rebounds: see docs, *Model files and interop*); time
-  constant 1 ms = 10 time steps (MuJoCo needs >= 2), the ~1 ms contact transient. ``solimp``
-  (0.99, 0.999, 1e-4 m) makes the contact stiff at once (impedance 0.99 from zero
-  penetration, 0.999 beyond 0.1 mm).
+  the foot point reaches z = 0 and rolling moves the foot point by < 0.3 mm per step. A sphere,
+  because MuJoCo has no point geom.
+* **A plastic contact**: ``solref = (1 ms, 3)``, an over-damped constraint (damping ratio 3 > 1)
+  that stops the foot without recoil; the time constant is 10 time steps (MuJoCo needs >= 2)
+  and sets the ~1 ms impact transient. ``solimp`` is MuJoCo's default (0.9, 0.95, 1 mm): a
+  stiffer impedance (0.99, 0.999) made the stance foot chatter (it left the floor in ~10 % of the
+  time steps and crept backwards by 0.3 mm per step).
 * **Friction**: Coulomb ``mu`` (default 0.65, the paper's) on an elliptic cone with ``condim 3``
   (sliding only; no torsional or rolling friction, so the point foot turns freely like a pin).
-* **Integrator**: ``implicitfast`` at 1e-4 s with the Newton solver: stable through the stiff
+* **Integrator**: ``implicitfast`` at 1e-4 s with the Newton solver, stable through the stiff
   contact. It is first order (pinned passive motion drifts ~1e-3 rad in 0.25 s against the
-  reduced dynamics, where RK4 stays within 2e-6 rad), which is the price of a stable impact.
+  reduced dynamics, where the plain export's RK4 stays within 2e-6 rad).
 * **Contacts**: two explicit ``<pair>`` elements (each foot with the floor); no other geom
   collides. The crank ``motor`` is unlimited (the URDF's effort limit is a nominal rating; a
   walk reports its peak torque instead of clipping it).
@@ -57,15 +55,18 @@ class WalkingContact:
         solimp: Contact impedance (d0, dwidth, width [m]).
         timestep: Integration step [s] (> 0).
         integrator: MuJoCo integrator name.
+        noslip_iterations: Iterations of MuJoCo's noslip post-processor (0: off), which removes
+            the creep of soft friction.
     """
 
     mu: float = 0.65
     foot_radius: float = 2e-4
-    time_constant: float = 2e-3
+    time_constant: float = 1e-3
     damping_ratio: float = 3.0
-    solimp: tuple[float, float, float] = (0.99, 0.999, 1e-4)
+    solimp: tuple[float, float, float] = (0.9, 0.95, 1e-3)
     timestep: float = 1e-4
     integrator: str = "implicitfast"
+    noslip_iterations: int = 0
 
     def __post_init__(self) -> None:
         for name in ("mu", "foot_radius", "time_constant", "damping_ratio", "timestep"):
@@ -91,7 +92,7 @@ def walking_option_line(settings: WalkingContact, solver: str, gravity: float) -
     """The ``<option>`` element: timestep, integrator, solver, elliptic cone, gravity."""
     return (
         f'  <option timestep="{xml_number(settings.timestep)}" integrator="{settings.integrator}" {solver} '
-        f'cone="elliptic" gravity="0 0 {xml_number(-gravity)}"/>'
+        f'cone="elliptic" noslip_iterations="{int(settings.noslip_iterations)}" gravity="0 0 {xml_number(-gravity)}"/>'
     )
 
 
