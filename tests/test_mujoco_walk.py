@@ -201,3 +201,5 @@ def test_a_walk_without_computed_torque_is_refused_in_one_line():
         walk_in_mujoco(design, constraint, PDControl(), np.zeros(4))
     with pytest.raises(MujocoWalkError, match="steps >= 1"):
         walk_in_mujoco(design, constraint, gait.controller, np.zeros(4), steps=0)
+    with pytest.raises(MujocoWalkError, match="RK4"):
+        walk_in_mujoco(design, constraint, gait.controller, np.zeros(4), contact=WalkingContact(integrator="RK4"))

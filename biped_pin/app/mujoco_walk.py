@@ -234,7 +234,13 @@ def _other(leg: str) -> str:
     return LEG_NAMES[1] if leg == LEG_NAMES[0] else LEG_NAMES[0]
 
 
-def _check_arguments(controller: object, stance: str, steps: int, hold_time: float, max_step_time: float) -> None:
+def _check_arguments(
+    controller: object, stance: str, steps: int, hold_time: float, max_step_time: float, contact: WalkingContact
+) -> None:
+    if contact.integrator == "RK4":
+        raise MujocoWalkError(
+            "walk_in_mujoco: RK4 cannot run split into mj_step1/mj_step2 (MuJoCo would use Euler); use implicitfast"
+        )
     if not isinstance(controller, ComputedTorque):
         raise MujocoWalkError(f"the MuJoCo walk needs a computed-torque gait controller, got {controller!r}")
     if not (steps >= 1 and hold_time >= 0.0 and max_step_time > 0.0 and stance in LEG_NAMES):
@@ -272,8 +278,8 @@ def walk_in_mujoco(
         MujocoWalkError: MuJoCo is not installed, the controller is not computed torque, or an
             argument is out of range.
     """
-    _check_arguments(controller, stance, steps, hold_time, max_step_time)
     contact = contact or WalkingContact()
+    _check_arguments(controller, stance, steps, hold_time, max_step_time, contact)
     plant = _Plant(design, contact)
     plant.set_state(np.asarray(start, float), stance)
     mj, m, d = plant.mj, plant.model, plant.data

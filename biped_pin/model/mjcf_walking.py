@@ -3,22 +3,24 @@ r"""The walking variant of the MJCF export: ground contact made for walking, not
 The plain export (:mod:`biped_pin.model.mjcf`) is made for pinned passive motion: RK4, 12 mm foot
 spheres resting on a floor one radius down. Walked with contact, that file is wrong three ways: a
 12 mm sphere rolls along the floor as the tibia turns (its centre, the foot point, moves by
-``radius * tibia rotation``, ~10 mm per step) and meets the ground with its rim, not the foot
-point; MuJoCo's default contact (``solref="0.02 1"``, critically damped) lets the foot rebound;
-and RK4 resolves a 1 ms contact transient in a few steps and scatters.
+``radius * tibia rotation``: 3.0 mm over a step of the main job's gait) and meets the ground with
+its rim, not the foot point; a critically damped contact (damping ratio 1) lets the landing foot
+rebound (at 0.075 m/s); and RK4 cannot run split into ``mj_step1``/``mj_step2`` (MuJoCo falls
+back to Euler there), which a controller that sets the torque from the current state needs.
 
 :class:`WalkingContact` holds the settings written instead; each default was measured by walking
 the main job's gait (``tests/test_mujoco_walk.py``, docs: *Model files and interop*):
 
 * **Point-like feet** (:attr:`WalkingContact.foot_radius` = 0.2 mm): the foot sphere is centred
   on the model's foot point and the floor lies one radius below z = 0, so contact starts when
-  the foot point reaches z = 0 and rolling moves the foot point by < 0.3 mm per step. A sphere,
+  the foot point reaches z = 0 and rolling moves the foot point by 0.01 mm per step. A sphere,
   because MuJoCo has no point geom.
 * **A plastic contact**: ``solref = (1 ms, 3)``, an over-damped constraint (damping ratio 3 > 1)
-  that stops the foot without recoil; the time constant is 10 time steps (MuJoCo needs >= 2)
-  and sets the ~1 ms impact transient. ``solimp`` is MuJoCo's default (0.9, 0.95, 1 mm): a
-  stiffer impedance (0.99, 0.999) made the stance foot chatter (it left the floor in ~10 % of the
-  time steps and crept backwards by 0.3 mm per step).
+  that stops the foot (largest upward velocity after touchdown 0.012 m/s, against 0.075 m/s at
+  ratio 1); the time constant is 10 time steps (MuJoCo needs >= 2) and sets the ~1 ms impact
+  transient. ``solimp`` is MuJoCo's default (0.9, 0.95, 1 mm): a
+  stiffer impedance (0.99, 0.999) made the stance foot chatter (it left the floor in 1-10 % of
+  the time steps and crept backwards by up to 0.3 mm per step).
 * **Friction**: Coulomb ``mu`` (default 0.65, the paper's) on an elliptic cone with ``condim 3``
   (sliding only; no torsional or rolling friction, so the point foot turns freely like a pin).
 * **Integrator**: ``implicitfast`` at 1e-4 s with the Newton solver, stable through the stiff
