@@ -7,6 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from biped_pin.errors import OptimizationError
 from biped_pin.io.gait_toml import default_gait
 from biped_pin.mechanism.composition import design_double_support
 from biped_pin.mechanism.design import paper_design
@@ -111,3 +112,41 @@ def test_newton_reuses_its_jacobian_and_reports_the_eigenvalues_at_the_fixed_poi
     assert np.array_equal(np.sort_complex(fp.eigenvalues), exact)
     assert np.abs(np.sort_complex(reference.eigenvalues) - exact).max() <= 1e-8
     assert replace(fp, iterations=0).verdict == reference.verdict
+
+
+def test_the_problem_s_total_mass_is_computed_once(monkeypatch):
+    # every margin and scale of every evaluation asks for it; the rods' inertials took ~0.2 ms each time
+    calls = []
+    original = type(PROBLEM.design).total_mass
+
+    def counting(design):
+        calls.append(1)
+        return original(design)
+
+    monkeypatch.setattr(type(PROBLEM.design), "total_mass", counting)
+    problem = replace(PROBLEM, mu=0.6)  # a fresh problem: nothing cached yet
+    evaluate(problem, default_start(problem))
+    assert len(calls) == 1
+    assert replace(problem, motor_mass=0.5).total_mass == pytest.approx(problem.total_mass + 0.5, abs=1e-12)
+
+
+@pytest.mark.parametrize("masses", [None, (1.478, 0.468)])
+def test_the_kernel_s_impact_gives_the_evaluation_of_pinocchio_s(masses):
+    # the shooting's impact from the tabulated model (0.05 ms) instead of Pinocchio's impulseDynamics
+    # on the walker (~3 ms, kept as the reference route): the same evaluation to 1e-10
+    problem = replace(PROBLEM, fixed_masses=masses)
+    start = default_start(problem)
+    fast, reference = evaluate(problem, start), evaluate(replace(problem, impact_route="pinocchio"), start)
+    assert fast.failure is None and reference.failure is None
+    assert np.max(np.abs(fast.post_impact_state - reference.post_impact_state)) <= 1e-10
+    assert np.allclose(fast.impulse, reference.impulse, rtol=0.0, atol=1e-10)
+    assert abs(fast.cost - reference.cost) <= 1e-10 * reference.cost
+    for name, value in reference.margins.items():
+        assert fast.margins[name] == pytest.approx(value, rel=0.0, abs=1e-9), name
+    for name, value in reference.residuals.items():
+        assert abs(fast.residuals[name] - value) <= 1e-10, name
+
+
+def test_an_unknown_impact_route_is_a_one_line_error():
+    with pytest.raises(OptimizationError, match="impact_route: must be one of"):
+        replace(PROBLEM, impact_route="mujoco")

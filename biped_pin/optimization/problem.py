@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from types import MappingProxyType
 
 import numpy as np
@@ -48,6 +49,11 @@ INEQUALITIES: tuple[str, ...] = (
     "impact_lift_off",
 )
 
+
+#: Routes of the impact in the one-step shooting (:func:`biped_pin.optimization.shooting.evaluate`):
+#: the tabulated model's (the kernel's, as the step and the exact gradients take it) and
+#: Pinocchio's ``impulseDynamics`` on the walker (the reference route; equal to ~1e-12).
+IMPACT_ROUTES: tuple[str, ...] = ("kernel", "pinocchio")
 
 #: The margins of :class:`GaitProblem` and their accepted ranges (all 0 in the nominal problem).
 MARGIN_RANGES: Mapping[str, ranges.Range] = MappingProxyType(
@@ -118,6 +124,8 @@ class GaitProblem:
             the walking rate) [-] (0: f_N >= 0, the nominal impact condition).
         clearance_margin: Swing-foot height >= min_clearance + this over ``clearance_window`` [m].
         power_margin: IN2 with a margin: max |u dq_i| <= (1 - this) max_power [-]; needs max_power.
+        impact_route: The shooting's impact: ``"kernel"`` (the tabulated model's, 0.05 ms) or
+            ``"pinocchio"`` (the walker's ``impulseDynamics``, ~3 ms: the reference route).
     """
 
     design: BipedDesign = field(default_factory=paper_design)
@@ -149,6 +157,7 @@ class GaitProblem:
     impulse_margin: float = 0.0
     clearance_margin: float = 0.0
     power_margin: float = 0.0
+    impact_route: str = "kernel"
 
     def __post_init__(self) -> None:
         if not isinstance(self.design, BipedDesign):
@@ -204,6 +213,8 @@ class GaitProblem:
                 f"controller: must be ComputedTorque or PDControl (a passive walker has no h_d), "
                 f"got {type(self.controller).__name__}"
             )
+        if self.impact_route not in IMPACT_ROUTES:
+            raise OptimizationError(f"impact_route: must be one of {IMPACT_ROUTES}, got {self.impact_route!r}")
         if self.stance not in LEG_NAMES:
             raise OptimizationError(f"stance: must be 'right' or 'left', got {self.stance!r}")
         if isinstance(self.samples, bool) or not isinstance(self.samples, int) or self.samples < 16 or self.samples % 2:
@@ -254,9 +265,12 @@ class GaitProblem:
         """EQ1: walking_rate / steps_per_s [m]."""
         return self.walking_rate / self.steps_per_s
 
-    @property
+    @cached_property
     def total_mass(self) -> float:
-        """The design's mass plus the motor's [kg] (the masses of the design, not of a point)."""
+        """The design's mass plus the motor's [kg] (the masses of the design, not of a point).
+
+        Computed once per problem (the rods' inertials are a few hundred us, and every margin
+        and scale of every evaluation asks for it)."""
         return self.design.total_mass() + self.motor_mass
 
     @property

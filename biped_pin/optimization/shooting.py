@@ -1,11 +1,13 @@
-"""One-step shooting evaluation of a gait point (the inner loop of eq. (18)) and the default start."""
+"""One-step shooting evaluation of a gait point (the inner loop of eq. (18)).
+
+Its result is :class:`~biped_pin.optimization.evaluation.Evaluation`.
+"""
 
 from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from types import MappingProxyType
 
 import numpy as np
@@ -13,140 +15,23 @@ from numpy.typing import NDArray
 from scipy.integrate import simpson
 
 from biped_pin._common import readonly
-from biped_pin.dynamics.impact import ImpactResult, impact_map
+from biped_pin.dynamics.impact import impact_map
 from biped_pin.dynamics.tabulated import TabulatedModel, scaled_inertias, tabulate
 from biped_pin.errors import BipedPinError, OptimizationError
 from biped_pin.mechanism.design import BipedDesign
 from biped_pin.model.walker import Walker, with_motor
 from biped_pin.model.walker_build import paper_walker
+from biped_pin.optimization.evaluation import Evaluation
 from biped_pin.optimization.problem import EQUALITIES, INEQUALITIES, MASS_GROUPS, GaitPoint, GaitProblem
 from biped_pin.walking.compiled_simulation import packed_for
 from biped_pin.walking.control import output
+from biped_pin.walking.kernel import impact
 from biped_pin.walking.kernel_sensitivity import touchdown_heights
 from biped_pin.walking.simulation import simulate
 from biped_pin.walking.trajectory import SimulationOptions, StopReason, Trajectory
 from biped_pin.walking.virtual_constraint import VirtualConstraint, crank_progress_constraint
 
 FloatArray = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class Evaluation:
-    """The one-step shooting evaluation of a point (SI units; NaN where a step failed).
-
-    Attributes:
-        point: The evaluated point.
-        cost: J = integral of u^4 over the step (Simpson on the samples) [N^4 m^4 s].
-        residuals: Equality residuals by name (0 = satisfied): ``step_time`` T - 1/steps_per_s
-            [s], ``periodicity`` thetadot^-' - thetadot^- [rad/s].
-        margins: Inequality margins by name (>= 0 = satisfied), each against the problem's limit
-            with its margin (:attr:`GaitProblem.friction_limit` and the like; the nominal limits
-            when the margins are 0): ``normal_force`` min F_N - F_min [N], ``friction``
-            mu' - max |F_T/F_N| (mu' = mu - friction_margin), ``power`` P_max' - max |u dq_i| [W]
-            (inf without a limit), ``clearance`` min swing height - c_min' [m], ``monotonicity``
-            min crank-progress step - gap, ``femur_mass``/``tibia_mass`` distance inside the
-            bounds [kg], ``theta_dot`` inside its bounds [rad/s], ``impact_normal_impulse``
-            f_N - f_min [N s], ``impact_friction`` mu' f_N - |f_T| [N s], ``impact_lift_off`` old
-            stance foot's vertical velocity [m/s].
-        step_time: Duration of the step [s].
-        step_length: Stance to swing foot at touchdown [m].
-        speed: step_length / step_time [m/s].
-        peak_torque: max |u| [N m].
-        peak_power: max |u dq_i| [W].
-        min_normal_force: min F_N [N].
-        max_friction_ratio: max |F_T/F_N|.
-        min_clearance: min swing-foot height over the clearance window [m].
-        impulse: Impact impulse (f_T, f_N) [N s].
-        pre_impact_state: x^- on the surface (4,).
-        post_impact_state: x^+ after the impact, new labels (4,) (start of the simulated step).
-        next_pre_impact_state: x^-' at the next touchdown (4,).
-        output_error: (y, dy/dt) at the next touchdown [rad, rad/s] (left by the transient).
-        theta_minus_error: q_m at the next touchdown minus theta^- [rad].
-        failure: Why the step could not be evaluated (None when it was).
-        failure_constraint: What the failure violates: ``"walking_rate"`` (EQ1 has no double
-            support), ``"step"`` (the step could not be simulated), None.
-    """
-
-    point: GaitPoint
-    cost: float
-    residuals: Mapping[str, float]
-    margins: Mapping[str, float]
-    step_time: float
-    step_length: float
-    speed: float
-    peak_torque: float
-    peak_power: float
-    min_normal_force: float
-    max_friction_ratio: float
-    min_clearance: float
-    impulse: tuple[float, float]
-    pre_impact_state: FloatArray
-    post_impact_state: FloatArray
-    next_pre_impact_state: FloatArray
-    output_error: tuple[float, float]
-    theta_minus_error: float
-    failure: str | None = None
-    failure_constraint: str | None = None
-
-    def violations(self, problem: GaitProblem) -> dict[str, float]:
-        """Constraints violated beyond the problem's tolerance -> amount, SI (|residual| or -margin)."""
-        scales = problem.scales()
-        out: dict[str, float] = {}
-        if self.failure is not None:
-            out[self.failure_constraint or "step"] = math.inf
-        for name, r in self.residuals.items():
-            if math.isnan(r):
-                continue  # not measured (the step failed): reported as the failure above
-            if not (abs(r) <= problem.tolerance * scales[name]):
-                out[name] = abs(r) if math.isfinite(r) else math.inf
-        for name, m in self.margins.items():
-            if math.isnan(m):
-                continue
-            if not (m >= -problem.tolerance * scales[name]):
-                out[name] = -m if math.isfinite(m) else math.inf
-        return out
-
-    def feasible(self, problem: GaitProblem) -> bool:
-        """Every constraint holds within the problem's tolerance."""
-        return not self.violations(problem)
-
-    def max_violation(self, problem: GaitProblem) -> float:
-        """Largest scaled violation (0 when feasible; inf when the step failed)."""
-        scales = problem.scales()
-        worst = 0.0
-        if self.failure is not None:
-            return math.inf
-        for name, r in self.residuals.items():
-            worst = max(worst, abs(r) / scales[name])
-        for name, m in self.margins.items():
-            worst = max(worst, -m / scales[name])
-        return worst
-
-    def as_dict(self) -> dict:
-        """JSON-able dict (None for non-finite numbers)."""
-
-        def num(v: float) -> float | None:
-            return float(v) if math.isfinite(v) else None
-
-        return {
-            "point": self.point.as_dict(),
-            "cost_int_u4": num(self.cost),
-            "residuals": {k: num(v) for k, v in self.residuals.items()},
-            "margins": {k: num(v) for k, v in self.margins.items()},
-            "step_time_s": num(self.step_time),
-            "step_length_m": num(self.step_length),
-            "speed_mps": num(self.speed),
-            "peak_torque_Nm": num(self.peak_torque),
-            "peak_power_W": num(self.peak_power),
-            "min_normal_grf_N": num(self.min_normal_force),
-            "max_friction_ratio": num(self.max_friction_ratio),
-            "min_clearance_m": num(self.min_clearance),
-            "impulse_Ns": [num(v) for v in self.impulse],
-            "post_impact_state": [num(v) for v in self.post_impact_state],
-            "output_error_at_impact": [num(v) for v in self.output_error],
-            "theta_minus_error_rad": num(self.theta_minus_error),
-            "failure": self.failure,
-        }
 
 
 #: Friction coefficient of the inner simulation's own checks (off: friction is a margin).
@@ -304,20 +189,46 @@ def _checked_point(problem: GaitProblem, point: GaitPoint | Sequence[float]) -> 
     return point
 
 
-def _impact_margins(problem: GaitProblem, imp: ImpactResult, margins: dict[str, float]) -> tuple[float, float]:
-    """Records the impact's margins (normal impulse, friction, lift-off) in ``margins``; returns its impulse."""
-    impulse = (float(imp.impulse[0]), float(imp.impulse[1]))
+def _impact(
+    problem: GaitProblem, walker: Walker, model: TabulatedModel, constraint: VirtualConstraint, pre: FloatArray
+) -> tuple[FloatArray, tuple[float, float], float]:
+    """(x^+ with the new labels, impulse (f_T, f_N) [N s], old stance foot's vertical velocity
+    [m/s]) of the impact at ``pre`` of the leg before ``problem.stance``.
+
+    Raises:
+        BipedPinError: the impact cannot be computed.
+    """
+    swing_stance = walker.other(problem.stance)  # the leg in stance before the impact
+    if problem.impact_route == "pinocchio":
+        imp = impact_map(walker, pre[:2], pre[2:], swing_stance, mu=problem.mu)
+        post = np.concatenate([imp.q_after, imp.qd_after])
+        return readonly(post), (float(imp.impulse[0]), float(imp.impulse[1])), float(imp.old_stance_foot_velocity[1])
+    packed = packed_for(model, constraint, problem.controller, step_options(problem), pre)
+    out = np.empty(10)
+    try:
+        impact(packed.re, packed.im, packed.par, packed.stance_index(swing_stance), pre, out)
+    except (np.linalg.LinAlgError, ZeroDivisionError) as e:
+        raise BipedPinError(f"singular impact system ({e})") from e
+    if not np.all(np.isfinite(out[:8])):
+        raise BipedPinError("the impact gives a non-finite state or impulse")
+    return readonly(out[:4]), (float(out[4]), float(out[5])), float(out[7])
+
+
+def _impact_margins(
+    problem: GaitProblem, impulse: tuple[float, float], lift_off: float, margins: dict[str, float]
+) -> None:
+    """Records the impact's margins (normal impulse, friction, lift-off) in ``margins``."""
     margins["impact_normal_impulse"] = impulse[1] - problem.impulse_limit
     margins["impact_friction"] = problem.friction_limit * impulse[1] - abs(impulse[0])
-    margins["impact_lift_off"] = float(imp.old_stance_foot_velocity[1])
-    return impulse
+    margins["impact_lift_off"] = lift_off
 
 
 def evaluate(problem: GaitProblem, point: GaitPoint | Sequence[float]) -> Evaluation:
     """One-step shooting evaluation of ``point`` (a GaitPoint or a decision vector).
 
     Never raises for a bad point: a step that cannot be simulated gives an Evaluation with
-    ``failure`` set, NaN cost and -inf margins for what could not be measured.
+    ``failure`` set, NaN cost and -inf margins for what could not be measured. The impact is
+    the tabulated model's or Pinocchio's on the walker (``problem.impact_route``).
 
     Raises:
         OptimizationError: ``point`` has the wrong number of crank_progress values for the
@@ -342,18 +253,16 @@ def evaluate(problem: GaitProblem, point: GaitPoint | Sequence[float]) -> Evalua
     except BipedPinError as e:
         return failed(f"h_d cannot be built: {e}")
     walker, model = scaled_models(problem, point)
-    swing_stance = walker.other(problem.stance)  # the leg in stance before the impact
     h, dh, _ = constraint.evaluate(constraint.theta_minus)
     td = point.theta_dot_minus
     pre = readonly([h, constraint.theta_minus, dh * td, td])
     try:
-        imp = impact_map(walker, pre[:2], pre[2:], swing_stance, mu=problem.mu)
+        post, impulse, lift_off = _impact(problem, walker, model, constraint, pre)
     except BipedPinError as e:
         return failed(f"impact map failed at x- = {pre}: {e}", pre)
-    impulse = _impact_margins(problem, imp, margins)
-    post = readonly(np.concatenate([imp.q_after, imp.qd_after]))
+    _impact_margins(problem, impulse, lift_off, margins)
     try:
-        traj = simulate(walker, model, constraint, problem.controller, post, imp.stance_after, step_options(problem))
+        traj = simulate(walker, model, constraint, problem.controller, post, problem.stance, step_options(problem))
     except BipedPinError as e:
         return failed(f"the step could not be simulated: {e}", pre, post, impulse)
     # The next impact is checked at the orbit's x^- (margins above): a touchdown counts even when
@@ -365,7 +274,7 @@ def evaluate(problem: GaitProblem, point: GaitPoint | Sequence[float]) -> Evalua
     if not (np.all(np.isfinite(traj.u)) and np.all(np.isfinite(traj.grf))):
         return failed("the controller could not act along the step (singular decoupling)", pre, post, impulse)
     cost, min_normal, max_ratio, peak_power, min_clear = _step_measures(
-        problem, constraint, model, traj, imp.stance_after, margins
+        problem, constraint, model, traj, problem.stance, margins
     )
     y, yd, _, _ = output(constraint, nxt[:2], nxt[2:])
     residuals = {"step_time": summary.duration - problem.step_time, "periodicity": float(nxt[3]) - td}

@@ -116,10 +116,13 @@ def gait_point(
     base: Mapping[str, Any],
     warm: tuple[float, ...] | None,
     check: Callable[[], None],
+    impact_route: str = "kernel",
 ) -> dict:
     """Optimises and certifies one point; returns its outcome columns (see
-    :data:`biped_pin.studies.table.OUTCOME_COLUMNS`)."""
-    problem = point_problem(params, base)
+    :data:`biped_pin.studies.table.OUTCOME_COLUMNS`). ``impact_route="pinocchio"`` is the
+    reference route of the shooting's impact (:attr:`GaitProblem.impact_route`; what the point
+    took before the kernel's impact; ``scripts/benchmark_sweep.py`` times both)."""
+    problem = replace(point_problem(params, base), impact_route=impact_route)
     x0 = None
     if warm is not None:
         m_m, m_9, *progress, theta_dot = warm
