@@ -1,11 +1,13 @@
 """Times the main job (``biped-pin reproduce``, with its studies) on this machine.
 
-Usage: ``python scripts/benchmark_main_job.py [--runs N] [--no-studies]``. Headless; writes into
-a temporary folder that it removes. Prints the wall time, the CPU time of this process and of
-its study workers, the load average before and after (the machine may be shared), and the
-studies' own timing from results.json: their wall time, the sum of the points' times in their
-workers (wall and CPU) and the serial-equivalent ratio (summed point time / studies' wall).
-The figures go into the README by hand (a measurement of this machine, not a test).
+Usage: ``python scripts/benchmark_main_job.py [--runs N] [--no-studies | --both [--write-docs]]``.
+Headless; writes into a temporary folder that it removes. Prints the wall time, the CPU time of
+this process and of its study workers, the load average before and after (the machine may be
+shared), and the studies' own timing from results.json: their wall time, the sum of the points'
+times in their workers (wall and CPU) and the serial-equivalent ratio (summed point time /
+studies' wall). ``--both`` times the job with its studies and with ``--no-studies`` in the same
+run; ``--write-docs`` (with ``--both``) writes them into docs/speed.md (the ``main-job`` table,
+with the machine, its load and the date), never typed by hand.
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from speed_tables import Table, machine_line, write
+
 from biped_pin.app.cli.main import main
 
 
@@ -31,39 +35,68 @@ def run_once(out: Path, studies: bool = True) -> float:
     return elapsed
 
 
-def main_benchmark(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--runs", type=int, default=1, help="number of timed runs")
-    parser.add_argument("--no-studies", action="store_true", help="time the main job without its studies")
-    args = parser.parse_args(argv)
-    times = []
-    load_before = os.getloadavg()
+def _timed(runs: int, studies: bool) -> tuple[list[float], dict]:
+    """Wall times of ``runs`` main jobs and the first run's results.json."""
     with tempfile.TemporaryDirectory() as tmp:
-        for k in range(args.runs):
-            times.append(run_once(Path(tmp) / f"run{k}", not args.no_studies))
-        results = json.loads((Path(tmp) / "run0" / "results.json").read_text())
-    own = resource.getrusage(resource.RUSAGE_SELF)
-    workers = resource.getrusage(resource.RUSAGE_CHILDREN)
+        times = [run_once(Path(tmp) / f"run{k}", studies) for k in range(runs)]
+        return times, json.loads((Path(tmp) / "run0" / "results.json").read_text())
+
+
+def _report(label: str, times: list[float], results: dict) -> None:
     print(
-        f"main job wall time over {args.runs} run(s): median {statistics.median(times):.1f} s "
+        f"main job {label}, wall time over {len(times)} run(s): median {statistics.median(times):.1f} s "
         f"(min {min(times):.1f} s, max {max(times):.1f} s) on {os.cpu_count()} cores"
     )
     print(
         f"verdict {results['verdict']}, walking rate {results['walking_rate_mps']:.4f} m/s, "
         f"internal wall time {results['wall_time_s']:.1f} s"
     )
+    if "studies" in results:
+        t = results["studies"]
+        print(
+            f"studies (first run): {t['points']} points on {t['workers']} workers, {t['wall_time_s']:.1f} s wall, "
+            f"points sum {t['point_seconds_sum']:.1f} s ({t['point_cpu_seconds_sum']:.1f} CPU s), "
+            f"serial-equivalent ratio {t['serial_equivalent_ratio']:.2f}"
+        )
+
+
+def main_job_table(measured: dict[str, tuple[list[float], dict]], machine: str) -> Table:
+    """docs/speed.md's ``main-job`` table: the wall time of each mode (median, min, max) and its studies."""
+    rows = []
+    for label, (times, results) in measured.items():
+        t = results.get("studies")
+        studies = f"{t['points']} points, {t['wall_time_s']:.1f} s wall on {t['workers']} workers" if t else "none"
+        rows.append(
+            (label, f"{statistics.median(times):.1f} s", f"{min(times):.1f} s", f"{max(times):.1f} s", studies)
+        )
+    header = ("main job", "median", "min", "max", "studies")
+    return Table("main-job", "benchmark_main_job", machine, header, tuple(rows))
+
+
+def main_benchmark(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--runs", type=int, default=1, help="number of timed runs")
+    parser.add_argument("--no-studies", action="store_true", help="time the main job without its studies")
+    parser.add_argument("--both", action="store_true", help="time it with its studies and without, in this run")
+    parser.add_argument("--write-docs", action="store_true", help="with --both: write the table into docs/speed.md")
+    args = parser.parse_args(argv)
+    if args.write_docs and not args.both:
+        raise SystemExit("--write-docs needs --both (the table has both modes)")
+    load_before = os.getloadavg()
+    modes = {"with its studies": True, "--no-studies": False} if args.both else {"": not args.no_studies}
+    measured = {label: _timed(args.runs, studies) for label, studies in modes.items()}
+    for label, (times, results) in measured.items():
+        _report(label or ("with its studies" if modes[label] else "--no-studies"), times, results)
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    workers = resource.getrusage(resource.RUSAGE_CHILDREN)
     print(
         f"CPU over all runs: this process {own.ru_utime + own.ru_stime:.1f} s, study workers "
         f"{workers.ru_utime + workers.ru_stime:.1f} s; load average (1 min) {load_before[0]:.1f} before, "
         f"{os.getloadavg()[0]:.1f} after"
     )
-    if "studies" in results:
-        t = results["studies"]
-        print(
-            f"studies (last run): {t['points']} points on {t['workers']} workers, {t['wall_time_s']:.1f} s wall, "
-            f"points sum {t['point_seconds_sum']:.1f} s ({t['point_cpu_seconds_sum']:.1f} CPU s), "
-            f"serial-equivalent ratio {t['serial_equivalent_ratio']:.2f}"
-        )
+    if args.write_docs:
+        command = f"python scripts/benchmark_main_job.py --runs {args.runs} --both"
+        write(main_job_table(measured, machine_line(command, load_before)))
     return 0
 
 

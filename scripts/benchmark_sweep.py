@@ -20,6 +20,13 @@ RSS and the bytes per row of the CSV and of the Parquet file (the README's cost 
 ``--start spawn`` forces the spawn start of local workers (what the engine did before), and
 ``--no-warmup`` skips the warm-up: to measure what each contributes. Headless; writes into a
 temporary folder that it removes.
+
+With ``--real`` the serial run is made twice in the same process, first on the gait point's
+reference route (``gait_point(..., impact_route="pinocchio")``: the shooting's impact by
+Pinocchio, what every point took before) and then on its default route, and the point's mean
+and p95 of both are reported with their ratio; ``--write-docs`` writes that table into
+docs/speed.md (``sweep-point``, between its markers, with the machine, its load and the date);
+``--serial-only`` skips the 1- and 2-worker runs (their figures are then the serial run's).
 """
 
 from __future__ import annotations
@@ -35,6 +42,8 @@ import time
 from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # as `biped-pin` sets it (biped_pin.app.cli), before numpy loads
+
+from speed_tables import Table, machine_line, write  # noqa: E402
 
 from biped_pin.studies import executors  # noqa: E402
 from biped_pin.studies.engine import run_sweep  # noqa: E402
@@ -116,6 +125,24 @@ def time_sweep(spec, point_fn, executor: str, workers: int | None, warmup) -> di
     }
 
 
+def point_table(reference: dict, new: dict, machine: str) -> Table:
+    """docs/speed.md's ``sweep-point`` table: the point's serial mean and p95 on both routes."""
+
+    def row(route: str, r: dict) -> tuple[str, ...]:
+        stable = r["statuses"].get("stable", 0)
+        total = sum(r["statuses"].values())
+        return (route, f"{1e3 * r['mean_point_s']:.0f} ms", f"{1e3 * r['p95_point_s']:.0f} ms", f"{stable} of {total}")
+
+    ratio = (
+        "reference / new",
+        f"{reference['mean_point_s'] / new['mean_point_s']:.2f}",
+        f"{reference['p95_point_s'] / new['p95_point_s']:.2f}",
+        "",
+    )
+    rows = (row("reference (Pinocchio impact)", reference), row("new (kernel impact)", new), ratio)
+    return Table("sweep-point", "benchmark_sweep", machine, ("route", "point mean", "point p95", "stable"), rows)
+
+
 def main_benchmark(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--points", type=int, default=32)
@@ -127,7 +154,11 @@ def main_benchmark(argv: list[str] | None = None) -> int:
     parser.add_argument("--start", choices=("fork", "spawn"), default=None, help="force the local start method")
     parser.add_argument("--no-warmup", action="store_true", help="do not warm this process before forking")
     parser.add_argument("--json", help="also write the measurements to this JSON file")
+    parser.add_argument("--write-docs", action="store_true", help="write the sweep-point table into docs/speed.md")
+    parser.add_argument("--serial-only", action="store_true", help="skip the 1- and 2-worker runs")
     args = parser.parse_args(argv)
+    if args.write_docs and not args.real:
+        raise SystemExit("--write-docs needs --real (the table is the real gait point's)")
     if args.start is not None:
         executors.start_method = lambda: args.start  # type: ignore[assignment]  # a benchmark's A/B switch
     spec = bench_spec(args.points, args.real, args.max_iter, args.verify_steps)
@@ -135,9 +166,15 @@ def main_benchmark(argv: list[str] | None = None) -> int:
     warmup = None if args.no_warmup or not args.real else warm_gait_point
     load = os.getloadavg()
     cores_before = cores_available()
+    reference = None
+    if args.real:  # the reference route first, in the same process (both warm: the first run paid the loads)
+        reference = time_sweep(spec, functools.partial(gait_point, impact_route="pinocchio"), "serial", None, None)
     serial = time_sweep(spec, fn, "serial", None, None)
-    one = time_sweep(spec, fn, args.executor, 1, warmup)
-    two = time_sweep(spec, fn, args.executor, 2, warmup)
+    if args.serial_only:
+        one = two = serial
+    else:
+        one = time_sweep(spec, fn, args.executor, 1, warmup)
+        two = time_sweep(spec, fn, args.executor, 2, warmup)
     cores_after = cores_available()
     t0, t1, t2 = serial["wall_s"], one["wall_s"], two["wall_s"]
     what = f"real gait points ({args.max_iter} SLSQP iterations)" if args.real else f"toy points of {args.work:g} CPU s"
@@ -156,8 +193,20 @@ def main_benchmark(argv: list[str] | None = None) -> int:
         + (f", Parquet {serial['parquet_bytes'] / args.points:.0f} B/row" if serial["parquet_bytes"] else "")
         + f", journal {serial['journal_bytes'] / args.points:.0f} B/row"
     )
+    if reference is not None:
+        print(
+            f"gait point, serial: reference route mean {reference['mean_point_s']:.3f} s, p95 "
+            f"{reference['p95_point_s']:.3f} s; new route mean {serial['mean_point_s']:.3f} s, p95 "
+            f"{serial['p95_point_s']:.3f} s; ratio {reference['mean_point_s'] / serial['mean_point_s']:.2f} (mean), "
+            f"{reference['p95_point_s'] / serial['p95_point_s']:.2f} (p95)"
+        )
+    if args.write_docs and reference is not None:
+        command = f"python scripts/benchmark_sweep.py --real --max-iter {args.max_iter} --verify-steps {args.verify_steps}"
+        command += " --serial-only" if args.serial_only else ""
+        write(point_table(reference, serial, machine_line(command, load)))
     report = {
         "points": args.points,
+        "reference_route_serial": reference,
         "real": args.real,
         "base": dict(spec.base),
         "executor": args.executor,

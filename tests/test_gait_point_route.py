@@ -1,0 +1,73 @@
+"""The sweep's gait point on its default route (the kernel's impact) against the reference route,
+certified by the existing full-order verification; a failed certificate is never called stable."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import pytest
+
+from biped_pin.optimization.discovery import with_design_bounds
+from biped_pin.optimization.find_gait import discover_gait
+from biped_pin.optimization.verify import verify
+from biped_pin.studies import gait_point as gait_point_module
+from biped_pin.studies.gait_point import gait_point, point_problem
+
+BASE = {"masses": "free", "max_iter": 10, "verify_steps": 2}
+PARAMS = {"walking_rate": 0.49, "mu": 0.65}
+
+
+@pytest.fixture(scope="module")
+def rows() -> dict[str, dict]:
+    routes = ("kernel", "pinocchio")
+    return {route: gait_point(PARAMS, BASE, None, lambda: None, impact_route=route) for route in routes}
+
+
+def test_the_point_s_optimum_is_certified_on_the_full_order_map_by_verify(rows):
+    row = rows["kernel"]
+    assert row["status"] == "stable" and row["stable"] and row["reason"] == ""
+    # the row's certificate is verify's: redo the optimum and verify it independently
+    problem = with_design_bounds(point_problem(PARAMS, BASE))
+    result = discover_gait(problem, max_iter=10, continuation=None)
+    check = verify(result, steps=2)
+    assert check.stable and check.walked
+    assert row["spectral_radius"] == pytest.approx(check.fixed_point.spectral_radius, rel=1e-6)
+    assert json.loads(row["solution"]) == pytest.approx(
+        [result.point.femur_mass, result.point.tibia_mass, *result.point.crank_progress, result.point.theta_dot_minus],
+        rel=1e-9,
+    )
+
+
+def test_the_default_route_gives_the_reference_route_s_point(rows):
+    # the two impacts agree to ~1e-12; SLSQP's path may move by round-off, far inside its tolerance
+    new, old = rows["kernel"], rows["pinocchio"]
+    assert new["status"] == old["status"] == "stable"
+    assert json.loads(new["solution"]) == pytest.approx(json.loads(old["solution"]), rel=1e-6, abs=1e-8)
+    for column in ("cost_int_u4", "spectral_radius", "peak_torque_Nm", "step_time_s", "max_friction_ratio"):
+        assert new[column] == pytest.approx(old[column], rel=1e-6), column
+
+
+@pytest.mark.parametrize(
+    ("broken", "reason"),
+    [
+        ({"fixed_point": None, "fixed_point_error": "Newton did not converge"}, "no full-order fixed point"),
+        ("unstable", "unstable: spectral radius"),
+    ],
+)
+def test_a_point_whose_optimum_fails_the_full_order_check_is_reported_so(monkeypatch, broken, reason):
+    # the optimum is feasible on the one-step shooting; the full-order map says otherwise: the row
+    # carries the full-order verdict, never "stable"
+    original = gait_point_module.verify
+
+    def failing(result, steps):
+        check = original(result, steps=steps)
+        if broken == "unstable":
+            eigenvalues = check.fixed_point.eigenvalues * 2.0  # its spectral radius above 1
+            return replace(check, fixed_point=replace(check.fixed_point, eigenvalues=eigenvalues))
+        return replace(check, **broken)
+
+    monkeypatch.setattr(gait_point_module, "verify", failing)
+    row = gait_point(PARAMS, BASE, None, lambda: None)
+    assert row["feasible"] and not row["stable"]
+    assert row["status"] == "unstable" and row["reason"].startswith(reason), row["reason"]
