@@ -44,7 +44,7 @@ def _timed(runs: int, studies: bool) -> tuple[list[float], dict]:
 
 def _report(label: str, times: list[float], results: dict) -> None:
     print(
-        f"main job {label}, wall time over {len(times)} run(s): median {statistics.median(times):.1f} s "
+        f"main job{f' {label},' if label else ''} wall time over {len(times)} run(s): median {statistics.median(times):.1f} s "
         f"(min {min(times):.1f} s, max {max(times):.1f} s) on {os.cpu_count()} cores"
     )
     print(
@@ -86,7 +86,7 @@ def main_benchmark(argv: list[str] | None = None) -> int:
     modes = {"with its studies": True, "--no-studies": False} if args.both else {"": not args.no_studies}
     measured = {label: _timed(args.runs, studies) for label, studies in modes.items()}
     for label, (times, results) in measured.items():
-        _report(label or ("with its studies" if modes[label] else "--no-studies"), times, results)
+        _report(label, times, results)
     own = resource.getrusage(resource.RUSAGE_SELF)
     workers = resource.getrusage(resource.RUSAGE_CHILDREN)
     print(

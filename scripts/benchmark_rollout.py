@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 from benchmark import mujoco_matched, per_call
+from speed_tables import Table, machine_line, write
 
 from biped_pin.io.gait_toml import default_gait
 from biped_pin.mechanism.design import paper_design
@@ -43,13 +44,51 @@ def _starts(state: np.ndarray, walks: int) -> np.ndarray:
     return starts
 
 
+def rollout_table(rows: list[dict], mujoco_row: dict | None, cores: int, machine: str) -> Table:
+    """docs/speed.md's ``rollout`` table: each tolerance and extremes grid on 1 and on all threads,
+    then MuJoCo's rollout of the same seconds of motion (when MuJoCo is installed)."""
+    cells = [
+        (
+            r["tolerance"],
+            f"{r['check_dt_s'] * 1e3:g} ms",
+            f"{r['one_thread_s']:.2f} s",
+            f"{r['all_threads_s']:.2f} s",
+            f"{r['steps_per_s_per_core_all']:,.0f} ({r['steps_per_s_per_core_1']:,.0f})",
+            f"{r['parallel_efficiency'] * 100:.0f} %",
+        )
+        for r in rows
+    ]
+    if mujoco_row is not None:
+        cells.append(
+            (
+                f"MuJoCo `rollout`, foot pinned, dt = {mujoco_row['dt_s']:g} s",
+                "",
+                "",
+                f"{mujoco_row['wall_s']:.2f} s",
+                f"Monte Carlo, 2 ms grid / MuJoCo = {mujoco_row['ratio']:.3f}",
+                "",
+            )
+        )
+    header = (
+        "tolerance",
+        "extremes grid",
+        "1 thread",
+        f"{cores} threads",
+        f"steps/s per core, {cores} threads (1 thread)",
+        "efficiency",
+    )
+    return Table("rollout", "benchmark_rollout", machine, header, tuple(cells))
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--walks", type=int, default=64, help="walks per batch")
     parser.add_argument("--steps", type=int, default=20, help="steps per walk")
     parser.add_argument("--repeat", type=int, default=3, help="best of N for each timing")
     parser.add_argument("--json", help="also write the figures to this JSON file")
+    parser.add_argument("--write-docs", action="store_true", help="write the rollout table into docs/speed.md")
     args = parser.parse_args(argv)
+    load_before = os.getloadavg()
     cores = len(os.sched_getaffinity(0))
     a = analyse_gait(paper_design(), default_gait(), 1)
     starts = _starts(np.array(a.fixed_point.state), args.walks)
@@ -131,6 +170,9 @@ def main(argv: list[str] | None = None) -> int:
             f"{mujoco_row['dt_s']:g} s, {cores} threads, foot pinned): {mujoco_row['wall_s'] * 1e3:.1f} ms; "
             f"biped_pin (Monte Carlo, 2 ms grid) / MuJoCo = {mujoco_row['ratio']:.3f} (target <= 0.1)"
         )
+    if args.write_docs:
+        command = f"python scripts/benchmark_rollout.py --walks {args.walks} --steps {args.steps} --repeat {args.repeat}"
+        write(rollout_table(rows, mujoco_row, cores, machine_line(command, load_before)))
     if args.json:
         record = {"cores": cores, "load": load, "ladder": ladder, "rows": rows, "mujoco": mujoco_row}
         Path(args.json).write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import re
 import sys
 from pathlib import Path
 
@@ -29,6 +30,10 @@ TABLES = _script("speed_tables")
 EXPECTED = {
     "sweep-point": ("benchmark_sweep", ("route", "point mean", "point p95", "stable")),
     "main-job": ("benchmark_main_job", ("main job", "median", "min", "max", "studies")),
+    "rollout": (
+        "benchmark_rollout",
+        ("tolerance", "extremes grid", "1 thread", "N threads", "steps/s per core, N threads (1 thread)", "efficiency"),
+    ),
 }
 
 
@@ -73,7 +78,9 @@ def test_docs_speed_holds_the_tables_in_the_form_the_scripts_write():
     assert set(EXPECTED) <= set(TABLES.names(page))
     for name, (script, header) in EXPECTED.items():
         table = TABLES.parse(page, name)
-        assert (table.script, table.header) == (script, header), name
+        # the machine's core count names the all-threads columns
+        cores = tuple(re.sub(r"\b\d+ threads", "N threads", cell) for cell in table.header)
+        assert (table.script, cores) == (script, header), name
         assert table.rows, f"{name}: no rows (run scripts/{script}.py with --write-docs)"
         assert TABLES.block(table) in page  # byte for byte what block() writes
     for script in {s for s, _ in EXPECTED.values()}:
