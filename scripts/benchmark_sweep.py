@@ -179,12 +179,17 @@ def main_benchmark(argv: list[str] | None = None) -> int:
     t0, t1, t2 = serial["wall_s"], one["wall_s"], two["wall_s"]
     what = f"real gait points ({args.max_iter} SLSQP iterations)" if args.real else f"toy points of {args.work:g} CPU s"
     start = args.start or executors.start_method()
+    parallel = (
+        "no worker runs (--serial-only)"
+        if args.serial_only
+        else f"1 worker {t1:.1f} s, 2 workers {t2:.1f} s; speed-up {t1 / t2:.2f}, parallel efficiency "
+        f"{100 * t1 / (2 * t2):.0f} % vs 1 worker, {100 * t0 / (2 * t2):.0f} % vs serial"
+    )
     print(
         f"{args.points} {what}, {args.executor} ({start} start, warm-up {'on' if warmup else 'off'}): "
-        f"serial {t0:.1f} s (sum of point times {serial['sum_point_s']:.1f} s), 1 worker {t1:.1f} s, "
-        f"2 workers {t2:.1f} s; speed-up {t1 / t2:.2f}, parallel efficiency {100 * t1 / (2 * t2):.0f} % vs 1 worker, "
-        f"{100 * t0 / (2 * t2):.0f} % vs serial; load average before {load[0]:.2f}, "
-        f"CPU that 2 busy processes got before / after: {cores_before:.2f} / {cores_after:.2f} of {os.cpu_count()} cores"
+        f"serial {t0:.1f} s (sum of point times {serial['sum_point_s']:.1f} s), {parallel}; load average before "
+        f"{load[0]:.2f}, CPU that 2 busy processes got before / after: {cores_before:.2f} / {cores_after:.2f} "
+        f"of {os.cpu_count()} cores"
     )
     print(
         f"point time mean {serial['mean_point_s']:.3f} s, p95 {serial['p95_point_s']:.3f} s (serial); "
