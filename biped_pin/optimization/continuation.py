@@ -42,8 +42,9 @@ import numpy as np
 
 from biped_pin.optimization.diagnosis import UNITS, binding_constraint
 from biped_pin.optimization.discovery import FamilyMember
+from biped_pin.optimization.evaluation import Evaluation
 from biped_pin.optimization.problem import GaitPoint, GaitProblem
-from biped_pin.optimization.shooting import Evaluation, evaluate
+from biped_pin.optimization.shooting import evaluate
 from biped_pin.optimization.solve import OptimizationResult, optimize
 
 

@@ -8,8 +8,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from biped_pin.errors import BipedPinError
+from biped_pin.optimization.evaluation import Evaluation
 from biped_pin.optimization.problem import EQUALITIES, INEQUALITIES, GaitProblem
-from biped_pin.optimization.shooting import Evaluation, evaluate
+from biped_pin.optimization.shooting import evaluate
 from biped_pin.optimization.shooting_gradients import OUTPUTS, shooting_gradients
 
 FloatArray = NDArray[np.float64]
