@@ -85,9 +85,9 @@ def test_a_design_from_optimize_is_not_replaced_by_synth_without_force(tmp_path)
 
 
 def test_a_stamp_from_before_commands_is_still_ours_and_replaced_by_its_kind(tmp_path):
-    # The committed example URDFs were stamped before commands were recorded.
+    # A URDF stamped before commands were recorded: the committed example with its command field taken out.
     old = tmp_path / "paper_biped.urdf"
-    shutil.copy(COMMITTED_URDF / "paper_biped.urdf", old)
+    old.write_text((COMMITTED_URDF / "paper_biped.urdf").read_text().replace(" command=api", "", 1))
     first_line = old.read_text().splitlines()[0]
     assert "kind=urdf" in first_line and "command=" not in first_line
     assert was_generated(old) and stamped_origin(old.read_bytes()) == ("urdf", None)
