@@ -21,6 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import doc_blocks  # noqa: E402  (the scripts folder, also when this file is loaded by path)
 
 from biped_pin import paper  # noqa: E402
+from biped_pin.app.report_cells import decade_bound  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 SCRIPT, SOURCE = "default_gait_tables.py", "biped-pin stability/robustness --json"
@@ -107,8 +108,8 @@ def robustness_table(r: dict) -> str:
         ("---", "---"),
         (
             "Floquet multipliers (moduli), exact Jacobian",
-            f"{_moduli(fl['exact'])} (central differences, step {fl['central_step']:g}: within "
-            f"{fl['eigenvalue_difference']:.1e})",
+            f"{_moduli(fl['exact'])} (central differences, step {fl['central_step']:g}: "
+            f"{decade_bound(fl['eigenvalue_difference'])})",
         ),
     ]
     for m in r["survival"]["margins"]:

@@ -71,3 +71,20 @@ def test_a_point_whose_optimum_fails_the_full_order_check_is_reported_so(monkeyp
     row = gait_point(PARAMS, BASE, None, lambda: None)
     assert row["feasible"] and not row["stable"]
     assert row["status"] == "unstable" and row["reason"].startswith(reason), row["reason"]
+
+
+@pytest.mark.slow
+def test_a_point_whose_orbit_slips_between_integrator_steps_is_not_stable_and_says_friction():
+    """0.4425 m/s with the 0.49 m/s optimum's masses fixed, warm-started from that optimum: the optimum
+    touches mu = 0.65 for ~0.5 ms near the end of the step (|F_T/F_N| 0.6505), between the integrator's
+    steps. The row was "stable"; now the walk stops on the summary grid and the row names friction."""
+    from biped_pin.studies.speed_band import limit_of
+
+    optimum = (0.3292138159516489, 0.2, 0.01, 0.21393048967265874, 0.5537109796190858, -1.8237032432003586)
+    base = {"walking_rate": 0.49, "steps_per_s": 2.0, "mu": 0.65, "degree": 4, "max_iter": 10, "verify_steps": 2}
+    params = {"walking_rate": 0.4425, "femur_mass": optimum[0], "tibia_mass": optimum[1]}
+    row = gait_point(params, base, optimum, lambda: None)
+    assert row["max_friction_ratio"] > 0.65 + 1e-6  # the orbit's own dense extreme says it slips
+    assert row["status"] == "unstable" and not row["stable"]
+    assert "CG3" in row["reason"] and "summary grid" in row["reason"], row["reason"]
+    assert limit_of(row).startswith("friction (CG3")

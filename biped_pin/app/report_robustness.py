@@ -10,6 +10,7 @@ from collections.abc import Callable
 from typing import Any
 
 from biped_pin.app.report_cells import cell as _fmt
+from biped_pin.app.report_cells import decade_bound
 
 #: The basin figures of ``biped-pin reproduce`` (file, caption).
 ROBUSTNESS_FIGURES = (
@@ -77,7 +78,7 @@ def _rows(nominal: dict[str, Any], robust: dict[str, Any] | None) -> list[list[s
         row("verdict, spectral radius", lambda g: f"{g['verdict']}, {_fmt(g['spectral_radius'])}"),
         row(
             "Floquet multipliers: exact vs central differences",
-            lambda g: "-" if (c := cert(g)) is None else f"within {_fmt(c['floquet']['eigenvalue_difference'], 2)}",
+            lambda g: "-" if (c := cert(g)) is None else decade_bound(c["floquet"]["eigenvalue_difference"]),
         ),
     ]
 

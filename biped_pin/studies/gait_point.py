@@ -169,7 +169,7 @@ def gait_point(
     elif fp is None:
         reason = f"no full-order fixed point: {checked.fixed_point_error}"
     elif not checked.walked:
-        reason = f"verification walk stopped: {checked.walk.reason.name}"
+        reason = f"verification walk stopped: {checked.walk.reason.value} ({checked.walk.detail})"
     else:
         reason = f"unstable: spectral radius {fp.spectral_radius:.3g} >= 1"
     return {
