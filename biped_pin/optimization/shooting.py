@@ -23,7 +23,7 @@ from biped_pin.model.walker_build import paper_walker
 from biped_pin.optimization.problem import EQUALITIES, INEQUALITIES, MASS_GROUPS, GaitPoint, GaitProblem
 from biped_pin.walking.compiled_simulation import packed_for
 from biped_pin.walking.control import output
-from biped_pin.walking.kernel_sensitivity import touchdown_heights
+from biped_pin.walking.kernel_door import touchdown_heights
 from biped_pin.walking.simulation import simulate
 from biped_pin.walking.trajectory import SimulationOptions, StopReason, Trajectory
 from biped_pin.walking.virtual_constraint import VirtualConstraint, crank_progress_constraint
@@ -277,7 +277,7 @@ def _step_measures(
         start = np.concatenate([traj.q[0], traj.qd[0]])
         packed = packed_for(model, constraint, problem.controller, step_options(problem), start)
         states = np.ascontiguousarray(np.column_stack([traj.q[window], traj.qd[window]]))
-        min_clear = float(np.min(touchdown_heights(packed.re, packed.im, packed.stance_index(stance), states)))
+        min_clear = float(np.min(touchdown_heights(packed, stance, states)))
     margins["normal_force"] = min_normal - problem.normal_force_limit
     mu = problem.friction_limit
     if math.isfinite(max_ratio):

@@ -26,9 +26,10 @@ from numpy.typing import NDArray
 from biped_pin.optimization.problem import MASS_GROUPS, GaitPoint, GaitProblem
 from biped_pin.optimization.shooting import base_models, scaled_models, step_options
 from biped_pin.walking.compiled_simulation import packed_for
-from biped_pin.walking.kernel import N_DYN, P_MASS, impact
-from biped_pin.walking.kernel_sensitivity import EPS, step_derivative, touchdown_heights
-from biped_pin.walking.kernel_step import OUT_TOUCHDOWN, sample, walk_step
+from biped_pin.walking.kernel import N_DYN, P_MASS
+from biped_pin.walking.kernel_door import complex_pack, impact_of, sample, step_derivative, touchdown_heights, walk_step
+from biped_pin.walking.kernel_sensitivity import EPS
+from biped_pin.walking.kernel_step import OUT_TOUCHDOWN
 from biped_pin.walking.virtual_constraint import VirtualConstraint, crank_progress_constraint
 
 FloatArray = NDArray[np.float64]
@@ -137,7 +138,7 @@ def shooting_gradients(problem: GaitProblem, point: GaitPoint) -> tuple[FloatArr
     directions: list[tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None, np.ndarray, np.ndarray]] = []
     if problem.fixed_masses is None:
         for group, mass in (("femur", problem.design.masses.femur), ("tibia", problem.design.masses.tibia)):
-            d_coef = np.zeros_like(packed.re, dtype=complex)
+            d_coef = np.zeros(packed.table_shape, dtype=complex)
             for n, leg in enumerate(legs):
                 d_coef[n, :N_DYN] = base.groups[group][leg].coefficients / mass
             d_par = np.zeros_like(packed.par)
@@ -154,38 +155,29 @@ def shooting_gradients(problem: GaitProblem, point: GaitPoint) -> tuple[FloatArr
         raise AssertionError(f"{len(directions)} directions for {len(names)} variables")
 
     # The real chain: impact at x^-, then the step from x^+, sampled as evaluate() samples it.
-    imp = np.empty(10)
-    impact(packed.re, packed.im, packed.par, legs.index(swing_stance), pre, imp)
+    imp = impact_of(packed, swing_stance, pre)
     post = imp[:4].copy()
-    st = legs.index(walker.other(swing_stance))
-    args = (packed.re, packed.im, packed.par, packed.alphas, packed.binom)
-    out = walk_step(*args, st, 0.0, post)
+    st = walker.other(swing_stance)
+    out = walk_step(packed, st, 0.0, post)
     if out[0] != OUT_TOUCHDOWN:
         raise ValueError(f"the step from x+ = {post} does not end in a touchdown (outcome {out[0]})")
     t_end, x_end = float(out[1]), out[2]
     seg_t, seg_h, nseg, n_first = out[4], out[5], out[8], out[9]
     times = np.arange(0.0, t_end, problem.sample_dt)
-    states, u, grf = sample(*args, st, times, seg_t, seg_h, out[6], out[7], nseg, n_first, x_end)
-    heights = touchdown_heights(packed.re, packed.im, st, states)
+    states, u, grf = sample(packed, st, times, seg_t, seg_h, out[6], out[7], nseg, n_first, x_end)
+    heights = touchdown_heights(packed, st, states)
     real = _measures(problem, constraint, heights, t_end, states, u, grf, imp, x_end, td)
     real["cost"] = _cost(u, times, t_end)
     values = np.array([float(real[name]) for name in OUTPUTS])
     jac = np.zeros((len(OUTPUTS), len(directions)))
-    binom = packed.binom.astype(complex)
     for j, (dir_re, dir_im, dir_par, dir_alpha, dir_pre) in enumerate(directions):
-        re = packed.re + 1j * EPS * (dir_re if dir_re is not None else 0.0)
-        im = packed.im + 1j * EPS * (dir_im if dir_im is not None else 0.0)
-        par = packed.par + 1j * EPS * (dir_par if dir_par is not None else 0.0)
-        alphas = packed.alphas + 1j * EPS * dir_alpha
-        imp_c = np.empty(10, dtype=complex)
-        impact(re, im, par, legs.index(swing_stance), pre + 1j * EPS * dir_pre, imp_c)
+        pc = complex_pack(packed, EPS, dir_re, dir_im, dir_par, dir_alpha)
+        imp_c = impact_of(pc, swing_stance, pre + 1j * EPS * dir_pre)
         _, xe, dt, seg_y_c, seg_f_c = step_derivative(
-            re, im, par, alphas, binom, st, imp_c[:4].copy(), seg_t, seg_h, nseg, n_first, t_end, EPS, True
+            pc, st, imp_c[:4].copy(), seg_t, seg_h, nseg, n_first, t_end, EPS, True
         )
-        states_c, u_c, grf_c = sample(
-            re, im, par, alphas, binom, st, times, seg_t, seg_h, seg_y_c, seg_f_c, nseg, n_first, xe
-        )
-        heights_c = touchdown_heights(re, im, st, states_c)
+        states_c, u_c, grf_c = sample(pc, st, times, seg_t, seg_h, seg_y_c, seg_f_c, nseg, n_first, xe)
+        heights_c = touchdown_heights(pc, st, states_c)
         td_c = td + 1j * EPS * dir_pre[3]
         cplx = _measures(problem, constraint, heights_c, t_end + 1j * EPS * dt, states_c, u_c, grf_c, imp_c, xe, td_c)
         for row, name in enumerate(OUTPUTS):

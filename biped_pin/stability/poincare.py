@@ -24,6 +24,7 @@ from biped_pin._common import readonly
 from biped_pin.dynamics.tabulated import TabulatedModel
 from biped_pin.errors import PoincareError
 from biped_pin.model.walker import Walker
+from biped_pin.walking import kernel_door as door
 from biped_pin.walking import kernel_step as ks
 from biped_pin.walking.compiled_simulation import KERNEL_STOP_REASON, impact_valid, packed_for
 from biped_pin.walking.control import Controller
@@ -76,16 +77,15 @@ class ReturnMap:
     ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, int, int, float]]:
         """(next post-impact state, step record) on the kernel; raises PoincareError when the step fails."""
         x0 = self.state(z)
-        st = packed.stance_index(self.stance)
-        out = ks.walk_step(packed.re, packed.im, packed.par, packed.alphas, packed.binom, st, 0.0, x0)
-        code, imp = int(out[0]), out[3]
+        out = door.walk_step(packed, self.stance, 0.0, x0)
+        code, imp = out.outcome, out.impact
         if code != ks.OUT_TOUCHDOWN or not impact_valid(imp, self.options.mu):
             reason = StopReason.INVALID_IMPACT if code == ks.OUT_TOUCHDOWN else KERNEL_STOP_REASON[code]
             raise PoincareError(
                 f"the step from z = {np.array2string(np.asarray(z), precision=6)} failed: {reason.value} "
-                f"(step 0 at t = {float(out[1]):.4f} s, state {np.array2string(out[2], precision=4)})"
+                f"(step 0 at t = {out.t_end:.4f} s, state {np.array2string(out.x_end, precision=4)})"
             )
-        return np.array(imp[:4]), (out[4], out[5], out[8], out[9], float(out[1]))
+        return np.array(imp[:4]), (out.seg_t, out.seg_h, out.n_seg, out.n_first, out.t_end)
 
     def __call__(self, z: np.ndarray) -> FloatArray:
         """The next post-impact z; raises PoincareError when the step fails."""

@@ -35,7 +35,8 @@ from biped_pin.dynamics.tabulated import TabulatedModel
 from biped_pin.errors import BipedPinError
 from biped_pin.model.walker import Walker
 from biped_pin.walking.control import Passive
-from biped_pin.walking.kernel import Packed, impact, pack, zero_dynamics_integrands
+from biped_pin.walking.kernel import Packed, pack
+from biped_pin.walking.kernel_door import impact_velocity_map, zero_dynamics_integrands
 from biped_pin.walking.virtual_constraint import VirtualConstraint
 
 FloatArray = NDArray[np.float64]
@@ -197,12 +198,7 @@ def _packed(model: TabulatedModel, constraint: VirtualConstraint) -> Packed | No
 def _tabulated_impact_matrix(packed: Packed, q_minus: np.ndarray, stance: str) -> tuple[FloatArray, FloatArray]:
     """:func:`impact_matrix` from the tabulated model (kernel.impact: the reduced block system,
     equal to Pinocchio's to ~1e-12)."""
-    out = np.empty(10)
-    cols = []
-    for e in np.eye(2):
-        impact(packed.re, packed.im, packed.par, packed.stance_index(stance), np.concatenate([q_minus, e]), out)
-        cols.append(out[2:4].copy())
-    return np.column_stack(cols), out[:2].copy()
+    return impact_velocity_map(packed, stance, q_minus)
 
 
 def _integrands(
@@ -211,11 +207,7 @@ def _integrands(
     """kappa and dsigma_2/dt over theta: the compiled loop (kernel.zero_dynamics_integrands) with
     ``packed``, else the reference Python loop (:func:`_kappa_and_rate`)."""
     if packed is not None:
-        p = packed
-        result: tuple[FloatArray, FloatArray] = zero_dynamics_integrands(
-            p.re, p.im, p.par, p.alphas, p.binom, p.stance_index(stance), theta
-        )
-        return result
+        return zero_dynamics_integrands(packed, stance, theta)
     kappas = np.empty(theta.size)
     rate = np.empty(theta.size)
     for k, th in enumerate(theta):

@@ -23,6 +23,7 @@ import numpy as np
 
 from biped_pin.dynamics.tabulated import TabulatedModel
 from biped_pin.model.walker import Walker
+from biped_pin.walking import kernel_door
 from biped_pin.walking import kernel_step as ks
 from biped_pin.walking.control import Controller, Passive
 from biped_pin.walking.disturbances import Schedule
@@ -93,17 +94,8 @@ def step_map(packed: Packed, x0: np.ndarray, stance: str) -> tuple[int, np.ndarr
     The next post-impact state (new labels) is ``impact_output[:4]`` when the outcome is
     ``kernel_step.OUT_TOUCHDOWN`` and the impact is valid (:func:`impact_valid`).
     """
-    out = ks.walk_step(
-        packed.re,
-        packed.im,
-        packed.par,
-        packed.alphas,
-        packed.binom,
-        packed.stance_index(stance),
-        0.0,
-        np.asarray(x0, dtype=float),
-    )
-    return int(out[0]), out[2], float(out[1]), out[3]
+    out = kernel_door.walk_step(packed, stance, 0.0, x0)
+    return out.outcome, out.x_end, out.t_end, out.impact
 
 
 def impact_valid(imp: np.ndarray, mu: float) -> bool:

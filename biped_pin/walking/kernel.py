@@ -111,6 +111,11 @@ class Packed:
         """Index of the stance leg ``stance`` in the tables."""
         return self.legs.index(stance)
 
+    @property
+    def table_shape(self) -> tuple[int, ...]:
+        """Shape of the Fourier tables ``re`` and ``im`` (a direction of a complex step has it)."""
+        return tuple(self.re.shape)
+
 
 def pack(
     model: TabulatedModel,

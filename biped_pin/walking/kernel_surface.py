@@ -17,7 +17,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from biped_pin.walking.kernel import CACHE, Packed, impact, zero_dynamics_integrands
+from biped_pin.walking.kernel import CACHE, Packed, zero_dynamics_integrands
+from biped_pin.walking.kernel_door import impact_velocity_map
 
 FloatArray = NDArray[np.float64]
 
@@ -63,9 +64,4 @@ def mass_affine_impact(
     re = p0.re + (femur - 1.0) * (p1.re - p0.re) + (tibia - 1.0) * (p2.re - p0.re)
     im = p0.im + (femur - 1.0) * (p1.im - p0.im) + (tibia - 1.0) * (p2.im - p0.im)
     par = p0.par + (femur - 1.0) * (p1.par - p0.par) + (tibia - 1.0) * (p2.par - p0.par)  # the total mass
-    out = np.empty(10)
-    cols = []
-    for e in np.eye(2):
-        impact(re, im, par, p0.stance_index(stance), np.concatenate([q_minus, e]), out)
-        cols.append(out[2:4].copy())
-    return np.column_stack(cols), out[:2].copy()
+    return impact_velocity_map(Packed(re, im, par, p0.alphas, p0.binom, p0.legs), stance, q_minus)

@@ -1,0 +1,93 @@
+"""The typed doors into the compiled kernel (walking/kernel_door.py): the only callers of the packed buffers."""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from biped_pin.walking import kernel as kn
+from biped_pin.walking import kernel_door as door
+from biped_pin.walking import kernel_sensitivity as ksens
+from biped_pin.walking import kernel_step as kstep
+from biped_pin.walking.compiled_simulation import packed_for
+from biped_pin.walking.control import Passive
+from biped_pin.walking.trajectory import SimulationOptions
+
+PACKAGE = Path(__file__).resolve().parents[1] / "biped_pin"
+#: Reads of the packed buffers or of a kernel argument list (the issue's grep).
+RAW = re.compile(r"packed\.re|\.alphas, |\.binom|p\.re, ")
+# The passive compass gait's post-impact state near its 3 deg limit cycle (as in test_hybrid).
+X0 = np.array([-0.54205736, -math.pi / 2 + 0.27, 0.71500964, -1.09238359])
+OPTIONS = SimulationOptions(steps=1, min_swing_ahead=0.05, ignore_ground_pass=True, check_contact=False)
+
+
+@pytest.fixture(scope="module")
+def packed(compass_models):
+    _, model = compass_models
+    return packed_for(model, None, Passive(), OPTIONS, X0)
+
+
+def test_no_module_outside_walking_reads_the_packed_buffers():
+    hits = [
+        f"{path.relative_to(PACKAGE)}:{n}"
+        for path in sorted(PACKAGE.rglob("*.py"))
+        if "walking" not in path.relative_to(PACKAGE).parts[:1]
+        for n, line in enumerate(path.read_text().splitlines(), 1)
+        if RAW.search(line)
+    ]
+    assert hits == []
+
+
+def test_walk_step_sample_and_heights_equal_the_raw_kernel(packed):
+    st = packed.stance_index("a")
+    raw = kstep.walk_step(packed.re, packed.im, packed.par, packed.alphas, packed.binom, st, 0.0, X0)
+    step = door.walk_step(packed, "a", 0.0, X0)
+    assert step.outcome == kstep.OUT_TOUCHDOWN == raw[0]
+    assert step.n_seg == raw[8] > 0 and step.n_first == raw[9]
+    assert abs(step.t_end - raw[1]) <= 1e-12
+    assert np.abs(step.impact - raw[3]).max() <= 1e-12
+    times = np.linspace(0.0, step.t_end, 7)[:-1]
+    segs = (step.seg_t, step.seg_h, step.seg_y, step.seg_f, step.n_seg, step.n_first)
+    states, u, grf = door.sample(packed, "a", times, *segs, step.x_end)
+    ref = kstep.sample(packed.re, packed.im, packed.par, packed.alphas, packed.binom, st, times, *segs, raw[2])
+    for got, want in zip((states, u, grf), ref, strict=True):
+        assert np.abs(got - want).max() <= 1e-12
+    heights = door.touchdown_heights(packed, "a", states)
+    assert np.abs(heights - ksens.touchdown_heights(packed.re, packed.im, st, states)).max() <= 1e-12
+    assert abs(heights[-1]) <= 1e-9  # the step ends at the swing foot's touchdown
+
+
+def test_impact_of_and_the_complex_step_equal_the_raw_kernel(packed):
+    step = door.walk_step(packed, "a", 0.0, X0)
+    raw = np.empty(10)
+    kn.impact(packed.re, packed.im, packed.par, packed.stance_index("a"), step.x_end, raw)
+    assert np.abs(door.impact_of(packed, "a", step.x_end) - raw).max() <= 1e-12
+    # d(impact)/d(mass) by the complex step of the total mass alone, against central differences.
+    d_par = np.zeros_like(packed.par)
+    d_par[kn.P_MASS] = 1.0
+    cplx = door.impact_of(door.complex_pack(packed, 1e-30, d_par=d_par), "a", step.x_end)
+    assert cplx.dtype == complex
+    h = 1e-6
+    plus, minus = (
+        door.impact_of(
+            kn.Packed(packed.re, packed.im, packed.par + s * h * d_par, packed.alphas, packed.binom, packed.legs),
+            "a",
+            step.x_end,
+        )
+        for s in (1.0, -1.0)
+    )
+    fd = (plus - minus) / (2 * h)
+    assert np.abs(cplx.imag / 1e-30 - fd).max() <= 1e-6 * max(1.0, np.abs(fd).max())
+
+
+def test_the_doors_refuse_a_wrong_shape_in_one_line(packed):
+    with pytest.raises(ValueError, match=r"x0 must be \(4,\)"):
+        door.walk_step(packed, "a", 0.0, X0[:3])
+    with pytest.raises(ValueError, match=r"states must be \(n, 4\)"):
+        door.touchdown_heights(packed, "a", X0)
+    with pytest.raises(ValueError, match="direction has shape"):
+        door.complex_pack(packed, 1e-30, d_par=np.zeros(3))
