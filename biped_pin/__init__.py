@@ -38,6 +38,7 @@ _LAYERS: tuple[tuple[str, ...], ...] = (
         "biped_pin.errors",
         "biped_pin.paper",
         "biped_pin._common",
+        "biped_pin.output_stamps",
         "biped_pin.output",
         "biped_pin.scratch",
         "biped_pin.ranges",

@@ -14,6 +14,7 @@ from biped_pin.stability.certificate import analyse_gait
 from biped_pin.stability.start_state import initial_state
 from biped_pin.stability.zero_dynamics import zero_dynamics
 from biped_pin.walking import kernel as kn
+from biped_pin.walking import kernel_impact
 from biped_pin.walking.compiled_simulation import packed_for
 from biped_pin.walking.control import ComputedTorque, Passive, PDControl
 from biped_pin.walking.events import StepContext, evaluate_state
@@ -68,7 +69,7 @@ def test_impact_and_relabel_equal_pinocchio(paper_models):
     out = np.empty(10)
     for stance in walker.legs:
         for x in _random_states(rng, 10):
-            kn.impact(packed.re, packed.im, packed.par, packed.stance_index(stance), x, out)
+            kernel_impact.impact(packed.re, packed.im, packed.par, packed.stance_index(stance), x, out)
             r = impact_map(walker, x[:2], x[2:], stance)
             dq = np.array([math.remainder(out[k] - r.q_after[k], 2 * math.pi) for k in range(2)])
             assert np.abs(dq).max() <= 1e-10
@@ -220,3 +221,14 @@ def test_kernel_cache_is_dropped_when_any_kernel_source_changes(tmp_path):
     assert not ensure_fresh(tmp_path) and stale.exists()  # sources unchanged: kept
     (tmp_path / "kernel.py").write_text("# kernel, edited\n")  # a callee's file changes
     assert ensure_fresh(tmp_path) and not stale.exists()
+
+
+def test_every_module_with_compiled_kernels_is_in_the_cache_unit():
+    """A module of njit functions left out of KERNEL_MODULES would keep a stale cache after a callee's edit."""
+    from pathlib import Path
+
+    from biped_pin.walking import _kernel_cache
+
+    folder = Path(_kernel_cache.__file__).parent
+    compiled = {path.stem for path in folder.glob("*.py") if "@njit" in path.read_text()}
+    assert compiled == set(_kernel_cache.KERNEL_MODULES)

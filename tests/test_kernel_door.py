@@ -11,6 +11,7 @@ import pytest
 
 from biped_pin.walking import kernel as kn
 from biped_pin.walking import kernel_door as door
+from biped_pin.walking import kernel_impact
 from biped_pin.walking import kernel_sensitivity as ksens
 from biped_pin.walking import kernel_step as kstep
 from biped_pin.walking.compiled_simulation import packed_for
@@ -64,7 +65,7 @@ def test_walk_step_sample_and_heights_equal_the_raw_kernel(packed):
 def test_impact_of_and_the_complex_step_equal_the_raw_kernel(packed):
     step = door.walk_step(packed, "a", 0.0, X0)
     raw = np.empty(10)
-    kn.impact(packed.re, packed.im, packed.par, packed.stance_index("a"), step.x_end, raw)
+    kernel_impact.impact(packed.re, packed.im, packed.par, packed.stance_index("a"), step.x_end, raw)
     assert np.abs(door.impact_of(packed, "a", step.x_end) - raw).max() <= 1e-12
     # d(impact)/d(mass) by the complex step of the total mass alone, against central differences.
     d_par = np.zeros_like(packed.par)

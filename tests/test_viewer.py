@@ -21,7 +21,8 @@ import pytest
 import umsgpack
 
 from biped_pin.app.frames import animation_frames, frame_schedule
-from biped_pin.app.viewer import _start_server, serve, static_html, write_static_html
+from biped_pin.app.viewer import serve, static_html, write_static_html
+from biped_pin.app.viewer_server import _start_server
 from biped_pin.errors import OutputExistsError, ViewerError
 from biped_pin.mechanism.composition import design_double_support
 from biped_pin.mechanism.design import paper_design
@@ -239,7 +240,7 @@ time.sleep(60)  # accepts the connection, never answers a request
 )
 def test_a_server_that_does_not_answer_is_one_line_in_bounded_time(walk, monkeypatch, script, message, time_limit):
     """No usable loopback: the viewer's start waits a stated time, then names the problem, no server left."""
-    from biped_pin.app import viewer
+    from biped_pin.app import viewer_server as viewer
 
     started: list[subprocess.Popen] = []
     real_popen = subprocess.Popen

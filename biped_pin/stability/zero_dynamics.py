@@ -36,7 +36,8 @@ from biped_pin.errors import BipedPinError
 from biped_pin.model.walker import Walker
 from biped_pin.walking.control import Passive
 from biped_pin.walking.kernel import Packed, pack
-from biped_pin.walking.kernel_door import impact_velocity_map, zero_dynamics_integrands
+from biped_pin.walking.kernel_door import impact_velocity_map
+from biped_pin.walking.kernel_surface import zero_dynamics_integrands
 from biped_pin.walking.virtual_constraint import VirtualConstraint
 
 FloatArray = NDArray[np.float64]

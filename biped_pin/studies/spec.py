@@ -29,10 +29,11 @@ A spec has three tables (a commented example: ``scripts/sweep_example.toml``)::
     random = { low = 0.06, high = 0.09 }             # uniform, seeded, [sweep] samples of them
 
 Grid and list parameters form a Cartesian product; the random parameters are drawn jointly
-``samples`` times and crossed with that product. Parameter names: :data:`SCALAR_PARAMETERS`
-and ``geometry.<LegGeometry field>`` / ``masses.<LinkMasses field>`` of the design.
+``samples`` times and crossed with that product. Parameter names
+(:mod:`biped_pin.studies.parameters`): ``SCALAR_PARAMETERS`` and ``geometry.<LegGeometry field>`` /
+``masses.<LinkMasses field>`` of the design.
 Every [base] number is checked against the range the same setting has as a parameter
-(:func:`parameter_range`; ``max_iter``, ``degree``, ``verify_steps`` against
+(``parameter_range``; ``max_iter``, ``degree``, ``verify_steps`` against
 :data:`~biped_pin.ranges.ITERATIONS`, :data:`~biped_pin.ranges.DEGREE`, :data:`~biped_pin.ranges.STEPS`).
 Every check runs before any point is computed (:class:`~biped_pin.errors.SweepSpecError`).
 """
@@ -43,7 +44,6 @@ import dataclasses
 import hashlib
 import json
 import math
-import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -54,21 +54,15 @@ import numpy as np
 from biped_pin import ranges
 from biped_pin._common import read_toml
 from biped_pin.errors import SweepSpecError
-from biped_pin.mechanism.geometry import LegGeometry
-from biped_pin.mechanism.inertia import LinkMasses
 from biped_pin.output import stem_violation
-
-#: Parameters that are not fields of the design, with their unit (the request and the masses).
-SCALAR_PARAMETERS: Mapping[str, str] = {
-    "walking_rate": "m/s",
-    "steps_per_s": "1/s",
-    "mu": "-",
-    "max_power": "W",
-    "femur_mass": "kg",
-    "tibia_mass": "kg",
-    "rotor_inertia": "kg m^2",
-    "motor_mass": "kg",
-}
+from biped_pin.studies.memory_budget import BYTES_PER_POINT, available_memory, memory_violation
+from biped_pin.studies.parameters import (
+    SCALAR_PARAMETERS,
+    _check_range,
+    design_parameters,
+    known_parameters,
+    parameter_range,
+)
 
 _BASE_KEYS = {
     "walking_rate": float,
@@ -90,46 +84,6 @@ _INT_RANGES: Mapping[str, ranges.Range] = {
     "degree": ranges.DEGREE,
     "verify_steps": ranges.STEPS,
 }
-
-_SCALAR_RANGES: Mapping[str, ranges.Range] = {
-    "walking_rate": ranges.SPEED,
-    "steps_per_s": ranges.STEP_RATE,
-    "mu": ranges.FRICTION,
-    "max_power": ranges.POWER,
-    "femur_mass": ranges.MASS,
-    "tibia_mass": ranges.MASS,
-    "rotor_inertia": ranges.ROTOR_INERTIA,
-    "motor_mass": ranges.MOTOR_MASS,
-}
-
-
-def parameter_range(name: str) -> ranges.Range:
-    """The physical range of a parameter's values (:mod:`biped_pin.ranges`)."""
-    if name in _SCALAR_RANGES:
-        return _SCALAR_RANGES[name]
-    if name == "geometry.alpha_mech":
-        return ranges.ANGLE
-    return ranges.LENGTH if name.startswith("geometry.") else ranges.MASS
-
-
-def _check_range(where: str, name: str, values: Sequence[float]) -> None:
-    accepted = parameter_range(name)
-    for v in values:
-        reason = accepted.violation(v)
-        if reason is not None:
-            raise SweepSpecError(f"{where}: {reason} ({accepted.what})")
-
-
-def design_parameters() -> tuple[str, ...]:
-    """The ``geometry.*`` and ``masses.*`` parameter names (float fields of the design)."""
-    names = [f"geometry.{f.name}" for f in dataclasses.fields(LegGeometry) if f.type in ("float", float)]
-    names += [f"masses.{f.name}" for f in dataclasses.fields(LinkMasses) if f.type in ("float", float)]
-    return tuple(names)
-
-
-def known_parameters() -> tuple[str, ...]:
-    """Every parameter name a spec may sweep."""
-    return (*SCALAR_PARAMETERS, *design_parameters())
 
 
 @dataclass(frozen=True)
@@ -258,37 +212,6 @@ def _number(where: str, value: object) -> float:
     return float(value)
 
 
-#: Memory a sweep holds per point while it runs [bytes]: rows, journal index, schedule and
-#: the tables rewritten from them (measured: 5.8 kB a point, the peak resident memory of a
-#: serial 40,000-point sweep minus a 10,000-point one, rows as long as a gait point's; with margin).
-BYTES_PER_POINT = 8 * 1024
-
-
-def available_memory() -> int | None:
-    """Memory the system can give this process now [bytes] (``MemAvailable``), or None when unknown."""
-    try:
-        with open("/proc/meminfo", encoding="ascii") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    try:
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):
-        return None
-
-
-def _memory_violation(count: int, memory: int | None) -> str | None:
-    if memory is None or count * BYTES_PER_POINT <= memory:
-        return None
-    return (
-        f"{count} points need about {count * BYTES_PER_POINT / 2**30:.3g} GiB ({BYTES_PER_POINT // 1024} KiB a point) "
-        f"and {memory / 2**30:.3g} GiB is available, room for {memory // BYTES_PER_POINT} points; "
-        "split the spec into smaller sweeps or coarsen the grid"
-    )
-
-
 def _axis(name: str, table: object, max_points: int | None = None, memory: int | None = None) -> Axis:
     where = f"parameters.{name}"
     if name not in known_parameters():
@@ -323,7 +246,7 @@ def _axis(name: str, table: object, max_points: int | None = None, memory: int |
         raise SweepSpecError(
             f"{where}.grid.num = {num} is more than --max-points {max_points}; coarsen the grid or raise --max-points"
         )
-    too_big = _memory_violation(num, memory)
+    too_big = memory_violation(num, memory)
     if too_big is not None:
         raise SweepSpecError(f"{where}.grid.num = {num}: {too_big}")
     if start > stop or (num > 1 and start == stop):
@@ -419,7 +342,7 @@ def parse_spec(
             f"{source}: {spec.size()} points is more than --max-points {max_points}; "
             "coarsen the grid or raise --max-points"
         )
-    too_big = _memory_violation(spec.size(), memory)
+    too_big = memory_violation(spec.size(), memory)
     if too_big is not None:
         raise SweepSpecError(f"{source}: {too_big}")
     return spec
@@ -439,3 +362,20 @@ def load_spec(path: str | Path, max_points: int | None = None, memory: int | Non
         base = dict(spec.base, design=str((path.parent / str(design)).resolve()))
         spec = dataclasses.replace(spec, base=base)
     return spec
+
+
+#: The parameters' names and ranges (:mod:`biped_pin.studies.parameters`) and the memory budget
+#: (:mod:`biped_pin.studies.memory_budget`) are re-exported.
+__all__ = [
+    "SCALAR_PARAMETERS",
+    "Axis",
+    "BYTES_PER_POINT",
+    "Points",
+    "SweepSpec",
+    "available_memory",
+    "design_parameters",
+    "known_parameters",
+    "load_spec",
+    "parameter_range",
+    "parse_spec",
+]

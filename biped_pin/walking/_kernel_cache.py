@@ -32,7 +32,15 @@ from dataclasses import dataclass
 from pathlib import Path
 
 #: Modules whose njit functions call each other (their caches live or die together).
-KERNEL_MODULES: tuple[str, ...] = ("kernel", "kernel_step", "kernel_sensitivity", "kernel_rollout")
+KERNEL_MODULES: tuple[str, ...] = (
+    "kernel",
+    "kernel_impact",
+    "kernel_dop853",
+    "kernel_step",
+    "kernel_sensitivity",
+    "kernel_rollout",
+    "kernel_surface",
+)
 
 #: Set in the environment once the in-memory fallback has been stated (worker processes stay quiet).
 STATED_VARIABLE = "BIPED_PIN_KERNELS_IN_MEMORY"

@@ -14,7 +14,8 @@ the reference route they are tested against (:mod:`biped_pin.dynamics.tabulated`
 * the Bezier h_d and its two derivatives, the output y (wrapped to [-pi, pi)), computed torque
   or PD, :math:`\ddot q = a_0 + b u`;
 * the ground reaction :math:`F = M(\ddot c - g_{vec})`;
-* the plastic impact in the extended coordinates (q_i, q_m, x, z) built from the same tables
+* the plastic impact (in :mod:`biped_pin.walking.kernel_impact`, with the push) in the extended
+  coordinates (q_i, q_m, x, z) built from the same tables
   (:math:`D_e = [[D, M A^T], [M A, M I]]`, A the CoM Jacobian; J_e the swing foot's), and the
   relabelling from tabulated cos/sin of the new coordinates and the velocity map
   :math:`H = P_{new} S`.
@@ -30,10 +31,6 @@ tabulated model, controller and events rebuilt as an expression graph and its in
 not reproduce scipy's DOP853 events; its per-call overhead from Python is also larger than
 this RHS.
 """
-
-# Module length: ~420 lines (above the house ~400) because the numba kernels that call each other
-# share one cache-invalidation unit (see _kernel_cache); splitting it would add a module to that unit
-# for no gain in clarity.
 
 from __future__ import annotations
 
@@ -386,124 +383,3 @@ def events(re, im, par, alphas, binom, st, x, min_base, direction, work, out5, g
         g[EV_FRICTION] = 1.0
     g[EV_BASE] = bz - min_base
     return status
-
-
-@njit(cache=CACHE)
-def impact(re, im, par, st, x, out):
-    """Plastic touchdown of the swing foot at the pre-impact state x, then relabelling.
-
-    Writes ``out`` (10,): post-impact state with the new labels (4,), impulse on the new stance
-    foot (f_T, f_N) [N s], post-impact velocity of the old stance foot (2,) [m/s], swing-foot
-    x at touchdown [m] and the kinetic energy lost [J]. Complex arguments give the complex-step
-    derivative along their imaginary parts (``out`` complex too).
-    """
-    work = np.empty((3, N_ROWS), dtype=out.dtype)
-    fourier(re[st], im[st], 0, N_ROWS, x[0], work)
-    qm = x[1]
-    cm, sm = np.cos(qm), np.sin(qm)
-    mass = par[P_MASS]
-    de = np.zeros((4, 4), dtype=out.dtype)
-    de[0, 0], de[0, 1], de[1, 0], de[1, 1] = work[0, 0], work[0, 1], work[0, 1], work[0, 2]
-    # CoM Jacobian columns times M: R w'_com M, R J w_com M (ground frame).
-    cols = np.empty((2, 2), dtype=out.dtype)
-    cols[0, 0] = cm * work[1, 5] - sm * work[1, 6]
-    cols[0, 1] = sm * work[1, 5] + cm * work[1, 6]
-    cols[1, 0] = cm * -work[0, 6] - sm * work[0, 5]
-    cols[1, 1] = sm * -work[0, 6] + cm * work[0, 5]
-    for k in range(2):
-        for j in range(2):
-            de[k, 2 + j] = cols[k, j]
-            de[2 + j, k] = cols[k, j]
-    de[2, 2] = mass
-    de[3, 3] = mass
-    je = np.zeros((2, 4), dtype=out.dtype)
-    je[0, 0] = cm * work[1, 7] - sm * work[1, 8]
-    je[1, 0] = sm * work[1, 7] + cm * work[1, 8]
-    je[0, 1] = cm * -work[0, 8] - sm * work[0, 7]
-    je[1, 1] = sm * -work[0, 8] + cm * work[0, 7]
-    je[0, 2] = 1.0
-    je[1, 3] = 1.0
-    kkt = np.zeros((6, 6), dtype=out.dtype)
-    kkt[:4, :4] = de
-    kkt[:4, 4:] = -je.T
-    kkt[4:, :4] = je
-    qe = np.zeros(4, dtype=out.dtype)
-    qe[0], qe[1] = x[2], x[3]
-    rhs = np.zeros(6, dtype=out.dtype)
-    rhs[:4] = de @ qe
-    sol = np.linalg.solve(kkt, rhs)
-    qp = sol[:4]
-    a = atan2_any(work[0, R_SINA], work[0, R_COSA])
-    b = atan2_any(work[0, R_SINB], work[0, R_COSB])
-    out[0] = wrap_angle(a)
-    out[1] = wrap_angle(qm + b)
-    out[2] = work[0, R_H00] * qp[0] + work[0, R_H01] * qp[1]
-    out[3] = work[0, R_H10] * qp[0] + work[0, R_H11] * qp[1]
-    out[4], out[5] = sol[4], sol[5]
-    out[6], out[7] = qp[2], qp[3]
-    out[8] = cm * work[0, 7] - sm * work[0, 8]
-    out[9] = 0.5 * (qe @ de @ qe - qp @ de @ qp)
-
-
-@njit(cache=CACHE)
-def push_jump(re, im, par, st, x):
-    r"""Adds to x's velocities (x[2], x[3]) the jump of the push (par[P_PUSH_X], par[P_PUSH_Z]) [N s].
-
-    The impulse acts at the base origin with the stance foot pinned (its reaction has no moment
-    about the foot and does no work): :math:`D(q)\,\Delta\dot q = J_b(q)^T \iota`, J_b the base
-    origin's Jacobian (ground frame), from the plant's tables of stance index ``st``.
-    """
-    work = np.empty((3, N_DYN))
-    fourier(re[st], im[st], 0, N_DYN, x[0], work)
-    d11, d12, d22 = work[0, 0], work[0, 1], work[0, 2]
-    cm, sm = np.cos(x[1]), np.sin(x[1])
-    # Columns of J_b: R w_b' and R J w_b (J w = (-w_z, w_x)).
-    c0x, c0z = cm * work[1, 9] - sm * work[1, 10], sm * work[1, 9] + cm * work[1, 10]
-    c1x, c1z = -cm * work[0, 10] - sm * work[0, 9], -sm * work[0, 10] + cm * work[0, 9]
-    ix, iz = par[P_PUSH_X], par[P_PUSH_Z]
-    r0, r1 = c0x * ix + c0z * iz, c1x * ix + c1z * iz
-    det = d11 * d22 - d12 * d12
-    x[2] += (d22 * r0 - d12 * r1) / det
-    x[3] += (d11 * r1 - d12 * r0) / det
-
-
-@njit(cache=CACHE)
-def zero_dynamics_integrands(re, im, par, alphas, binom, st, theta):
-    """kappa = 1/(D_21 h_d' + D_22) and dsigma_2/dt = -dV/dq_m on the surface q_i = h_d(theta),
-    over the grid theta (n,) (the loop of :func:`biped_pin.zero_dynamics.zero_dynamics`).
-
-    Only the values of the rows D_12, D_22, M w_x, M w_z (1, 2, 5, 6) are summed, orders in the
-    outer loop and the grid points in the inner one, so that the inner loop vectorises.
-    """
-    n = theta.size
-    span = par[P_TMINUS] - par[P_TPLUS]
-    gx, gz = par[P_GX], par[P_GZ]
-    table_re, table_im = re[st], im[st]
-    dh = np.empty(n)
-    c1 = np.empty(n)
-    s1 = np.empty(n)
-    for p in range(n):
-        h, dh[p], _ = bezier(alphas, binom, (theta[p] - par[P_TPLUS]) / span)
-        c1[p], s1[p] = math.cos(h), math.sin(h)
-    ck, sk = np.ones(n), np.zeros(n)
-    d12, d22, wx, wz = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
-    for k in range(table_re.shape[1]):
-        a1, b1 = table_re[1, k], table_im[1, k]
-        a2, b2 = table_re[2, k], table_im[2, k]
-        a5, b5 = table_re[5, k], table_im[5, k]
-        a6, b6 = table_re[6, k], table_im[6, k]
-        for p in range(n):
-            c, s = ck[p], sk[p]
-            d12[p] += a1 * c - b1 * s
-            d22[p] += a2 * c - b2 * s
-            wx[p] += a5 * c - b5 * s
-            wz[p] += a6 * c - b6 * s
-            ck[p] = c * c1[p] - s * s1[p]
-            sk[p] = s * c1[p] + c * s1[p]
-    kappa = np.empty(n)
-    rate = np.empty(n)
-    for p in range(n):
-        kappa[p] = 1.0 / (d12[p] * dh[p] / span + d22[p])
-        cm, sm = math.cos(theta[p]), math.sin(theta[p])
-        rate[p] = gx * (cm * -wz[p] - sm * wx[p]) + gz * (sm * -wz[p] + cm * wx[p])
-    return kappa, rate

@@ -10,7 +10,6 @@ per call, before the compiled code runs (the kernels themselves check nothing).
 * :func:`impact_of`: the impact map's outputs at a pre-impact state;
 * :func:`impact_velocity_map`: the impact's velocity map (2, 2) and post-impact angles;
 * :func:`touchdown_heights`: the swing foot's height at many states;
-* :func:`zero_dynamics_integrands`: kappa and dsigma_2/dt on the surface q_i = h_d(theta);
 * :func:`complex_pack` and :func:`step_derivative`: the complex step through the kernel
   (a pack whose tables, parameters and Bezier coefficients are perturbed along ``i eps d``).
 
@@ -24,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from biped_pin.walking import kernel as _k
+from biped_pin.walking import kernel_impact as _impact
 from biped_pin.walking import kernel_sensitivity as _ks
 from biped_pin.walking import kernel_step as _step
 from biped_pin.walking.kernel import Packed
@@ -40,7 +39,7 @@ class StepResult(NamedTuple):
         outcome: ``kernel_step.OUT_*`` code (``OUT_TOUCHDOWN``: the step ended in a touchdown).
         t_end: Time at the end of the step [s].
         x_end: State at the end (4,) (pre-impact at a touchdown).
-        impact: :func:`biped_pin.walking.kernel.impact`'s outputs (10,), NaN unless touchdown.
+        impact: :func:`biped_pin.walking.kernel_impact.impact`'s outputs (10,), NaN unless touchdown.
         seg_t, seg_h, seg_y, seg_f: The integrator's accepted steps (start time, size, start
             state, dense-output coefficients); the first ``n_seg`` rows are used.
         n_seg: Number of accepted steps.
@@ -118,12 +117,12 @@ def sample(
 
 
 def impact_of(packed: Packed, stance: str, state: Array) -> Array:
-    """:func:`biped_pin.walking.kernel.impact`'s outputs (10,) at the pre-impact ``state`` (4,), ``stance``
+    """:func:`biped_pin.walking.kernel_impact.impact`'s outputs (10,) at the pre-impact ``state`` (4,), ``stance``
     the leg on the ground before the impact (complex when the pack or the state is)."""
     x = _state("impact_of: state", state)
     dtype = np.result_type(x.dtype, packed.re.dtype, packed.par.dtype)
     out = np.empty(10, dtype=dtype)
-    _k.impact(packed.re, packed.im, packed.par, packed.stance_index(stance), x.astype(dtype, copy=False), out)
+    _impact.impact(packed.re, packed.im, packed.par, packed.stance_index(stance), x.astype(dtype, copy=False), out)
     return out
 
 
@@ -136,7 +135,7 @@ def impact_velocity_map(packed: Packed, stance: str, q_minus: FloatArray) -> tup
     out = np.empty(10)
     cols = []
     for e in np.eye(2):
-        _k.impact(packed.re, packed.im, packed.par, packed.stance_index(stance), np.concatenate([q, e]), out)
+        _impact.impact(packed.re, packed.im, packed.par, packed.stance_index(stance), np.concatenate([q, e]), out)
         cols.append(out[2:4].copy())
     return np.column_stack(cols), out[:2].copy()
 
@@ -146,15 +145,6 @@ def touchdown_heights(packed: Packed, stance: str, states: Array) -> Array:
     result: Array = _ks.touchdown_heights(
         packed.re, packed.im, packed.stance_index(stance), _state("touchdown_heights: states", states, rows=True)
     )
-    return result
-
-
-def zero_dynamics_integrands(packed: Packed, stance: str, theta: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """kappa and dsigma_2/dt, each (n,), on the surface q_i = h_d(theta) over the grid ``theta`` (n,)."""
-    grid = np.ascontiguousarray(theta, dtype=float)
-    if grid.ndim != 1:
-        raise ValueError(f"zero_dynamics_integrands: theta must be (n,), got shape {grid.shape}")
-    result: tuple[FloatArray, FloatArray] = _k.zero_dynamics_integrands(*_model(packed, stance), grid)
     return result
 
 
@@ -230,5 +220,4 @@ __all__ = [
     "step_derivative",
     "touchdown_heights",
     "walk_step",
-    "zero_dynamics_integrands",
 ]

@@ -25,8 +25,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from biped_pin.walking.kernel import CACHE, N_DYN, Packed, closed_loop, fourier, impact, point_height
-from biped_pin.walking.kernel_step import (
+from biped_pin.walking.kernel import CACHE, N_DYN, Packed, closed_loop, fourier, point_height
+from biped_pin.walking.kernel_dop853 import (
     _B,
     _N_STAGES,
     OUT_TOUCHDOWN,
@@ -34,8 +34,9 @@ from biped_pin.walking.kernel_step import (
     _dense_coefficients,
     _f,
     _stage_state,
-    walk_step,
 )
+from biped_pin.walking.kernel_impact import impact
+from biped_pin.walking.kernel_step import walk_step
 
 #: Size of the complex step (the derivative is exact to round-off for any tiny value).
 EPS: float = 1e-30
@@ -179,7 +180,7 @@ def directional_derivatives(
     """Derivatives of the impact output (10,) and of t_e along the state directions (4, m).
 
     ``record`` is (seg_t, seg_h, n_seg, n_first, t_end) of the real step from ``x0``. Returns
-    ((10, m) derivatives of :func:`biped_pin.walking.kernel.impact`'s outputs, (m,) of t_e).
+    ((10, m) derivatives of :func:`biped_pin.walking.kernel_impact.impact`'s outputs, (m,) of t_e).
     """
     seg_t, seg_h, nseg, n_first, t_end = record
     args = (packed.re, packed.im, packed.par, packed.alphas, packed.binom)  # real tables: state directions only

@@ -5,32 +5,88 @@ dynamics of thousands of h_d shapes and mass pairs. These are its doors into the
 pass packed models (:class:`~biped_pin.walking.kernel.Packed`) and get arrays back, never touching
 the packed buffers themselves.
 
+* :func:`zero_dynamics_integrands`: kappa and dsigma_2/dt on the surface q_i = h_d(theta) of one shape;
 * :func:`surface_integrands`: 1/kappa and dsigma_2/dt along theta for each shape (a nogil loop of
-  :func:`~biped_pin.walking.kernel.zero_dynamics_integrands`, so threads run it in parallel);
+  :func:`_zero_dynamics_terms`, so threads run it in parallel);
 * :func:`mass_affine_impact`: the impact's velocity map and post-impact angle of a model whose tables
   are affine in the femur and tibia mass factors (three packs: nominal, femur x2, tibia x2).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from biped_pin.walking.kernel import CACHE, Packed, zero_dynamics_integrands
+from biped_pin.walking.kernel import CACHE, P_GX, P_GZ, P_TMINUS, P_TPLUS, Packed, bezier
 from biped_pin.walking.kernel_door import impact_velocity_map
 
 FloatArray = NDArray[np.float64]
+
+
+@njit(cache=CACHE)
+def _zero_dynamics_terms(re, im, par, alphas, binom, st, theta):
+    """kappa = 1/(D_21 h_d' + D_22) and dsigma_2/dt = -dV/dq_m on the surface q_i = h_d(theta),
+    over the grid theta (n,) (the loop of :func:`biped_pin.zero_dynamics.zero_dynamics`).
+
+    Only the values of the rows D_12, D_22, M w_x, M w_z (1, 2, 5, 6) are summed, orders in the
+    outer loop and the grid points in the inner one, so that the inner loop vectorises.
+    """
+    n = theta.size
+    span = par[P_TMINUS] - par[P_TPLUS]
+    gx, gz = par[P_GX], par[P_GZ]
+    table_re, table_im = re[st], im[st]
+    dh = np.empty(n)
+    c1 = np.empty(n)
+    s1 = np.empty(n)
+    for p in range(n):
+        h, dh[p], _ = bezier(alphas, binom, (theta[p] - par[P_TPLUS]) / span)
+        c1[p], s1[p] = math.cos(h), math.sin(h)
+    ck, sk = np.ones(n), np.zeros(n)
+    d12, d22, wx, wz = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+    for k in range(table_re.shape[1]):
+        a1, b1 = table_re[1, k], table_im[1, k]
+        a2, b2 = table_re[2, k], table_im[2, k]
+        a5, b5 = table_re[5, k], table_im[5, k]
+        a6, b6 = table_re[6, k], table_im[6, k]
+        for p in range(n):
+            c, s = ck[p], sk[p]
+            d12[p] += a1 * c - b1 * s
+            d22[p] += a2 * c - b2 * s
+            wx[p] += a5 * c - b5 * s
+            wz[p] += a6 * c - b6 * s
+            ck[p] = c * c1[p] - s * s1[p]
+            sk[p] = s * c1[p] + c * s1[p]
+    kappa = np.empty(n)
+    rate = np.empty(n)
+    for p in range(n):
+        kappa[p] = 1.0 / (d12[p] * dh[p] / span + d22[p])
+        cm, sm = math.cos(theta[p]), math.sin(theta[p])
+        rate[p] = gx * (cm * -wz[p] - sm * wx[p]) + gz * (sm * -wz[p] + cm * wx[p])
+    return kappa, rate
 
 
 @njit(cache=CACHE, nogil=True)
 def _integrand_rows(re, im, par, alphas, binom, st, theta, inv_kappa, rate):  # pragma: no cover - compiled
     """1/kappa and dsigma_2/dt for each row of ``alphas`` (the kernel's loop per shape)."""
     for s in range(alphas.shape[0]):
-        k, r = zero_dynamics_integrands(re, im, par, alphas[s], binom, st, theta)
+        k, r = _zero_dynamics_terms(re, im, par, alphas[s], binom, st, theta)
         for p in range(theta.size):
             inv_kappa[s, p] = 1.0 / k[p]
             rate[s, p] = r[p]
+
+
+def zero_dynamics_integrands(packed: Packed, stance: str, theta: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """kappa and dsigma_2/dt, each (n,), on the surface q_i = h_d(theta) over the grid ``theta`` (n,)."""
+    grid = np.ascontiguousarray(theta, dtype=float)
+    if grid.ndim != 1:
+        raise ValueError(f"zero_dynamics_integrands: theta must be (n,), got shape {grid.shape}")
+    result: tuple[FloatArray, FloatArray] = _zero_dynamics_terms(
+        packed.re, packed.im, packed.par, packed.alphas, packed.binom, packed.stance_index(stance), grid
+    )
+    return result
 
 
 def surface_integrands(
