@@ -191,3 +191,49 @@ def test_import_biped_pin_stays_light():
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr[-2000:]
+
+
+#: Modules allowed over MAX_MODULE_LINES, with why.
+LONG_MODULES: dict[str, str] = {
+    # Being edited by the gait-point work at the time of the size rule; to be split after its merge.
+    "optimization/global_search.py": "pending split (424 lines)",
+}
+
+#: Functions allowed over MAX_FUNCTION_LINES, with why.
+LONG_FUNCTIONS: dict[str, str] = {
+    # scipy's DOP853 loop transcribed whole so that it reads side by side with scipy's source
+    # (see the module's docstring); split, it would pass a dozen work arrays around.
+    "walking/kernel_dop853.py:_phase": "the DOP853 transcription",
+    # Being edited by the gait-point work at the time of the size rule; to be split after its merge.
+    "optimization/shooting.py:evaluate": "pending split (82 lines)",
+}
+
+MAX_MODULE_LINES = 400
+MAX_FUNCTION_LINES = 80
+
+
+def _sizes() -> tuple[dict[str, int], dict[str, int]]:
+    """(lines of each module, lines of each function: def to its last line, docstring included)."""
+    modules: dict[str, int] = {}
+    functions: dict[str, int] = {}
+    for path in sorted(PACKAGE.rglob("*.py")):
+        name = path.relative_to(PACKAGE).as_posix()
+        source = path.read_text(encoding="utf-8")
+        modules[name] = len(source.splitlines())
+        for node in ast.walk(ast.parse(source)):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno is not None:
+                functions[f"{name}:{node.name}"] = max(
+                    functions.get(f"{name}:{node.name}", 0), node.end_lineno - node.lineno + 1
+                )
+    return modules, functions
+
+
+def test_modules_and_functions_stay_under_the_size_rule():
+    modules, functions = _sizes()
+    long_modules = {n: k for n, k in modules.items() if k > MAX_MODULE_LINES and n not in LONG_MODULES}
+    long_functions = {n: k for n, k in functions.items() if k > MAX_FUNCTION_LINES and n not in LONG_FUNCTIONS}
+    assert long_modules == {}, f"split these modules by concept (<= {MAX_MODULE_LINES} lines)"
+    assert long_functions == {}, f"split these functions (<= {MAX_FUNCTION_LINES} lines)"
+    # Every exception is still needed (a stale one would hide the next long module or function).
+    assert {n for n in LONG_MODULES if modules.get(n, 0) <= MAX_MODULE_LINES} == set()
+    assert {n for n in LONG_FUNCTIONS if functions.get(n, 0) <= MAX_FUNCTION_LINES} == set()

@@ -150,12 +150,7 @@ def _global_then_polish(
     assert best is not None
     cost, branch, x_de, problem = best
     if cost >= PENALTY:
-        if isinstance(problem, TibiaProblem) and problem.walker is not None:
-            walker_error = no_walker_error(problem, x_de)
-            if walker_error is not None:
-                raise walker_error
-        offset = WALKER_SPAN if isinstance(problem, TibiaProblem) and problem.walker is not None else 0.0
-        raise _no_linkage(stage, [(b, c - offset) for b, c in branch_costs], x_de)
+        raise _unbuildable(problem, stage, branch_costs, x_de)
     y0 = to_polish(problem, x_de)
     lo, hi = polish_bounds
     y0 = np.clip(y0, lo, hi)
@@ -183,6 +178,17 @@ def _global_then_polish(
         message=str(sol.message),
     )
     return _StageOutcome(x=readonly(y_best), cost=cost, branch=branch, stats=stats)
+
+
+def _unbuildable(problem: Any, stage: str, branch_costs: list[tuple[int, float]], x: np.ndarray) -> SynthesisError:
+    """The error of a stage whose best candidate is no linkage (or, with walker constraints, no walker)."""
+    walker = isinstance(problem, TibiaProblem) and problem.walker is not None
+    if walker:
+        walker_error = no_walker_error(problem, x)
+        if walker_error is not None:
+            return walker_error
+    offset = WALKER_SPAN if walker else 0.0
+    return _no_linkage(stage, [(b, c - offset) for b, c in branch_costs], x)
 
 
 def _no_linkage(stage: str, branch_costs: list[tuple[int, float]], x: np.ndarray) -> SynthesisError:

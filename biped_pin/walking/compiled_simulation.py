@@ -111,6 +111,16 @@ def _set_step_disturbances(par: np.ndarray, disturbances: Schedule, k: int) -> N
     par[P_PUSH_X], par[P_PUSH_Z] = disturbances.push[0, k]
 
 
+def _sampled(
+    packed: Packed, stance: str, step: kernel_door.StepResult, t0: float, dt: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(times, u, states, GRF) of ``step`` (started at ``t0``) every ``dt`` [s] and at its end."""
+    grid = np.arange(t0, step.t_end, dt) if step.n_seg else np.zeros(0)
+    segments = (step.seg_t, step.seg_h, step.seg_y, step.seg_f, step.n_seg, step.n_first)
+    states, u, grf = kernel_door.sample(packed, stance, grid, *segments, step.x_end)
+    return np.append(grid, step.t_end), u, states, grf
+
+
 def simulate_compiled(
     walker: Walker,
     model: TabulatedModel,
@@ -132,22 +142,16 @@ def simulate_compiled(
     ts, xs, us, grfs, steps_idx, feet = [], [], [], [], [], []
     summaries, post, pre, stances = [], [], [], []
     reason, detail = StopReason.COMPLETED, ""
-    args = (packed.re, packed.im, packed.par, packed.alphas, packed.binom)
     for k in range(int(opts.steps)):
         stances.append(stance)
-        st = packed.stance_index(stance)
         if disturbances is not None:
             _set_step_disturbances(packed.par, disturbances, k)
-        out, t_end, x_end, imp, seg_t, seg_h, seg_y, seg_f, nseg, n_first = ks.walk_step(*args, st, t0, x)
-        grid = np.arange(t0, t_end, opts.sample_dt) if nseg else np.zeros(0)
-        samples, step_u, grf = ks.sample(*args, st, grid, seg_t, seg_h, seg_y, seg_f, nseg, n_first, x_end)
-        times = np.append(grid, t_end)
-        dense = (times, step_u, samples, grf)
+        step = kernel_door.walk_step(packed, stance, t0, x)
+        out, t_end, x_end, imp = step.outcome, step.t_end, step.x_end, step.impact
+        times, step_u, samples, grf = dense = _sampled(packed, stance, step, t0, opts.sample_dt)
         spacing = summary_spacing(opts.sample_dt)
-        if spacing is not None and nseg:  # the summary's own, finer grid (trajectory.SUMMARY_DT)
-            fine = np.arange(t0, t_end, spacing)
-            fine_x, fine_u, fine_grf = ks.sample(*args, st, fine, seg_t, seg_h, seg_y, seg_f, nseg, n_first, x_end)
-            dense = (np.append(fine, t_end), fine_u, fine_x, fine_grf)
+        if spacing is not None and step.n_seg:  # the summary's own, finer grid (trajectory.SUMMARY_DT)
+            dense = _sampled(packed, stance, step, t0, spacing)
         ts.append(times)
         xs.append(samples)
         us.append(step_u)

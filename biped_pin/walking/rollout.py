@@ -130,6 +130,34 @@ def thread_count(threads: int | None) -> int:
     return int(threads)
 
 
+def _checked_starts(
+    model: TabulatedModel, stance: str, x0: np.ndarray, opts: SimulationOptions, check_dt: float
+) -> FloatArray:
+    """The start states (N, 4) of :func:`rollout`, after every check of its arguments (RolloutError)."""
+    if opts.method != "DOP853" or set(model.relabel) != set(model.tables):
+        raise RolloutError("rollout runs the compiled kernel: options.method 'DOP853' and a model from tabulate()")
+    if stance not in model.tables:
+        raise RolloutError(f"stance: {stance!r} is not a leg of {model.name}; use one of {tuple(model.tables)}")
+    if not (isinstance(check_dt, (int, float)) and math.isfinite(check_dt) and 1e-6 <= check_dt <= 1.0):
+        raise RolloutError(f"check_dt: must be a number of seconds in [1e-6, 1], got {check_dt!r}")
+    starts = np.array(x0, dtype=float, ndmin=2) if np.ndim(x0) == 1 else np.asarray(x0, dtype=float)
+    if starts.ndim != 2 or starts.shape[1] != 4:
+        raise RolloutError(f"x0: expected start states of shape (N, 4) or (4,), got shape {np.shape(x0)}")
+    n, steps = starts.shape[0], int(opts.steps)
+    if n == 0:
+        raise RolloutError("x0: no start states (N = 0); give at least one (q_i, q_m, dq_i, dq_m)")
+    bad = np.argwhere(~np.all(np.isfinite(starts), axis=1))
+    if bad.size:
+        raise RolloutError(f"x0: walk {int(bad[0, 0])} has a non-finite start state {starts[bad[0, 0]].tolist()}")
+    need = n * steps * BYTES_PER_STEP
+    if need > MAX_BYTES:
+        raise RolloutError(
+            f"{n} walks x {steps} steps need ~{need / 2**20:.0f} MB of records (> {MAX_BYTES / 2**20:.0f} MB); "
+            "split the study into smaller batches"
+        )
+    return starts
+
+
 @door(
     model=TabulatedModel,
     constraint=(VirtualConstraint, None),
@@ -173,27 +201,8 @@ def rollout(
             disturbance outside its range (:func:`~biped_pin.walking.disturbances.schedule`).
     """
     opts = options or SimulationOptions()
-    if opts.method != "DOP853" or set(model.relabel) != set(model.tables):
-        raise RolloutError("rollout runs the compiled kernel: options.method 'DOP853' and a model from tabulate()")
-    if stance not in model.tables:
-        raise RolloutError(f"stance: {stance!r} is not a leg of {model.name}; use one of {tuple(model.tables)}")
-    if not (isinstance(check_dt, (int, float)) and math.isfinite(check_dt) and 1e-6 <= check_dt <= 1.0):
-        raise RolloutError(f"check_dt: must be a number of seconds in [1e-6, 1], got {check_dt!r}")
-    starts = np.array(x0, dtype=float, ndmin=2) if np.ndim(x0) == 1 else np.asarray(x0, dtype=float)
-    if starts.ndim != 2 or starts.shape[1] != 4:
-        raise RolloutError(f"x0: expected start states of shape (N, 4) or (4,), got shape {np.shape(x0)}")
+    starts = _checked_starts(model, stance, x0, opts, check_dt)
     n, steps = starts.shape[0], int(opts.steps)
-    if n == 0:
-        raise RolloutError("x0: no start states (N = 0); give at least one (q_i, q_m, dq_i, dq_m)")
-    bad = np.argwhere(~np.all(np.isfinite(starts), axis=1))
-    if bad.size:
-        raise RolloutError(f"x0: walk {int(bad[0, 0])} has a non-finite start state {starts[bad[0, 0]].tolist()}")
-    need = n * steps * BYTES_PER_STEP
-    if need > MAX_BYTES:
-        raise RolloutError(
-            f"{n} walks x {steps} steps need ~{need / 2**20:.0f} MB of records (> {MAX_BYTES / 2**20:.0f} MB); "
-            "split the study into smaller batches"
-        )
     sched = schedule(disturbances, n, steps, opts, model)
     mu = sched.mu
     packs = [packed_for(model, constraint, controller, opts, starts[i]) for i in range(n if constraint is None else 1)]
