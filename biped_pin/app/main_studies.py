@@ -26,35 +26,23 @@ import math
 import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
 from biped_pin import paper
 from biped_pin.app.study_pool import PointPool
+from biped_pin.app.study_rows import KEEP, BandEndRow, MassMapRow, MotorRow, SpeedBandRow, StudyRow
 from biped_pin.studies.speed_band import BandEnd, band_end, limit_of
-from biped_pin.studies.table import OUTCOME_COLUMNS
-
-#: Row columns the studies keep (results.json): the swept parameters, the sweep row's outcome
-#: columns without the bookkeeping ones, and the point's compute times.
-KEEP = (
-    "walking_rate",
-    "femur_mass",
-    "tibia_mass",
-    "rotor_inertia",
-    "motor_mass",
-    *(c for c in OUTCOME_COLUMNS if c not in ("feasible", "stable", "warm_from", "solution")),
-    "compute_s",
-    "cpu_s",
-)
 
 
-def trim(row: Mapping[str, Any]) -> dict[str, Any]:
-    """The kept columns of a row, plus ``limit`` (what fails, empty when stable) and NaN as None."""
+def trim(row: Mapping[str, Any]) -> StudyRow:
+    """The kept columns of a row (:data:`~biped_pin.app.study_rows.KEEP`), plus ``limit`` (what fails,
+    empty when stable) and NaN as None."""
     out = {k: row[k] for k in KEEP if k in row}
     out.setdefault("compute_s", row.get("elapsed_s"))
     out["limit"] = "" if row.get("status") == "stable" else limit_of(row)
-    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in out.items()}
+    return cast(StudyRow, {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in out.items()})
 
 
 def log_grid(bounds: tuple[float, float], num: int) -> tuple[float, ...]:
@@ -102,13 +90,13 @@ class SpeedBand:
     masses: str
     lower: BandEnd | None
     upper: BandEnd | None
-    rows: tuple[dict[str, Any], ...]
+    rows: tuple[StudyRow, ...]
     bounds: tuple[float, float] = (math.nan, math.nan)
 
-    def as_dict(self) -> dict[str, Any]:
+    def as_dict(self) -> SpeedBandRow:
         """results.json form."""
 
-        def end(e: BandEnd | None) -> dict[str, Any] | None:
+        def end(e: BandEnd | None) -> BandEndRow | None:
             if e is None:
                 return None
             return {
@@ -119,7 +107,7 @@ class SpeedBand:
                 "reason": str(e.row.get("reason", "")),
             }
 
-        rows = sorted(self.rows, key=lambda r: r["walking_rate"])
+        rows = sorted(self.rows, key=lambda r: r["walking_rate"])  # every band row has its rate
         return {
             "masses": self.masses,
             "search_bounds_mps": list(self.bounds),
@@ -135,7 +123,7 @@ class _Band:
     def __init__(self, pool: PointPool, plan: StudyPlan, masses: str) -> None:
         self.masses = masses
         self.bounds = plan.band_bounds(masses)
-        self.rows: list[dict[str, Any]] = []
+        self.rows: list[StudyRow] = []
         self.ends: dict[float, BandEnd] = {}
         self._lock = threading.Lock()
         base = {**plan.base, "masses": "free" if masses == "optimised" else "fixed"}
@@ -194,8 +182,8 @@ class StudyResults:
     """
 
     bands: tuple[SpeedBand, ...]
-    motor: tuple[dict[str, Any], ...]
-    mass_map: tuple[dict[str, Any], ...]
+    motor: tuple[MotorRow, ...]
+    mass_map: tuple[MassMapRow, ...]
     femur_grid: tuple[float, ...]
     tibia_grid: tuple[float, ...]
     workers: int
@@ -233,6 +221,11 @@ class StudyResults:
         }
 
 
+def _ratio(cost: float | None, bare: float | None) -> float | None:
+    """cost / bare, None when either is missing (or bare is 0)."""
+    return cost / bare if bare and cost is not None else None
+
+
 class PendingStudies:
     """The studies running on a pool; :meth:`collect` waits for them."""
 
@@ -250,13 +243,11 @@ class PendingStudies:
     def collect(self, design_stable: bool) -> StudyResults:
         """Waits for every point; the bands are kept only when the design speed is ``design_stable``."""
         bands = tuple(b.result(design_stable) for b in self.bands)
-        motor = [trim(self.pool.row(f)) for f in self.motor]
-        bare = motor[0].get("cost_int_u4") if motor else None
-        for row in motor:
-            cost = row.get("cost_int_u4")
-            row["cost_vs_bare"] = cost / bare if bare and cost is not None else None
+        trimmed = [trim(self.pool.row(f)) for f in self.motor]
+        bare = trimmed[0].get("cost_int_u4") if trimmed else None
+        motor = [MotorRow(**row, cost_vs_bare=_ratio(row.get("cost_int_u4"), bare)) for row in trimmed]
         roles = [role for role, _, _ in self.map_points]
-        mass_map = [{**trim(self.pool.row(f)), "role": role} for f, role in zip(self.map, roles, strict=True)]
+        mass_map = [MassMapRow(**trim(self.pool.row(f)), role=role) for f, role in zip(self.map, roles, strict=True)]
         note = "" if design_stable else "the design speed itself is not certified stable: no band"
         return StudyResults(
             bands,
