@@ -25,8 +25,7 @@ from biped_pin.optimization.evaluation import Evaluation
 from biped_pin.optimization.problem import EQUALITIES, INEQUALITIES, MASS_GROUPS, GaitPoint, GaitProblem
 from biped_pin.walking.compiled_simulation import packed_for
 from biped_pin.walking.control import output
-from biped_pin.walking.kernel import impact
-from biped_pin.walking.kernel_sensitivity import touchdown_heights
+from biped_pin.walking.kernel_door import impact_of, touchdown_heights
 from biped_pin.walking.simulation import simulate
 from biped_pin.walking.trajectory import SimulationOptions, StopReason, Trajectory
 from biped_pin.walking.virtual_constraint import VirtualConstraint, crank_progress_constraint
@@ -161,7 +160,7 @@ def _step_measures(
         start = np.concatenate([traj.q[0], traj.qd[0]])
         packed = packed_for(model, constraint, problem.controller, step_options(problem), start)
         states = np.ascontiguousarray(np.column_stack([traj.q[window], traj.qd[window]]))
-        min_clear = float(np.min(touchdown_heights(packed.re, packed.im, packed.stance_index(stance), states)))
+        min_clear = float(np.min(touchdown_heights(packed, stance, states)))
     margins["normal_force"] = min_normal - problem.normal_force_limit
     mu = problem.friction_limit
     if math.isfinite(max_ratio):
@@ -204,9 +203,8 @@ def _impact(
         post = np.concatenate([imp.q_after, imp.qd_after])
         return readonly(post), (float(imp.impulse[0]), float(imp.impulse[1])), float(imp.old_stance_foot_velocity[1])
     packed = packed_for(model, constraint, problem.controller, step_options(problem), pre)
-    out = np.empty(10)
     try:
-        impact(packed.re, packed.im, packed.par, packed.stance_index(swing_stance), pre, out)
+        out = impact_of(packed, swing_stance, pre)
     except (np.linalg.LinAlgError, ZeroDivisionError) as e:
         raise BipedPinError(f"singular impact system ({e})") from e
     if not np.all(np.isfinite(out[:8])):
