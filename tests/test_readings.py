@@ -227,3 +227,43 @@ def test_script_writes_table_json_and_figure(tmp_path, capsys):
     assert [r["name"] for r in data["readings"]] == [MIRROR_LEVER] and data["readings"][0]["rate"] is None
     assert (out / "readings.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert MIRROR_LEVER in capsys.readouterr().out
+
+
+# The readings by envelope (biped_pin.studies.reading_envelopes).
+
+
+def test_a_readings_envelope_problem_fixes_the_papers_masses_at_the_papers_request():
+    from biped_pin.studies.reading_envelopes import reading_problem
+
+    problem = reading_problem("body_at_O")
+    assert problem is not None
+    assert problem.fixed_masses == (1.478, 0.468)
+    assert math.isclose(problem.walking_rate, 0.49, rel_tol=1e-12) and math.isclose(problem.steps_per_s, 2.0)
+    assert problem.design == reading("body_at_O").design
+    assert reading_problem("lever_mirror") is None
+
+
+def test_reading_envelopes_refuse_an_unknown_reading_before_any_work():
+    from biped_pin.studies.reading_envelopes import reading_envelope, reading_envelopes
+
+    with pytest.raises(DesignError, match="rods"):
+        reading_envelopes(["rods", "nope"], processes=1)
+    row = reading_envelope("lever_mirror")  # no design: a row with its note, no envelope traced
+    assert row.status == "no design" and "tibia loop opens" in row.diagnosis
+
+
+@pytest.mark.slow
+def test_a_readings_envelope_with_small_settings_marks_the_papers_request():
+    from biped_pin.optimization.envelope import EnvelopeSettings
+    from biped_pin.optimization.envelope_cells import LIMITS
+    from biped_pin.optimization.global_search import SearchSpace
+    from biped_pin.studies.reading_envelopes import reading_envelope
+
+    space = SearchSpace(cubic_points=7, samples_per_degree=2, step_lengths=2, shortest_step=0.9, samples=101)
+    settings = EnvelopeSettings(search=space, rate_cells=2, bisections=0, max_iter=2, tries=1, workers=0,
+                                step_range=(0.24, 0.25))  # fmt: skip
+    row = reading_envelope("rods", settings)
+    assert row.request == "0.49 m/s at 2 steps/s" and row.cubic_fraction == 1.0
+    assert row.status in ("certified", "no certified gait", "no periodic gait"), row
+    limits = {*LIMITS.values(), "instability", "no periodic gait", "inside"}
+    assert row.verdict.split(" (")[0] in limits, row
