@@ -209,6 +209,9 @@ def test_reproduce_writes_the_whole_folder(tmp_path, capsys):
     assert "## Beyond the paper: robustness, nominal vs robust gait" in (out / "report.md").read_text()
     for name in ("fig_basin_nominal.png", "fig_basin_robust.png", "gait_robust.toml", "design_robust.toml"):
         assert (out / name).is_file(), name
+    env = r["envelope"]  # the design's walking envelope, reduced settings: where else it walks
+    assert env["error"] is None and env["row"]["status"] == "certified" and env["bands"], env
+    assert "## Beyond the paper: where the design walks" in (out / "report.md").read_text()
     # The README's and the docs' results tables are scripts/results_table.py's tables of this results.json.
     assert assert_blocks_in_sync(r, only={"results-table", "results-table-docs"}) == 2
 

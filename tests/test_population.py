@@ -205,3 +205,33 @@ def test_a_reduced_population_case_goes_through_the_envelope_tables_script():
     assert back.margins.step_down == m.step_down and back.row.best_step_rate == out.row.best_step_rate
     table = script.population_block(population, meta)
     assert "| perturbed_3 | **certified**" in table and "**1 of the 1** designs" in table
+
+
+def test_an_envelopes_bands_and_its_report_section():
+    """The main job's envelope section: each step length's certified rates and end limits, from results.json."""
+    import json
+
+    from biped_pin.app.report import _envelope_section
+    from biped_pin.studies.envelope_summary import EnvelopeReport, envelope_row, row_bands
+
+    points = [
+        _cell(0.20, 1.0, False, "friction"), _cell(0.20, 3.0, False, "friction"),
+        _cell(0.245, 1.5, True, cost_of_transport=0.2), _cell(0.245, 2.5, True, cost_of_transport=0.3),
+        _cell(0.245, 1.5, True, kind="boundary", side="slow", limit="step time"),
+        _cell(0.245, 2.5, True, kind="boundary", side="fast", limit="instability"),
+    ]  # fmt: skip
+    env = _envelope(points)
+    bands = row_bands(env)
+    assert [(b.step_length, b.slow_limit, b.fast_limit) for b in bands] == [
+        (0.20, "friction", "friction"), (0.245, "step time", "instability")]  # fmt: skip
+    assert math.isnan(bands[0].slow_rate) and (bands[1].slow_rate, bands[1].fast_rate) == (1.5, 2.5)
+    report = EnvelopeReport(envelope_row("paper", "", env), bands, None).as_dict()
+    results = {"envelope": json.loads(json.dumps(report).replace("NaN", "null"))}  # as results.json holds it
+    title, text, header, rows = _envelope_section(results)
+    assert "walking envelope" in title and "the request (0.49 m/s at 2 steps/s): inside" in text
+    assert rows == [
+        ["0.2", "none", "-", "friction", "friction"],
+        ["0.245", "1.5-2.5", "0.3675-0.6125", "step time", "instability"],
+    ]
+    failed = _envelope_section({"envelope": EnvelopeReport(None, (), "no level step").as_dict()})
+    assert failed[1] == "No envelope: no level step" and failed[3] == []

@@ -46,6 +46,7 @@ from biped_pin.optimization.problem import GaitPoint, GaitProblem
 from biped_pin.optimization.solve import OptimizationResult
 from biped_pin.optimization.verify import Verification, verify
 from biped_pin.scratch import owned_folder
+from biped_pin.studies.envelope_summary import EnvelopeReport, envelope_report
 from biped_pin.studies.gait_point import gait_point
 
 
@@ -76,6 +77,8 @@ class MainJobSettings:
         study_workers: Processes of the studies (None: all cores; 0: in this process).
         study_point_timeout: Limit per study point [s] (a row with the reason past it).
         robustness: Also optimise the robust gait and certify both (:mod:`biped_pin.app.main_robust`).
+        envelope: Also trace the design's walking envelope with reduced settings
+            (:data:`~biped_pin.studies.envelope_summary.REDUCED_ENVELOPE`, masses free, the request marked).
     """
 
     walking_rate: float = paper.REFERENCE["walking_rate_mps"]
@@ -97,6 +100,7 @@ class MainJobSettings:
     study_workers: int | None = None
     study_point_timeout: float = 60.0
     robustness: bool = True
+    envelope: bool = True
 
     def __post_init__(self) -> None:
         for name in ("speed_bounds", "free_speed_bounds"):
@@ -125,6 +129,7 @@ class MainJobResult:
     verification: Verification
     studies: StudyResults | None = field(default=None)
     robustness: RobustGaits | None = field(default=None)
+    envelope: EnvelopeReport | None = field(default=None)
 
     @property
     def optimized_design(self) -> BipedDesign:
@@ -186,6 +191,8 @@ class MainJobResult:
             out.update(self.studies.as_dict())
         if self.robustness is not None:
             out["robustness"] = self.robustness.as_dict(self.settings.mu)
+        if self.envelope is not None:
+            out["envelope"] = self.envelope.as_dict()
         return out
 
 
@@ -299,6 +306,10 @@ def run_main_job(
                 say("robust gait: eq. (18) with margins, certificates of both gaits, uncertainty corners")
                 # one rollout thread beside the study workers, every core without them
                 robust = robust_gaits(result, check, s.max_iter, s.verify_steps, threads=1 if pool else None)
+            envelope = None
+            if s.envelope:  # in this process, beside the study workers
+                say("walking envelope of the design (reduced settings)")
+                envelope = envelope_report(design.name, gait_problem(design, s))
             study_results = None
             if pending is not None:
                 say("studies: waiting for the last points")
@@ -306,4 +317,4 @@ def run_main_job(
         finally:
             if pool is not None:
                 pool.close()
-    return MainJobResult(design, s, synthesis_check, result, check, study_results, robust)
+    return MainJobResult(design, s, synthesis_check, result, check, study_results, robust, envelope)

@@ -24,26 +24,13 @@ from biped_pin.app.population import fitted_request
 from biped_pin.errors import BipedPinError
 from biped_pin.mechanism.design import BipedDesign
 from biped_pin.optimization.envelope import Envelope, EnvelopePoint, EnvelopeSettings, walking_envelope
-from biped_pin.optimization.global_search import SearchSpace
 from biped_pin.optimization.solve import optimize
 from biped_pin.stability.robustness import RobustnessSettings, robustness_certificate
-from biped_pin.studies.envelope_summary import EnvelopeRow, envelope_row
+from biped_pin.studies.envelope_summary import REDUCED_ENVELOPE, EnvelopeRow, envelope_row
 from biped_pin.walking.control import ComputedTorque
 
-#: The population's envelope: a 13 x 13 cubic grid (the whole monotone set at covering radius ~0.08),
-#: 8 samples per higher degree, 3 x 3 masses, 3 step lengths from 0.8 of the reach (and the request's),
-#: 3 step rates a row, one bisection per end, 8 SLSQP iterations, both controller settings, in the
-#: calling process (designs run side by side instead).
-POPULATION_ENVELOPE = EnvelopeSettings(
-    search=SearchSpace(
-        cubic_points=13, samples_per_degree=8, mass_points=3, step_lengths=3, shortest_step=0.8, samples=151
-    ),
-    rate_cells=3,
-    bisections=1,
-    max_iter=8,
-    tries=4,
-    workers=0,
-)
+#: The population's envelope: the reduced settings (see there); designs run side by side.
+POPULATION_ENVELOPE = REDUCED_ENVELOPE
 
 #: The population's certificate: 4 candidates x 2 rounds per bisection (bracket range / 20), the
 #: model-error kinds 1 x 1, a 3 x 3 basin slice, 2 walks of 20 steps at one floor roughness.

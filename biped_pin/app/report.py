@@ -220,6 +220,39 @@ def _timing_section(results: dict[str, Any]) -> Section:
     return ("Beyond the paper: how the studies ran", text, [], [])
 
 
+def _envelope_section(results: dict[str, Any]) -> Section:
+    """The design's walking envelope (reduced settings): where it walks, and the request's verdict."""
+    env = results["envelope"]
+    title = "Beyond the paper: where the design walks (walking envelope, reduced settings)"
+    row = env.get("row")
+    if row is None:
+        return (title, f"No envelope: {env.get('error')}", [], [])
+    text = (
+        f"{row['certified_points']} certified points (masses free, the reduced settings of "
+        "`biped_pin.studies.envelope_summary.REDUCED_ENVELOPE`: a coarser grid than `biped-pin envelope`, so a "
+        f"narrow band can fall between its cells); speeds {_fmt(row['slowest'])}-{_fmt(row['fastest'])} m/s, area "
+        f"{_fmt(row['area'])} m/s in (step length, step rate), best mechanical cost of transport "
+        f"{_fmt(row['best_cost_of_transport'])} at {_fmt(row['best_step_length'])} m and "
+        f"{_fmt(row['best_step_rate'])} steps/s; the request ({row['request']}): {row['verdict'] or '-'}"
+    )
+    if row["verdict"] != "inside" and results.get("verdict") == "stable":
+        text += " (the main job's own gait above is certified at the request: the reduced grid's cells miss it)"
+    text += f". {_fmt(row['seconds'])} s."
+    rows = []
+    for b in env["bands"]:
+        lo, hi, length = b["slow_rate"], b["fast_rate"], b["step_length"]
+        finite = lo is not None and hi is not None and math.isfinite(lo) and math.isfinite(hi)
+        rates = "none" if not finite else _fmt(lo) if lo == hi else f"{_fmt(lo)}-{_fmt(hi)}"
+        speeds = "-" if not finite else _fmt(length * lo) if lo == hi else f"{_fmt(length * lo)}-{_fmt(length * hi)}"
+        rows.append([_fmt(length), rates, speeds, b["slow_limit"], b["fast_limit"]])
+    return (
+        title,
+        text,
+        ["step [m]", "step rates [1/s]", "speeds [m/s]", "slow end: beyond it", "fast end: beyond it"],
+        rows,
+    )
+
+
 def _certificate_text(results: dict[str, Any]) -> str:
     eig = results.get("full_order_eigenvalues") or []
     eig_text = ", ".join(f"{a:.4g}{b:+.3g}i" if b else f"{a:.4g}" for a, b in eig) or "none"
@@ -274,6 +307,8 @@ def _sections(results: dict[str, Any]) -> list[Section]:
         from biped_pin.app.report_robustness import robustness_section
 
         sections.append(robustness_section(results))
+    if "envelope" in results:
+        sections.append(_envelope_section(results))
     return sections
 
 

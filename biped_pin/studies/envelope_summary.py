@@ -16,11 +16,15 @@ population and reading tables show (:mod:`biped_pin.app.population_envelope`,
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
-from biped_pin.optimization.envelope import Envelope, EnvelopePoint
+from biped_pin.errors import BipedPinError
+from biped_pin.optimization.envelope import Envelope, EnvelopePoint, EnvelopeSettings, walking_envelope
+from biped_pin.optimization.global_search import SearchSpace
+from biped_pin.optimization.problem import GaitProblem
 
 
 @dataclass(frozen=True)
@@ -150,8 +154,13 @@ class EnvelopeRow:
     seconds: float = math.nan
 
 
-def _most_common_limit(envelope: Envelope) -> str:
-    limits = [p.limit for p in envelope.points if not p.certified and p.kind == "cell" and p.limit]
+def _most_common_limit(envelope: Envelope, length: float | None = None) -> str:
+    """The limit most failing cells hit (on the row ``length`` when given)."""
+    limits = [
+        p.limit
+        for p in envelope.points
+        if not p.certified and p.kind == "cell" and p.limit and (length is None or p.step_length == length)
+    ]
     return max(sorted(set(limits)), key=limits.count) if limits else "no point solved"
 
 
@@ -180,3 +189,82 @@ def envelope_row(name: str, provenance: str, envelope: Envelope) -> EnvelopeRow:
         best.step_length if best else math.nan, best.step_rate if best else math.nan,
         best.spectral_radius if best else math.nan, s.wall_time,
     )  # fmt: skip
+
+
+#: Reduced envelope settings (the population's, the main job's section): a 13 x 13 cubic grid (the whole
+#: monotone set at covering radius ~0.08), 8 samples per higher degree, 3 x 3 masses, 3 step lengths from
+#: 0.8 of the reach (and the request's), 3 step rates a row, one bisection per end, 8 SLSQP iterations,
+#: both controller settings, in the calling process.
+REDUCED_ENVELOPE = EnvelopeSettings(
+    search=SearchSpace(
+        cubic_points=13, samples_per_degree=8, mass_points=3, step_lengths=3, shortest_step=0.8, samples=151
+    ),
+    rate_cells=3,
+    bisections=1,
+    max_iter=8,
+    tries=4,
+    workers=0,
+)
+
+
+@dataclass(frozen=True)
+class RowBand:
+    """One step length of an envelope (SI; NaN rates when none is certified).
+
+    Attributes:
+        step_length: [m].
+        slow_rate, fast_rate: The certified step rates' ends [1/s].
+        slow_limit, fast_limit: What fails beyond each end (the row's most common limit when none is certified).
+    """
+
+    step_length: float
+    slow_rate: float
+    fast_rate: float
+    slow_limit: str
+    fast_limit: str
+
+
+def row_bands(envelope: Envelope) -> tuple[RowBand, ...]:
+    """Each step length's certified step rates and what limits each end."""
+    out = []
+    for length in sorted({p.step_length for p in envelope.points}):
+        band = envelope.band(length)
+        if band is None:
+            common = _most_common_limit(envelope, length)
+            out.append(RowBand(length, math.nan, math.nan, common, common))
+            continue
+        ends = {p.side: p.limit for p in envelope.boundary if p.step_length == length and p.side in ("slow", "fast")}
+        out.append(RowBand(length, band[0], band[1], ends.get("slow", "-"), ends.get("fast", "-")))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class EnvelopeReport:
+    """A design's envelope for a report: its row and its step lengths' bands, or why it could not be traced.
+
+    Attributes:
+        row: The envelope's row (None when it could not be traced).
+        bands: Its step lengths (:func:`row_bands`).
+        error: Why there is no envelope (None otherwise).
+    """
+
+    row: EnvelopeRow | None
+    bands: tuple[RowBand, ...]
+    error: str | None
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-able (SI units in the key names of the row; NaN as given)."""
+        return {
+            "row": asdict(self.row) if self.row is not None else None,
+            "bands": [asdict(b) for b in self.bands],
+            "error": self.error,
+        }
+
+
+def envelope_report(name: str, problem: GaitProblem, settings: EnvelopeSettings = REDUCED_ENVELOPE) -> EnvelopeReport:
+    """``problem``'s envelope (its request marked) as a report section's figures; never raises for the design."""
+    try:
+        envelope = walking_envelope(problem, settings)
+    except BipedPinError as e:
+        return EnvelopeReport(None, (), str(e))
+    return EnvelopeReport(envelope_row(name, "", envelope), row_bands(envelope), None)

@@ -101,6 +101,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         max_iter=args.max_iter,
         study_workers=args.study_workers,
         robustness=not args.no_robustness,
+        envelope=not args.no_envelope,
     )
     out = Path(args.out)
     started = time.perf_counter()
@@ -330,6 +331,7 @@ def _add_reproduce(add: AddFn) -> None:
         action="store_true",
         help="skip the robust gait and the robustness certificates of both gaits",
     )
+    p.add_argument("--no-envelope", action="store_true", help="skip the design's walking envelope (reduced settings)")
     p.add_argument(
         "--speed-bounds",
         type=number_list(ranges.SPEED),
