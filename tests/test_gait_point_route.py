@@ -88,3 +88,23 @@ def test_a_point_whose_orbit_slips_between_integrator_steps_is_not_stable_and_sa
     assert row["status"] == "unstable" and not row["stable"]
     assert "CG3" in row["reason"] and "summary grid" in row["reason"], row["reason"]
     assert limit_of(row).startswith("friction (CG3")
+
+
+def test_a_stable_map_whose_orbit_stops_is_no_certified_gait():
+    """The verdict needs the orbit step to walk: eigenvalues inside the unit circle are not enough."""
+    from types import SimpleNamespace
+
+    from biped_pin.optimization.verify import Verification
+    from biped_pin.walking.trajectory import StopReason
+
+    walked = SimpleNamespace(completed=True)
+    slipped = SimpleNamespace(completed=False, reason=StopReason.FRICTION, detail="step 0: on the summary grid")
+    stable_fp = SimpleNamespace(verdict="stable")
+    ok = Verification(walked, stable_fp, None, walked, None, 0.0)  # type: ignore[arg-type]
+    assert ok.verdict == "stable" and ok.stable and ok.orbit_failure is None
+    bad = Verification(walked, stable_fp, None, slipped, None, 0.0)  # type: ignore[arg-type]
+    assert bad.verdict == "orbit stops" and not bad.stable
+    assert bad.orbit_failure is not None and bad.orbit_failure.startswith("CG3")
+    unstable = Verification(walked, SimpleNamespace(verdict="unstable"), None, walked, None, 0.0)  # type: ignore[arg-type]
+    assert unstable.verdict == "unstable" and not unstable.stable
+    assert Verification(walked, None, "Newton failed", None, None, 0.0).verdict == "no fixed point"  # type: ignore[arg-type]

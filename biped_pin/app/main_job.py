@@ -59,6 +59,10 @@ class MainJobSettings:
         steps_per_s: EQ1 step rate [1/s].
         mu: Friction coefficient (IN1).
         max_power: IN2 power limit [W] or None.
+        friction_margin: The nominal gait's friction margin: |F_T/F_N| <= mu - this on the
+            optimiser's step (0: on the cone). The one-step shooting's step is not the full-order
+            orbit's, so an optimum on the cone can slip on its orbit by ~0.002 (then the verdict
+            is "orbit stops"); a margin of that size keeps the certified orbit inside mu.
         degree: Bezier degree of h_d.
         max_iter: SLSQP iterations.
         verify_steps: Steps of the verification walk.
@@ -85,6 +89,7 @@ class MainJobSettings:
     steps_per_s: float = paper.REFERENCE["steps_per_s"]
     mu: float = paper.FRICTION_COEFFICIENT
     max_power: float | None = None
+    friction_margin: float = 0.0
     degree: int = 4
     max_iter: int = 40
     verify_steps: int = 3
@@ -165,7 +170,8 @@ class MainJobResult:
             "spectral_radius": fp.spectral_radius if fp is not None else None,
             "fixed_point_residual": fp.residual if fp is not None else None,
             "fixed_point": list(map(float, fp.z)) if fp is not None else None,
-            "verdict": fp.verdict if fp is not None else "no fixed point",
+            "verdict": check.verdict,
+            "orbit_failure": check.orbit_failure,
             "verification_walk": {"steps": len(check.walk.steps), "reason": check.walk.reason.name},
             "femur_mass_kg": point.femur_mass,
             "tibia_mass_kg": point.tibia_mass,
@@ -235,6 +241,7 @@ def gait_problem(design: BipedDesign, settings: MainJobSettings) -> GaitProblem:
         mu=s.mu,
         max_power=s.max_power,
         degree=s.degree,
+        friction_margin=s.friction_margin,
     )
     return with_design_bounds(problem)
 

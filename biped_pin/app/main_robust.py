@@ -93,7 +93,7 @@ class GaitRobustness:
             "min_normal_grf_N": step.min_normal_force if step else ev.min_normal_force,
             "shooting_max_friction_ratio": ev.max_friction_ratio,
             "spectral_radius": fp.spectral_radius if fp is not None else None,
-            "verdict": fp.verdict if fp is not None else "no fixed point",
+            "verdict": self.verification.verdict,
             "certificate": robustness_report(self.certificate) if self.certificate is not None else None,
             "certificate_error": self.certificate_error,
             "uncertainty_corners": corners_summary(self.corners) if not self.corners_error else None,

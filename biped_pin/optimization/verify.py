@@ -57,9 +57,33 @@ class Verification:
         return bool(self.walk.completed)
 
     @property
+    def verdict(self) -> str:
+        """``"stable"`` when the fixed point converged, its eigenvalues are inside the unit circle and
+        its orbit step walks with the contact checks on; else ``"no fixed point"``, ``"unstable"`` or
+        ``"orbit stops"`` (a stable map whose orbit slips, lifts or stops: no walking gait).
+
+        The one-step shooting optimises from a post-impact state on the surface, the orbit starts from
+        the map's fixed point: a friction-bound optimum can satisfy mu on the first and not on the second.
+        """
+        if self.fixed_point is None:
+            return "no fixed point"
+        if self.fixed_point.verdict != "stable":
+            return str(self.fixed_point.verdict)
+        if self.orbit is None or not self.orbit.completed:
+            return "orbit stops"
+        return "stable"
+
+    @property
+    def orbit_failure(self) -> str | None:
+        """Why the orbit step stopped (its stop reason and detail), None when it walked."""
+        if self.orbit is None or self.orbit.completed:
+            return None
+        return f"{self.orbit.reason.value} ({self.orbit.detail})"
+
+    @property
     def stable(self) -> bool:
-        """The fixed point converged and all eigenvalues are inside the unit circle."""
-        return self.fixed_point is not None and self.fixed_point.verdict == "stable"
+        """:attr:`verdict` is ``"stable"``."""
+        return self.verdict == "stable"
 
 
 @door(result=OptimizationResult, steps=ranges.STEPS, tol=NUMBER)

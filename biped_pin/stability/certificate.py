@@ -117,8 +117,13 @@ class GaitAnalysis:
 
     @property
     def verdict(self) -> str:
-        """ "stable", "unstable" or "no fixed point" (also when Newton failed)."""
-        return "no fixed point" if self.fixed_point is None else self.fixed_point.verdict
+        """ "stable", "unstable", "no fixed point" (also when Newton failed) or "orbit stops" (a stable
+        map whose orbit step, walked with the contact checks on, slips, lifts or stops)."""
+        if self.fixed_point is None:
+            return "no fixed point"
+        if self.fixed_point.verdict == "stable" and self.orbit is not None and not self.orbit.completed:
+            return "orbit stops"
+        return str(self.fixed_point.verdict)
 
     @property
     def orbit_step(self) -> StepSummary | None:

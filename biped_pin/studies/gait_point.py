@@ -170,6 +170,8 @@ def gait_point(
         reason = f"no full-order fixed point: {checked.fixed_point_error}"
     elif not checked.walked:
         reason = f"verification walk stopped: {checked.walk.reason.value} ({checked.walk.detail})"
+    elif checked.orbit_failure is not None:
+        reason = f"the orbit stops: {checked.orbit_failure}"
     else:
         reason = f"unstable: spectral radius {fp.spectral_radius:.3g} >= 1"
     return {

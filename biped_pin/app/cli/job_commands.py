@@ -94,6 +94,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         steps_per_s=args.steps_per_s,
         mu=args.mu,
         max_power=args.max_power,
+        friction_margin=args.friction_margin,
         speed_bounds=tuple(args.speed_bounds),
         free_speed_bounds=tuple(args.free_speed_bounds),
         rotor_inertias=tuple(args.rotor_inertias),
@@ -200,6 +201,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         steps_per_s=args.steps_per_s,
         mu=args.mu,
         max_power=args.max_power,
+        friction_margin=args.friction_margin,
         degree=args.degree,
         max_iter=args.max_iter,
     )
@@ -246,7 +248,8 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
                 "walk_reason": check.walk.reason.name,
                 "fixed_point_residual": None if fp is None else fp.residual,
                 "eigenvalues": None if fp is None else fp.eigenvalue_pairs(),
-                "verdict": "no fixed point" if fp is None else fp.verdict,
+                "verdict": check.verdict,
+                "orbit_failure": check.orbit_failure,
                 "fixed_point_error": check.fixed_point_error,
                 "delta_zero_sq": check.zero_dynamics.delta_zero_sq,
                 "zeta2_star": check.zero_dynamics.zeta2_star,
@@ -284,6 +287,12 @@ def _gait_request_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--max-power", type=in_range(ranges.POWER), default=None, help="IN2 peak mechanical power [W] (default: off)"
+    )
+    p.add_argument(
+        "--friction-margin",
+        type=in_range(ranges.FRICTION_MARGIN),
+        default=0.0,
+        help="keep the gait's |F_T/F_N| below mu minus this (default 0: on the cone allowed)",
     )
 
 
