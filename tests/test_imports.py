@@ -195,8 +195,6 @@ def test_import_biped_pin_stays_light():
 
 #: Modules allowed over MAX_MODULE_LINES, with why.
 LONG_MODULES: dict[str, str] = {
-    # Being edited by the gait-point work at the time of the size rule; to be split after its merge.
-    "optimization/global_search.py": "pending split (424 lines)",
 }
 
 #: Functions allowed over MAX_FUNCTION_LINES, with why.
@@ -204,8 +202,6 @@ LONG_FUNCTIONS: dict[str, str] = {
     # scipy's DOP853 loop transcribed whole so that it reads side by side with scipy's source
     # (see the module's docstring); split, it would pass a dozen work arrays around.
     "walking/kernel_dop853.py:_phase": "the DOP853 transcription",
-    # Being edited by the gait-point work at the time of the size rule; to be split after its merge.
-    "optimization/shooting.py:evaluate": "pending split (82 lines)",
 }
 
 MAX_MODULE_LINES = 400

@@ -68,6 +68,14 @@ def scaled_models(problem: GaitProblem, point: GaitPoint) -> tuple[Walker, Tabul
     return scaled_inertias(walker, scales), model.with_mass_scale(femur=f_femur, tibia=f_tibia)
 
 
+def surface_pre_impact(constraint: VirtualConstraint, theta_dot_minus: float) -> FloatArray:
+    """The shooting's pre-impact state on the surface, x^- = (h_d(theta^-), theta^-, h_d'(theta^-) td, td)
+    with td = ``theta_dot_minus`` (the one state of the evaluation and of its exact gradients)."""
+    h, dh, _ = constraint.evaluate(constraint.theta_minus)
+    td = float(theta_dot_minus)
+    return readonly([h, constraint.theta_minus, dh * td, td])
+
+
 def _bound_margin(value: float, bounds: tuple[float, float]) -> float:
     return min(value - bounds[0], bounds[1] - value)
 
@@ -257,9 +265,7 @@ def evaluate(problem: GaitProblem, point: GaitPoint | Sequence[float] | FloatArr
     except BipedPinError as e:
         return failed(f"h_d cannot be built: {e}")
     walker, model = scaled_models(problem, point)
-    h, dh, _ = constraint.evaluate(constraint.theta_minus)
-    td = point.theta_dot_minus
-    pre = readonly([h, constraint.theta_minus, dh * td, td])
+    pre = surface_pre_impact(constraint, point.theta_dot_minus)
     try:
         post, impulse, lift_off = _impact(problem, walker, model, constraint, pre)
     except BipedPinError as e:
@@ -281,7 +287,7 @@ def evaluate(problem: GaitProblem, point: GaitPoint | Sequence[float] | FloatArr
         problem, constraint, model, traj, problem.stance, margins
     )
     y, yd, _, _ = output(constraint, nxt[:2], nxt[2:])
-    residuals = {"step_time": summary.duration - problem.step_time, "periodicity": float(nxt[3]) - td}
+    residuals = {"step_time": summary.duration - problem.step_time, "periodicity": float(nxt[3] - pre[3])}
     return Evaluation(
         point=point,
         cost=cost,

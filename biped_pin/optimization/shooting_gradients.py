@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from biped_pin.optimization.problem import MASS_GROUPS, GaitPoint, GaitProblem
-from biped_pin.optimization.shooting import base_models, scaled_models, step_options
+from biped_pin.optimization.shooting import base_models, scaled_models, step_options, surface_pre_impact
 from biped_pin.walking.compiled_simulation import packed_for
 from biped_pin.walking.kernel import N_DYN, P_MASS
 from biped_pin.walking.kernel_door import complex_pack, impact_of, sample, step_derivative, touchdown_heights, walk_step
@@ -125,9 +125,9 @@ def shooting_gradients(problem: GaitProblem, point: GaitPoint) -> tuple[FloatArr
     walker, model = scaled_models(problem, point)
     _, base = base_models(problem.design, problem.samples, problem.rotor_inertia, problem.motor_mass)
     swing_stance = walker.other(problem.stance)
-    h, dh, _ = constraint.evaluate(constraint.theta_minus)
     td = point.theta_dot_minus
-    pre = np.array([h, constraint.theta_minus, dh * td, td])
+    pre = np.array(surface_pre_impact(constraint, td))
+    dh = float(constraint.evaluate(constraint.theta_minus)[1])  # h_d'(theta^-): d x^- / d td = (0, 0, dh, 1)
     packed = packed_for(model, constraint, problem.controller, step_options(problem), pre)
     legs = packed.legs
     span = constraint.span
