@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import platform
 import tempfile
 import time
@@ -139,7 +140,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5, help="best of N for each timing")
     parser.add_argument("--main-job", action="store_true", help="also time `biped-pin reproduce` (about 15 s)")
+    parser.add_argument("--write-docs", action="store_true", help="write the table into docs/speed.md (inner-loop)")
     args = parser.parse_args(argv)
+    load_before = os.getloadavg()
     rep = args.repeat
     rows: list[tuple[str, str, float | None, float | None]] = []
 
@@ -248,6 +251,16 @@ def main(argv: list[str] | None = None) -> int:
     for name, issue, ref, new in rows:
         ratio = f"{ref / new:7.1f}x" if ref and new else ""
         print(f"{name:62s} {issue:>12s} {fmt(ref):>13s} {fmt(new):>13s} {ratio:>8s}")
+    if args.write_docs:
+        from speed_tables import Table, machine_line, write
+
+        cells = tuple(
+            (name.strip(), issue, fmt(ref).strip(), fmt(new).strip(), f"{ref / new:.1f}x" if ref and new else "")
+            for name, issue, ref, new in rows
+        )
+        command = f"python scripts/benchmark.py --repeat {args.repeat}" + (" --main-job" if args.main_job else "")
+        header = ("what", "issue", "reference", "new", "ratio")
+        write(Table("inner-loop", "benchmark", machine_line(command, load_before), header, cells))
     print("targets (ratios measured above):")
     print(f"  closed-loop RHS / pin.constraintDynamics = {t_rhs / t_cd:.3f} (target <= 2)")
     print(f"  one walking step = {t_walk * 1e3:.2f} ms (target <= 3 ms)")

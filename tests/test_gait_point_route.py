@@ -105,6 +105,7 @@ def test_a_stable_map_whose_orbit_stops_is_no_certified_gait():
     bad = Verification(walked, stable_fp, None, slipped, None, 0.0)  # type: ignore[arg-type]
     assert bad.verdict == "orbit stops" and not bad.stable
     assert bad.orbit_failure is not None and bad.orbit_failure.startswith("CG3")
+    assert (ok.limit, bad.limit) == ("", "friction")  # the envelope's word for what keeps it out
     unstable = Verification(walked, SimpleNamespace(verdict="unstable"), None, walked, None, 0.0)  # type: ignore[arg-type]
-    assert unstable.verdict == "unstable" and not unstable.stable
+    assert unstable.verdict == "unstable" and not unstable.stable and unstable.limit == "instability"
     assert Verification(walked, None, "Newton failed", None, None, 0.0).verdict == "no fixed point"  # type: ignore[arg-type]

@@ -194,8 +194,7 @@ def test_import_biped_pin_stays_light():
 
 
 #: Modules allowed over MAX_MODULE_LINES, with why.
-LONG_MODULES: dict[str, str] = {
-}
+LONG_MODULES: dict[str, str] = {}
 
 #: Functions allowed over MAX_FUNCTION_LINES, with why.
 LONG_FUNCTIONS: dict[str, str] = {

@@ -28,6 +28,7 @@ TABLES = _script("speed_tables")
 
 #: The tables the scripts write into docs/speed.md, by name: (script, header).
 EXPECTED = {
+    "inner-loop": ("benchmark", ("what", "issue", "reference", "new", "ratio")),
     "sweep-point": ("benchmark_sweep", ("route", "point mean", "point p95", "stable")),
     "main-job": ("benchmark_main_job", ("main job", "median", "min", "max", "studies")),
     "rollout": (

@@ -221,7 +221,7 @@ def solve_cell(
                 continue
             check = verify(result)
             if not (check.walked and check.stable):
-                limit = "instability"
+                limit = check.limit or "instability"
                 continue
             return EnvelopePoint(
                 step_length, step_rate, True, "",

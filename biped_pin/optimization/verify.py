@@ -18,12 +18,22 @@ from biped_pin.stability.certificate import certify_orbit
 from biped_pin.stability.poincare import FixedPoint, ReturnMap
 from biped_pin.stability.zero_dynamics import ZeroDynamics, zero_dynamics
 from biped_pin.walking.simulation import simulate
-from biped_pin.walking.trajectory import SimulationOptions, Trajectory
+from biped_pin.walking.trajectory import SimulationOptions, StopReason, Trajectory
 from biped_pin.walking.virtual_constraint import crank_progress_constraint
 
 FloatArray = NDArray[np.float64]
 
 # -- verification -------------------------------------------------------------------------------
+
+
+#: The one-word limit of a walk's stop (:attr:`Verification.limit`).
+_LIMIT_OF_STOP = {
+    StopReason.FRICTION: "friction",
+    StopReason.NORMAL_FORCE: "normal force",
+    StopReason.THETA_NOT_MONOTONIC: "CG1",
+    StopReason.INVALID_IMPACT: "invalid impact",
+    StopReason.SCUFF: "clearance",
+}
 
 
 @dataclass(frozen=True)
@@ -79,6 +89,19 @@ class Verification:
         if self.orbit is None or self.orbit.completed:
             return None
         return f"{self.orbit.reason.value} ({self.orbit.detail})"
+
+    @property
+    def limit(self) -> str:
+        """What keeps the gait from being certified, in one word ("" when it is): the contact check
+        that stopped the walk or the orbit ("friction", "normal force", "CG1", ...), "instability"
+        (an eigenvalue outside the unit circle) or "no fixed point"."""
+        for walk in (self.walk, self.orbit):
+            if walk is not None and not walk.completed:
+                return _LIMIT_OF_STOP.get(walk.reason, walk.reason.name.lower().replace("_", " "))
+        if self.fixed_point is None:
+            error = self.fixed_point_error or ""
+            return "friction" if "CG3" in error else ("normal force" if "CG2" in error else "no fixed point")
+        return "" if self.stable else "instability"
 
     @property
     def stable(self) -> bool:
