@@ -203,3 +203,21 @@ def test_a_walk_without_computed_torque_is_refused_in_one_line():
         walk_in_mujoco(design, constraint, gait.controller, np.zeros(4), steps=0)
     with pytest.raises(MujocoWalkError, match="RK4"):
         walk_in_mujoco(design, constraint, gait.controller, np.zeros(4), contact=WalkingContact(integrator="RK4"))
+
+
+@pytest.mark.slow
+def test_the_interop_page_holds_the_walk_the_script_measures_now():
+    """docs/interop.md's MuJoCo table is scripts/walk_in_mujoco.py's (regenerate with ``--write``)."""
+    import importlib.util
+    import sys
+
+    root = Path(__file__).resolve().parent.parent
+    sys.path.insert(0, str(root / "scripts"))
+    spec = importlib.util.spec_from_file_location("walk_in_mujoco", root / "scripts" / "walk_in_mujoco.py")
+    assert spec is not None and spec.loader is not None
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    import doc_blocks
+
+    expected = doc_blocks.block_text("mujoco-walk", script.agreement_table(), script.SCRIPT, script.SOURCE)
+    assert expected in script.PAGE.read_text(encoding="utf-8"), "python scripts/walk_in_mujoco.py --write"
