@@ -94,3 +94,38 @@ def test_the_sweep_examples_in_the_docs_are_computed_now():
     for name, body in generated.items():
         expected = script.doc_blocks.block_text(name, body, script.SCRIPT, script.SOURCE)
         assert expected in text, f"{script.PAGE}: block {name} drifted (python scripts/sweep_tables.py --write)"
+
+
+# docs/designs-of-your-own.md: the population at the fixed request (scripts/population.py, from its record).
+
+
+def test_the_population_table_is_the_records_rendering():
+    """The page holds what scripts/population.py renders from docs/data/population.json (regenerate both with
+    ``python scripts/population.py --max-iter 40 --write``)."""
+    script = _script("population")
+    outcomes, meta = script.read_record((ROOT / script.RECORD).read_text(encoding="utf-8"))
+    assert len(outcomes) == 20 and meta["max_iter"] == 40
+    text = (ROOT / script.PAGE).read_text(encoding="utf-8")
+    expected = script.doc_blocks.block_text(
+        script.BLOCK, script.request_block(outcomes, meta), script.SCRIPT, script.SOURCE
+    )
+    assert expected in text, f"{script.PAGE}: block {script.BLOCK} drifted from {script.RECORD}"
+
+
+def test_the_population_table_counts_every_design_once():
+    """Certified designs with their spectral radius, each diagnosis kind with its count and names."""
+    script = _script("population")
+    from biped_pin.app.population import Outcome
+
+    outcomes = [
+        Outcome("a", "", "certified", "", "stable, spectral radius 0.699", 1.0, "0.49 m/s at 2 steps/s"),
+        Outcome("b", "", "diagnosed", "step_time", "no feasible gait", 1.0, "adapted: 0.17 m"),
+        Outcome("c", "", "diagnosed", "step_time", "no feasible gait", 1.0, "0.49 m/s at 2 steps/s"),
+        Outcome("d", "", "diagnosed", "friction", "no feasible gait", 1.0, "0.49 m/s at 2 steps/s"),
+    ]
+    meta = {"max_iter": 40, "fit_reach": True, "unconstrained_synthesis": False, "wall_time_s": 12.3}
+    table = script.request_block(outcomes, meta)
+    assert "| **1 of 4**: a (spectral radius 0.699) |" in table
+    assert "| 2: b (adapted request), c |" in table.splitlines()[3]  # the largest group first
+    assert "| `friction` binds | 1: d |" in table
+    assert table.endswith("`python scripts/population.py --max-iter 40 --write`: certified 1 of 4 in 12 s.")
