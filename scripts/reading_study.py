@@ -1,13 +1,17 @@
 """Readings of the paper's mechanism at the paper's masses: stable band, delta_zero^2, torque, power.
 
 Usage: ``python scripts/reading_study.py --out readings/ [--readings rods,body_at_O]
-[--processes 2] [--max-iter 10] [--tol 0.01] [--force]``. Every reading of
+[--processes 2] [--max-iter 10] [--tol 0.01] [--force] [--write] [--from-record]``. Every reading of
 :mod:`biped_pin.studies.readings` is measured by
 :func:`biped_pin.studies.reading_study.measure_reading` (one reading per local process);
 ``DIR/readings.csv`` (one row per reading), ``DIR/readings.json`` (the same with every
 evaluated point), ``DIR/readings.png`` (each reading's evaluated rates and band) and
 ``DIR/designs/<reading>.toml`` (each reading's design, inertials included) are written
-completely or not at all. Prints the table.
+completely or not at all. Prints the table. With ``--write`` (all readings, the default settings) it
+also saves the readings' summaries as the record ``docs/data/readings.json`` and replaces the blocks
+``reading-bands`` and ``reading-default-gait`` of ``docs/readings.md`` (markers: ``scripts/doc_blocks.py``)
+with the record's rendering; ``--from-record`` prints that rendering without computing.
+``tests/test_docs_tables.py`` fails when the page and the record disagree.
 """
 
 from __future__ import annotations
@@ -18,14 +22,19 @@ import csv
 import io
 import json
 import math
+import re
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
-from biped_pin import paper
-from biped_pin.errors import BipedPinError
-from biped_pin.io.design_toml import save_design
-from biped_pin.output import (
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import doc_blocks  # noqa: E402  (the scripts folder, also when this file is loaded by path)
+
+from biped_pin import paper  # noqa: E402
+from biped_pin.errors import BipedPinError  # noqa: E402
+from biped_pin.io.design_toml import save_design  # noqa: E402
+from biped_pin.output import (  # noqa: E402
     StagedDirectory,
     generator_version,
     stamp,
@@ -34,8 +43,10 @@ from biped_pin.output import (
     write_bytes_atomic,
     write_text_atomic,
 )
-from biped_pin.studies.reading_study import ReadingResult, measure_named
-from biped_pin.studies.readings import READING_NAMES, reading
+from biped_pin.studies.reading_study import ReadingResult, measure_named  # noqa: E402
+from biped_pin.studies.readings import READING_NAMES, reading  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
 
 _COLUMNS = (
     "name",
@@ -141,6 +152,114 @@ def _figure(results: list[ReadingResult]) -> bytes:
     return stamp_png(buf.getvalue(), f"biped_pin {generator_version()} reading study", kind="figure")
 
 
+RECORD = "docs/data/readings.json"
+PAGE = "docs/readings.md"
+SCRIPT, SOURCE = "reading_study.py", RECORD
+_NUMBER = re.compile(r"-?\d+\.\d+(?:e-?\d+)?")
+
+
+def _f(value: Any, spec: str) -> str:
+    """``value`` formatted by ``spec``, or "-" for a missing (None) or non-finite one."""
+    return "-" if value is None or not math.isfinite(float(value)) else format(float(value), spec)
+
+
+def _brief(text: str, size: int = 160, head: bool = True) -> str:
+    """A reason for a table cell: its head (before the clauses that locate it: "; ", ", state [", ": the step
+    from"; all of it when not ``head``), numbers to 3 significant digits, underscores as spaces, cut at a word."""
+    text = re.split(r"; |, state \[|: the step from ", text, maxsplit=1)[0] if head else text
+    text = _NUMBER.sub(lambda m: f"{float(m.group()):.3g}", text).replace("_", " ").replace("|", "\\|")
+    return text if len(text) <= size else text[: text.rfind(" ", 0, size)] + " ..."
+
+
+def _effort(torque: Any, power: Any) -> str:
+    return "-" if _f(torque, ".3g") == "-" else f"{_f(torque, '.3g')} N m, {_f(power, '.0f')} W"
+
+
+def bands_block(summaries: list[dict[str, Any]]) -> str:
+    """The readings' family rates, stable band, best point at the paper's rate and nearest solved gait."""
+    lines = [
+        "| reading | femur I about B, tibia I about K [kg m^2] | family rates [m/s] | stable band [m/s], h_d "
+        "re-optimised | at 0.49 m/s (best point found) | nearest solved gait: rate [m/s], status, delta_zero^2, "
+        "zeta_2*, peak torque, power |",
+        "|---|---|---|---|---|---|",
+    ]
+    for s in summaries:
+        name, (lo, hi) = s["name"], s["family_rates"]
+        if s["note"]:
+            lines.append(f"| `{name}` | - | - | no design | {_brief(s['note'], 400, head=False)} | - |")
+            continue
+        inertia = f"{_f(s['femur_inertia_hip'], '.4f')}, {_f(s['tibia_inertia_knee'], '.4f')}"
+        family = "-" if lo is None else f"{lo:.2f}-{hi:.2f}"
+        band = "**none** on the grid" if s["slowest"] is None else f"**{s['slowest']:.2f}-{s['fastest']:.2f}**"
+        at_paper, nearest = _brief(s["at_paper_rate"]), "-"
+        if s["rate"] is None:  # the summary's torque and power are then the point's at 0.49 m/s
+            at_paper += f"; {_effort(s['peak_torque'], s['peak_power'])}"
+        else:
+            nearest = (f"{s['rate']:.2f}, {_brief(s['rate_status'])}: {_f(s['delta_zero_sq'], '.3f')}, "
+                       f"{_f(s['zeta2_star'], '.3g')}, {_effort(s['peak_torque'], s['peak_power'])}")  # fmt: skip
+        lines.append(f"| `{name}` | {inertia} | {family} | {band} | {at_paper} | {nearest} |")
+    return "\n".join(lines)
+
+
+def default_gait_block(summaries: list[dict[str, Any]], meta: dict[str, Any]) -> str:
+    """The shipped default gait certified on each reading, then the paper's figures and the run's time."""
+    lines = [
+        "| reading | verdict | walking rate [m/s] | delta_zero^2 | zeta_2* [(kg m^2/s)^2/2] | spectral radius "
+        "| peak torque, power | max \\|F_T/F_N\\| |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for s in summaries:
+        g = s["default_gait"]
+        if not g:
+            continue
+        stepped = _f(g.get("peak_torque"), ".3g") != "-"
+        verdict = f"**{g['verdict']}**" if g["verdict"] == "stable" else _brief(f"{g['verdict']}: {g['reason']}")
+        rate = _f(g.get("walking_rate"), ".3f") if stepped else f"({_f(g.get('walking_rate'), '.3f')} zero dynamics)"
+        lines.append(
+            f"| `{s['name']}` | {verdict} | {rate} | {_f(g.get('delta_zero_sq'), '.3f')} | "
+            f"{_f(g.get('zeta2_star'), '.3g')} | {_f(g.get('spectral_radius'), '.3f')} | "
+            f"{_effort(g.get('peak_torque'), g.get('peak_power'))} | {_f(g.get('max_friction_ratio'), '.2f')} |"
+        )
+    ref = paper.REFERENCE
+    lines.append(
+        f"| paper | stable | {ref['walking_rate_mps']:g} | {ref['delta_zero_sq']:.2f} | {ref['zeta2_star']:g} "
+        f'("N-m-s") | - | {ref["peak_torque_Nm"]:g} N m, {ref["peak_power_W"]:g} W | <= {ref["friction_coefficient"]:g} |'
+    )
+    lines += [
+        "",
+        f"One run of `python scripts/reading_study.py --out DIR --write` ({meta['max_iter']} SLSQP iterations a point, "
+        f"tolerance {meta['tol']:g} m/s): {meta['wall_time_s']:.0f} s on {meta['processes']} processes.",
+    ]
+    return "\n".join(lines)
+
+
+def blocks(summaries: list[dict[str, Any]], meta: dict[str, Any]) -> dict[str, str]:
+    """Both blocks of the readings page, rendered from the summaries."""
+    return {"reading-bands": bands_block(summaries), "reading-default-gait": default_gait_block(summaries, meta)}
+
+
+def record_of(payload: dict[str, Any]) -> str:
+    """The run's figures and every reading's summary (its evaluated points left out) as the JSON record."""
+    meta = {k: payload[k] for k in ("wall_time_s", "processes", "max_iter", "tol")}
+    readings = [{k: v for k, v in r.items() if k != "rows"} for r in payload["readings"]]
+    return json.dumps(_json_safe({**meta, "readings": readings}), indent=1, default=str, allow_nan=False) + "\n"
+
+
+def read_record(text: str) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """The record's summaries and run figures."""
+    data = json.loads(text)
+    return data.pop("readings"), data
+
+
+def write_docs(record: str) -> None:
+    """Save ``record`` and replace the page's blocks by its rendering."""
+    (ROOT / RECORD).parent.mkdir(parents=True, exist_ok=True)
+    (ROOT / RECORD).write_text(record, encoding="utf-8")
+    summaries, meta = read_record(record)  # render exactly what the record holds
+    doc_blocks.rewrite(ROOT / PAGE, blocks(summaries, meta), SCRIPT, SOURCE)
+    print(f"{RECORD}, {PAGE}: {', '.join(blocks(summaries, meta))}")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", type=Path, required=True)
@@ -149,7 +268,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--max-iter", type=int, default=10)
     parser.add_argument("--tol", type=float, default=0.01)
     parser.add_argument("--force", action="store_true")
+    parser.add_argument("--write", action="store_true", help=f"save {RECORD} and replace the page's blocks")
+    parser.add_argument("--from-record", action="store_true", help=f"render {RECORD} instead of computing")
     args = parser.parse_args(argv)
+    if args.from_record:
+        summaries, meta = read_record((ROOT / RECORD).read_text(encoding="utf-8"))
+        print("\n\n".join(blocks(summaries, meta).values()))
+        return 0
+    if args.write and (args.readings, args.max_iter, args.tol) != (",".join(READING_NAMES), 10, 0.01):
+        raise SystemExit("--write records the documented study: every reading, --max-iter 10, --tol 0.01")
     try:
         names = [n.strip() for n in args.readings.split(",") if n.strip()]
         readings = [reading(n) for n in names]  # an unknown name fails here, before any work
@@ -170,6 +297,8 @@ def main(argv: list[str] | None = None) -> int:
             text = json.dumps(_json_safe(payload), indent=1, default=str, allow_nan=False)
             write_text_atomic(staged.path / "readings.json", stamp_json(text, "reading study", kind="readings"))
             write_bytes_atomic(staged.path / "readings.png", _figure(results))
+        if args.write:
+            write_docs(record_of(payload))
     except BipedPinError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1

@@ -129,3 +129,30 @@ def test_the_population_table_counts_every_design_once():
     assert "| 2: b (adapted request), c |" in table.splitlines()[3]  # the largest group first
     assert "| `friction` binds | 1: d |" in table
     assert table.endswith("`python scripts/population.py --max-iter 40 --write`: certified 1 of 4 in 12 s.")
+
+
+# docs/readings.md: the readings study's tables (scripts/reading_study.py, from its record).
+
+
+def test_the_readings_tables_are_the_records_rendering():
+    """The page holds what scripts/reading_study.py renders from docs/data/readings.json (regenerate both with
+    ``python scripts/reading_study.py --out DIR --write``)."""
+    script = _script("reading_study")
+    summaries, meta = script.read_record((ROOT / script.RECORD).read_text(encoding="utf-8"))
+    assert {s["name"] for s in summaries} >= {"rods", "tibia_at_foot", "lever_mirror"} and meta["max_iter"] == 10
+    text = (ROOT / script.PAGE).read_text(encoding="utf-8")
+    generated = script.blocks(summaries, meta)
+    assert script.doc_blocks.present(text, script.SCRIPT) == list(generated), f"{script.PAGE}: blocks missing"
+    for name, body in generated.items():
+        expected = script.doc_blocks.block_text(name, body, script.SCRIPT, script.SOURCE)
+        assert expected in text, f"{script.PAGE}: block {name} drifted from {script.RECORD}"
+
+
+def test_a_readings_reason_is_shortened_for_its_cell():
+    """Numbers to 3 significant digits, constraint names in words, a long reason cut at a word."""
+    script = _script("reading_study")
+    assert script._brief("infeasible: normal_force by 3.40123, step_time by 0.2077") == (
+        "infeasible: normal force by 3.4, step time by 0.208"
+    )
+    cut = script._brief("word " * 60, 40)
+    assert cut.endswith(" ...") and len(cut) <= 44
