@@ -20,7 +20,7 @@ from scipy.integrate import solve_ivp
 
 from biped_pin.app.cli.main import main
 from biped_pin.app.cli.walking_commands import TRAJECTORY_COLUMNS
-from biped_pin.errors import NoZeroDynamicsFixedPointError, OffSurfaceError
+from biped_pin.errors import NoZeroDynamicsFixedPointError, OffSurfaceError, StabilityError
 from biped_pin.io.gait_toml import default_gait, gait_to_toml
 from biped_pin.mechanism.design import paper_design
 from biped_pin.stability.start_state import check_on_surface, initial_state
@@ -186,8 +186,9 @@ def test_stability_table_and_bad_combinations(capsys):
     assert "--passive" in _one_line_error(capsys)
     assert main(["-q", "stability", "--model", "compass-gait", "--passive", "--gait", "g.toml"]) == 1
     assert "--model biped" in _one_line_error(capsys)
-    assert main(["-q", "stability", "--slope-deg", "2"]) == 1
-    assert "compass-gait" in _one_line_error(capsys)
+    with pytest.raises(SystemExit):  # outside the documented slope range: argparse's one-line usage error
+        main(["-q", "stability", "--slope-deg", "40"])
+    assert "slope" in capsys.readouterr().err
 
 
 # --------------------------------------------------------------------------- gait files
@@ -376,3 +377,24 @@ def test_stability_of_the_default_gait_reports_every_key(capsys, paper_gait_setu
         assert len(report["eigenvalues"]) == 3
         if report["verdict"] != "no fixed point":
             assert report["fixed_point_residual"] <= 1e-10
+
+
+def test_the_biped_is_certified_on_a_slope_in_the_slope_s_frame(capsys):
+    """`stability --slope-deg` for the biped: the model's gravity in the ground frame. Uphill the same gait
+    steps more slowly than on level ground; the analysis and a direct walk on the sloped model agree."""
+    from biped_pin.stability.certificate import analyse_gait
+
+    runs = {}
+    for slope in ("0", "-1"):
+        assert main(["-q", "stability", "--slope-deg", slope, "--json"]) == 0
+        runs[slope] = json.loads(capsys.readouterr().out)
+    level, uphill = runs["0"], runs["-1"]
+    assert uphill["slope_rad"] == pytest.approx(math.radians(-1.0), rel=1e-12) and level["slope_rad"] == 0.0
+    assert uphill["verdict"] == "stable"
+    assert uphill["step_time_s"] > level["step_time_s"] * 1.05  # climbing: a slower step (measured +14 %)
+    direct = analyse_gait(paper_design(), default_gait(), 3, slope=math.radians(-1.0))
+    assert direct.model.slope == pytest.approx(math.radians(-1.0), rel=1e-12)
+    assert direct.orbit_step is not None
+    assert direct.orbit_step.duration == pytest.approx(uphill["step_time_s"], rel=1e-9)
+    with pytest.raises(StabilityError, match="slope"):
+        analyse_gait(paper_design(), default_gait(), 1, slope=math.nan)

@@ -201,6 +201,7 @@ def analyse_gait(
     fixed_point: bool = True,
     stance: str = "right",
     progress: Callable[[int, int], None] | None = None,
+    slope: float = 0.0,
 ) -> GaitAnalysis:
     """Zero dynamics, a walk of ``steps`` steps and (optionally) the full-order fixed point.
 
@@ -213,15 +214,20 @@ def analyse_gait(
             walk completed, else from its start state) with integrator tolerances 1e-12.
         stance: Stance leg of the first step and of the return map.
         progress: Passed to :func:`~biped_pin.walking.simulation.simulate` (steps done, requested).
+        slope: Ground slope [rad] (> 0: downhill along +x; the model's gravity in the ground frame, so
+            the guard, the friction cone and the impact stay in the slope's frame).
 
     Raises:
+        StabilityError: the slope is not a finite number.
         VirtualConstraintError: h_d is not strictly monotonic (checked before simulating).
         NoZeroDynamicsFixedPointError: the gait gives no theta_dot and condition (11) fails.
     """
 
+    if not math.isfinite(slope):
+        raise StabilityError(f"slope: must be a finite number of radians, got {slope!r}")
     opts = replace(options or SimulationOptions(), steps=int(steps))
     walker = paper_walker(design)
-    model = tabulate(walker)
+    model = tabulate(walker) if slope == 0.0 else tabulate(walker).with_slope(slope)
     constraint = gait.virtual_constraint(design.geometry)
     constraint.check_monotonic()
     zd = zero_dynamics(walker, model, constraint, stance)
@@ -238,6 +244,7 @@ def analyse_gait(
         zero_dynamics=zd,
         initial_state=x0,
         trajectory=traj,
+        slope=float(slope),
     )
     if not fixed_point:
         return analysis

@@ -209,8 +209,6 @@ def _cmd_stability(args: argparse.Namespace) -> int:
         log.info("passive compass gait on a %g deg slope: warm-up walk, then Newton on the return map", slope_deg)
         analysis = analyse_compass_gait(slope_deg=slope_deg)
     else:
-        if args.slope_deg not in (None, 0.0):
-            raise BipedPinError("--slope-deg applies to --model compass-gait; the biped walks on level ground")
         design = load_design_or_paper(args.design)
         gait = load_gait_for(args.gait, design, args.design)
         if args.passive:
@@ -222,7 +220,8 @@ def _cmd_stability(args: argparse.Namespace) -> int:
             args.steps,
         )
         options = SimulationOptions(mu=args.mu, sample_dt=MAP_SAMPLE_DT)
-        analysis = analyse_gait(design, gait, args.steps, options, progress=ProgressBar("warm-up walk"))
+        slope = 0.0 if args.slope_deg is None else math.radians(args.slope_deg)
+        analysis = analyse_gait(design, gait, args.steps, options, progress=ProgressBar("warm-up walk"), slope=slope)
     report = stability_report(analysis)
     log.info("analysis done in %.1f s: %s", time.perf_counter() - start, report["verdict"])
     if args.json:
@@ -270,7 +269,9 @@ def _add_stability(add: AddFn) -> None:
     p.add_argument("--design", help="design TOML of --model biped (default: the paper's example)")
     p.add_argument("--gait", help="gait TOML of --model biped (default: the package's paper_gait.toml)")
     p.add_argument(
-        "--slope-deg", type=in_range(ranges.SLOPE_DEG), help="ground slope of --model compass-gait [deg] (default 3)"
+        "--slope-deg",
+        type=in_range(ranges.SLOPE_DEG),
+        help="ground slope [deg], > 0 downhill (default: the compass gait 3, the biped level ground)",
     )
     p.add_argument("--passive", action="store_true", help="no motor torque (u = 0)")
     p.add_argument(
