@@ -5,9 +5,8 @@ model and the gait's virtual constraint (rejecting a non-monotonic h_d before an
 evaluates the restricted Poincare map of :mod:`biped_pin.stability.zero_dynamics` (conditions (11) and
 (13)), simulates the requested steps and then looks for the fixed point of the full-order return
 map of :mod:`biped_pin.stability.poincare`, warm-started from the simulation. :func:`analyse_compass_gait`
-does the same for the passive compass gait on a slope (no virtual constraint, no zero
-dynamics). :func:`stability_report` turns either analysis into a JSON-able dict with the
-paper's reference values side by side (references only, never results).
+does the same for the passive compass gait on a slope (no virtual constraint, no zero dynamics).
+:func:`stability_report` turns either into a JSON-able dict beside the paper's reference values.
 
 The start of a step is the post-impact state on the zero-dynamics surface
 ``y = q_i - h_d(theta) = 0, dy/dt = 0`` at ``theta = theta^+``
@@ -214,8 +213,7 @@ def analyse_gait(
             walk completed, else from its start state) with integrator tolerances 1e-12.
         stance: Stance leg of the first step and of the return map.
         progress: Passed to :func:`~biped_pin.walking.simulation.simulate` (steps done, requested).
-        slope: Ground slope [rad] (> 0: downhill along +x; the model's gravity in the ground frame, so
-            the guard, the friction cone and the impact stay in the slope's frame).
+        slope: Ground slope [rad], > 0 downhill (the model's gravity in the ground frame).
 
     Raises:
         StabilityError: the slope is not a finite number.
@@ -225,8 +223,7 @@ def analyse_gait(
 
     if not math.isfinite(slope):
         raise StabilityError(f"slope: must be a finite number of radians, got {slope!r}")
-    opts = replace(options or SimulationOptions(), steps=int(steps))
-    walker = paper_walker(design)
+    opts, walker = replace(options or SimulationOptions(), steps=int(steps)), paper_walker(design)
     model = tabulate(walker) if slope == 0.0 else tabulate(walker).with_slope(slope)
     constraint = gait.virtual_constraint(design.geometry)
     constraint.check_monotonic()
