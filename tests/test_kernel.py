@@ -41,6 +41,23 @@ def _random_states(rng, n):
     return np.column_stack([q_i, q_m, qd])
 
 
+@pytest.mark.parametrize("q", [0.3, -2.9, 0.3 + 1e-20j])
+def test_fourier_equals_the_direct_series(q):
+    """The reassociated sums (kernel.FOURIER_FASTMATH) against Re sum c_k e^{ikq} and its two
+    derivatives evaluated term by term; a complex-step q keeps its derivative in the imaginary part."""
+    rng = np.random.default_rng(5)
+    re, im = rng.normal(size=(kn.N_ROWS, 65)), rng.normal(size=(kn.N_ROWS, 65)) / np.arange(1, 66)
+    out = np.empty((3, 4), dtype=complex if isinstance(q, complex) else float)
+    kn.fourier(re, im, 7, 4, q, out)
+    k = np.arange(65)
+    terms = (re[7:11] + 1j * im[7:11]) * np.exp(1j * k * q.real)
+    for order, got in enumerate(out):
+        ref = ((1j * k) ** order * terms).sum(axis=1).real
+        assert np.abs(got.real - ref).max() <= 1e-12 * np.abs((k**order) * np.abs(terms)).sum(axis=1).max()
+    if isinstance(q, complex):  # d/dq of the values by the complex step = the first-derivative row
+        assert np.abs(out[0].imag / 1e-20 - out[1].real).max() <= 1e-12 * np.abs(k * np.abs(terms)).sum(axis=1).max()
+
+
 @pytest.mark.parametrize("controller", [ComputedTorque(2500.0, 123.3), PDControl(40.0, 1.5), Passive()])
 def test_closed_loop_rhs_and_grf_equal_the_reference_at_random_states(paper_models, paper_gait, controller):
     walker, model = paper_models
