@@ -173,6 +173,25 @@ def test_reduced_optimum_walks_on_an_independent_model(reduced_run, reduced_veri
     assert orbit.peak_torque == pytest.approx(result.evaluation.peak_torque, rel=1e-2)
 
 
+def test_verification_on_the_rescaled_model_equals_one_on_a_fresh_model(reduced_run):
+    """verify's default model (the problem's, groups rescaled) against the walker and table rebuilt
+    from result.design(), at masses away from the design's (so that the rescaling is exercised)."""
+    result, _ = reduced_run
+    moved = replace(result, point=replace(result.point, femur_mass=0.36, tibia_mass=0.23))
+    assert moved.design().masses.femur != REDUCED.design.masses.femur
+    scaled, fresh = verify(moved, steps=2), verify(moved, steps=2, model_route="fresh")
+    assert scaled.verdict == fresh.verdict and scaled.walk.reason == fresh.walk.reason
+    np.testing.assert_allclose(scaled.walk.post_impact_states, fresh.walk.post_impact_states, atol=1e-9)
+    assert (scaled.fixed_point is None) == (fresh.fixed_point is None)
+    if fresh.fixed_point is not None:
+        np.testing.assert_allclose(scaled.fixed_point.z, fresh.fixed_point.z, atol=1e-9)
+        np.testing.assert_allclose(
+            np.sort_complex(scaled.fixed_point.eigenvalues), np.sort_complex(fresh.fixed_point.eigenvalues), atol=1e-8
+        )
+    with pytest.raises(OptimizationError, match="model_route must be one of"):
+        verify(moved, model_route="rebuilt")
+
+
 def test_unreachable_walking_rate_reports_eq1():
     result = optimize(GaitProblem(walking_rate=2.0), max_iter=3)  # 1 m steps: the legs reach 0.26 m
     assert not result.success

@@ -1,4 +1,4 @@
-"""Independent verification of an optimised gait on a freshly built model (full-order fixed point)."""
+"""Verification of an optimised gait on the full-order map (a walk, the fixed point, its orbit)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from biped_pin import ranges
 from biped_pin._checks import NUMBER, door
 from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.errors import OptimizationError
-from biped_pin.optimization.shooting import problem_walker
+from biped_pin.optimization.shooting import problem_walker, scaled_models
 from biped_pin.optimization.solve import OptimizationResult
 from biped_pin.stability.certificate import certify_orbit
 from biped_pin.stability.poincare import FixedPoint, ReturnMap
@@ -38,10 +38,12 @@ _LIMIT_OF_STOP = {
 
 @dataclass(frozen=True)
 class Verification:
-    """Independent checks of an optimised gait on a freshly built model of ``result.design()``.
+    """Checks of an optimised gait on the full-order map of the model of ``result.design()``.
 
-    The walker (with the problem's motor) and its table are rebuilt from the optimised design
-    (not rescaled), so the mass-scaling route of the optimisation is checked too.
+    The model is the problem's, with its femur and tibia groups rescaled to the optimum's masses
+    (exact: the tables are linear in the link inertias); ``verify(..., model_route="fresh")``
+    rebuilds the walker and its table from the optimised design instead (the reference route, 14 ms
+    more), and the tests check that both give the same verification.
 
     Attributes:
         walk: ``steps`` steps from the optimum's post-impact state with the contact checks on
@@ -109,19 +111,32 @@ class Verification:
         return self.verdict == "stable"
 
 
-@door(result=OptimizationResult, steps=ranges.STEPS, tol=NUMBER)
-def verify(result: OptimizationResult, steps: int = 3, tol: float = 1e-10) -> Verification:
+#: Where :func:`verify` takes its model from: the problem's rescaled, or rebuilt from the design.
+MODEL_ROUTES = ("scaled", "fresh")
+
+
+@door(result=OptimizationResult, steps=ranges.STEPS, tol=NUMBER, model_route=str)
+def verify(result: OptimizationResult, steps: int = 3, tol: float = 1e-10, model_route: str = "scaled") -> Verification:
     """Walks ``steps`` steps from the optimum and finds the full-order fixed point (tolerance ``tol``).
 
+    ``model_route`` (see :data:`MODEL_ROUTES`): ``"scaled"``, the problem's model with the optimum's
+    masses; ``"fresh"``, the walker and its table rebuilt from ``result.design()``.
+
     Raises:
-        OptimizationError: the result has no post-impact state (the step failed everywhere).
+        OptimizationError: the result has no post-impact state (the step failed everywhere), or an
+            unknown ``model_route``.
     """
+    if model_route not in MODEL_ROUTES:
+        raise OptimizationError(f"verify: model_route must be one of {MODEL_ROUTES}, got {model_route!r}")
     problem = result.problem
     x0 = np.asarray(result.post_impact_state, float)
     if not np.all(np.isfinite(x0)):
         raise OptimizationError("verify: the result has no post-impact state (its step failed); nothing to verify")
-    walker = problem_walker(result.design(), problem.rotor_inertia, problem.motor_mass)
-    model = tabulate(walker, samples=problem.samples)
+    if model_route == "fresh":
+        walker = problem_walker(result.design(), problem.rotor_inertia, problem.motor_mass)
+        model = tabulate(walker, samples=problem.samples)
+    else:
+        walker, model = scaled_models(problem, result.point)
     constraint = crank_progress_constraint(problem.double_support(), result.point.crank_progress)
     opts = SimulationOptions(steps=int(steps), mu=problem.mu, check_contact=True, rtol=1e-12, atol=1e-12)
     walk = simulate(walker, model, constraint, problem.controller, x0, problem.stance, opts)
