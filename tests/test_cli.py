@@ -211,6 +211,7 @@ def test_reproduce_writes_the_whole_folder(tmp_path, capsys):
         assert (out / name).is_file(), name
     env = r["envelope"]  # the design's walking envelope, reduced settings: where else it walks
     assert env["error"] is None and env["row"]["status"] == "certified" and env["bands"], env
+    assert env["row"]["verdict"] == "inside", env["row"]  # the certified optimum anchors the request's row
     assert "## Beyond the paper: where the design walks" in (out / "report.md").read_text()
     # The README's and the docs' results tables are scripts/results_table.py's tables of this results.json.
     assert assert_blocks_in_sync(r, only={"results-table", "results-table-docs"}) == 2

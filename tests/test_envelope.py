@@ -23,10 +23,12 @@ from biped_pin.optimization.envelope import (
     EnvelopeSettings,
     walking_envelope,
 )
-from biped_pin.optimization.envelope_cells import cost_of_transport
+from biped_pin.optimization.envelope_cells import certified_point, cost_of_transport
 from biped_pin.optimization.envelope_request import outside_message, solve_in_envelope
 from biped_pin.optimization.global_search import Coverage, GlobalSearch, SearchSpace
 from biped_pin.optimization.problem import GaitPoint, GaitProblem
+from biped_pin.optimization.solve import optimize
+from biped_pin.optimization.verify import verify
 
 
 def _point(length: float, rate: float, ok: bool, limit: str = "", **kw: object) -> EnvelopePoint:
@@ -172,6 +174,26 @@ def test_a_request_inside_the_paper_designs_envelope_is_certified_and_one_outsid
     summary = json.loads((out / "optimization.json").read_text())
     assert summary["verification"]["verdict"] == "stable"
     capsys.readouterr()
+
+
+@pytest.mark.slow
+def test_a_gait_certified_elsewhere_anchors_its_row() -> None:
+    """The main job's case: its optimum, certified at the request, is a cell of the request's row
+    (the coarse grid alone can miss the band around it), so the envelope contains the request."""
+    problem = with_design_bounds(GaitProblem())
+    result = optimize(problem, max_iter=30)
+    anchor = certified_point(result, verify(result))
+    assert (anchor.step_length, anchor.step_rate) == (problem.step_length, problem.steps_per_s)
+    settings = EnvelopeSettings(
+        search=SearchSpace(step_lengths=2, shortest_step=0.9, cubic_points=7, samples_per_degree=4),
+        rate_cells=2, bisections=0, workers=0, step_range=(0.244, 0.246), rate_range=(1.0, 3.0),
+    )  # fmt: skip
+    env = walking_envelope(problem, settings, (anchor,))
+    assert anchor in env.certified and env.contains(problem.walking_rate, problem.steps_per_s), env.points
+    with pytest.raises(EnvelopeError, match="is not a row of the envelope"):
+        walking_envelope(problem, settings, (replace(anchor, step_length=0.2451),))
+    with pytest.raises(EnvelopeError, match="need certified EnvelopePoints"):
+        walking_envelope(problem, settings, (replace(anchor, certified=False),))
 
 
 def test_the_table_reads_back_into_the_same_envelope(tmp_path: Path) -> None:

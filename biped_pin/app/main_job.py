@@ -40,7 +40,7 @@ from biped_pin.mechanism.synthesis_offsets import fit_offsets
 from biped_pin.mechanism.synthesis_result import SynthesisResult
 from biped_pin.mechanism.target_gait import TargetGait
 from biped_pin.optimization.discovery import with_design_bounds
-from biped_pin.optimization.envelope_cells import cost_of_transport
+from biped_pin.optimization.envelope_cells import certified_point, cost_of_transport
 from biped_pin.optimization.find_gait import discover_gait
 from biped_pin.optimization.problem import GaitPoint, GaitProblem
 from biped_pin.optimization.solve import OptimizationResult
@@ -316,7 +316,9 @@ def run_main_job(
             envelope = None
             if s.envelope:  # in this process, beside the study workers
                 say("walking envelope of the design (reduced settings)")
-                envelope = envelope_report(design.name, gait_problem(design, s))
+                # the optimum, certified above, is a point of its own envelope (the coarse grid can miss it)
+                anchors = (certified_point(result, check),) if check.walked and check.stable else ()
+                envelope = envelope_report(design.name, gait_problem(design, s), anchors=anchors)
             study_results = None
             if pending is not None:
                 say("studies: waiting for the last points")

@@ -230,13 +230,14 @@ def _envelope_section(results: dict[str, Any]) -> Section:
     text = (
         f"{row['certified_points']} certified points (masses free, the reduced settings of "
         "`biped_pin.studies.envelope_summary.REDUCED_ENVELOPE`: a coarser grid than `biped-pin envelope`, so a "
-        f"narrow band can fall between its cells); speeds {_fmt(row['slowest'])}-{_fmt(row['fastest'])} m/s, area "
+        "narrow band can fall between its cells; the main job's certified optimum is a cell of the request's "
+        f"row); speeds {_fmt(row['slowest'])}-{_fmt(row['fastest'])} m/s, area "
         f"{_fmt(row['area'])} m/s in (step length, step rate), best mechanical cost of transport "
         f"{_fmt(row['best_cost_of_transport'])} at {_fmt(row['best_step_length'])} m and "
         f"{_fmt(row['best_step_rate'])} steps/s; the request ({row['request']}): {row['verdict'] or '-'}"
     )
     if row["verdict"] != "inside" and results.get("verdict") == "stable":
-        text += " (the main job's own gait above is certified at the request: the reduced grid's cells miss it)"
+        text += " (the main job's own gait above is certified at the request, yet not inside: see its row below)"
     text += f". {_fmt(row['seconds'])} s."
     rows = []
     for b in env["bands"]:

@@ -31,6 +31,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from biped_pin._checks import door
+from biped_pin.errors import EnvelopeError
 from biped_pin.optimization.envelope_cells import EnvelopePoint, EnvelopeSettings, envelope_row
 from biped_pin.optimization.global_search import FamilyGait, GlobalSearch, search_family
 from biped_pin.optimization.problem import GaitPoint, GaitProblem
@@ -40,8 +41,22 @@ from biped_pin.walking.rollout import thread_count
 __all__ = ["Envelope", "EnvelopePoint", "EnvelopeSettings", "walking_envelope"]
 
 
-def _row_job(args: tuple[GaitProblem, float, tuple[FamilyGait, ...], EnvelopeSettings]) -> tuple[EnvelopePoint, ...]:
+def _row_job(
+    args: tuple[GaitProblem, float, tuple[FamilyGait, ...], EnvelopeSettings, tuple[EnvelopePoint, ...]],
+) -> tuple[EnvelopePoint, ...]:
     return envelope_row(*args)
+
+
+def _checked_anchors(anchors: tuple[EnvelopePoint, ...], lengths: list[float]) -> tuple[EnvelopePoint, ...]:
+    for a in anchors:
+        if not isinstance(a, EnvelopePoint) or not a.certified or a.point is None:
+            raise EnvelopeError(f"anchors: need certified EnvelopePoints with their gait (certified_point), got {a!r}")
+        if not any(math.isclose(a.step_length, v, rel_tol=1e-9) for v in lengths):
+            raise EnvelopeError(
+                f"anchors: the step length {a.step_length:.6g} m is not a row of the envelope (rows "
+                f"{', '.join(f'{v:.4g}' for v in lengths)} m; the problem's own step length is one)"
+            )
+    return tuple(anchors)
 
 
 def _edge_points(points: list[EnvelopePoint], search: GlobalSearch) -> list[EnvelopePoint]:
@@ -61,26 +76,36 @@ def _edge_points(points: list[EnvelopePoint], search: GlobalSearch) -> list[Enve
     return out
 
 
-@door(problem=GaitProblem, settings=(EnvelopeSettings, None))
-def walking_envelope(problem: GaitProblem, settings: EnvelopeSettings | None = None) -> Envelope:
+@door(problem=GaitProblem, settings=(EnvelopeSettings, None), anchors=tuple)
+def walking_envelope(
+    problem: GaitProblem, settings: EnvelopeSettings | None = None, anchors: tuple[EnvelopePoint, ...] = ()
+) -> Envelope:
     """The region of (step length, step rate) where ``problem``'s design has a certified gait.
 
     ``problem`` gives the design, the masses (fixed, or free in its bounds), the limits (mu,
     power, clearance, ...) and the degree of h_d; its own request is marked, not imposed.
+    ``anchors``: gaits of this problem certified elsewhere
+    (:func:`~biped_pin.optimization.envelope_cells.certified_point`, e.g. the main job's optimum at
+    the request), each a certified cell of its row and the start of its failed neighbours.
 
     A design that does not assemble cannot be made (:class:`~biped_pin.mechanism.design.BipedDesign`
     checks its loops; a design file that does not is refused by its loader, in one line).
 
     Raises:
         EnvelopeError: ``settings.step_range`` holds no step length of the search's grid (before
-            any work).
+            any work), or an anchor is not certified or not on a row (before any row is traced).
     """
     settings = settings or EnvelopeSettings()
     start = time.perf_counter()
     search = search_family(problem, settings.search, settings.step_range)
     lengths = list(search.step_lengths)
+    anchors = _checked_anchors(anchors, lengths)
+
+    def on_row(length: float) -> tuple[EnvelopePoint, ...]:
+        return tuple(a for a in anchors if math.isclose(a.step_length, length, rel_tol=1e-9))
+
     # longest steps first: their rows certify most, so they take longest (two processes stay busy)
-    jobs = [(problem, length, search.at(length), settings) for length in sorted(lengths, reverse=True)]
+    jobs = [(problem, length, search.at(length), settings, on_row(length)) for length in sorted(lengths, reverse=True)]
     workers = min(len(jobs), thread_count(None) if settings.workers is None else settings.workers)
     if workers > 1:
         from concurrent.futures import ProcessPoolExecutor

@@ -20,7 +20,7 @@ from biped_pin.optimization.problem import GaitPoint, GaitProblem
 from biped_pin.optimization.shooting import evaluate
 from biped_pin.optimization.solve import OptimizationResult, optimize
 from biped_pin.optimization.start import default_start, fit_progress
-from biped_pin.optimization.verify import verify
+from biped_pin.optimization.verify import Verification, verify
 from biped_pin.walking.control import ComputedTorque
 
 #: The problem's constraint names -> the envelope's limit classes.
@@ -149,6 +149,24 @@ def cost_of_transport(result: OptimizationResult, orbit: object) -> float:
     return work / (weight * problem.step_length)
 
 
+def certified_point(result: OptimizationResult, check: Verification) -> EnvelopePoint:
+    """The envelope point of a gait solved at its problem's request and certified by ``check``
+    (``verify(result)``: walked and stable), with its cost, cost of transport and controller.
+
+    Raises:
+        EnvelopeError: ``check`` did not certify the gait.
+    """
+    if not (check.walked and check.stable):
+        raise EnvelopeError(f"an envelope point needs a certified gait; this one's verdict is {check.verdict!r}")
+    problem = result.problem
+    return EnvelopePoint(
+        problem.step_length, problem.steps_per_s, True, "",
+        cost=result.evaluation.cost, cost_of_transport=cost_of_transport(result, check.orbit),
+        spectral_radius=float(getattr(check.fixed_point, "spectral_radius", math.nan)), point=result.point,
+        kp=getattr(problem.controller, "kp", math.nan), kd=getattr(problem.controller, "kd", math.nan),
+    )  # fmt: skip
+
+
 def _limit_of(result: OptimizationResult) -> str:
     binding = binding_constraint(result)
     if binding is None:
@@ -223,12 +241,7 @@ def solve_cell(
             if not (check.walked and check.stable):
                 limit = check.limit or "instability"
                 continue
-            return EnvelopePoint(
-                step_length, step_rate, True, "",
-                cost=result.evaluation.cost, cost_of_transport=cost_of_transport(result, check.orbit),
-                spectral_radius=float(getattr(check.fixed_point, "spectral_radius", math.nan)), point=result.point,
-                kp=controller.kp, kd=controller.kd,
-            )  # fmt: skip
+            return certified_point(result, check)
     return EnvelopePoint(step_length, step_rate, False, limit)
 
 
@@ -251,27 +264,38 @@ def _refine(
 
 
 def envelope_row(
-    base: GaitProblem, step_length: float, gaits: tuple[FamilyGait, ...], settings: EnvelopeSettings
+    base: GaitProblem,
+    step_length: float,
+    gaits: tuple[FamilyGait, ...],
+    settings: EnvelopeSettings,
+    anchors: tuple[EnvelopePoint, ...] = (),
 ) -> tuple[EnvelopePoint, ...]:
-    """The cells of one step length and its refined slow and fast boundary points."""
-    if not gaits:
+    """The cells of one step length and its refined slow and fast boundary points.
+
+    ``anchors``: certified points of this step length found elsewhere (a main job's optimum, see
+    :func:`certified_point`), taken as cells; a failed cell next to one is solved once more from it."""
+    if not gaits and not anchors:
         return (EnvelopePoint(step_length, math.nan, False, "no periodic gait"),)
-    rates = [g.step_rate for g in gaits]
+    rates = [g.step_rate for g in gaits] or [a.step_rate for a in anchors]
     lo, hi = min(rates), max(rates)
     if settings.rate_range is not None:
         lo, hi = max(lo, settings.rate_range[0]), min(hi, settings.rate_range[1])
-        if not lo < hi:
+        if not lo < hi and not anchors:
             return (EnvelopePoint(step_length, math.nan, False, "step time"),)
     members = _members(base, gaits)
     cells: list[EnvelopePoint] = []
     warm: GaitPoint | None = None
-    for rate in np.geomspace(lo, hi, settings.rate_cells):
+    for rate in np.geomspace(lo, hi, settings.rate_cells) if gaits and lo < hi else ():
         cell = solve_cell(base, step_length, float(rate), members, settings, warm)
         warm = cell.point if cell.certified else warm
         cells.append(cell)
+    cells = sorted([*cells, *anchors], key=lambda c: c.step_rate)
     for k in range(len(cells) - 2, -1, -1):  # a failed cell below a certified one: once more, warm from it
         if not cells[k].certified and cells[k + 1].certified:
             cells[k] = solve_cell(base, step_length, cells[k].step_rate, members, settings, cells[k + 1].point, True)
+    for k in range(1, len(cells)):  # and a failed cell above an anchor
+        if not cells[k].certified and cells[k - 1] in anchors:
+            cells[k] = solve_cell(base, step_length, cells[k].step_rate, members, settings, cells[k - 1].point, True)
     good = [k for k, c in enumerate(cells) if c.certified]
     extra: list[EnvelopePoint] = []
     if good:

@@ -261,10 +261,17 @@ class EnvelopeReport:
         }
 
 
-def envelope_report(name: str, problem: GaitProblem, settings: EnvelopeSettings = REDUCED_ENVELOPE) -> EnvelopeReport:
-    """``problem``'s envelope (its request marked) as a report section's figures; never raises for the design."""
+def envelope_report(
+    name: str,
+    problem: GaitProblem,
+    settings: EnvelopeSettings = REDUCED_ENVELOPE,
+    anchors: tuple[EnvelopePoint, ...] = (),
+) -> EnvelopeReport:
+    """``problem``'s envelope (its request marked; ``anchors``: gaits certified elsewhere, see
+    :func:`~biped_pin.optimization.envelope.walking_envelope`) as a report section's figures; never
+    raises for the design."""
     try:
-        envelope = walking_envelope(problem, settings)
+        envelope = walking_envelope(problem, settings, anchors)
     except BipedPinError as e:
         return EnvelopeReport(None, (), str(e))
     return EnvelopeReport(envelope_row(name, "", envelope), row_bands(envelope), None)
