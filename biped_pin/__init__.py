@@ -103,6 +103,7 @@ _API: dict[str, str] = {
     "analyse_gait": "biped_pin.stability.certificate",
     "stability_report": "biped_pin.stability.certificate",
     "initial_state": "biped_pin.stability.start_state",
+    "compass_envelope": "biped_pin.stability.compass_envelope",
     # optimisation
     "GaitProblem": "biped_pin.optimization.problem",
     "optimize": "biped_pin.optimization.solve",

@@ -55,6 +55,7 @@ WRONG_TYPES: list[tuple[str, dict, str, str]] = [
     ("optimize", {"problem": "paper"}, "problem", "GaitProblem"),
     ("verify", {"result": None}, "result", "OptimizationResult"),
     ("walking_envelope", {"problem": "paper"}, "problem", "GaitProblem"),
+    ("compass_envelope", {"slopes_deg": [1.0], "bisections": 1.5}, "bisections", "an integer"),
     ("solve_in_envelope", {"envelope": None, "problem": None}, "envelope", "Envelope"),
 ]
 

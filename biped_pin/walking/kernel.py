@@ -188,12 +188,9 @@ FOURIER_FASTMATH = frozenset({"reassoc", "contract", "nsz", "arcp"})
 
 @njit(cache=CACHE, fastmath=set(FOURIER_FASTMATH))
 def fourier(re, im, row0, nrows, q, out):
-    """Values, d/dq and d2/dq2 of rows ``row0..row0+nrows`` of a Fourier table at q -> out (3, nrows).
-
-    cos(kq), sin(kq) by the angle-addition recurrence, then one sum over k per row and derivative.
-    The sums are reassociated (``FOURIER_FASTMATH``): the order of the additions, hence the last bits,
-    depends on the CPU's vector width; the test against the direct series states a tolerance.
-    """
+    """Values, d/dq and d2/dq2 of rows ``row0..row0+nrows`` of a Fourier table at q -> out (3, nrows):
+    cos(kq), sin(kq) by the angle-addition recurrence, then one sum over k per row and derivative,
+    reassociated (``FOURIER_FASTMATH``: the last bits depend on the CPU's vector width)."""
     k_max = re.shape[1]
     c1, s1 = np.cos(q), np.sin(q)
     cs = np.zeros(k_max) + 0.0 * c1  # complex for a complex-step q
@@ -206,9 +203,7 @@ def fourier(re, im, row0, nrows, q, out):
     for r in range(nrows):
         a = re[row0 + r]
         b = im[row0 + r]
-        v0 = cs[0] * 0.0
-        v1 = v0
-        v2 = v0
+        v0 = v1 = v2 = cs[0] * 0.0
         for k in range(k_max):
             v = a[k] * cs[k] - b[k] * ss[k]
             d = a[k] * ss[k] + b[k] * cs[k]
