@@ -173,6 +173,7 @@ def test_reproduce_writes_the_whole_folder(tmp_path, capsys):
     assert r["max_friction_ratio"] <= 0.65 and r["min_normal_grf_N"] > 0.0
     assert r["verdict"] == "stable"
     assert 0.0 < r["cost_of_transport_mech"] < 1.0  # mechanical: humans ~0.05, ASIMO ~1.6 (docs/envelope.md)
+    assert 0.0 < r["cost_of_transport_elec"] < 5.0 and r["motor_model"]["gear_ratio"] > 0  # the stated motor
     for key in [
         "total_mass_kg",
         "step_length_m",

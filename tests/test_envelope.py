@@ -13,7 +13,7 @@ import pytest
 
 from biped_pin.app.cli.main import main
 from biped_pin.app.envelope_outputs import PARAMETERS, envelope_csv, envelope_from_csv, envelope_rows, plot_envelope
-from biped_pin.errors import EnvelopeError, NoFeasibleGaitError
+from biped_pin.errors import EnvelopeError, NoFeasibleGaitError, OptimizationError
 from biped_pin.io.design_toml import design_to_toml
 from biped_pin.mechanism.design import paper_design
 from biped_pin.optimization.discovery import with_design_bounds
@@ -23,7 +23,8 @@ from biped_pin.optimization.envelope import (
     EnvelopeSettings,
     walking_envelope,
 )
-from biped_pin.optimization.envelope_cells import certified_point, cost_of_transport
+from biped_pin.optimization.envelope_cells import certified_point
+from biped_pin.optimization.transport_cost import MotorModel, electrical_cost_of_transport, mechanical_cost_of_transport
 from biped_pin.optimization.envelope_request import outside_message, solve_in_envelope
 from biped_pin.optimization.global_search import Coverage, GlobalSearch, SearchSpace
 from biped_pin.optimization.problem import GaitPoint, GaitProblem
@@ -92,11 +93,12 @@ def test_the_table_has_a_row_per_point_in_the_sweep_format(tmp_path: Path) -> No
 
 
 class _Orbit:
-    def __init__(self) -> None:
+    def __init__(self, power: float = -3.0, torque: float = 1.5) -> None:
         import numpy as np
 
         self.t = np.linspace(0.0, 0.5, 101)
-        self.power = -3.0 * np.ones(101)  # |u dq| = 3 W over 0.5 s: 1.5 J
+        self.power = power * np.ones(101)  # |u dq| = 3 W over 0.5 s: 1.5 J
+        self.u = torque * np.ones(101)
 
 
 class _Result:
@@ -108,8 +110,21 @@ class _Result:
 
 def test_cost_of_transport_is_the_positive_work_over_weight_times_distance() -> None:
     problem = _Result.problem
-    expected = 1.5 / (problem.design.total_mass() * problem.design.gravity * problem.step_length)
-    assert cost_of_transport(_Result(), _Orbit()) == pytest.approx(expected, rel=1e-12)
+    weight_distance = problem.design.total_mass() * problem.design.gravity * problem.step_length
+    assert mechanical_cost_of_transport(_Result(), _Orbit()) == pytest.approx(1.5 / weight_distance, rel=1e-12)
+    # electrical: shaft power plus the copper loss R (u / (N k_t))^2, spent only where positive
+    motor = MotorModel(torque_constant=0.05, resistance=0.5, gear_ratio=50.0)
+    loss = 0.5 * (1.5 / (50.0 * 0.05)) ** 2  # 0.18 W
+    for power, spent in ((3.0, 3.0 + loss), (-3.0, 0.0), (-0.1, loss - 0.1)):
+        got = electrical_cost_of_transport(_Result(), _Orbit(power), motor)
+        assert got == pytest.approx(0.5 * spent / weight_distance, rel=1e-12, abs=1e-15), power
+    assert math.isnan(electrical_cost_of_transport(_Result(), None, motor))
+
+
+@pytest.mark.parametrize("field", ["torque_constant", "resistance", "gear_ratio"])
+def test_a_motor_with_a_nonpositive_figure_is_a_named_error(field: str) -> None:
+    with pytest.raises(OptimizationError, match=f"motor.{field}: must be a finite number > 0"):
+        MotorModel(**{field: 0.0})
 
 
 @pytest.mark.parametrize(

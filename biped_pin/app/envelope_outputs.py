@@ -27,6 +27,7 @@ PARAMETERS: tuple[str, ...] = (
     "limit",
     "beyond_steps_per_s",
     "cost_of_transport",
+    "cost_of_transport_elec",
     "kp",
     "kd",
 )
@@ -48,7 +49,8 @@ def envelope_rows(envelope: Envelope) -> list[dict[str, Any]]:
         row = empty_outcome(_status(p), p.limit)
         row.update(
             point=k, step_length_m=p.step_length, steps_per_s=p.step_rate, kind=p.kind, side=p.side,
-            limit=p.limit, beyond_steps_per_s=p.beyond_rate, cost_of_transport=p.cost_of_transport, kp=p.kp,
+            limit=p.limit, beyond_steps_per_s=p.beyond_rate, cost_of_transport=p.cost_of_transport,
+            cost_of_transport_elec=p.electrical_cost_of_transport, kp=p.kp,
             kd=p.kd, feasible=p.certified, stable=p.certified, spectral_radius=p.spectral_radius,
             cost_int_u4=p.cost, walking_rate_mps=p.walking_rate, step_time_s=1.0 / p.step_rate,
         )  # fmt: skip
@@ -125,7 +127,7 @@ def envelope_from_csv(path: str | Path, problem: GaitProblem) -> Envelope:
     except OSError as e:
         raise EnvelopeError(f"{path}: cannot read the envelope table ({e.strerror}); give envelope.csv") from e
     rows = list(csv.DictReader(line for line in lines if not line.startswith("#")))
-    if not rows or not set(PARAMETERS) <= set(rows[0]):
+    if not rows or not set(PARAMETERS) - {"cost_of_transport_elec"} <= set(rows[0]):  # (added later: optional)
         raise EnvelopeError(f"{path}: not an envelope table (write one with biped-pin envelope --out DIR)")
     points = []
     for r in rows:
@@ -139,15 +141,16 @@ def envelope_from_csv(path: str | Path, problem: GaitProblem) -> Envelope:
                 _number(r["steps_per_s"]),
                 r["status"] == "stable",
                 r["limit"],
-                r["kind"],
-                r["side"],
-                _number(r["beyond_steps_per_s"]),
-                _number(r["cost_int_u4"]),
-                _number(r["cost_of_transport"]),
-                _number(r["spectral_radius"]),
-                gait,
-                _number(r["kp"]),
-                _number(r["kd"]),
+                kind=r["kind"],
+                side=r["side"],
+                beyond_rate=_number(r["beyond_steps_per_s"]),
+                cost=_number(r["cost_int_u4"]),
+                cost_of_transport=_number(r["cost_of_transport"]),
+                electrical_cost_of_transport=_number(r.get("cost_of_transport_elec", "")),
+                spectral_radius=_number(r["spectral_radius"]),
+                point=gait,
+                kp=_number(r["kp"]),
+                kd=_number(r["kd"]),
             )  # fmt: skip
         )
     lengths = tuple(sorted({p.step_length for p in points}))

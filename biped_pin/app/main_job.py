@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -40,7 +40,12 @@ from biped_pin.mechanism.synthesis_offsets import fit_offsets
 from biped_pin.mechanism.synthesis_result import SynthesisResult
 from biped_pin.mechanism.target_gait import TargetGait
 from biped_pin.optimization.discovery import with_design_bounds
-from biped_pin.optimization.envelope_cells import certified_point, cost_of_transport
+from biped_pin.optimization.envelope_cells import certified_point
+from biped_pin.optimization.transport_cost import (
+    DEFAULT_MOTOR,
+    electrical_cost_of_transport,
+    mechanical_cost_of_transport,
+)
 from biped_pin.optimization.find_gait import discover_gait
 from biped_pin.optimization.problem import GaitPoint, GaitProblem
 from biped_pin.optimization.solve import OptimizationResult
@@ -165,7 +170,9 @@ class MainJobResult:
             "max_friction_ratio": orbit.max_friction_ratio if orbit else math.nan,
             "min_normal_grf_N": orbit.min_normal_force if orbit else math.nan,
             "cost_int_u4": orbit.cost_u4 if orbit else math.nan,
-            "cost_of_transport_mech": cost_of_transport(opt, check.orbit),
+            "cost_of_transport_mech": mechanical_cost_of_transport(opt, check.orbit),
+            "cost_of_transport_elec": electrical_cost_of_transport(opt, check.orbit),
+            "motor_model": asdict(DEFAULT_MOTOR),
             "full_order_eigenvalues": fp.eigenvalue_pairs() if fp is not None else None,
             "spectral_radius": fp.spectral_radius if fp is not None else None,
             "fixed_point_residual": fp.residual if fp is not None else None,

@@ -41,6 +41,8 @@ _TABLE = [
         "lighter legs than the paper's (the optimum moves the masses) and no motor inertia",
     ),
     ("peak_power_W", "peak mechanical power", "W", "peak_power_W", "as above"),
+    ("cost_of_transport_mech", "cost of transport, mechanical", "-", "", "int abs(u dq_i) dt / (M g L)"),
+    ("cost_of_transport_elec", "cost of transport, electrical", "-", "", "results.json motor_model, no regeneration"),
     ("max_friction_ratio", "max |F_T/F_N|", "-", "friction_coefficient", "IN1 limit {mu}"),
     (
         "total_mass_kg",

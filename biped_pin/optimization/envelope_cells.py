@@ -10,7 +10,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.integrate import simpson
 
 from biped_pin.errors import BipedPinError, EnvelopeError
 from biped_pin.optimization.diagnosis import binding_constraint
@@ -20,6 +19,7 @@ from biped_pin.optimization.problem import GaitPoint, GaitProblem
 from biped_pin.optimization.shooting import evaluate
 from biped_pin.optimization.solve import OptimizationResult, optimize
 from biped_pin.optimization.start import default_start, fit_progress
+from biped_pin.optimization.transport_cost import electrical_cost_of_transport, mechanical_cost_of_transport
 from biped_pin.optimization.verify import Verification, verify
 from biped_pin.walking.control import ComputedTorque
 
@@ -112,6 +112,8 @@ class EnvelopePoint:
         beyond_rate: A slow/fast boundary's first failing step rate [1/s] (NaN otherwise).
         cost: J = int u^4 dt [N^4 m^4 s] (NaN when not certified).
         cost_of_transport: Mechanical cost of transport [-] (NaN when not certified).
+        electrical_cost_of_transport: With the stated motor
+            (:data:`~biped_pin.optimization.transport_cost.DEFAULT_MOTOR`) [-] (NaN when not certified).
         spectral_radius: Of the full-order fixed point [-] (NaN without one).
         point: The gait (masses, crank progress, thetadot^-), None when nothing was solved.
         kp: Output stiffness of the controller of the gait [1/s^2].
@@ -127,6 +129,7 @@ class EnvelopePoint:
     beyond_rate: float = math.nan
     cost: float = math.nan
     cost_of_transport: float = math.nan
+    electrical_cost_of_transport: float = math.nan
     spectral_radius: float = math.nan
     point: GaitPoint | None = None
     kp: float = math.nan
@@ -136,17 +139,6 @@ class EnvelopePoint:
     def walking_rate(self) -> float:
         """step_length x step_rate [m/s]."""
         return self.step_length * self.step_rate
-
-
-def cost_of_transport(result: OptimizationResult, orbit: object) -> float:
-    """sum |u dq_i| dt / (M g L) over one step of the full-order orbit [-] (NaN without an orbit)."""
-    t, power = getattr(orbit, "t", None), getattr(orbit, "power", None)
-    if t is None or power is None or len(t) < 3:
-        return math.nan
-    work = float(simpson(np.abs(np.asarray(power)), x=np.asarray(t)))
-    problem = result.problem
-    weight = (result.design().total_mass() + problem.motor_mass) * problem.design.gravity
-    return work / (weight * problem.step_length)
 
 
 def certified_point(result: OptimizationResult, check: Verification) -> EnvelopePoint:
@@ -161,7 +153,8 @@ def certified_point(result: OptimizationResult, check: Verification) -> Envelope
     problem = result.problem
     return EnvelopePoint(
         problem.step_length, problem.steps_per_s, True, "",
-        cost=result.evaluation.cost, cost_of_transport=cost_of_transport(result, check.orbit),
+        cost=result.evaluation.cost, cost_of_transport=mechanical_cost_of_transport(result, check.orbit),
+        electrical_cost_of_transport=electrical_cost_of_transport(result, check.orbit),
         spectral_radius=float(getattr(check.fixed_point, "spectral_radius", math.nan)), point=result.point,
         kp=getattr(problem.controller, "kp", math.nan), kd=getattr(problem.controller, "kd", math.nan),
     )  # fmt: skip
