@@ -5,8 +5,9 @@ Headless; writes into a temporary folder that it removes. Prints the wall time, 
 this process and of its study workers, the load average before and after (the machine may be
 shared), and the studies' own timing from results.json: their wall time, the sum of the points'
 times in their workers (wall and CPU) and the serial-equivalent ratio (summed point time /
-studies' wall). ``--both`` times the job with its studies and with ``--no-studies`` in the same
-run; ``--write-docs`` (with ``--both``) writes them into docs/speed.md (the ``main-job`` table,
+studies' wall). ``--both`` times, in the same run, the job with its studies and with ``--no-studies``,
+and the paper's chain alone (``--no-robustness --no-envelope``) with and without its studies;
+``--write-docs`` (with ``--both``) writes them into docs/speed.md (the ``main-job`` table,
 with the machine, its load and the date), never typed by hand.
 """
 
@@ -25,20 +26,29 @@ from speed_tables import Table, machine_line, write
 
 from biped_pin.app.cli.main import main
 
+#: ``--both``'s modes: the whole job with and without its studies, and the paper's chain alone (no robust
+#: gait, no envelope: what the main job was when its speed target was set) with and without them.
+BOTH_MODES: dict[str, tuple[str, ...]] = {
+    "with its studies": (),
+    "--no-studies": ("--no-studies",),
+    "paper's chain (--no-robustness --no-envelope), with its studies": ("--no-robustness", "--no-envelope"),
+    "paper's chain, --no-studies": ("--no-studies", "--no-robustness", "--no-envelope"),
+}
 
-def run_once(out: Path, studies: bool = True) -> float:
+
+def run_once(out: Path, flags: tuple[str, ...] = ()) -> float:
     started = time.perf_counter()
-    code = main(["-q", "reproduce", "--out", str(out), *([] if studies else ["--no-studies"])])
+    code = main(["-q", "reproduce", "--out", str(out), *flags])
     elapsed = time.perf_counter() - started
     if code != 0:
         raise SystemExit(f"reproduce failed with exit code {code}")
     return elapsed
 
 
-def _timed(runs: int, studies: bool) -> tuple[list[float], dict]:
-    """Wall times of ``runs`` main jobs and the first run's results.json."""
+def _timed(runs: int, flags: tuple[str, ...]) -> tuple[list[float], dict]:
+    """Wall times of ``runs`` main jobs with the reproduce ``flags`` and the first run's results.json."""
     with tempfile.TemporaryDirectory() as tmp:
-        times = [run_once(Path(tmp) / f"run{k}", studies) for k in range(runs)]
+        times = [run_once(Path(tmp) / f"run{k}", flags) for k in range(runs)]
         return times, json.loads((Path(tmp) / "run0" / "results.json").read_text())
 
 
@@ -75,14 +85,16 @@ def main_benchmark(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--runs", type=int, default=1, help="number of timed runs")
     parser.add_argument("--no-studies", action="store_true", help="time the main job without its studies")
-    parser.add_argument("--both", action="store_true", help="time it with its studies and without, in this run")
+    parser.add_argument(
+        "--both", action="store_true", help="time the job and the paper's chain alone, each with and without studies"
+    )
     parser.add_argument("--write-docs", action="store_true", help="with --both: write the table into docs/speed.md")
     args = parser.parse_args(argv)
     if args.write_docs and not args.both:
         raise SystemExit("--write-docs needs --both (the table has both modes)")
     load_before = os.getloadavg()
-    modes = {"with its studies": True, "--no-studies": False} if args.both else {"": not args.no_studies}
-    measured = {label: _timed(args.runs, studies) for label, studies in modes.items()}
+    modes = BOTH_MODES if args.both else {"": ("--no-studies",) if args.no_studies else ()}
+    measured = {label: _timed(args.runs, flags) for label, flags in modes.items()}
     for label, (times, results) in measured.items():
         _report(label, times, results)
     own = resource.getrusage(resource.RUSAGE_SELF)
