@@ -41,14 +41,14 @@ from biped_pin.mechanism.synthesis_result import SynthesisResult
 from biped_pin.mechanism.target_gait import TargetGait
 from biped_pin.optimization.discovery import with_design_bounds
 from biped_pin.optimization.envelope_cells import certified_point
+from biped_pin.optimization.find_gait import discover_gait
+from biped_pin.optimization.problem import GaitPoint, GaitProblem
+from biped_pin.optimization.solve import OptimizationResult
 from biped_pin.optimization.transport_cost import (
     DEFAULT_MOTOR,
     electrical_cost_of_transport,
     mechanical_cost_of_transport,
 )
-from biped_pin.optimization.find_gait import discover_gait
-from biped_pin.optimization.problem import GaitPoint, GaitProblem
-from biped_pin.optimization.solve import OptimizationResult
 from biped_pin.optimization.verify import Verification, verify
 from biped_pin.scratch import owned_folder
 from biped_pin.studies.envelope_summary import EnvelopeReport, envelope_report
