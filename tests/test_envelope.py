@@ -24,11 +24,11 @@ from biped_pin.optimization.envelope import (
     walking_envelope,
 )
 from biped_pin.optimization.envelope_cells import certified_point
-from biped_pin.optimization.transport_cost import MotorModel, electrical_cost_of_transport, mechanical_cost_of_transport
 from biped_pin.optimization.envelope_request import outside_message, solve_in_envelope
 from biped_pin.optimization.global_search import Coverage, GlobalSearch, SearchSpace
 from biped_pin.optimization.problem import GaitPoint, GaitProblem
 from biped_pin.optimization.solve import optimize
+from biped_pin.optimization.transport_cost import MotorModel, electrical_cost_of_transport, mechanical_cost_of_transport
 from biped_pin.optimization.verify import verify
 
 
