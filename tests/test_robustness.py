@@ -23,7 +23,7 @@ from biped_pin.stability.basin import CONVERGED, basin_slice
 from biped_pin.stability.certificate import analyse_gait
 from biped_pin.stability.disturbed_walks import WalkSetting, push_velocity_jump, survival
 from biped_pin.stability.first_passage import FirstPassage, mfpt_estimate, random_floor, sigma_at_mfpt
-from biped_pin.stability.gait_sensitivity import gait_sensitivity_norm
+from biped_pin.stability.gait_sensitivity import gait_sensitivities, gait_sensitivity_norm
 from biped_pin.stability.robustness import RobustnessSettings, floquet_multipliers
 from biped_pin.stability.robustness_margins import survivable_margins
 from biped_pin.walking.rollout import OUT_TOUCHDOWN, Disturbances, rollout
@@ -155,6 +155,34 @@ def test_floquet_multipliers_exact_and_central_agree(gait) -> None:
     assert f.difference == pytest.approx(max(abs(x - y) for x, y in zip(f.exact, f.central, strict=True)), rel=1e-12)
 
 
+def test_the_gait_sensitivity_of_a_push_at_a_phase(gait) -> None:
+    """A push at a phase of the step: as the phase goes to 0 its (B, D) tend to the at-impact push's
+    (A b, C b: the analytical route); at mid-step B predicts a real pushed walk's next post-impact
+    deviation (linear to O(impulse^2)); a phase outside (0, 1) is refused."""
+    a, setting = gait
+    fp = a.fixed_point
+    tight = replace(setting, options=replace(setting.options, rtol=1e-12, atol=1e-12))
+    sens = gait_sensitivities(tight, a.return_map, fp.z, np.asarray(fp.jacobian), (1e-4, 0.5))
+    names = [g.disturbance for g in sens]
+    assert names == ["ground_height", "push", "push at 0.01 % of the step", "push at 50 % of the step"]
+    at_impact, early, middle = sens[1], sens[2], sens[3]
+    np.testing.assert_allclose(early.b, at_impact.b, rtol=2e-3, atol=1e-6)
+    np.testing.assert_allclose(early.d, at_impact.d, rtol=2e-3, atol=1e-7)
+    assert early.norm == pytest.approx(at_impact.norm, rel=2e-3)
+    impulse, step_time = 0.01, float(a.orbit.steps[0].duration)
+    r = tight.walk(
+        np.asarray([fp.state]), Disturbances(push=[[[impulse, 0.0]]], push_time=[[0.5 * step_time]]), steps=1
+    )
+    post = r.post_impact_states[0, 0]
+    dz = np.array([math.remainder(post[0] - fp.z[0], 2 * math.pi), post[2] - fp.z[1], post[3] - fp.z[2]])
+    np.testing.assert_allclose(dz, impulse * middle.b, rtol=0.05, atol=1e-5)
+    assert np.abs(middle.b - at_impact.b).max() > 1e-2  # a later push is another map
+    with pytest.raises(RobustnessError, match="push_phases"):
+        gait_sensitivities(tight, a.return_map, fp.z, np.asarray(fp.jacobian), (1.0,))
+    with pytest.raises(RobustnessError, match="settings.push_phases"):
+        RobustnessSettings(push_phases=(0.0, 0.5))
+
+
 def test_a_step_down_impact_is_pinocchios_impact_at_the_lowered_guard(gait) -> None:
     a, _ = gait
     depth = 0.004
@@ -244,7 +272,11 @@ def test_the_robustness_command_writes_its_json_and_figure(tmp_path) -> None:
     }
     assert report["floquet"]["eigenvalue_difference"] < 1e-6
     assert 0.0 < report["basin"]["fraction_converged"] < 1.0
-    assert [g["disturbance"] for g in report["gait_sensitivity"]] == ["ground_height", "push"]
+    assert [g["disturbance"] for g in report["gait_sensitivity"]] == [
+        "ground_height",
+        "push",
+        *(f"push at {p:g} % of the step" for p in (25, 50, 75)),
+    ]
 
 
 def test_the_robustness_command_checks_its_output_before_any_walk(tmp_path, capsys, monkeypatch) -> None:

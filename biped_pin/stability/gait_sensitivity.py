@@ -19,7 +19,10 @@ the disturbance's, by central differences of one-step rollouts at integrator tol
 * ``ground_height``: the touchdown height of step k [m] (a step up > 0);
 * ``push``: a horizontal impulse [N s] at the body right after step k's impact
   (:func:`~biped_pin.stability.disturbed_walks.push_velocity_jump`, linear in the impulse: it
-  changes z by b, so B = A b and D = C b).
+  changes z by b, so B = A b and D = C b);
+* ``push at P % of the step``: the same impulse P % of the orbit's step time after the impact
+  (``push_phases``), B and D by central differences of one-step walks pushed at that time (the
+  push splits the step's integration there; the step is a different map after it).
 """
 
 from __future__ import annotations
@@ -44,9 +47,10 @@ INDICATORS: tuple[str, ...] = ("step time [s]", "step length [m]")
 #: Integrator tolerance (rtol = atol) of the one-step walks of the differences.
 LINEARISATION_TOL: float = 1e-12
 
-#: Central-difference steps: of z (relative to max(1, |z_j|)) and of the ground height [m].
+#: Central-difference steps: of z (relative to max(1, |z_j|)), of the ground height [m] and of a push [N s].
 Z_STEP: float = 1e-6
 HEIGHT_STEP: float = 1e-5
+PUSH_STEP: float = 1e-4
 
 
 def gait_sensitivity_norm(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray | None = None) -> FloatArray:
@@ -88,7 +92,7 @@ class GaitSensitivity:
     """The gait sensitivity norm of one disturbance (see the module docstring).
 
     Attributes:
-        disturbance: ``"ground_height"`` or ``"push"``.
+        disturbance: ``"ground_height"``, ``"push"`` or ``"push at P % of the step"``.
         unit: The disturbance's unit.
         indicators: Names of the gait indicators (rows of C).
         norm: The GSN [indicator units per disturbance unit].
@@ -109,14 +113,48 @@ def _section(x: np.ndarray) -> np.ndarray:
     return np.stack([x[..., 0], x[..., 2], x[..., 3]], axis=-1)
 
 
+def _pushes_at(
+    setting: WalkSetting, phases: tuple[float, ...], step_time: float
+) -> list[tuple[FloatArray, FloatArray]]:
+    """(B, D) of a unit push at each phase of the step, by central differences (+- PUSH_STEP, one rollout)."""
+    n = len(phases)
+    push, when = np.zeros((2 * n, 1, 2)), np.zeros((2 * n, 1))
+    for k, phase in enumerate(phases):
+        push[2 * k : 2 * k + 2, 0, 0] = (PUSH_STEP, -PUSH_STEP)
+        when[2 * k : 2 * k + 2, 0] = phase * step_time
+    x0 = np.tile(np.asarray(setting.state, float), (2 * n, 1))
+    r = setting.walk(x0, Disturbances(push=push, push_time=when), steps=1, rtol=LINEARISATION_TOL)
+    if np.any(r.steps_completed < 1):
+        raise RobustnessError(f"gait sensitivity: a pushed one-step walk near the fixed point failed ({r.reasons})")
+    post = _section(r.post_impact_states[:, 0])
+    y = np.column_stack([r.step_time[:, 0], r.step_length[:, 0]])
+    out = []
+    for k in range(n):
+        dz = post[2 * k] - post[2 * k + 1]
+        dz[0] = math.remainder(dz[0], 2.0 * math.pi)
+        out.append((dz / (2.0 * PUSH_STEP), (y[2 * k] - y[2 * k + 1]) / (2.0 * PUSH_STEP)))
+    return out
+
+
 def gait_sensitivities(
-    setting: WalkSetting, return_map: ReturnMap, z: np.ndarray, a: np.ndarray
+    setting: WalkSetting,
+    return_map: ReturnMap,
+    z: np.ndarray,
+    a: np.ndarray,
+    push_phases: tuple[float, ...] = (),
 ) -> tuple[GaitSensitivity, ...]:
-    """The GSN of a ground-height step and of a push at the fixed point ``z`` whose exact Jacobian is ``a``.
+    """The GSN of a ground-height step and of a push at the fixed point ``z`` whose exact Jacobian is ``a``,
+    and of a push at each of ``push_phases`` (fractions of the orbit's step time, in (0, 1)).
 
     One rollout of 8 one-step walks: z +- h e_j (C) and x* with the touchdown at +- HEIGHT_STEP
-    (B, D of the ground height).
+    (B, D of the ground height); one more of two walks per phase.
+
+    Raises:
+        RobustnessError: a phase outside (0, 1), or a one-step walk near the fixed point failed.
     """
+    bad = [f for f in push_phases if not (isinstance(f, (int, float)) and 0.0 < f < 1.0)]
+    if bad:
+        raise RobustnessError(f"push_phases: fractions of the step time in (0, 1), got {bad}")
     z = np.asarray(z, float)
     hs = [Z_STEP * max(1.0, abs(v)) for v in z]
     x0 = [return_map.state(z + s * h * e) for h, e in zip(hs, np.eye(3), strict=True) for s in (1.0, -1.0)]
@@ -134,11 +172,12 @@ def gait_sensitivities(
     b_height, d_height = dz / (2.0 * HEIGHT_STEP), (y[6] - y[7]) / (2.0 * HEIGHT_STEP)
     jump = push_velocity_jump(setting.model, setting.state, setting.stance, 1.0)
     b_push = np.array([0.0, jump[0], jump[1]])
+    cases = [("ground_height", "m", b_height, d_height), ("push", "N s", a @ b_push, c @ b_push)]
+    step_time = 0.5 * float(y[6, 0] + y[7, 0])  # the orbit's, to O(HEIGHT_STEP^2)
+    for phase, (b, d) in zip(push_phases, _pushes_at(setting, tuple(push_phases), step_time), strict=True):
+        cases.append((f"push at {100.0 * phase:g} % of the step", "N s", b, d))
     out = []
-    for name, unit, b, d in (
-        ("ground_height", "m", b_height, d_height),
-        ("push", "N s", a @ b_push, c @ b_push),
-    ):
+    for name, unit, b, d in cases:
         norms = gait_sensitivity_norm(a, b, c, d)
         out.append(
             GaitSensitivity(

@@ -60,6 +60,8 @@ class RobustnessSettings:
         step_up_max, step_down_max: Ground steps tried [m].
         push_max: Pushes tried [N s].
         push_time: When the pushes act, after the first step's start [s] (0: right after the impact).
+        push_phases: Phases of the step (fractions of its time, in (0, 1)) of the gait sensitivity
+            norm's later pushes (the push right after the impact is always there).
         mu_floor: Smallest mu tried [-].
         mass_error_max: Largest mass error tried, as a fraction (< 1) [-].
         basin_size: Cells of the basin slice a side.
@@ -83,6 +85,7 @@ class RobustnessSettings:
     step_down_max: float = 0.05
     push_max: float = 5.0
     push_time: float = 0.0
+    push_phases: tuple[float, ...] = (0.25, 0.5, 0.75)
     mu_floor: float = 0.05
     mass_error_max: float = 0.9
     basin_size: int = 15
@@ -116,6 +119,11 @@ class RobustnessSettings:
                 least = 2 if f.name in ("steps", "basin_size") else 1
                 if isinstance(value, bool) or not isinstance(value, int) or value < least:
                     raise RobustnessError(f"settings.{f.name}: must be a whole number >= {least}, got {value!r}")
+            elif f.name == "push_phases":
+                if not isinstance(value, tuple) or any(
+                    not (isinstance(v, (int, float)) and 0.0 < v < 1.0) for v in value
+                ):
+                    raise RobustnessError(f"settings.push_phases: fractions of the step time in (0, 1), got {value!r}")
             elif f.name == "push_time":
                 if not (isinstance(value, (int, float)) and math.isfinite(value) and 0.0 <= value < 2.0):
                     raise RobustnessError(f"settings.push_time: must be a number of seconds in [0, 2), got {value!r}")
@@ -223,7 +231,7 @@ def robustness_certificate(
     setting = WalkSetting(a.model, a.constraint, a.controller, a.stance, fp.state, opts, s.check_dt, n_threads)
     margins = survivable_margins(setting, s, design, gait.controller, n_threads)
     lap("margins")
-    sens = gait_sensitivities(setting, a.return_map, fp.z, np.asarray(fp.jacobian))
+    sens = gait_sensitivities(setting, a.return_map, fp.z, np.asarray(fp.jacobian), s.push_phases)
     lap("gait sensitivity")
     passages = random_floor_mfpt(setting, tuple(s.sigmas), s.mfpt_walks, s.mfpt_steps, np.random.default_rng(s.seed))
     lap("first passage")
