@@ -23,7 +23,7 @@ from biped_pin.optimization.envelope import (
     EnvelopeSettings,
     walking_envelope,
 )
-from biped_pin.optimization.envelope_cells import certified_point
+from biped_pin.optimization.envelope_cells import certified_point, solve_cell
 from biped_pin.optimization.envelope_request import outside_message, solve_in_envelope
 from biped_pin.optimization.global_search import Coverage, GlobalSearch, SearchSpace
 from biped_pin.optimization.problem import GaitPoint, GaitProblem
@@ -209,6 +209,17 @@ def test_a_gait_certified_elsewhere_anchors_its_row() -> None:
         walking_envelope(problem, settings, (replace(anchor, step_length=0.2451),))
     with pytest.raises(EnvelopeError, match="need certified EnvelopePoints"):
         walking_envelope(problem, settings, (replace(anchor, certified=False),))
+
+
+def test_a_certified_cell_keeps_its_rows_step_length_bit_for_bit() -> None:
+    """(L f) / f is not L at f = 2.1 (0.24499999999999997): a cell must carry its row's L exactly,
+    or the row's band (matched by ==) loses it."""
+    assert (0.245 * 2.1) / 2.1 != 0.245
+    problem = with_design_bounds(GaitProblem())
+    start = optimize(problem, max_iter=30).point
+    cell = solve_cell(problem, 0.245, 2.1, (), EnvelopeSettings(max_iter=20), start, quick=True)
+    assert cell.certified, cell
+    assert (cell.step_length, cell.step_rate) == (0.245, 2.1)
 
 
 def test_the_table_reads_back_into_the_same_envelope(tmp_path: Path) -> None:

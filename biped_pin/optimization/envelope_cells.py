@@ -234,7 +234,8 @@ def solve_cell(
             if not (check.walked and check.stable):
                 limit = check.limit or "instability"
                 continue
-            return certified_point(result, check)
+            # the row's own numbers: (L f) / f can differ from L in its last bit, and rows are matched exactly
+            return replace(certified_point(result, check), step_length=step_length, step_rate=step_rate)
     return EnvelopePoint(step_length, step_rate, False, limit)
 
 
