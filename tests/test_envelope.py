@@ -282,6 +282,24 @@ def test_the_docs_page_holds_the_scripts_tables() -> None:
     assert generated.count("| step [m] | step rates [1/s] |") == 3, "run scripts/envelope.py --write docs/envelope.md"
 
 
+def test_the_bands_comparison_quotes_the_main_job_pages_bands() -> None:
+    """docs/envelope.md's envelope-vs-bands block and docs/main-job.md's speed-band block come from
+    the same main job: the band ends the first quotes are the second's stable ends."""
+    import re
+
+    docs = Path(__file__).resolve().parents[1] / "docs"
+    bands = docs.joinpath("envelope.md").read_text(encoding="utf-8")
+    block = bands.split("<!-- envelope-vs-bands:", 1)[1].split("<!-- end envelope-vs-bands -->", 1)[0]
+    quoted = [float(v) for m in re.findall(r"\| (?:fixed|free) \| ([0-9.]+)-([0-9.]+) \|", block) for v in m]
+    main_job = docs.joinpath("main-job.md").read_text(encoding="utf-8")
+    speed_band = main_job.split("<!-- speed-band:", 1)[1].split("<!-- end speed-band -->", 1)[0]
+    stable = [float(v) for v in re.findall(r"stable at ([0-9.]+)", speed_band)]
+    assert len(quoted) == 4 and len(stable) == 4, (quoted, stable)
+    assert quoted == pytest.approx(stable, rel=1e-3), (
+        "run scripts/envelope.py --write docs/envelope.md --studies R/results.json"
+    )
+
+
 def test_a_step_range_outside_the_grid_is_refused_before_the_search() -> None:
     with pytest.raises(EnvelopeError, match="step range 0.01-0.02 m holds no step length"):
         walking_envelope(GaitProblem(), EnvelopeSettings(step_range=(0.01, 0.02)))

@@ -74,7 +74,7 @@ class EnvelopeSettings:
 
     search: SearchSpace = field(default_factory=lambda: SearchSpace(step_lengths=3, shortest_step=0.8))
     rate_cells: int = 4
-    bisections: int = 2
+    bisections: int = 4
     max_iter: int = 10
     tries: int = 6
     controllers: tuple[ComputedTorque, ...] = (ComputedTorque(), ComputedTorque(kp=1600.0, kd=80.0))

@@ -22,9 +22,10 @@ from biped_pin.optimization.problem import GaitProblem
 from biped_pin.studies.envelope_summary import EnvelopeRow, envelope_row
 from biped_pin.studies.readings import reading
 
-#: The readings' envelope: the default settings (the masses are fixed, so the search is cheap), rows in the
-#: calling process (readings run side by side instead).
-READING_ENVELOPE = EnvelopeSettings(workers=0)
+#: The readings' envelope: the default settings with two bisections per end (the settings of the record
+#: docs/data/envelope_tables.json; the default has four since), rows in the calling process (readings run
+#: side by side instead).
+READING_ENVELOPE = EnvelopeSettings(workers=0, bisections=2)
 
 #: The paper's request.
 PAPER_REQUEST: str = f"{paper.REFERENCE['walking_rate_mps']:g} m/s at {paper.REFERENCE['steps_per_s']:g} steps/s"

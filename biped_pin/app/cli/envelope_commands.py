@@ -58,7 +58,11 @@ def _cmd_envelope(args: argparse.Namespace) -> int:
     from biped_pin.output import StagedDirectory, write_text_atomic
 
     settings = EnvelopeSettings(
-        rate_cells=args.rate_cells, workers=args.workers, step_range=args.step_range, rate_range=args.rate_range
+        rate_cells=args.rate_cells,
+        bisections=args.bisections,
+        workers=args.workers,
+        step_range=args.step_range,
+        rate_range=args.rate_range,
     )
     problem = _problem(args)  # a design file that does not assemble is refused here, before any work
     out = Path(args.out)
@@ -100,6 +104,7 @@ def register(sub: object, add: AddFn) -> None:
     p.add_argument("--step-range", nargs=2, type=float, metavar=("LOW", "HIGH"), help="step lengths kept [m]")
     p.add_argument("--rate-range", nargs=2, type=float, metavar=("LOW", "HIGH"), help="step rates kept [steps/s]")
     p.add_argument("--rate-cells", type=int, default=4, help="step rates per step length")
+    p.add_argument("--bisections", type=int, default=4, help="bisections of each end of each step length")
     p.add_argument("--workers", type=int, default=None, help="processes (default: all cores; 0: this one)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--force", action="store_true", help="replace files biped_pin did not write")
