@@ -117,7 +117,8 @@ def robustness_table(r: dict) -> str:
         rows.append((f"survives ({m['kind']}): {m['quantity']}", f"{m['limit']:.4g} (at {beyond}: {m['failure']})"))
     for g in r["gait_sensitivity"]:
         parts = ", ".join(f"{name} {v:.3g}" for name, v in zip(g["indicators"], g["per_indicator"], strict=True))
-        rows.append((f"gait sensitivity norm, {g['disturbance']} [per {g['unit']}]", f"{g['norm']:.3g} ({parts})"))
+        per = "unit" if g["unit"] == "-" else g["unit"]
+        rows.append((f"gait sensitivity norm, {g['disturbance']} [per {per}]", f"{g['norm']:.3g} ({parts})"))
     fp = r["first_passage"]
     rows += [("MFPT, touchdown heights ~ N(0, sigma^2)", _mfpt(row)) for row in fp["rows"]]
     level = fp["sigma_at_level"]

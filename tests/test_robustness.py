@@ -16,9 +16,11 @@ import numpy as np
 import pytest
 
 from biped_pin.dynamics.impact import impact_map
+from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.errors import RobustnessError
 from biped_pin.io.gait_toml import default_gait
 from biped_pin.mechanism.design import paper_design
+from biped_pin.model.walker_build import paper_walker
 from biped_pin.stability.basin import CONVERGED, basin_slice
 from biped_pin.stability.certificate import analyse_gait
 from biped_pin.stability.disturbed_walks import WalkSetting, push_velocity_jump, survival
@@ -164,7 +166,7 @@ def test_the_gait_sensitivity_of_a_push_at_a_phase(gait) -> None:
     tight = replace(setting, options=replace(setting.options, rtol=1e-12, atol=1e-12))
     sens = gait_sensitivities(tight, a.return_map, fp.z, np.asarray(fp.jacobian), (1e-4, 0.5))
     names = [g.disturbance for g in sens]
-    assert names == ["ground_height", "push", "push at 0.01 % of the step", "push at 50 % of the step"]
+    assert names == ["ground_height", "push", "push at 0.01 % of the step", "push at 50 % of the step", "mu"]
     at_impact, early, middle = sens[1], sens[2], sens[3]
     np.testing.assert_allclose(early.b, at_impact.b, rtol=2e-3, atol=1e-6)
     np.testing.assert_allclose(early.d, at_impact.d, rtol=2e-3, atol=1e-7)
@@ -181,6 +183,32 @@ def test_the_gait_sensitivity_of_a_push_at_a_phase(gait) -> None:
         gait_sensitivities(tight, a.return_map, fp.z, np.asarray(fp.jacobian), (1.0,))
     with pytest.raises(RobustnessError, match="settings.push_phases"):
         RobustnessSettings(push_phases=(0.0, 0.5))
+
+
+def test_the_gait_sensitivity_of_mu_and_of_each_mass_group(gait) -> None:
+    """mu enters only the slip check: its B and D are measured zero. A mass group's model error (the
+    plant's femur or tibia mass, the computed torque keeping the nominal model): B predicts the next
+    post-impact deviation of a real one-step walk on a plant 1 % off (linear to O(1e-4))."""
+    a, setting = gait
+    fp = a.fixed_point
+    tight = replace(setting, options=replace(setting.options, rtol=1e-12, atol=1e-12))
+    design = paper_design()
+    sens = {
+        g.disturbance: g for g in gait_sensitivities(tight, a.return_map, fp.z, np.asarray(fp.jacobian), (), design)
+    }
+    assert list(sens) == ["ground_height", "push", "mu", "femur mass", "tibia mass"]
+    assert sens["mu"].norm == 0.0 and not np.any(sens["mu"].b) and not np.any(sens["mu"].d)
+    without = gait_sensitivities(tight, a.return_map, fp.z, np.asarray(fp.jacobian))
+    assert [g.disturbance for g in without] == ["ground_height", "push", "mu"]  # no design: no plant to perturb
+    for group in ("femur", "tibia"):
+        m = design.masses
+        plant = replace(design, masses=replace(m, **{group: 1.01 * getattr(m, group)}))
+        own = replace(a.controller, model=a.model)
+        walks = replace(tight, model=tabulate(paper_walker(plant)), controller=own)
+        post = walks.walk(np.asarray([fp.state]), steps=1).post_impact_states[0, 0]
+        dz = np.array([math.remainder(post[0] - fp.z[0], 2 * math.pi), post[2] - fp.z[1], post[3] - fp.z[2]])
+        np.testing.assert_allclose(dz, 0.01 * sens[f"{group} mass"].b, rtol=0.05, atol=1e-6)
+        assert sens[f"{group} mass"].norm > 0.0
 
 
 def test_a_step_down_impact_is_pinocchios_impact_at_the_lowered_guard(gait) -> None:
@@ -276,6 +304,9 @@ def test_the_robustness_command_writes_its_json_and_figure(tmp_path) -> None:
         "ground_height",
         "push",
         *(f"push at {p:g} % of the step" for p in (25, 50, 75)),
+        "mu",
+        "femur mass",
+        "tibia mass",
     ]
 
 

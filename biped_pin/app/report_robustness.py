@@ -69,7 +69,7 @@ def _rows(nominal: dict[str, Any], robust: dict[str, Any] | None) -> list[list[s
     kinds = [m["kind"] for m in listed]
     quantities = {m["kind"]: m["quantity"] for m in listed}
     sensitivities = (cert(nominal) or {}).get("gait_sensitivity", [])
-    pushes_later = [g["disturbance"] for g in sensitivities if g["disturbance"].startswith("push at ")]
+    others = [(g["disturbance"], g["unit"]) for g in sensitivities if g["disturbance"] not in ("ground_height", "push")]
     rows = [
         row("friction limit enforced (mu - margin)", lambda g: _fmt(g["friction_limit"])),
         row("cost int u^4 [N^4 m^4 s]", lambda g: _fmt(g["cost_int_u4"])),
@@ -94,7 +94,7 @@ def _rows(nominal: dict[str, Any], robust: dict[str, Any] | None) -> list[list[s
     rows += [
         row("gait sensitivity norm, ground height [per m]", lambda g: _gsn(cert(g), "ground_height")),
         row("gait sensitivity norm, push [per N s]", lambda g: _gsn(cert(g), "push")),
-        *(row(f"gait sensitivity norm, {name} [per N s]", gsn(name)) for name in pushes_later),
+        *(row(f"gait sensitivity norm, {name} [per {unit}]", gsn(name)) for name, unit in others),
         row("floor roughness where the MFPT drops below 1,000 steps", lambda g: _sigma(cert(g))),
         row(
             "basin slice converged",

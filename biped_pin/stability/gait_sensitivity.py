@@ -22,22 +22,33 @@ the disturbance's, by central differences of one-step rollouts at integrator tol
   changes z by b, so B = A b and D = C b);
 * ``push at P % of the step``: the same impulse P % of the orbit's step time after the impact
   (``push_phases``), B and D by central differences of one-step walks pushed at that time (the
-  push splits the step's integration there; the step is a different map after it).
+  push splits the step's integration there; the step is a different map after it);
+* ``mu``: the floor's friction coefficient of step k. It enters the hybrid model only through the
+  slip check, so away from a slip its B and D are zero; they are measured (central differences of
+  one-step walks at mu +- MU_STEP), not assumed;
+* ``femur mass`` / ``tibia mass`` (model error, with ``design`` and a computed torque): the plant's
+  group mass factor of step k (plant / model), the controller keeping the nominal model; B and D by
+  central differences of one-step walks of plants tabulated at 1 +- MASS_STEP.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
 from biped_pin._common import readonly
+from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.errors import RobustnessError
+from biped_pin.mechanism.design import BipedDesign
+from biped_pin.model.walker_build import paper_walker
 from biped_pin.stability.disturbed_walks import WalkSetting, push_velocity_jump
 from biped_pin.stability.poincare import ReturnMap
+from biped_pin.walking.control import ComputedTorque
 from biped_pin.walking.disturbances import Disturbances
+from biped_pin.walking.rollout import RolloutResult
 
 FloatArray = NDArray[np.float64]
 
@@ -51,6 +62,9 @@ LINEARISATION_TOL: float = 1e-12
 Z_STEP: float = 1e-6
 HEIGHT_STEP: float = 1e-5
 PUSH_STEP: float = 1e-4
+#: Central-difference steps of the friction coefficient [-] and of a mass group's factor [-].
+MU_STEP: float = 1e-3
+MASS_STEP: float = 1e-4
 
 
 def gait_sensitivity_norm(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray | None = None) -> FloatArray:
@@ -92,7 +106,8 @@ class GaitSensitivity:
     """The gait sensitivity norm of one disturbance (see the module docstring).
 
     Attributes:
-        disturbance: ``"ground_height"``, ``"push"`` or ``"push at P % of the step"``.
+        disturbance: ``"ground_height"``, ``"push"``, ``"push at P % of the step"``, ``"mu"``,
+            ``"femur mass"`` or ``"tibia mass"``.
         unit: The disturbance's unit.
         indicators: Names of the gait indicators (rows of C).
         norm: The GSN [indicator units per disturbance unit].
@@ -118,21 +133,55 @@ def _pushes_at(
 ) -> list[tuple[FloatArray, FloatArray]]:
     """(B, D) of a unit push at each phase of the step, by central differences (+- PUSH_STEP, one rollout)."""
     n = len(phases)
+    if n == 0:
+        return []
     push, when = np.zeros((2 * n, 1, 2)), np.zeros((2 * n, 1))
     for k, phase in enumerate(phases):
         push[2 * k : 2 * k + 2, 0, 0] = (PUSH_STEP, -PUSH_STEP)
         when[2 * k : 2 * k + 2, 0] = phase * step_time
     x0 = np.tile(np.asarray(setting.state, float), (2 * n, 1))
     r = setting.walk(x0, Disturbances(push=push, push_time=when), steps=1, rtol=LINEARISATION_TOL)
-    if np.any(r.steps_completed < 1):
-        raise RobustnessError(f"gait sensitivity: a pushed one-step walk near the fixed point failed ({r.reasons})")
-    post = _section(r.post_impact_states[:, 0])
-    y = np.column_stack([r.step_time[:, 0], r.step_length[:, 0]])
+    return [_difference((r, 2 * k), (r, 2 * k + 1), PUSH_STEP, "a pushed") for k in range(n)]
+
+
+def _difference(
+    plus: tuple[RolloutResult, int], minus: tuple[RolloutResult, int], step: float, what: str
+) -> tuple[FloatArray, FloatArray]:
+    """(B, D) from the walks ``plus`` and ``minus`` (a rollout and a walk's index), disturbed by +- ``step``."""
+    posts, ys = [], []
+    for r, k in (plus, minus):
+        if r.steps_completed[k] < 1:
+            raise RobustnessError(f"gait sensitivity: {what} one-step walk near the fixed point failed ({r.reasons})")
+        posts.append(_section(r.post_impact_states[k, 0]))
+        ys.append(np.array([r.step_time[k, 0], r.step_length[k, 0]]))
+    dz = posts[0] - posts[1]
+    dz[0] = math.remainder(dz[0], 2.0 * math.pi)
+    return dz / (2.0 * step), (ys[0] - ys[1]) / (2.0 * step)
+
+
+def _friction(setting: WalkSetting) -> tuple[FloatArray, FloatArray]:
+    """(B, D) of the step's friction coefficient."""
+    mu = setting.options.mu + np.array([[MU_STEP], [-MU_STEP]])
+    x0 = np.tile(np.asarray(setting.state, float), (2, 1))
+    r = setting.walk(x0, Disturbances(mu=mu), steps=1, rtol=LINEARISATION_TOL)
+    return _difference((r, 0), (r, 1), MU_STEP, "a friction")
+
+
+def _model_errors(
+    setting: WalkSetting, design: BipedDesign, controller: ComputedTorque
+) -> list[tuple[str, FloatArray, FloatArray]]:
+    """(name, B, D) of each mass group's plant / model factor, the controller keeping the nominal model."""
+    own = replace(controller, model=setting.model)
+    x0 = np.asarray([setting.state], float)
     out = []
-    for k in range(n):
-        dz = post[2 * k] - post[2 * k + 1]
-        dz[0] = math.remainder(dz[0], 2.0 * math.pi)
-        out.append((dz / (2.0 * PUSH_STEP), (y[2 * k] - y[2 * k + 1]) / (2.0 * PUSH_STEP)))
+    for group in ("femur", "tibia"):
+        walks = []
+        for f in (1.0 + MASS_STEP, 1.0 - MASS_STEP):
+            m = design.masses
+            plant = replace(design, masses=replace(m, **{group: f * getattr(m, group)}))
+            on_plant = replace(setting, model=tabulate(paper_walker(plant)), controller=own)
+            walks.append((on_plant.walk(x0, steps=1, rtol=LINEARISATION_TOL), 0))
+        out.append((f"{group} mass", *_difference(walks[0], walks[1], MASS_STEP, f"a {group}-mass")))
     return out
 
 
@@ -142,12 +191,14 @@ def gait_sensitivities(
     z: np.ndarray,
     a: np.ndarray,
     push_phases: tuple[float, ...] = (),
+    design: BipedDesign | None = None,
 ) -> tuple[GaitSensitivity, ...]:
     """The GSN of a ground-height step and of a push at the fixed point ``z`` whose exact Jacobian is ``a``,
     and of a push at each of ``push_phases`` (fractions of the orbit's step time, in (0, 1)).
 
     One rollout of 8 one-step walks: z +- h e_j (C) and x* with the touchdown at +- HEIGHT_STEP
-    (B, D of the ground height); one more of two walks per phase.
+    (B, D of the ground height); one more of two walks per phase, and of two for mu; with ``design``
+    (the plant of ``setting``'s model) and a computed torque, two one-step walks of a plant per mass group.
 
     Raises:
         RobustnessError: a phase outside (0, 1), or a one-step walk near the fixed point failed.
@@ -176,6 +227,9 @@ def gait_sensitivities(
     step_time = 0.5 * float(y[6, 0] + y[7, 0])  # the orbit's, to O(HEIGHT_STEP^2)
     for phase, (b, d) in zip(push_phases, _pushes_at(setting, tuple(push_phases), step_time), strict=True):
         cases.append((f"push at {100.0 * phase:g} % of the step", "N s", b, d))
+    cases.append(("mu", "-", *_friction(setting)))
+    if design is not None and design.inertials is None and isinstance(setting.controller, ComputedTorque):
+        cases += [(name, "-", b, d) for name, b, d in _model_errors(setting, design, setting.controller)]
     out = []
     for name, unit, b, d in cases:
         norms = gait_sensitivity_norm(a, b, c, d)

@@ -231,7 +231,7 @@ def robustness_certificate(
     setting = WalkSetting(a.model, a.constraint, a.controller, a.stance, fp.state, opts, s.check_dt, n_threads)
     margins = survivable_margins(setting, s, design, gait.controller, n_threads)
     lap("margins")
-    sens = gait_sensitivities(setting, a.return_map, fp.z, np.asarray(fp.jacobian), s.push_phases)
+    sens = gait_sensitivities(setting, a.return_map, fp.z, np.asarray(fp.jacobian), s.push_phases, design)
     lap("gait sensitivity")
     passages = random_floor_mfpt(setting, tuple(s.sigmas), s.mfpt_walks, s.mfpt_steps, np.random.default_rng(s.seed))
     lap("first passage")
