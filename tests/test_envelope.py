@@ -86,7 +86,7 @@ def test_the_table_has_a_row_per_point_in_the_sweep_format(tmp_path: Path) -> No
     fast = next(r for r in rows if r["side"] == "fast")
     assert (fast["limit"], float(fast["beyond_steps_per_s"]), fast["status"]) == ("friction", 4.0, "stable")
     hole = rows[2]
-    assert (hole["status"], hole["cost_of_transport"], hole["limit"]) == ("infeasible", "", "friction")
+    assert (hole["status"], hole["cost_of_transport_mech"], hole["limit"]) == ("infeasible", "", "friction")
     assert float(rows[0]["walking_rate_mps"]) == pytest.approx(0.24)
     out = plot_envelope(env, tmp_path / "envelope.png", title="synthetic")
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -10,6 +10,7 @@ import pytest
 
 from biped_pin.optimization.discovery import with_design_bounds
 from biped_pin.optimization.find_gait import discover_gait
+from biped_pin.optimization.transport_cost import electrical_cost_of_transport, mechanical_cost_of_transport
 from biped_pin.optimization.verify import verify
 from biped_pin.studies import gait_point as gait_point_module
 from biped_pin.studies.gait_point import gait_point, point_problem
@@ -37,6 +38,10 @@ def test_the_point_s_optimum_is_certified_on_the_full_order_map_by_verify(rows):
         [result.point.femur_mass, result.point.tibia_mass, *result.point.crank_progress, result.point.theta_dot_minus],
         rel=1e-9,
     )
+    # the certified orbit's costs of transport, as the main job computes them from verify's orbit
+    assert row["cost_of_transport_mech"] == pytest.approx(mechanical_cost_of_transport(result, check.orbit), rel=1e-6)
+    assert row["cost_of_transport_elec"] == pytest.approx(electrical_cost_of_transport(result, check.orbit), rel=1e-6)
+    assert 0.0 < row["cost_of_transport_elec"] and 0.0 < row["cost_of_transport_mech"] < 1.0
 
 
 def test_the_default_route_gives_the_reference_route_s_point(rows):

@@ -26,8 +26,6 @@ PARAMETERS: tuple[str, ...] = (
     "side",
     "limit",
     "beyond_steps_per_s",
-    "cost_of_transport",
-    "cost_of_transport_elec",
     "kp",
     "kd",
 )
@@ -49,7 +47,7 @@ def envelope_rows(envelope: Envelope) -> list[dict[str, Any]]:
         row = empty_outcome(_status(p), p.limit)
         row.update(
             point=k, step_length_m=p.step_length, steps_per_s=p.step_rate, kind=p.kind, side=p.side,
-            limit=p.limit, beyond_steps_per_s=p.beyond_rate, cost_of_transport=p.cost_of_transport,
+            limit=p.limit, beyond_steps_per_s=p.beyond_rate, cost_of_transport_mech=p.cost_of_transport,
             cost_of_transport_elec=p.electrical_cost_of_transport, kp=p.kp,
             kd=p.kd, feasible=p.certified, stable=p.certified, spectral_radius=p.spectral_radius,
             cost_int_u4=p.cost, walking_rate_mps=p.walking_rate, step_time_s=1.0 / p.step_rate,
@@ -127,7 +125,7 @@ def envelope_from_csv(path: str | Path, problem: GaitProblem) -> Envelope:
     except OSError as e:
         raise EnvelopeError(f"{path}: cannot read the envelope table ({e.strerror}); give envelope.csv") from e
     rows = list(csv.DictReader(line for line in lines if not line.startswith("#")))
-    if not rows or not set(PARAMETERS) - {"cost_of_transport_elec"} <= set(rows[0]):  # (added later: optional)
+    if not rows or not set(PARAMETERS) <= set(rows[0]):
         raise EnvelopeError(f"{path}: not an envelope table (write one with biped-pin envelope --out DIR)")
     points = []
     for r in rows:
@@ -145,7 +143,8 @@ def envelope_from_csv(path: str | Path, problem: GaitProblem) -> Envelope:
                 side=r["side"],
                 beyond_rate=_number(r["beyond_steps_per_s"]),
                 cost=_number(r["cost_int_u4"]),
-                cost_of_transport=_number(r["cost_of_transport"]),
+                # (tables written before the sweep rows had their cost-of-transport columns: "cost_of_transport")
+                cost_of_transport=_number(r.get("cost_of_transport_mech") or r.get("cost_of_transport", "")),
                 electrical_cost_of_transport=_number(r.get("cost_of_transport_elec", "")),
                 spectral_radius=_number(r["spectral_radius"]),
                 point=gait,

@@ -37,6 +37,8 @@ class StudyRow(TypedDict, total=False):
     status: str
     spectral_radius: float | None
     cost_int_u4: float | None
+    cost_of_transport_mech: float | None
+    cost_of_transport_elec: float | None
     peak_torque_Nm: float | None
     peak_power_W: float | None
     max_friction_ratio: float | None

@@ -36,6 +36,7 @@ from biped_pin.optimization.discovery import with_design_bounds
 from biped_pin.optimization.find_gait import discover_gait
 from biped_pin.optimization.problem import GaitPoint, GaitProblem
 from biped_pin.optimization.solve import OptimizationResult
+from biped_pin.optimization.transport_cost import electrical_cost_of_transport, mechanical_cost_of_transport
 from biped_pin.optimization.verify import verify
 
 
@@ -91,6 +92,7 @@ def _outcome_columns(res: OptimizationResult | None) -> dict[str, Any]:
         measured = dict.fromkeys(
             ("cost_int_u4", "peak_torque_Nm", "peak_power_W", "max_friction_ratio", "min_normal_grf_N"), nan
         )
+        measured |= {"cost_of_transport_mech": nan, "cost_of_transport_elec": nan}
         measured |= {"step_time_s": nan, "walking_rate_mps": nan, "femur_mass_kg": nan, "tibia_mass_kg": nan}
         return {"feasible": False, "stable": False, "spectral_radius": nan, **measured, "solution": ""}
     ev, point = res.evaluation, res.point
@@ -99,6 +101,8 @@ def _outcome_columns(res: OptimizationResult | None) -> dict[str, Any]:
         "stable": False,
         "spectral_radius": nan,
         "cost_int_u4": ev.cost,
+        "cost_of_transport_mech": nan,  # measured on the certified orbit only (gait_point)
+        "cost_of_transport_elec": nan,
         "peak_torque_Nm": ev.peak_torque,
         "peak_power_W": ev.peak_power,
         "max_friction_ratio": ev.max_friction_ratio,
@@ -163,6 +167,8 @@ def gait_point(
             step_time_s=step.duration,
             walking_rate_mps=step.speed,
             cost_int_u4=step.cost_u4,
+            cost_of_transport_mech=mechanical_cost_of_transport(res, checked.orbit),
+            cost_of_transport_elec=electrical_cost_of_transport(res, checked.orbit),
         )
     if stable:
         reason = ""

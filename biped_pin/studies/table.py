@@ -42,6 +42,8 @@ OUTCOME_COLUMNS: tuple[str, ...] = (
     "stable",
     "spectral_radius",
     "cost_int_u4",
+    "cost_of_transport_mech",
+    "cost_of_transport_elec",
     "peak_torque_Nm",
     "peak_power_W",
     "max_friction_ratio",
