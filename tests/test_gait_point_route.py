@@ -4,16 +4,21 @@ certified by the existing full-order verification; a failed certificate is never
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import replace
 
 import pytest
 
 from biped_pin.optimization.discovery import with_design_bounds
 from biped_pin.optimization.find_gait import discover_gait
+from biped_pin.optimization.problem import GaitPoint
+from biped_pin.optimization.solve import optimize
 from biped_pin.optimization.transport_cost import electrical_cost_of_transport, mechanical_cost_of_transport
 from biped_pin.optimization.verify import verify
+from biped_pin.stability.robustness import REDUCED_ROBUSTNESS, robustness_certificate
 from biped_pin.studies import gait_point as gait_point_module
 from biped_pin.studies.gait_point import gait_point, point_problem
+from biped_pin.studies.table import ROBUSTNESS_COLUMNS
 
 BASE = {"masses": "free", "max_iter": 10, "verify_steps": 2}
 PARAMS = {"walking_rate": 0.49, "mu": 0.65}
@@ -114,3 +119,24 @@ def test_a_stable_map_whose_orbit_stops_is_no_certified_gait():
     unstable = Verification(walked, SimpleNamespace(verdict="unstable"), None, walked, None, 0.0)  # type: ignore[arg-type]
     assert unstable.verdict == "unstable" and not unstable.stable and unstable.limit == "instability"
     assert Verification(walked, None, "Newton failed", None, None, 0.0).verdict == "no fixed point"  # type: ignore[arg-type]
+
+
+@pytest.mark.slow
+def test_a_point_with_robustness_carries_its_certificates_margins():
+    """[base] robustness = true: the row's columns are the reduced certificate of the point's gait
+    (walked; recomputed here from the row's own solution); without it they are NaN."""
+    base = {**BASE, "robustness": True}
+    row = gait_point(PARAMS, base, None, lambda: None)
+    assert row["status"] == "stable", row["reason"]
+    problem = with_design_bounds(point_problem(PARAMS, BASE))
+    m_m, m_9, *progress, theta_dot = json.loads(row["solution"])
+    result = optimize(problem, x0=GaitPoint(m_m, m_9, tuple(progress), theta_dot), max_iter=1)
+    cert = robustness_certificate(result.design(), result.gait, replace(REDUCED_ROBUSTNESS, mu=problem.mu), threads=1)
+    limits = {m.kind: m.limit for m in cert.margins}
+    assert row["survives_step_down_m"] == pytest.approx(limits["step_down"], rel=1e-6)
+    assert row["survives_push_forward_Ns"] == pytest.approx(limits["push_forward"], rel=1e-6)
+    assert row["survives_mu_min"] == pytest.approx(limits["friction"], rel=1e-6)
+    assert row["gsn_push"] == pytest.approx(cert.sensitivities[1].norm, rel=1e-4)
+    assert all(math.isfinite(row[c]) for c in ROBUSTNESS_COLUMNS)
+    plain = gait_point(PARAMS, BASE, None, lambda: None)
+    assert all(math.isnan(plain[c]) for c in ROBUSTNESS_COLUMNS)

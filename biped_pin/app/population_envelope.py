@@ -25,7 +25,7 @@ from biped_pin.errors import BipedPinError
 from biped_pin.mechanism.design import BipedDesign
 from biped_pin.optimization.envelope import Envelope, EnvelopePoint, EnvelopeSettings, walking_envelope
 from biped_pin.optimization.solve import optimize
-from biped_pin.stability.robustness import RobustnessSettings, robustness_certificate
+from biped_pin.stability.robustness import REDUCED_ROBUSTNESS, RobustnessSettings, robustness_certificate
 from biped_pin.studies.envelope_summary import REDUCED_ENVELOPE, EnvelopeRow, envelope_row
 from biped_pin.walking.control import ComputedTorque
 
@@ -34,16 +34,7 @@ POPULATION_ENVELOPE = REDUCED_ENVELOPE
 
 #: The population's certificate: 4 candidates x 2 rounds per bisection (bracket range / 20), the
 #: model-error kinds 1 x 1, a 3 x 3 basin slice, 2 walks of 20 steps at one floor roughness.
-POPULATION_ROBUSTNESS = RobustnessSettings(
-    candidates=4,
-    rounds=2,
-    model_candidates=1,
-    model_rounds=1,
-    basin_size=3,
-    mfpt_walks=2,
-    mfpt_steps=20,
-    sigmas=(0.0008,),
-)
+POPULATION_ROBUSTNESS = REDUCED_ROBUSTNESS
 
 
 @dataclass(frozen=True)

@@ -10,17 +10,18 @@ from __future__ import annotations
 
 from typing import TypedDict
 
-from biped_pin.studies.table import OUTCOME_COLUMNS
+from biped_pin.studies.table import OUTCOME_COLUMNS, ROBUSTNESS_COLUMNS
 
 #: Row columns the studies keep (results.json): the swept parameters, the sweep row's outcome
-#: columns without the bookkeeping ones, and the point's compute times.
+#: columns without the bookkeeping ones (and without the robustness figures, which the studies do
+#: not compute), and the point's compute times.
 KEEP = (
     "walking_rate",
     "femur_mass",
     "tibia_mass",
     "rotor_inertia",
     "motor_mass",
-    *(c for c in OUTCOME_COLUMNS if c not in ("feasible", "stable", "warm_from", "solution")),
+    *(c for c in OUTCOME_COLUMNS if c not in ("feasible", "stable", "warm_from", "solution", *ROBUSTNESS_COLUMNS)),
     "compute_s",
     "cpu_s",
 )

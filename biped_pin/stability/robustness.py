@@ -135,6 +135,15 @@ class RobustnessSettings:
             )
 
 
+#: Reduced settings (a population's or a sweep point's certificate): 4 candidates x 2 rounds per
+#: bisection (each margin to a twentieth of its range), one model-error candidate, a 3 x 3 basin and
+#: a short MFPT at one roughness.
+REDUCED_ROBUSTNESS = RobustnessSettings(
+    candidates=4, rounds=2, model_candidates=1, model_rounds=1, basin_size=3, mfpt_walks=2, mfpt_steps=20,
+    sigmas=(0.0008,),
+)  # fmt: skip
+
+
 @dataclass(frozen=True)
 class FloquetMultipliers:
     """The return map's eigenvalues at the fixed point, two ways.

@@ -38,6 +38,7 @@ from biped_pin.optimization.problem import GaitPoint, GaitProblem
 from biped_pin.optimization.solve import OptimizationResult
 from biped_pin.optimization.transport_cost import electrical_cost_of_transport, mechanical_cost_of_transport
 from biped_pin.optimization.verify import verify
+from biped_pin.studies.point_robustness import empty_robustness, robustness_columns
 
 
 def point_design(params: Mapping[str, float], base: Mapping[str, Any]) -> BipedDesign:
@@ -94,7 +95,14 @@ def _outcome_columns(res: OptimizationResult | None) -> dict[str, Any]:
         )
         measured |= {"cost_of_transport_mech": nan, "cost_of_transport_elec": nan}
         measured |= {"step_time_s": nan, "walking_rate_mps": nan, "femur_mass_kg": nan, "tibia_mass_kg": nan}
-        return {"feasible": False, "stable": False, "spectral_radius": nan, **measured, "solution": ""}
+        return {
+            "feasible": False,
+            "stable": False,
+            "spectral_radius": nan,
+            **measured,
+            "solution": "",
+            **empty_robustness(),
+        }
     ev, point = res.evaluation, res.point
     return {
         "feasible": bool(res.success),
@@ -111,6 +119,7 @@ def _outcome_columns(res: OptimizationResult | None) -> dict[str, Any]:
         "walking_rate_mps": ev.speed,
         "femur_mass_kg": point.femur_mass,
         "tibia_mass_kg": point.tibia_mass,
+        **empty_robustness(),
         "solution": "",
     }
 
@@ -170,6 +179,11 @@ def gait_point(
             cost_of_transport_mech=mechanical_cost_of_transport(res, checked.orbit),
             cost_of_transport_elec=electrical_cost_of_transport(res, checked.orbit),
         )
+    if stable and base.get("robustness", False):
+        check()
+        figures, why = robustness_columns(res, problem.mu)
+        row.update(figures)
+        row["robustness_error"] = why
     if stable:
         reason = ""
     elif fp is None:
@@ -180,10 +194,11 @@ def gait_point(
         reason = f"the orbit stops: {checked.orbit_failure}"
     else:
         reason = f"unstable: spectral radius {fp.spectral_radius:.3g} >= 1"
+    why = row.pop("robustness_error", "")
     return {
         **row,
         "stable": stable,
         "status": "stable" if stable else "unstable",
-        "reason": reason,
+        "reason": f"robustness certificate: {why}" if why else reason,
         "solution": json.dumps(solution),
     }

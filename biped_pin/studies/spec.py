@@ -20,6 +20,7 @@ A spec has three tables (a commented example: ``scripts/sweep_example.toml``)::
     degree = 4            # Bezier degree of h_d
     verify_steps = 2      # steps of the full-order verification walk
     continuation = false  # true: continuations when the starts find no gait (slower, measured bounds)
+    robustness = false    # true: a reduced robustness certificate of every stable point (seconds a point)
 
     [parameters.walking_rate]
     grid = { start = 0.40, stop = 0.60, num = 5 }   # num points, both ends included
@@ -75,6 +76,7 @@ _BASE_KEYS = {
     "degree": int,
     "verify_steps": int,
     "continuation": bool,
+    "robustness": bool,
 }
 
 

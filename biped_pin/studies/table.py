@@ -35,6 +35,19 @@ from biped_pin.output import (
     write_text_atomic,
 )
 
+#: A point's robustness figures (:mod:`biped_pin.studies.point_robustness`; NaN unless [base]
+#: ``robustness = true``): survivable step down/up [m], pushes +x/-x [N s], smallest mu, GSN of a ground
+#: step [per m] and of a push [per N s].
+ROBUSTNESS_COLUMNS: tuple[str, ...] = (
+    "survives_step_down_m",
+    "survives_step_up_m",
+    "survives_push_forward_Ns",
+    "survives_push_backward_Ns",
+    "survives_mu_min",
+    "gsn_ground_height",
+    "gsn_push",
+)
+
 #: Result columns of every row, after the point index and the parameters.
 OUTCOME_COLUMNS: tuple[str, ...] = (
     "status",  # stable | unstable | infeasible | failed | timeout | worker died
@@ -55,6 +68,7 @@ OUTCOME_COLUMNS: tuple[str, ...] = (
     "reason",
     "warm_from",
     "solution",
+    *ROBUSTNESS_COLUMNS,
 )
 
 #: Columns that record how a point ran, not what it computed (they differ between runs).
