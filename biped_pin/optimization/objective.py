@@ -10,8 +10,9 @@ from numpy.typing import NDArray
 from biped_pin.errors import BipedPinError
 from biped_pin.optimization.evaluation import Evaluation
 from biped_pin.optimization.problem import EQUALITIES, INEQUALITIES, GaitProblem
+from biped_pin.optimization.push_scenarios import scenario_names
 from biped_pin.optimization.shooting import evaluate
-from biped_pin.optimization.shooting_gradients import OUTPUTS, shooting_gradients
+from biped_pin.optimization.shooting_gradients import output_names, shooting_gradients
 
 FloatArray = NDArray[np.float64]
 
@@ -39,7 +40,7 @@ class _Objective:
         self.evaluations = 0
         self.ineq_names = [
             n for n in INEQUALITIES if n not in _BOUND_MARGINS and not (n == "power" and problem.max_power is None)
-        ]
+        ] + list(scenario_names(problem.push_scenarios))
         self.n_progress = problem.degree - 1
         self.first_progress = 0 if problem.fixed_masses is not None else 2
 
@@ -88,7 +89,7 @@ class _Objective:
                 return None
         jac = self.jacobians[key]
         dxdz = self.hi - self.lo
-        rows = {name: jac[OUTPUTS.index(name)] * dxdz for name in OUTPUTS}
+        rows = {name: jac[row] * dxdz for row, name in enumerate(output_names(self.problem))}
         _, eq, ineq = self.values(z)
         g_eq = np.array([rows[n] / self.scales[n] for n in EQUALITIES])
         g_in = np.array([rows[n] / self.scales[n] for n in self.ineq_names])

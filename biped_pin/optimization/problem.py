@@ -22,6 +22,7 @@ from biped_pin.errors import OptimizationError
 from biped_pin.mechanism.composition import DoubleSupport, design_double_support
 from biped_pin.mechanism.design import BipedDesign, paper_design
 from biped_pin.mechanism.joint_map import leg_joint_names
+from biped_pin.optimization.push_scenarios import checked_pushes, scenario_scales
 from biped_pin.walking.control import ComputedTorque, Controller, PDControl
 
 FloatArray = NDArray[np.float64]
@@ -127,6 +128,9 @@ class GaitProblem:
         power_margin: IN2 with a margin: max |u dq_i| <= (1 - this) max_power [-]; needs max_power.
         impact_route: The shooting's impact: ``"kernel"`` (the tabulated model's, 0.05 ms) or
             ``"pinocchio"`` (the walker's ``impulseDynamics``, ~3 ms: the reference route).
+        push_scenarios: Impulses along x [N s] at the body right after the orbit's impact; each pushed
+            step is a constraint (no slip in mu - friction_margin, F_N above its limit, theta monotonic:
+            :mod:`biped_pin.optimization.push_scenarios`); () = none, the nominal problem.
     """
 
     design: BipedDesign = field(default_factory=paper_design)
@@ -159,6 +163,7 @@ class GaitProblem:
     clearance_margin: float = 0.0
     power_margin: float = 0.0
     impact_route: str = "kernel"
+    push_scenarios: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.design, BipedDesign):
@@ -235,6 +240,7 @@ class GaitProblem:
             )
         if self.power_margin > 0.0 and self.max_power is None:
             raise OptimizationError("power_margin: needs a power limit; set max_power too, or the margin to 0")
+        object.__setattr__(self, "push_scenarios", checked_pushes(self.push_scenarios))
 
     @property
     def friction_limit(self) -> float:
@@ -319,6 +325,7 @@ class GaitProblem:
                 "impact_normal_impulse": impulse,
                 "impact_friction": impulse,
                 "impact_lift_off": self.walking_rate,
+                **scenario_scales(self.push_scenarios, weight),
             }
         )
 

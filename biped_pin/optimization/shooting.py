@@ -23,6 +23,8 @@ from biped_pin.model.walker import Walker, with_motor
 from biped_pin.model.walker_build import paper_walker
 from biped_pin.optimization.evaluation import Evaluation
 from biped_pin.optimization.problem import EQUALITIES, INEQUALITIES, MASS_GROUPS, GaitPoint, GaitProblem
+from biped_pin.optimization.push_scenarios import scenario_names
+from biped_pin.optimization.scenarios import pushed_steps, scenario_margins
 from biped_pin.walking.compiled_simulation import packed_for
 from biped_pin.walking.control import output
 from biped_pin.walking.kernel_door import impact_of, touchdown_heights
@@ -90,7 +92,8 @@ def _variable_margins(problem: GaitProblem, point: GaitPoint) -> dict[str, float
     """Every margin NaN (not measured) except those of the variables themselves (bounds, h_d)."""
     steps = (0.0, *point.crank_progress, 1.0)
     monotonicity = min(b - a for a, b in zip(steps, steps[1:], strict=False)) - problem.min_progress_gap
-    margins: dict[str, float] = dict.fromkeys(INEQUALITIES, math.nan)  # NaN: not measured
+    names = (*INEQUALITIES, *scenario_names(problem.push_scenarios))
+    margins: dict[str, float] = dict.fromkeys(names, math.nan)  # NaN: not measured
     margins["monotonicity"] = monotonicity
     margins["femur_mass"] = _bound_margin(point.femur_mass, problem.femur_mass_bounds)
     margins["tibia_mass"] = _bound_margin(point.tibia_mass, problem.tibia_mass_bounds)
@@ -229,6 +232,16 @@ def _impact_margins(
     margins["impact_lift_off"] = lift_off
 
 
+def _pushed_margins(
+    problem: GaitProblem, model: TabulatedModel, constraint: VirtualConstraint, post: FloatArray
+) -> dict[str, float]:
+    """The push scenarios' margins: each pushed step from x^+ on the kernel, as the exact gradients take it."""
+    if not problem.push_scenarios:
+        return {}
+    packed = packed_for(model, constraint, problem.controller, step_options(problem), post)
+    return scenario_margins(problem, pushed_steps(problem, packed, post), model, constraint)
+
+
 def evaluate(problem: GaitProblem, point: GaitPoint | Sequence[float] | FloatArray) -> Evaluation:
     """One-step shooting evaluation of ``point`` (a GaitPoint or a decision vector).
 
@@ -286,6 +299,7 @@ def evaluate(problem: GaitProblem, point: GaitPoint | Sequence[float] | FloatArr
     cost, min_normal, max_ratio, peak_power, min_clear = _step_measures(
         problem, constraint, model, traj, problem.stance, margins
     )
+    margins |= _pushed_margins(problem, model, constraint, post)
     y, yd, _, _ = output(constraint, nxt[:2], nxt[2:])
     residuals = {"step_time": summary.duration - problem.step_time, "periodicity": float(nxt[3] - pre[3])}
     return Evaluation(

@@ -24,6 +24,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from biped_pin.optimization.problem import MASS_GROUPS, GaitPoint, GaitProblem
+from biped_pin.optimization.push_scenarios import scenario_names
+from biped_pin.optimization.scenarios import (
+    cabs,
+    friction_margin_of,
+    pushed_steps,
+    scenario_directional,
+    scenario_margins,
+)
 from biped_pin.optimization.shooting import base_models, scaled_models, step_options, surface_pre_impact
 from biped_pin.walking.compiled_simulation import packed_for
 from biped_pin.walking.kernel import N_DYN, P_MASS
@@ -49,9 +57,10 @@ OUTPUTS: tuple[str, ...] = (
 )
 
 
-def _cabs(z: NDArray[Any] | complex) -> Any:  # returns z's kind: an array or a number
-    """|z| for real z, and its complex-step extension (sign of the real part) for complex z."""
-    return z * np.sign(np.real(z))
+def output_names(problem: GaitProblem) -> tuple[str, ...]:
+    """The rows of :func:`shooting_gradients` for ``problem``: :data:`OUTPUTS`, then each push scenario's
+    margins (:func:`biped_pin.optimization.push_scenarios.scenario_names`)."""
+    return OUTPUTS + scenario_names(problem.push_scenarios)
 
 
 def _measures(
@@ -75,16 +84,11 @@ def _measures(
         "periodicity": x_end[3] - td,
         "normal_force": normal[np.argmin(np.real(normal))] - problem.normal_force_limit,
         "impact_normal_impulse": imp[5] - problem.impulse_limit,
-        "impact_friction": problem.friction_limit * imp[5] - _cabs(imp[4]),
+        "impact_friction": problem.friction_limit * imp[5] - cabs(imp[4]),
         "impact_lift_off": imp[7],
+        "friction": friction_margin_of(problem, grf),
     }
-    if np.all(np.real(normal) > 0.0):
-        ratio = _cabs(grf[:, 0]) / normal
-        out["friction"] = problem.friction_limit - ratio[np.argmax(np.real(ratio))]
-    else:
-        cone = problem.friction_limit * normal - _cabs(grf[:, 0])
-        out["friction"] = cone[np.argmin(np.real(cone))] / problem.scales()["normal_force"]
-    power = _cabs(u * states[:, 2])
+    power = cabs(u * states[:, 2])
     limit = problem.power_limit
     out["power"] = (limit - power[np.argmax(np.real(power))]) if limit is not None else 0.0
     s = constraint.s(np.real(states[:, 1]))
@@ -115,10 +119,10 @@ def _cost(u: NDArray[Any], times: np.ndarray, t_end: float, d_t_end: float | Non
 
 
 def shooting_gradients(problem: GaitProblem, point: GaitPoint) -> tuple[FloatArray, FloatArray]:
-    """Values and Jacobian (len(OUTPUTS), n) of :data:`OUTPUTS` with respect to ``point.vector(problem)``.
+    """Values and Jacobian (len(names), n) of :func:`output_names` with respect to ``point.vector(problem)``.
 
     Raises:
-        ValueError: the step from the point does not end in a touchdown.
+        ValueError: the step from the point, or a push scenario's step, does not end in a touchdown.
     """
     ds = problem.double_support()
     constraint = crank_progress_constraint(ds, point.crank_progress)
@@ -168,8 +172,13 @@ def shooting_gradients(problem: GaitProblem, point: GaitPoint) -> tuple[FloatArr
     heights = touchdown_heights(packed, st, states)
     real = _measures(problem, constraint, heights, t_end, states, u, grf, imp, x_end, td)
     real["cost"] = _cost(u, times, t_end)
-    values = np.array([float(real[name]) for name in OUTPUTS])
-    jac = np.zeros((len(OUTPUTS), len(directions)))
+    runs = pushed_steps(problem, packed, post)
+    if not all(run.touchdown for run in runs):
+        raise ValueError(f"a push scenario's step from x+ = {post} does not end in a touchdown")
+    real |= scenario_margins(problem, runs, model, constraint)
+    names = output_names(problem)
+    values = np.array([float(real[name]) for name in names])
+    jac = np.zeros((len(names), len(directions)))
     for j, (dir_re, dir_im, dir_par, dir_alpha, dir_pre) in enumerate(directions):
         pc = complex_pack(packed, EPS, dir_re, dir_im, dir_par, dir_alpha)
         imp_c = impact_of(pc, swing_stance, pre + 1j * EPS * dir_pre)
@@ -180,9 +189,10 @@ def shooting_gradients(problem: GaitProblem, point: GaitPoint) -> tuple[FloatArr
         heights_c = touchdown_heights(pc, st, states_c)
         td_c = td + 1j * EPS * dir_pre[3]
         cplx = _measures(problem, constraint, heights_c, t_end + 1j * EPS * dt, states_c, u_c, grf_c, imp_c, xe, td_c)
-        for row, name in enumerate(OUTPUTS):
+        cplx |= scenario_directional(problem, pc, runs, constraint, imp_c[:4].copy(), EPS)
+        for row, name in enumerate(names):
             jac[row, j] = _cost(u_c, times, t_end, dt) if name == "cost" else float(np.imag(cplx[name])) / EPS
     return values, jac
 
 
-__all__ = ["OUTPUTS", "MASS_GROUPS", "shooting_gradients"]
+__all__ = ["OUTPUTS", "MASS_GROUPS", "output_names", "shooting_gradients"]
