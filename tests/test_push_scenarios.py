@@ -1,6 +1,7 @@
 """Push scenarios of eq. (18): the push's velocity jump against the walks' own and the Python route, the
 scenario margins' exact gradients against central differences of evaluate(), the CG1 margin continued
-through a reversal, the nominal problem unchanged without scenarios, and the one-line errors."""
+through a reversal, the nominal problem unchanged without scenarios, the one-line errors, and the
+robust preset's rule for its pushes."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import pytest
 from biped_pin.errors import OptimizationError
 from biped_pin.optimization.problem import INEQUALITIES, GaitProblem
 from biped_pin.optimization.push_scenarios import scenario_names
+from biped_pin.optimization.robust import PUSH_FACTORS, ROBUST_MARGINS, push_scenarios_from, robust_problem
 from biped_pin.optimization.scenarios import pushed_steps
 from biped_pin.optimization.shooting import evaluate, scaled_models, step_options
 from biped_pin.optimization.shooting_gradients import output_names, shooting_gradients
@@ -121,3 +123,16 @@ def test_no_scenarios_is_the_nominal_problem():
 def test_bad_push_scenarios_are_named_errors(pushes, match):
     with pytest.raises(OptimizationError, match=match):
         GaitProblem(push_scenarios=pushes)
+
+
+def test_the_robust_presets_pushes_are_factors_of_the_nominal_brackets_middles():
+    brackets = {"push_forward": (0.76, 0.78), "push_backward": (0.42, 0.44), "step_up": (0.01, 0.02)}
+    forward, backward = push_scenarios_from(brackets)
+    assert forward == pytest.approx(PUSH_FACTORS["push_forward"] * 0.77, rel=1e-12)
+    assert backward == pytest.approx(-PUSH_FACTORS["push_backward"] * 0.43, rel=1e-12)
+    # a direction whose whole range survived (no failure found) or that was not walked gets no scenario
+    assert push_scenarios_from({"push_forward": (5.0, None), "push_backward": (0.42, 0.44)}) == (backward,)
+    assert push_scenarios_from({}) == ()
+    robust = robust_problem(PROBLEM, (forward, backward))
+    assert robust.push_scenarios == (forward, backward) and robust.friction_margin == ROBUST_MARGINS["friction_margin"]
+    assert robust_problem(PROBLEM).push_scenarios == ()

@@ -2,18 +2,20 @@
 
 :func:`robust_gaits` takes the main job's nominal optimum and
 
-1. re-optimises the same request with the robust preset's margins
-   (:func:`biped_pin.optimization.robust.robust_problem`), warm-started from the nominal optimum;
-2. verifies it on the full-order closed loop like the nominal one;
-3. computes the robustness certificate (:func:`biped_pin.stability.robustness.robustness_certificate`)
-   of both gaits with :data:`MAIN_JOB_ROBUSTNESS`, reduced settings that keep the main job's added
-   time small (stated in results.json and the report);
+1. computes the nominal gait's robustness certificate
+   (:func:`biped_pin.stability.robustness.robustness_certificate`) with :data:`MAIN_JOB_ROBUSTNESS`,
+   reduced settings that keep the main job's added time small (stated in results.json and the report);
+2. re-optimises the same request with the robust preset's margins and push scenarios just beyond the
+   nominal gait's own survivable pushes (:func:`biped_pin.optimization.robust.push_scenarios_from` of
+   its certificate: constraints inside SLSQP), warm-started from the nominal optimum;
+3. verifies the robust gait on the full-order closed loop like the nominal one and certifies it too;
 4. walks both at every corner of the uncertainty set with the controller built from the nominal
    design (:func:`biped_pin.optimization.robust.corner_checks`: a check after the optimisation,
    not a constraint inside SLSQP).
 
-When every margin is inactive at the nominal optimum, the robust optimum is the nominal point
-itself (SLSQP stops at once); the certificate is then computed once and reported for both.
+When every margin and scenario is inactive at the nominal optimum, the robust optimum is the nominal
+point itself (SLSQP stops at once); the certificate is then computed once and reported for both. No
+feasible robust gait is a result (``robust_error`` says why), not an error.
 """
 
 from __future__ import annotations
@@ -27,11 +29,13 @@ import numpy as np
 from biped_pin.errors import BipedPinError, OptimizationError
 from biped_pin.optimization.find_gait import discover_gait
 from biped_pin.optimization.robust import (
+    PUSH_FACTORS,
     ROBUST_MARGINS,
     CornerCheck,
     UncertaintySet,
     corner_checks,
     corners_summary,
+    push_scenarios_from,
     robust_problem,
 )
 from biped_pin.optimization.solve import OptimizationResult
@@ -112,6 +116,8 @@ class RobustGaits:
         settings: The certificate's settings.
         robust_is_nominal: The robust optimum is the nominal point (every margin inactive there).
         seconds: Wall time of the robust part [s].
+        push_scenarios: The robust problem's pushes [N s] (+ forward, - backward; () without a
+            nominal certificate to take them from).
     """
 
     nominal: GaitRobustness
@@ -121,16 +127,23 @@ class RobustGaits:
     settings: RobustnessSettings
     robust_is_nominal: bool
     seconds: float
+    push_scenarios: tuple[float, ...] = ()
 
     def as_dict(self, mu: float) -> dict[str, Any]:
         """The results.json "robustness" section."""
         return {
             "method": (
-                "the robust gait is eq. (18) with the margins below (enforced by SLSQP on the nominal plant), "
-                "then checked at every corner of the uncertainty set with the controller built from the nominal "
-                "design: a check after the optimisation, not a constraint inside SLSQP"
+                "the robust gait is eq. (18) with the margins and push scenarios below (constraints inside SLSQP, "
+                "on the nominal plant: each pushed step touches down inside mu - friction_margin, loaded, theta "
+                "monotonic), then checked at every corner of the uncertainty set with the controller built from "
+                "the nominal design (a check after the optimisation)"
             ),
             "margins": dict(ROBUST_MARGINS),
+            "push_scenarios_Ns": list(self.push_scenarios),
+            "push_rule": {
+                "factors_of_nominal_limit": dict(PUSH_FACTORS),
+                "nominal_limit": "the middle of the nominal certificate's bisection bracket (survived, failed)",
+            },
             "uncertainty_set": self.uncertainty.as_dict(),
             "settings": {**asdict(self.settings), "sigmas": list(self.settings.sigmas)},
             "settings_note": "reduced certificate settings of the main job (biped-pin robustness walks more)",
@@ -166,6 +179,14 @@ def _corners(
         return (), str(e)
 
 
+def _pushes(cert: RobustnessCertificate | None) -> tuple[float, ...]:
+    """The robust problem's push scenarios from the nominal certificate's push brackets (() without one)."""
+    if cert is None:
+        return ()
+    brackets = {m.kind: (m.magnitude, m.beyond) for m in cert.margins if m.kind.startswith("push_")}
+    return push_scenarios_from(brackets)
+
+
 def _same_point(a: OptimizationResult, b: OptimizationResult) -> bool:
     x, y = a.point.vector(a.problem), b.point.vector(b.problem)
     return x.shape == y.shape and bool(np.allclose(x, y, rtol=1e-9, atol=1e-12))
@@ -190,10 +211,12 @@ def robust_gaits(
     cert, why = _certificate(nominal, s, threads)
     corners, corners_why = _corners(nominal, u, threads)
     first = GaitRobustness("nominal", nominal, nominal_check, cert, why, corners, corners_why)
+    pushes = _pushes(cert)  # the nominal certificate comes first: the scenarios are beyond its pushes
     try:  # the nominal problem's design bounds are kept (nominal.problem has them)
-        robust = discover_gait(robust_problem(nominal.problem), None, max_iter, x0=nominal.point)
+        robust = discover_gait(robust_problem(nominal.problem, pushes), None, max_iter, x0=nominal.point)
     except OptimizationError as e:
-        return RobustGaits(first, None, str(e), u, s, False, time.perf_counter() - start)
+        why_not = f"no feasible gait with the margins and the push scenarios {list(pushes)} N s: {e}"
+        return RobustGaits(first, None, why_not, u, s, False, time.perf_counter() - start, pushes)
     same = _same_point(nominal, robust)
     if same:
         second = replace(first, label="robust", optimization=robust)
@@ -203,7 +226,7 @@ def robust_gaits(
         second = GaitRobustness(
             "robust", robust, verify(robust, steps=verify_steps), r_cert, r_why, r_corners, r_corners_why
         )
-    return RobustGaits(first, second, None, u, s, same, time.perf_counter() - start)
+    return RobustGaits(first, second, None, u, s, same, time.perf_counter() - start, pushes)
 
 
 def survival_limits(section: dict[str, Any], label: str) -> dict[str, float | None]:

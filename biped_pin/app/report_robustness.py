@@ -99,6 +99,20 @@ def _rows(nominal: dict[str, Any], robust: dict[str, Any] | None) -> list[list[s
     return rows
 
 
+def _pushes_text(r: dict[str, Any]) -> str:
+    """The robust problem's push scenarios in words (none without a nominal certificate)."""
+    pushes = r.get("push_scenarios_Ns") or []
+    if not pushes:
+        return "no push scenario (the nominal gait has no certificate to take them from)"
+    factors = r["push_rule"]["factors_of_nominal_limit"]
+    listed = " and ".join(f"{_fmt(p, 3)} N s" for p in pushes)
+    return (
+        f"the push scenarios {listed} at the body right after the impact ({_fmt(factors['push_forward'])} x and "
+        f"{_fmt(factors['push_backward'])} x the nominal gait's own survivable forward / backward push; each "
+        "pushed step must touch down without slipping, loaded, theta monotonic)"
+    )
+
+
 def robustness_section(results: dict[str, Any]) -> tuple[str, str, list[str], list[list[str]]]:
     """(title, text, header, rows) of the report's robustness section."""
     r = results["robustness"]
@@ -113,15 +127,17 @@ def robustness_section(results: dict[str, Any]) -> tuple[str, str, list[str], li
     missing = f" No robust gait: {r['robust_error']}." if r.get("robust") is None else ""
     heights = u["first_touchdown_height_m"]
     text = (
-        f"The robust gait solves eq. (18) with the margins {margins} (SLSQP enforces them on the nominal plant); "
-        f"then both gaits are walked at every corner of the uncertainty set: femur and tibia masses x(1 +- "
-        f"{_fmt(u['femur_tibia_mass_error'])}) with the computed torque built from the nominal design, mu = "
+        f"The robust gait solves eq. (18) with the margins {margins} and {_pushes_text(r)} (SLSQP enforces them on "
+        f"the nominal plant); then both gaits are walked at every corner of the uncertainty set: femur and tibia "
+        f"masses x(1 +- {_fmt(u['femur_tibia_mass_error'])}) with the computed torque built from the nominal design, "
+        f"mu = "
         f"{_fmt(u['mu_low'])} (the lowest of the set; a walk that holds there holds at any larger mu), first touchdown "
         f"{_fmt(heights[0] * 1e3)} / {_fmt(heights[1] * 1e3)} mm. A corner is certified when the plant's own fixed "
         "point is stable, its orbit stays inside the corner's mu and the disturbed walk of "
-        f"{u['steps']} steps comes back to that orbit. This is a check after the optimisation, not a constraint "
-        f"inside SLSQP.{same}{missing} Certificate settings (reduced for the main job): bisection {s['candidates']} "
-        f"candidates x {s['rounds']} rounds (model error {s['model_candidates']} x {s['model_rounds']}), basin "
+        f"{u['steps']} steps comes back to that orbit. The corners are a check after the optimisation, not a "
+        f"constraint inside SLSQP.{same}{missing} Certificate settings (reduced for the main job): bisection "
+        f"{s['candidates']} candidates x {s['rounds']} rounds (model error {s['model_candidates']} x "
+        f"{s['model_rounds']}), basin "
         f"{s['basin_size']} x {s['basin_size']}, MFPT {s['mfpt_walks']} walks of {s['mfpt_steps']} steps per sigma "
         f"({', '.join(_fmt(x * 1e3) for x in s['sigmas'])} mm), walks at rtol {_fmt(s['rtol'])}. "
         f"Time: {_fmt(r['wall_time_s'], 3)} s."

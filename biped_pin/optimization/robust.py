@@ -1,12 +1,16 @@
-r"""The robust gait: eq. (18) with margins, then walked at every corner of a stated uncertainty set.
+r"""The robust gait: eq. (18) with margins and push scenarios, then walked at every corner of a stated uncertainty set.
 
 :func:`robust_problem` is the nominal :class:`~biped_pin.optimization.problem.GaitProblem` with the
-margins of :data:`ROBUST_MARGINS`; :func:`corner_checks` walks a gait at every corner of an
+margins of :data:`ROBUST_MARGINS` and push scenarios (constraints inside SLSQP: each pushed step must
+touch down without slipping, loaded and with theta monotonic, :mod:`biped_pin.optimization.scenarios`),
+the pushes from the nominal gait's own survivable pushes by :func:`push_scenarios_from`;
+:func:`corner_checks` walks a gait at every corner of an
 :class:`UncertaintySet` with the plant built from the perturbed design and the computed torque from
 the nominal one (model error, :class:`~biped_pin.walking.control.ComputedTorque` ``model=``).
 
-The robustness is a **check after the optimisation, not a constraint inside SLSQP**: the margins
-are what the optimiser enforces (on the nominal plant); the corners say whether that was enough.
+The uncertainty corners are a **check after the optimisation, not a constraint inside SLSQP**: the
+margins and the pushed steps are what the optimiser enforces (on the nominal plant); the corners
+say whether that was enough.
 A corner is *certified* when, on its plant with the nominal controller,
 
 1. the plant's own full-order fixed point exists and its spectral radius is < 1 (a plant with
@@ -24,7 +28,9 @@ check |F_T/F_N| <= mu, so a walk that holds at ``mu_low`` holds at every larger 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
+from types import MappingProxyType
 from typing import Any, TypedDict
 
 import numpy as np
@@ -61,8 +67,39 @@ ROBUST_MARGINS: RobustMargins = {
 }
 
 
-def robust_problem(problem: GaitProblem) -> GaitProblem:
-    """``problem`` with the robust preset's margins (:data:`ROBUST_MARGINS`).
+#: The robust preset's push scenarios as factors of the nominal gait's survivable push along +x and -x
+#: (:func:`push_scenarios_from`). Measured at the paper's request (0.49 m/s, 2 steps/s, mu 0.65), walked
+#: 20 steps: forward, 1.25x buys a walked forward limit of 0.99 N s for the nominal's 0.76 at 3 % more
+#: u^4; backward, no gait of the family near the nominal survives much more than the nominal's 0.43 N s
+#: (alone at most 0.45 N s, at 2.6x the u^4, the orbit's own |F_T/F_N| at mu and the tibia at its
+#: lightest; with the forward scenario, not even the nominal's), so the backward scenario is a guard at
+#: 0.9x that keeps the forward push from being bought with the backward one.
+PUSH_FACTORS: Mapping[str, float] = MappingProxyType({"push_forward": 1.25, "push_backward": 0.9})
+
+
+def push_scenarios_from(limits: Mapping[str, tuple[float, float | None]]) -> tuple[float, ...]:
+    """The push scenarios [N s] (+ forward, - backward) from the nominal gait's survivable pushes.
+
+    Args:
+        limits: ``"push_forward"`` / ``"push_backward"`` -> (largest push survived, smallest found to
+            fail or None) [N s], e.g. a robustness certificate's bisection brackets. Each scenario is
+            :data:`PUSH_FACTORS` x the bracket's middle (the best estimate of the true limit); a
+            direction whose whole range survived, or not given, has none.
+    """
+    out = []
+    for kind, sign in (("push_forward", 1.0), ("push_backward", -1.0)):
+        low, high = limits.get(kind, (0.0, None))
+        if high is None:
+            continue
+        middle = 0.5 * (low + high)
+        if middle > 0.0:
+            out.append(sign * PUSH_FACTORS[kind] * middle)
+    return tuple(out)
+
+
+def robust_problem(problem: GaitProblem, pushes: tuple[float, ...] = ()) -> GaitProblem:
+    """``problem`` with the robust preset's margins (:data:`ROBUST_MARGINS`) and the push scenarios
+    ``pushes`` [N s] (:func:`push_scenarios_from`; () = margins only).
 
     Why these values (the uncertainty set of :class:`UncertaintySet`, measured on the certificate
     of the shipped default gait, ``biped-pin robustness``):
@@ -83,7 +120,7 @@ def robust_problem(problem: GaitProblem) -> GaitProblem:
     No power margin: the main job has no power limit (set ``power_margin`` with ``max_power``).
     """
     try:
-        return replace(problem, **ROBUST_MARGINS)
+        return replace(problem, **ROBUST_MARGINS, push_scenarios=pushes)
     except OptimizationError as e:
         raise OptimizationError(f"the robust preset does not fit this problem: {e}") from e
 
@@ -260,10 +297,12 @@ def corners_summary(checks: tuple[CornerCheck, ...]) -> dict[str, Any]:
 
 
 __all__ = [
+    "PUSH_FACTORS",
     "ROBUST_MARGINS",
     "CornerCheck",
     "UncertaintySet",
     "corner_checks",
     "corners_summary",
+    "push_scenarios_from",
     "robust_problem",
 ]

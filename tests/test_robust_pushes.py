@@ -1,0 +1,101 @@
+"""The robust preset's push scenarios walked, not extrapolated (slow): at the paper's request the robust gait,
+solved with the scenarios just beyond the nominal gait's own survivable pushes, survives 20-step walks
+from its fixed point with pushes the nominal gait does not survive, with the computed torque built from
+the nominal model, and is still certified stable."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from biped_pin.app.main_job import MainJobSettings, solve_gait
+from biped_pin.mechanism.design import paper_design
+from biped_pin.optimization.find_gait import discover_gait
+from biped_pin.optimization.robust import push_scenarios_from, robust_problem
+from biped_pin.optimization.solve import OptimizationResult
+from biped_pin.optimization.verify import verify
+from biped_pin.stability.certificate import analyse_gait
+from biped_pin.stability.disturbed_walks import WalkSetting, push_velocity_jump, survival
+from biped_pin.stability.robustness import RobustnessSettings
+from biped_pin.stability.robustness_margins import Margin, survivable_margins
+from biped_pin.walking.trajectory import SimulationOptions
+
+pytestmark = pytest.mark.slow
+
+#: The certificate's walks (20 steps, back within 1e-2, rtol 1e-6), a bisection fine enough to
+#: resolve the pushes to 2.5 mN s (1.6 N s / (8 x 9 x 9)).
+SETTINGS = RobustnessSettings(candidates=8, rounds=3, push_max=1.6, step_up_max=0.03, step_down_max=0.08)
+
+
+def _setting(result: OptimizationResult) -> WalkSetting:
+    """The certificate's walks from the optimum's fixed point x*, its controller built from the nominal model."""
+    assert result.gait is not None
+    a = analyse_gait(result.design(), result.gait, 1, SimulationOptions(mu=result.problem.mu))
+    assert a.fixed_point is not None and a.verdict == "stable", a.fixed_point_error
+    opts = replace(a.options, steps=SETTINGS.steps, rtol=SETTINGS.rtol, atol=SETTINGS.rtol, mu=result.problem.mu)
+    return WalkSetting(a.model, a.constraint, a.controller, a.stance, a.fixed_point.state, opts, SETTINGS.check_dt, 2)
+
+
+def _pushes(setting: WalkSetting) -> dict[str, Margin]:
+    return {m.kind: m for m in survivable_margins(setting, SETTINGS) if m.kind.startswith("push_")}
+
+
+def _walk(setting: WalkSetting, push: float) -> str:
+    """ "" when the 20-step walk with ``push`` [N s] at the body right after the first impact survives,
+    else what failed."""
+    x0 = np.asarray(setting.state, float).copy()
+    x0[2:] += push_velocity_jump(setting.model, x0, setting.stance, push)
+    walked = survival(setting.walk(x0[None, :]), setting.state, SETTINGS.return_tol, setting.options.mu)
+    return walked.failure[0]
+
+
+@pytest.fixture(scope="module")
+def gaits() -> dict:
+    settings = MainJobSettings()
+    nominal = solve_gait(paper_design(), settings)
+    assert nominal.success
+    nominal_walks = _setting(nominal)
+    limits = _pushes(nominal_walks)
+    pushes = push_scenarios_from({k: (m.magnitude, m.beyond) for k, m in limits.items()})
+    robust = discover_gait(robust_problem(nominal.problem, pushes), None, settings.max_iter, x0=nominal.point)
+    return {
+        "nominal": nominal,
+        "nominal_walks": nominal_walks,
+        "limits": limits,
+        "pushes": pushes,
+        "robust": robust,
+        "robust_walks": _setting(robust),
+    }
+
+
+def test_the_robust_gait_is_certified_and_its_forward_scenario_binds(gaits):
+    robust, pushes = gaits["robust"], gaits["pushes"]
+    assert len(pushes) == 2 and pushes[0] > gaits["limits"]["push_forward"].beyond  # beyond the nominal's push
+    assert robust.success
+    assert "push0_friction" in robust.active_constraints()  # the pushed step slips at mu - margin without it
+    assert verify(robust, steps=3).stable
+    assert robust.evaluation.max_friction_ratio <= robust.problem.friction_limit + 1e-9
+    assert robust.evaluation.cost > gaits["nominal"].evaluation.cost  # robustness is not free
+
+
+def test_the_robust_gait_survives_a_forward_push_the_nominal_gait_does_not(gaits):
+    push = gaits["limits"]["push_forward"].beyond  # the nominal's first failure of the bisection
+    assert "CG3" in _walk(gaits["nominal_walks"], push)  # the pushed step slips
+    assert _walk(gaits["robust_walks"], push) == ""
+    assert _walk(gaits["robust_walks"], 1.1 * push) == ""  # and well beyond it
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="measured: at this request no gait of the family near the nominal survives a backward push beyond the "
+    "nominal's 0.435 N s while keeping the forward scenario (the largest backward CG1 margin at 0.44 N s over "
+    "the feasible set is -0.028 rad^2/s^2 with it, -0.033 at the nominal; binding: the forward scenario's friction, "
+    "the crank-progress gap and the tibia's lower mass bound; alone, 0.45 N s at 2.6x the u^4 with the orbit's "
+    "|F_T/F_N| at mu)",
+)
+def test_the_robust_gait_survives_a_backward_push_the_nominal_gait_does_not(gaits):
+    push = -gaits["limits"]["push_backward"].beyond
+    assert "CG1" in _walk(gaits["nominal_walks"], push)  # theta stops being monotonic: the walker falls back
+    assert _walk(gaits["robust_walks"], push) == ""
