@@ -11,6 +11,7 @@ from _docs_blocks import assert_blocks_in_sync
 
 from biped_pin import __version__
 from biped_pin.app.cli.main import build_parser, main
+from biped_pin.app.main_robust import survival_limits
 from biped_pin.dynamics.reduced import reduced_dynamics
 from biped_pin.io.design_toml import design_to_toml
 from biped_pin.mechanism.design import paper_design
@@ -206,6 +207,10 @@ def test_reproduce_writes_the_whole_folder(tmp_path, capsys):
     assert rob["robust"]["friction_limit"] == pytest.approx(0.65 - rob["margins"]["friction_margin"], abs=1e-12)
     assert rob["robust"]["shooting_max_friction_ratio"] <= rob["robust"]["friction_limit"] + 1e-6
     assert rob["robust"]["max_friction_ratio"] <= rob["robust"]["friction_limit"]  # the full-order orbit too
+    # the forward push scenario (beyond the nominal's own survivable push) binds and buys forward push
+    assert rob["push_scenarios_Ns"][0] > 0.0 and "push0_friction" in rob["robust"]["active_constraints"]
+    limits = {label: survival_limits(rob, label) for label in ("nominal", "robust")}
+    assert limits["robust"]["push_forward"] > limits["nominal"]["push_forward"], limits
     assert rob["nominal"]["cost_int_u4"] == pytest.approx(r["cost_int_u4"], rel=1e-12)
     assert "## Beyond the paper: robustness, nominal vs robust gait" in (out / "report.md").read_text()
     for name in ("fig_basin_nominal.png", "fig_basin_robust.png", "gait_robust.toml", "design_robust.toml"):
