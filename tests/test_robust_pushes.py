@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from biped_pin.app.main_job import MainJobSettings, solve_gait
+from biped_pin.app.main_robust import robust_solve
 from biped_pin.mechanism.design import paper_design
 from biped_pin.optimization.find_gait import discover_gait
 from biped_pin.optimization.robust import push_scenarios_from, robust_problem
@@ -99,3 +100,10 @@ def test_the_robust_gait_survives_a_backward_push_the_nominal_gait_does_not(gait
     push = -gaits["limits"]["push_backward"].beyond
     assert "CG1" in _walk(gaits["nominal_walks"], push)  # theta stops being monotonic: the walker falls back
     assert _walk(gaits["robust_walks"], push) == ""
+
+
+def test_a_robust_problem_without_a_feasible_gait_says_so(gaits):
+    """A push no gait of the request survives: no robust gait, and the reason names the scenarios and what binds."""
+    robust, why = robust_solve(gaits["nominal"], (5.0,), max_iter=3)
+    assert robust is None and why is not None
+    assert why.startswith("no feasible gait with the margins and the push scenarios [5.0] N s") and "push0_" in why

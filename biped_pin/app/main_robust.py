@@ -192,6 +192,17 @@ def _same_point(a: OptimizationResult, b: OptimizationResult) -> bool:
     return x.shape == y.shape and bool(np.allclose(x, y, rtol=1e-9, atol=1e-12))
 
 
+def robust_solve(
+    nominal: OptimizationResult, pushes: tuple[float, ...], max_iter: int
+) -> tuple[OptimizationResult | None, str | None]:
+    """The robust optimum (the robust preset with the push scenarios ``pushes``) from the nominal one, or
+    None and why: no feasible gait is a result, named with the scenarios, not an error."""
+    try:  # the nominal problem's design bounds are kept (nominal.problem has them)
+        return discover_gait(robust_problem(nominal.problem, pushes), None, max_iter, x0=nominal.point), None
+    except OptimizationError as e:
+        return None, f"no feasible gait with the margins and the push scenarios {list(pushes)} N s: {e}"
+
+
 def robust_gaits(
     nominal: OptimizationResult,
     nominal_check: Verification,
@@ -212,10 +223,8 @@ def robust_gaits(
     corners, corners_why = _corners(nominal, u, threads)
     first = GaitRobustness("nominal", nominal, nominal_check, cert, why, corners, corners_why)
     pushes = _pushes(cert)  # the nominal certificate comes first: the scenarios are beyond its pushes
-    try:  # the nominal problem's design bounds are kept (nominal.problem has them)
-        robust = discover_gait(robust_problem(nominal.problem, pushes), None, max_iter, x0=nominal.point)
-    except OptimizationError as e:
-        why_not = f"no feasible gait with the margins and the push scenarios {list(pushes)} N s: {e}"
+    robust, why_not = robust_solve(nominal, pushes, max_iter)
+    if robust is None:
         return RobustGaits(first, None, why_not, u, s, False, time.perf_counter() - start, pushes)
     same = _same_point(nominal, robust)
     if same:
