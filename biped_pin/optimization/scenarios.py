@@ -106,9 +106,17 @@ def pushed_steps(problem: GaitProblem, packed: Packed, post: Array) -> tuple[Pus
         step = walk_step(packed, problem.stance, 0.0, start)
         times = np.arange(0.0, step.t_end, problem.sample_dt)
         states, u, grf = sample(
-            packed, problem.stance, times, step.seg_t, step.seg_h, step.seg_y, step.seg_f, step.n_seg, step.n_first,
+            packed,
+            problem.stance,
+            times,
+            step.seg_t,
+            step.seg_h,
+            step.seg_y,
+            step.seg_f,
+            step.n_seg,
+            step.n_first,
             step.x_end,
-        )  # fmt: skip
+        )
         runs.append(PushedStep(push, start, step, times, states, u, grf))
     return tuple(runs)
 
