@@ -88,18 +88,18 @@ def test_the_robust_gait_survives_a_forward_push_the_nominal_gait_does_not(gaits
     assert _walk(gaits["robust_walks"], 1.1 * push) == ""  # and well beyond it
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured: at this request no gait of the family near the nominal survives a backward push beyond the "
-    "nominal's 0.435 N s while keeping the forward scenario (the largest backward CG1 margin at 0.44 N s over "
-    "the feasible set is -0.028 rad^2/s^2 with it, -0.033 at the nominal; binding: the forward scenario's friction, "
-    "the crank-progress gap and the tibia's lower mass bound; alone, 0.45 N s at 2.6x the u^4 with the orbit's "
-    "|F_T/F_N| at mu)",
-)
-def test_the_robust_gait_survives_a_backward_push_the_nominal_gait_does_not(gaits):
-    push = -gaits["limits"]["push_backward"].beyond
-    assert "CG1" in _walk(gaits["nominal_walks"], push)  # theta stops being monotonic: the walker falls back
-    assert _walk(gaits["robust_walks"], push) == ""
+def test_the_backward_guard_keeps_the_nominal_gaits_backward_push(gaits):
+    """The backward scenario is a guard, not an improvement: at this request no gait of the family near the
+    nominal survives a backward push beyond the nominal's (measured by the helper's search: the largest
+    backward CG1 margin at 0.44 N s over the feasible set is -0.028 with the forward scenario, -0.033 at the
+    nominal; see docs/robustness.md). What the guard promises is walked: the robust gait survives the
+    guard's push, and the nominal's last survivable backward push within 5 % of it."""
+    guard = gaits["pushes"][1]
+    assert guard < 0.0
+    assert _walk(gaits["robust_walks"], guard) == ""
+    nominal_limit = gaits["limits"]["push_backward"].magnitude
+    assert _walk(gaits["robust_walks"], -0.95 * nominal_limit) == ""
+    assert "CG1" in _walk(gaits["nominal_walks"], -gaits["limits"]["push_backward"].beyond)
 
 
 def test_a_robust_problem_without_a_feasible_gait_says_so(gaits):
