@@ -43,6 +43,11 @@ def _sigma(cert: dict[str, Any] | None) -> str:
     return f"{value} ({crossing['note']})"
 
 
+def _per(unit: str) -> str:
+    """A sensitivity's unit in "per ...": a dimensionless one ("-") is per unit."""
+    return "unit" if unit == "-" else unit
+
+
 def _corners(row: dict[str, Any]) -> str:
     corners = row.get("uncertainty_corners")
     if corners is None:
@@ -94,7 +99,7 @@ def _rows(nominal: dict[str, Any], robust: dict[str, Any] | None) -> list[list[s
     rows += [
         row("gait sensitivity norm, ground height [per m]", lambda g: _gsn(cert(g), "ground_height")),
         row("gait sensitivity norm, push [per N s]", lambda g: _gsn(cert(g), "push")),
-        *(row(f"gait sensitivity norm, {name} [per {unit}]", gsn(name)) for name, unit in others),
+        *(row(f"gait sensitivity norm, {name} [per {_per(unit)}]", gsn(name)) for name, unit in others),
         row("floor roughness where the MFPT drops below 1,000 steps", lambda g: _sigma(cert(g))),
         row(
             "basin slice converged",
