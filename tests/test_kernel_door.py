@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import math
 import re
 from pathlib import Path
@@ -45,16 +46,16 @@ def test_no_module_outside_walking_reads_the_packed_buffers():
 
 def test_walk_step_sample_and_heights_equal_the_raw_kernel(packed):
     st = packed.stance_index("a")
-    raw = kstep.walk_step(packed.re, packed.im, packed.par, packed.alphas, packed.binom, st, 0.0, X0)
+    raw = kstep.walk_step(packed.tables, st, 0.0, X0)
     step = door.walk_step(packed, "a", 0.0, X0)
     assert step.outcome == kstep.OUT_TOUCHDOWN == raw[0]
-    assert step.n_seg == raw[8] > 0 and step.n_first == raw[9]
+    assert step.n_seg == raw[4].n > 0 and step.n_first == raw[4].n_first
     assert abs(step.t_end - raw[1]) <= 1e-12
     assert np.abs(step.impact - raw[3]).max() <= 1e-12
     times = np.linspace(0.0, step.t_end, 7)[:-1]
     segs = (step.seg_t, step.seg_h, step.seg_y, step.seg_f, step.n_seg, step.n_first)
     states, u, grf = door.sample(packed, "a", times, *segs, step.x_end)
-    ref = kstep.sample(packed.re, packed.im, packed.par, packed.alphas, packed.binom, st, times, *segs, raw[2])
+    ref = kstep.sample(packed.tables, st, times, raw[4], raw[2])
     for got, want in zip((states, u, grf), ref, strict=True):
         assert np.abs(got - want).max() <= 1e-12
     heights = door.touchdown_heights(packed, "a", states)
@@ -92,3 +93,45 @@ def test_the_doors_refuse_a_wrong_shape_in_one_line(packed):
         door.touchdown_heights(packed, "a", X0)
     with pytest.raises(ValueError, match="direction has shape"):
         door.complex_pack(packed, 1e-30, d_par=np.zeros(3))
+
+
+def test_a_pack_builds_the_kernels_tables_once(packed):
+    tables = packed.tables
+    assert tables is packed.tables and isinstance(tables, kn.Tables)
+    arrays = (packed.re, packed.im, packed.par, packed.alphas, packed.binom)
+    assert all(a is b for a, b in zip(tables, arrays, strict=True))
+    cplx = door.complex_pack(packed, 1e-30).tables
+    assert all(np.iscomplexobj(a) for a in cplx)
+
+
+#: The most parameters an njit function in biped_pin/walking takes: the model is one ``kernel.Tables``,
+#: the integrator's buffers one ``kernel_dop853.Segments`` (the batch's inputs and outputs likewise).
+MAX_KERNEL_PARAMETERS = 8
+
+#: njit functions allowed more, with why.
+MANY_PARAMETERS: dict[str, str] = {
+    # Both run at every stage of every integrator step: they take the model's five arrays unpacked,
+    # their callers unpack the Tables once per call of theirs (a tuple per evaluation measured slower).
+    "kernel.py:closed_loop": "the closed-loop right-hand side, per evaluation",
+    "kernel_dop853.py:_f": "the state derivative around closed_loop, per evaluation",
+}
+
+
+def _kernel_parameters() -> dict[str, int]:
+    """The number of parameters of every njit function in biped_pin/walking, by ``module.py:name``."""
+    counts: dict[str, int] = {}
+    for path in sorted((PACKAGE / "walking").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.FunctionDef) and any("njit" in ast.unparse(d) for d in node.decorator_list):
+                a = node.args
+                extra = (a.vararg is not None) + (a.kwarg is not None)
+                counts[f"{path.name}:{node.name}"] = len(a.posonlyargs) + len(a.args) + len(a.kwonlyargs) + extra
+    return counts
+
+
+def test_no_kernel_function_takes_more_than_a_few_parameters():
+    counts = _kernel_parameters()
+    assert len(counts) > 20  # the scan sees the kernels
+    over = {name: n for name, n in counts.items() if n > MAX_KERNEL_PARAMETERS and name not in MANY_PARAMETERS}
+    assert over == {}, f"bundle these kernels' arguments (named tuples, <= {MAX_KERNEL_PARAMETERS} parameters)"
+    assert {name for name in MANY_PARAMETERS if counts.get(name, 0) <= MAX_KERNEL_PARAMETERS} == set()  # none stale

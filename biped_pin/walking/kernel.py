@@ -1,11 +1,11 @@
 r"""Compiled closed-loop right-hand side, ground reaction, event functions and impact map.
 
 The hot inner loop of every study ("simulate one closed-loop step") evaluated without Python:
-numba ``njit`` functions over plain arrays packed once per model and gait (:func:`pack`), cached
-on disk where a folder is writable (see :mod:`biped_pin.walking._kernel_cache`). They implement the same equations as
-the reference route they are tested against (:mod:`biped_pin.dynamics.tabulated`, :mod:`biped_pin.walking.control`,
-:mod:`biped_pin.walking.virtual_constraint`, and for the impact :mod:`biped_pin.dynamics.impact`, route
-``"reduced"``), term by term:
+numba ``njit`` functions over plain arrays packed once per model and gait (:func:`pack`; the kernels take them as one
+:class:`Tables`), cached on disk where a folder is writable (see :mod:`biped_pin.walking._kernel_cache`). They
+implement the same equations as the reference route they are tested against (:mod:`biped_pin.dynamics.tabulated`,
+:mod:`biped_pin.walking.control`, :mod:`biped_pin.walking.virtual_constraint`, and for the impact
+:mod:`biped_pin.dynamics.impact`, route ``"reduced"``), term by term:
 
 * the tabulated D, dD/dq_i, B, first moment of mass ``M w_com``, swing foot and base as
   Fourier series in q_i (values and two derivatives by the angle-addition recurrence);
@@ -36,11 +36,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from math import comb
+from typing import NamedTuple
 
 import numpy as np
-from numba import njit, types
-from numba.extending import overload
+from numba import njit
 
 from biped_pin.dynamics.tabulated import TabulatedModel
 from biped_pin.walking._kernel_cache import configure
@@ -83,6 +84,17 @@ CTRL_PASSIVE, CTRL_PD, CTRL_CT = 0, 1, 2
 ST_OK, ST_CONTROL, ST_NONFINITE = 0, 1, 2
 
 
+class Tables(NamedTuple):
+    """The model as the kernels take it, one argument (a numba named tuple) for the five arrays of a
+    :class:`Packed` (meanings there); the per-evaluation functions (:func:`closed_loop`) take them unpacked."""
+
+    re: np.ndarray
+    im: np.ndarray
+    par: np.ndarray
+    alphas: np.ndarray
+    binom: np.ndarray
+
+
 @dataclass(frozen=True)
 class Packed:
     """One model + gait as the arrays the kernels read.
@@ -107,6 +119,11 @@ class Packed:
     def stance_index(self, stance: str) -> int:
         """Index of the stance leg ``stance`` in the tables."""
         return self.legs.index(stance)
+
+    @cached_property
+    def tables(self) -> Tables:
+        """The five arrays as the kernels' first argument (built once per pack)."""
+        return Tables(self.re, self.im, self.par, self.alphas, self.binom)
 
     @property
     def table_shape(self) -> tuple[int, ...]:
@@ -221,24 +238,6 @@ def wrap_angle(x):
     return x - TWO_PI * math.floor(x.real / TWO_PI + 0.5)
 
 
-def atan2_any(y, x):
-    """atan2 for real arguments, and its complex-step extension (real part atan2, first-order
-    imaginary part) for complex ones (see :func:`_atan2_any_impl`)."""
-    return math.atan2(y, x)
-
-
-@overload(atan2_any)
-def _atan2_any_impl(y, x):
-    if isinstance(y, types.Complex) or isinstance(x, types.Complex):
-
-        def impl(y, x):
-            yr, xr = y.real, x.real
-            return complex(math.atan2(yr, xr), (xr * y.imag - yr * x.imag) / (xr * xr + yr * yr))
-
-        return impl
-    return lambda y, x: math.atan2(y, x)
-
-
 @njit(cache=CACHE)
 def _ipow(z, n):
     """z**n by repeated products (exact for the complex step, unlike exp(n log z) past the
@@ -304,7 +303,8 @@ def closed_loop(re, im, par, alphas, binom, st, x, work, out):
     Writes ``out`` (5,): qdd_i, qdd_m [rad/s^2], u [N m], F_T, F_N [N] (ground frame); ``work``
     (3, 11) receives the plant's table sample (rows of dynamics.tabulated). With ``par[P_NOMINAL]``
     the computed torque cancels the controller's own tables (stance index ``st + NOMINAL_OFFSET``)
-    instead of the plant's. Returns a status code.
+    instead of the plant's. Returns a status code. The model comes as the five arrays of :class:`Tables`,
+    unpacked: this runs at every right-hand side evaluation, its callers unpack the tuple once per call.
     """
     a0, a1, bu0, bu1 = _affine(re, im, par, st, x, work)
     w0x, w0z, w1x, w1z, w2x, w2z = work[0, 5], work[0, 6], work[1, 5], work[1, 6], work[2, 5], work[2, 6]
@@ -365,12 +365,14 @@ N_EVENTS = 7
 
 
 @njit(cache=CACHE)
-def events(re, im, par, alphas, binom, st, x, min_base, direction, work, out5, g):
-    """All seven event functions at x -> g (7,); returns the closed-loop status there.
+def events(tables, st, x, min_base, direction, work, out5, g):
+    """All seven event functions at x -> g (7,) (``min_base`` [m] the base's lowest height, ``direction``
+    the sign of theta's progress); returns the closed-loop status there (its outputs -> ``out5``).
 
     Same definitions as :func:`biped_pin.walking.simulation._integrate_step`: armed (s, swing ahead,
     swing above ground), scuff, touchdown, theta reversal, normal force, friction, base height.
     """
+    re, im, par, alphas, binom = tables
     status = closed_loop(re, im, par, alphas, binom, st, x, work, out5)
     swx, swz = point_height(work, 7, x[1])
     _, bz = point_height(work, 9, x[1])

@@ -2,7 +2,8 @@
 
 Callers outside :mod:`biped_pin.walking` pass a packed model (:class:`~biped_pin.walking.kernel.Packed`)
 and a stance leg's name and get typed results back; they never unpack the packed buffers
-(``re, im, par, alphas, binom``) nor look up stance indices themselves. Shapes are checked here, once
+(``re, im, par, alphas, binom``, which the kernels take as one :class:`~biped_pin.walking.kernel.Tables`)
+nor look up stance indices themselves. Shapes are checked here, once
 per call, before the compiled code runs (the kernels themselves check nothing).
 
 * :func:`walk_step`: one closed-loop step (:class:`StepResult`);
@@ -26,7 +27,8 @@ from numpy.typing import NDArray
 from biped_pin.walking import kernel_impact as _impact
 from biped_pin.walking import kernel_sensitivity as _ks
 from biped_pin.walking import kernel_step as _step
-from biped_pin.walking.kernel import Packed
+from biped_pin.walking.kernel import Packed, Tables
+from biped_pin.walking.kernel_dop853 import Segments
 
 FloatArray = NDArray[np.float64]
 Array = NDArray[np.inexact]
@@ -69,16 +71,11 @@ def _state(name: str, x: Array, rows: bool = False) -> Array:
     return arr
 
 
-def _model(packed: Packed, stance: str) -> tuple[Array, Array, Array, Array, Array, int]:
-    """The kernels' leading arguments (re, im, par, alphas, binom, stance index) of ``packed``."""
-    return packed.re, packed.im, packed.par, packed.alphas, packed.binom, packed.stance_index(stance)
-
-
 def walk_step(packed: Packed, stance: str, t0: float, x0: Array) -> StepResult:
     """One closed-loop step from the post-impact state ``x0`` (4,) at ``t0`` [s], ``stance`` on the ground."""
     x = _state("walk_step: x0", x0)
-    out = _step.walk_step(*_model(packed, stance), float(t0), x)
-    code, t_end, x_end, imp, seg_t, seg_h, seg_y, seg_f, n_seg, n_first = out
+    code, t_end, x_end, imp, segs = _step.walk_step(packed.tables, packed.stance_index(stance), float(t0), x)
+    seg_t, seg_h, seg_y, seg_f, n_seg, n_first = segs
     return StepResult(int(code), float(t_end), x_end, imp, seg_t, seg_h, seg_y, seg_f, int(n_seg), int(n_first))
 
 
@@ -102,16 +99,9 @@ def sample(
     times = np.ascontiguousarray(times, dtype=float)
     if times.ndim != 1:
         raise ValueError(f"sample: times must be (n,), got shape {times.shape}")
+    segs = Segments(seg_t, seg_h, seg_y, seg_f, int(n_seg), int(n_first))
     result: tuple[Array, Array, Array] = _step.sample(
-        *_model(packed, stance),
-        times,
-        seg_t,
-        seg_h,
-        seg_y,
-        seg_f,
-        int(n_seg),
-        int(n_first),
-        _state("sample: x_end", x_end),
+        packed.tables, packed.stance_index(stance), times, segs, _state("sample: x_end", x_end)
     )
     return result
 
@@ -191,19 +181,14 @@ def step_derivative(
     (:func:`biped_pin.walking.kernel_sensitivity.step_derivative`): (impact output (10,), corrected
     pre-impact state (4,), d t_e, and with ``keep`` the complex dense output (seg_y, seg_f))."""
     x = np.asarray(_state("step_derivative: x0", x0), dtype=complex)
-    binom = packed.binom if np.iscomplexobj(packed.binom) else packed.binom.astype(complex)
+    tables: Tables = packed.tables
+    if not np.iscomplexobj(tables.binom):
+        tables = tables._replace(binom=tables.binom.astype(complex))
     out, xe, dt, seg_y, seg_f = _ks.step_derivative(
-        packed.re,
-        packed.im,
-        packed.par,
-        packed.alphas,
-        binom,
+        tables,
         packed.stance_index(stance),
         x,
-        seg_t,
-        seg_h,
-        int(n_seg),
-        int(n_first),
+        _ks.recorded_steps(seg_t, seg_h, n_seg, n_first),
         float(t_end),
         float(eps),
         keep,

@@ -14,6 +14,7 @@ would pass a dozen work arrays around.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -48,9 +49,52 @@ OUT_NO_TOUCHDOWN, OUT_CONTROL, OUT_NONFINITE, OUT_STEP_SIZE, OUT_MAX_STEPS = 6, 
 _EVENT_OUT = np.array([-1, OUT_SCUFF, OUT_TOUCHDOWN, OUT_THETA, OUT_NORMAL, OUT_FRICTION, OUT_BASE])
 
 
+class Segment(NamedTuple):
+    """One accepted step's dense output: start time t [s], size h [s], start state y (4,), F (7, 4)."""
+
+    t: float
+    h: float
+    y: np.ndarray
+    f: np.ndarray
+
+
+class Segments(NamedTuple):
+    """The accepted steps of a walking step, rows ``0 .. n - 1`` of the buffers used (start times t (cap,),
+    sizes h (cap,), start states y (cap, 4), dense-output coefficients f (cap, 7, 4)), the first ``n_first``
+    of them before touchdown was armed."""
+
+    t: np.ndarray
+    h: np.ndarray
+    y: np.ndarray
+    f: np.ndarray
+    n: int
+    n_first: int
+
+
+class Watch(NamedTuple):
+    """What a phase watches: which events (active (7,) bool), each one's direction (dirs (7,): +1 rising,
+    -1 falling), the base's lowest height min_base [m] and the sign of theta's progress (direction)."""
+
+    active: np.ndarray
+    dirs: np.ndarray
+    min_base: float
+    direction: float
+
+
+class Scratch(NamedTuple):
+    """Work buffers of the root finding: table sample work (3, 11), closed loop out5 (5,), events g (7,),
+    state y (4,)."""
+
+    work: np.ndarray
+    out5: np.ndarray
+    g: np.ndarray
+    y: np.ndarray
+
+
 @njit(cache=CACHE)
 def _f(re, im, par, alphas, binom, st, y, work, out5, dy):
-    """State derivative dy (4,) and the closed-loop status."""
+    """State derivative dy (4,) and the closed-loop status (the model's arrays unpacked, as
+    :func:`~biped_pin.walking.kernel.closed_loop`: called at every stage of every step)."""
     status = closed_loop(re, im, par, alphas, binom, st, y, work, out5)
     dy[0] = y[2]
     dy[1] = y[3]
@@ -121,25 +165,23 @@ def _grow(seg_t, seg_h, seg_y, seg_f):
 
 
 @njit(cache=CACHE)
-def _event_at(re, im, par, alphas, binom, st, t, t_old, h, y_old, f_mat, k, min_base, direction, work, out5, g, y):
-    _dense(t, t_old, h, y_old, f_mat, y)
-    events(re, im, par, alphas, binom, st, y, min_base, direction, work, out5, g)
+def _event_at(tables, st, t, seg, k, watch, scratch):
+    """Event k at time t on the dense output of the accepted step ``seg`` (a :class:`Segment`)."""
+    work, out5, g, y = scratch
+    _dense(t, seg.t, seg.h, seg.y, seg.f, y)
+    events(tables, st, y, watch.min_base, watch.direction, work, out5, g)
     return g[k]
 
 
 @njit(cache=CACHE)
-def _brent(re, im, par, alphas, binom, st, xa, xb, t_old, h, y_old, f_mat, k, min_base, direction, work, out5, g, y):
+def _brent(tables, st, xa, xb, seg, k, watch, scratch):
     """Root of event k on the dense output in [xa, xb] (scipy's brentq, xtol = rtol = 4 eps)."""
     xtol = 4.0 * _EPS
     rtol = 4.0 * _EPS
     xpre, xcur = xa, xb
     xblk, fblk, spre, scur = 0.0, 0.0, 0.0, 0.0
-    fpre = _event_at(
-        re, im, par, alphas, binom, st, xpre, t_old, h, y_old, f_mat, k, min_base, direction, work, out5, g, y
-    )
-    fcur = _event_at(
-        re, im, par, alphas, binom, st, xcur, t_old, h, y_old, f_mat, k, min_base, direction, work, out5, g, y
-    )
+    fpre = _event_at(tables, st, xpre, seg, k, watch, scratch)
+    fcur = _event_at(tables, st, xcur, seg, k, watch, scratch)
     if fpre == 0.0:
         return xpre
     if fcur == 0.0:
@@ -173,9 +215,7 @@ def _brent(re, im, par, alphas, binom, st, xa, xb, t_old, h, y_old, f_mat, k, mi
             xcur += scur
         else:
             xcur += delta if sbis > 0.0 else -delta
-        fcur = _event_at(
-            re, im, par, alphas, binom, st, xcur, t_old, h, y_old, f_mat, k, min_base, direction, work, out5, g, y
-        )
+        fcur = _event_at(tables, st, xcur, seg, k, watch, scratch)
     return xcur
 
 
@@ -183,12 +223,15 @@ def _brent(re, im, par, alphas, binom, st, xa, xb, t_old, h, y_old, f_mat, k, mi
 # event location) transcribed in one numba function; split into calls it would pass a dozen
 # work arrays around and be harder to compare with scipy's source line by line.
 @njit(cache=CACHE)
-def _phase(re, im, par, alphas, binom, st, t0, y0, t_bound, active, dirs, min_base, direction, bufs, nseg):
-    """One solve_ivp call: DOP853 from (t0, y0) until an active event, t_bound or a failure.
+def _phase(tables, st, t0, y0, t_bound, watch, segs):
+    """One solve_ivp call: DOP853 from (t0, y0) until an event of ``watch``, t_bound or a failure,
+    its accepted steps appended to ``segs`` (a :class:`Segments`, grown when full).
 
-    Returns (outcome, event index or -1, t, y, bufs, nseg).
+    Returns (outcome, event index or -1, t, y, segs).
     """
-    seg_t, seg_h, seg_y, seg_f = bufs
+    re, im, par, alphas, binom = tables
+    seg_t, seg_h, seg_y, seg_f, nseg, n_first = segs
+    active, dirs, min_base, direction = watch
     rtol, atol = par[P_RTOL], par[P_ATOL]
     max_steps = int(par[P_MAX_STEPS])
     work = np.empty((3, N_DYN))
@@ -199,7 +242,8 @@ def _phase(re, im, par, alphas, binom, st, t0, y0, t_bound, active, dirs, min_ba
     f = np.empty(4)
     status = _f(re, im, par, alphas, binom, st, y, work, out5, f)
     if status != ST_OK:
-        return (OUT_CONTROL if status == ST_CONTROL else OUT_NONFINITE), -1, t, y, (seg_t, seg_h, seg_y, seg_f), nseg
+        code = OUT_CONTROL if status == ST_CONTROL else OUT_NONFINITE
+        return code, -1, t, y, Segments(seg_t, seg_h, seg_y, seg_f, nseg, n_first)
     # select_initial_step (order 7)
     interval = abs(t_bound - t0)
     scale = atol + np.abs(y) * rtol
@@ -216,11 +260,12 @@ def _phase(re, im, par, alphas, binom, st, t0, y0, t_bound, active, dirs, min_ba
         h1 = (0.01 / max(d1, d2)) ** (1.0 / 8.0)
     h_abs = min(100.0 * h0, h1, interval)
     g = np.empty(N_EVENTS)
-    events(re, im, par, alphas, binom, st, y, min_base, direction, work, out5, g)
+    events(tables, st, y, min_base, direction, work, out5, g)
     g_new = np.empty(N_EVENTS)
     g_tmp = np.empty(N_EVENTS)
     y_new = np.empty(4)
     y_tmp = np.empty(4)
+    scratch = Scratch(work, out5, g_tmp, y_tmp)
     dy = np.empty(4)
     stage = np.empty(4)
     f_mat = np.empty((7, 4))
@@ -233,7 +278,7 @@ def _phase(re, im, par, alphas, binom, st, t0, y0, t_bound, active, dirs, min_ba
         t_new = t
         while not accepted:
             if h_abs < min_step:
-                return OUT_STEP_SIZE, -1, t, y, (seg_t, seg_h, seg_y, seg_f), nseg
+                return OUT_STEP_SIZE, -1, t, y, Segments(seg_t, seg_h, seg_y, seg_f, nseg, n_first)
             t_new = t + h_abs
             if t_new - t_bound > 0.0:
                 t_new = t_bound
@@ -247,7 +292,7 @@ def _phase(re, im, par, alphas, binom, st, t0, y0, t_bound, active, dirs, min_ba
                 status = _f(re, im, par, alphas, binom, st, stage, work, out5, dy)
                 if status != ST_OK:
                     code = OUT_CONTROL if status == ST_CONTROL else OUT_NONFINITE
-                    return code, -1, t, y, (seg_t, seg_h, seg_y, seg_f), nseg
+                    return code, -1, t, y, Segments(seg_t, seg_h, seg_y, seg_f, nseg, n_first)
                 k_ext[s] = dy
             for j in range(4):
                 acc = 0.0
@@ -257,7 +302,7 @@ def _phase(re, im, par, alphas, binom, st, t0, y0, t_bound, active, dirs, min_ba
             status = _f(re, im, par, alphas, binom, st, y_new, work, out5, dy)
             if status != ST_OK:
                 code = OUT_CONTROL if status == ST_CONTROL else OUT_NONFINITE
-                return code, -1, t, y, (seg_t, seg_h, seg_y, seg_f), nseg
+                return code, -1, t, y, Segments(seg_t, seg_h, seg_y, seg_f, nseg, n_first)
             k_ext[_N_STAGES] = dy
             e5sq, e3sq = 0.0, 0.0
             for j in range(4):
@@ -287,7 +332,7 @@ def _phase(re, im, par, alphas, binom, st, t0, y0, t_bound, active, dirs, min_ba
             status = _f(re, im, par, alphas, binom, st, stage, work, out5, dy)
             if status != ST_OK:
                 code = OUT_CONTROL if status == ST_CONTROL else OUT_NONFINITE
-                return code, -1, t, y, (seg_t, seg_h, seg_y, seg_f), nseg
+                return code, -1, t, y, Segments(seg_t, seg_h, seg_y, seg_f, nseg, n_first)
             k_ext[s] = dy
         _dense_coefficients(k_ext, y, y_new, h, f_mat)
         if nseg == seg_t.size:
@@ -303,7 +348,7 @@ def _phase(re, im, par, alphas, binom, st, t0, y0, t_bound, active, dirs, min_ba
         y[:] = y_new
         f[:] = k_ext[_N_STAGES]
         steps += 1
-        events(re, im, par, alphas, binom, st, y, min_base, direction, work, out5, g_new)
+        events(tables, st, y, min_base, direction, work, out5, g_new)
         best_k, best_t = -1, 0.0
         for k in range(N_EVENTS):
             if not active[k]:
@@ -311,34 +356,14 @@ def _phase(re, im, par, alphas, binom, st, t0, y0, t_bound, active, dirs, min_ba
             up = g[k] <= 0.0 and g_new[k] >= 0.0
             down = g[k] >= 0.0 and g_new[k] <= 0.0
             if (up and dirs[k] > 0) or (down and dirs[k] < 0):
-                root = _brent(
-                    re,
-                    im,
-                    par,
-                    alphas,
-                    binom,
-                    st,
-                    t_old,
-                    t,
-                    t_old,
-                    h,
-                    y_old,
-                    f_mat,
-                    k,
-                    min_base,
-                    direction,
-                    work,
-                    out5,
-                    g_tmp,
-                    y_tmp,
-                )
+                root = _brent(tables, st, t_old, t, Segment(t_old, h, y_old, f_mat), k, watch, scratch)
                 if best_k < 0 or root < best_t:
                     best_k, best_t = k, root
         if best_k >= 0:
             _dense(best_t, t_old, h, y_old, f_mat, y_tmp)
-            return best_k, best_k, best_t, y_tmp.copy(), (seg_t, seg_h, seg_y, seg_f), nseg
+            return best_k, best_k, best_t, y_tmp.copy(), Segments(seg_t, seg_h, seg_y, seg_f, nseg, n_first)
         g[:] = g_new
         if t == t_bound:
-            return OUT_NO_TOUCHDOWN, -1, t, y, (seg_t, seg_h, seg_y, seg_f), nseg
+            return OUT_NO_TOUCHDOWN, -1, t, y, Segments(seg_t, seg_h, seg_y, seg_f, nseg, n_first)
         if steps >= max_steps:
-            return OUT_MAX_STEPS, -1, t, y, (seg_t, seg_h, seg_y, seg_f), nseg
+            return OUT_MAX_STEPS, -1, t, y, Segments(seg_t, seg_h, seg_y, seg_f, nseg, n_first)

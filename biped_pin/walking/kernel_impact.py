@@ -8,8 +8,11 @@ complex states (the complex step of :mod:`biped_pin.walking.kernel_sensitivity`)
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
 from biped_pin.walking.kernel import (
     CACHE,
@@ -26,10 +29,27 @@ from biped_pin.walking.kernel import (
     R_H11,
     R_SINA,
     R_SINB,
-    atan2_any,
     fourier,
     wrap_angle,
 )
+
+
+def atan2_any(y, x):
+    """atan2 for real arguments, and its complex-step extension (real part atan2, first-order
+    imaginary part) for complex ones (see :func:`_atan2_any_impl`)."""
+    return math.atan2(y, x)
+
+
+@overload(atan2_any)
+def _atan2_any_impl(y, x):
+    if isinstance(y, types.Complex) or isinstance(x, types.Complex):
+
+        def impl(y, x):
+            yr, xr = y.real, x.real
+            return complex(math.atan2(yr, xr), (xr * y.imag - yr * x.imag) / (xr * xr + yr * yr))
+
+        return impl
+    return lambda y, x: math.atan2(y, x)
 
 
 @njit(cache=CACHE)

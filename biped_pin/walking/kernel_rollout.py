@@ -14,11 +14,12 @@ output sampled every ``check_dt`` from its start, plus its end state.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
-from biped_pin.walking.kernel import CACHE, P_GROUND, P_MU, P_PUSH_T, P_PUSH_X, P_PUSH_Z
+from biped_pin.walking.kernel import CACHE, P_GROUND, P_MU, P_PUSH_T, P_PUSH_X, P_PUSH_Z, Tables
 from biped_pin.walking.kernel_step import OUT_TOUCHDOWN, sample, walk_step
 
 #: Outcome code of a touchdown whose impact is invalid (after the ``kernel_step.OUT_*`` codes).
@@ -64,50 +65,60 @@ def _extremes(times, states, u, grf, out):
     out[X_COST] = cost if n > 1 else 0.0
 
 
+class Walks(NamedTuple):
+    """The walks of a batch: parameter vector pars (N, 24), first stance index st0 (N,), start state x0 (N, 4)."""
+
+    pars: np.ndarray
+    st0: np.ndarray
+    x0: np.ndarray
+
+
+class Schedule(NamedTuple):
+    """Every step's disturbances: friction coefficient mu and touchdown ground height (N, S); jump, the change
+    of (dq_i, dq_m) after its impact (N, S, 2) [rad/s]; its push (x, z) at the base origin (N, S, 2) [N s]
+    and push_time, the push's time after the step's start (N, S) [s]."""
+
+    mu: np.ndarray
+    ground: np.ndarray
+    jump: np.ndarray
+    push: np.ndarray
+    push_time: np.ndarray
+
+
+class Records(NamedTuple):
+    """The per-step outputs (N, S): outcome code, post- and pre-impact states post, pre (N, S, 4) (``pre``: at
+    touchdown, before the impact), step times, lengths and extremes ext (N, S, 5)."""
+
+    code: np.ndarray
+    post: np.ndarray
+    pre: np.ndarray
+    times: np.ndarray
+    lengths: np.ndarray
+    ext: np.ndarray
+
+
 @njit(cache=CACHE, nogil=True)
-def walk_range(
-    re,
-    im,
-    pars,
-    alphas,
-    binom,
-    st0,
-    x0s,
-    mu,
-    ground,
-    jump,
-    push,
-    push_time,
-    check_dt,
-    first,
-    last,
-    code,
-    post,
-    pre,
-    times,
-    lengths,
-    ext,
-):
+def walk_range(tables, walks, schedule, check_dt, first, last, records):
     """Walks ``first .. last - 1`` of the batch; writes their records (see :mod:`biped_pin.walking.rollout`).
 
     Args:
-        re, im, alphas, binom: The packed model and h_d (:class:`~biped_pin.walking.kernel.Packed`).
-        pars: Parameter vector of every walk (N, 24).
-        st0: Stance index of every walk's first step (N,).
-        x0s: Start states (N, 4).
-        mu, ground: Friction coefficient and touchdown ground height of every step (N, S).
-        jump: Change of (dq_i, dq_m) after every step's impact (N, S, 2) [rad/s].
-        push, push_time: Every step's push (x, z) at the base origin (N, S, 2) [N s] and its time
-            after the step's start (N, S) [s].
+        tables: The packed model and h_d (:class:`~biped_pin.walking.kernel.Tables`; its ``par`` is not
+            read: each walk has its own).
+        walks: The walks' parameters, first stance indices and start states (:class:`Walks`).
+        schedule: Every step's friction, ground, velocity jump and push (:class:`Schedule`).
         check_dt: Spacing of the extremes' grid [s].
         first, last: The walks to do.
-        code, post, pre, times, lengths, ext: Outputs (N, S), (N, S, 4), (N, S, 4), (N, S), (N, S),
-            (N, S, 5) (``pre``: the state at touchdown, before the impact), filled by the caller
-            with OUT_NOT_WALKED / NaN for the steps a walk does not reach.
+        records: The outputs (:class:`Records`), filled by the caller with OUT_NOT_WALKED / NaN for the
+            steps a walk does not reach.
     """
+    re, im, _, alphas, binom = tables
+    pars, st0, x0s = walks
+    mu, ground, jump, push, push_time = schedule
+    code, post, pre, times, lengths, ext = records
     steps = mu.shape[1]
     for n in range(first, last):
         p = pars[n].copy()
+        step_tables = Tables(re, im, p, alphas, binom)  # p changes with every step's disturbances
         x = x0s[n].copy()
         st = st0[n]
         t0 = 0.0
@@ -117,13 +128,9 @@ def walk_range(
             p[P_PUSH_T] = push_time[n, k]
             p[P_PUSH_X] = push[n, k, 0]
             p[P_PUSH_Z] = push[n, k, 1]
-            out, t_end, x_end, imp, seg_t, seg_h, seg_y, seg_f, nseg, n_first = walk_step(
-                re, im, p, alphas, binom, st, t0, x
-            )
-            grid = np.arange(t0, t_end, check_dt) if nseg > 0 else np.zeros(0)
-            states, u, grf = sample(
-                re, im, p, alphas, binom, st, grid, seg_t, seg_h, seg_y, seg_f, nseg, n_first, x_end
-            )
+            out, t_end, x_end, imp, segs = walk_step(step_tables, st, t0, x)
+            grid = np.arange(t0, t_end, check_dt) if segs.n > 0 else np.zeros(0)
+            states, u, grf = sample(step_tables, st, grid, segs, x_end)
             _extremes(np.append(grid, t_end), states, u, grf, ext[n, k])
             times[n, k] = t_end - t0
             if out != OUT_TOUCHDOWN:

@@ -30,6 +30,7 @@ from biped_pin.walking.kernel_dop853 import (
     _B,
     _N_STAGES,
     OUT_TOUCHDOWN,
+    Segments,
     _dense,
     _dense_coefficients,
     _f,
@@ -43,12 +44,15 @@ EPS: float = 1e-30
 
 
 @njit(cache=CACHE)
-def _propagate(re, im, par, alphas, binom, st, x0, seg_t, seg_h, nseg, n_first, t_end, keep):
+def _propagate(tables, st, x0, segs, t_end, keep):
     """The complex state at t_e through the recorded steps (two phases), DOP853 as in kernel_step.
 
-    With ``keep`` also every step's complex dense output (start states (n, 4), F (n, 7, 4)) for
-    :func:`biped_pin.walking.kernel_step.sample`; returns (state at t_e, start states, F).
+    ``segs`` is the real step's :class:`~biped_pin.walking.kernel_dop853.Segments` (its times, sizes and
+    counts are read). With ``keep`` also every step's complex dense output (start states (n, 4), F (n, 7, 4))
+    for :func:`biped_pin.walking.kernel_step.sample`; returns (state at t_e, start states, F).
     """
+    re, im, par, alphas, binom = tables
+    seg_t, seg_h, nseg, n_first = segs.t, segs.h, segs.n, segs.n_first
     seg_y = np.zeros((nseg if keep else 0, 4), dtype=np.complex128)
     seg_f = np.zeros((nseg if keep else 0, 7, 4), dtype=np.complex128)
     y = x0.copy()
@@ -120,9 +124,9 @@ def touchdown_heights(re, im, st, states):
 
 
 @njit(cache=CACHE)
-def step_derivative(re, im, par, alphas, binom, st, x0, seg_t, seg_h, nseg, n_first, t_end, eps, keep=False):
-    """One complex-step direction of the one-step map (x0 complex; the tables, parameters and
-    Bezier coefficients real, or complex for a parameter direction).
+def step_derivative(tables, st, x0, segs, t_end, eps, keep=False):
+    """One complex-step direction of the one-step map (x0 complex; the :class:`~biped_pin.walking.kernel.Tables`
+    real, or complex for a parameter direction) through the real step's accepted steps ``segs``.
 
     Returns:
         (impact output (10,) complex: kernel.impact at the corrected state, whose imaginary
@@ -130,7 +134,8 @@ def step_derivative(re, im, par, alphas, binom, st, x0, seg_t, seg_h, nseg, n_fi
         complex; d t_e along the direction (real); with ``keep`` the complex dense output of
         every step (start states, F), else empty arrays).
     """
-    y, seg_y, seg_f = _propagate(re, im, par, alphas, binom, st, x0, seg_t, seg_h, nseg, n_first, t_end, keep)
+    y, seg_y, seg_f = _propagate(tables, st, x0, segs, t_end, keep)
+    re, im, par, alphas, binom = tables
     xr = y.real.copy()
     re_r, im_r, par_r, al_r = np.real(re).copy(), np.real(im).copy(), np.real(par).copy(), np.real(alphas).copy()
     work = np.empty((3, N_DYN))
@@ -144,6 +149,15 @@ def step_derivative(re, im, par, alphas, binom, st, x0, seg_t, seg_h, nseg, n_fi
     out = np.empty(10, dtype=np.complex128)
     impact(re, im, par, st, xe, out)
     return out, xe, dt / eps, seg_y, seg_f
+
+
+def recorded_steps(seg_t: np.ndarray, seg_h: np.ndarray, n_seg: int, n_first: int) -> Segments:
+    """A real step's accepted steps as :func:`step_derivative` reads them: start times, sizes and counts
+    (the states and dense output, which it does not read, empty)."""
+    return Segments(seg_t, seg_h, _NO_STATES, _NO_DENSE, int(n_seg), int(n_first))
+
+
+_NO_STATES, _NO_DENSE = np.empty((0, 4)), np.empty((0, 7, 4))
 
 
 def step_jacobian(packed: Packed, x0: np.ndarray, stance: str) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
@@ -162,11 +176,10 @@ def step_jacobian(packed: Packed, x0: np.ndarray, stance: str) -> tuple[np.ndarr
     """
     x0 = np.asarray(x0, dtype=float)
     st = packed.stance_index(stance)
-    out = walk_step(packed.re, packed.im, packed.par, packed.alphas, packed.binom, st, 0.0, x0)
-    code, t_end, imp, seg_t, seg_h, nseg, n_first = out[0], out[1], out[3], out[4], out[5], out[8], out[9]
+    code, t_end, _, imp, segs = walk_step(packed.tables, st, 0.0, x0)
     if code != OUT_TOUCHDOWN:
         raise ValueError(f"the step from {x0} does not end in a touchdown (outcome {code})")
-    jac, dt = directional_derivatives(packed, x0, st, np.eye(4), (seg_t, seg_h, nseg, n_first, float(t_end)))
+    jac, dt = directional_derivatives(packed, x0, st, np.eye(4), (segs.t, segs.h, segs.n, segs.n_first, float(t_end)))
     return np.array(imp[:4]), jac[:4], float(t_end), dt
 
 
@@ -183,12 +196,12 @@ def directional_derivatives(
     ((10, m) derivatives of :func:`biped_pin.walking.kernel_impact.impact`'s outputs, (m,) of t_e).
     """
     seg_t, seg_h, nseg, n_first, t_end = record
-    args = (packed.re, packed.im, packed.par, packed.alphas, packed.binom)  # real tables: state directions only
+    segs = recorded_steps(seg_t, seg_h, nseg, n_first)
     m = directions.shape[1]
     out = np.zeros((10, m))
     dt = np.zeros(m)
     for k in range(m):
         xc = x0 + 1j * EPS * directions[:, k]
-        o, _, dt[k], _, _ = step_derivative(*args, st, xc, seg_t, seg_h, nseg, n_first, t_end, EPS)
+        o, _, dt[k], _, _ = step_derivative(packed.tables, st, xc, segs, t_end, EPS)  # real tables: state directions
         out[:, k] = o.imag / EPS
     return out, dt

@@ -14,8 +14,9 @@ cuts the phase it falls in at its time: the velocity jump
 (:func:`biped_pin.walking.kernel_impact.push_jump`),
 the limits at the pushed state, then a fresh integration, as the reference route calls solve_ivp again.
 
-The dense output of every accepted step is kept (``seg_*`` arrays) so that the caller can
-sample the trajectory (:func:`sample`) exactly where the reference route samples it.
+The dense output of every accepted step is kept (a :class:`~biped_pin.walking.kernel_dop853.Segments`)
+so that the caller can sample the trajectory (:func:`sample`) exactly where the reference route samples it.
+The kernels take the model as one :class:`~biped_pin.walking.kernel.Tables`.
 """
 
 from __future__ import annotations
@@ -62,6 +63,8 @@ from biped_pin.walking.kernel_dop853 import (
     OUT_STEP_SIZE,
     OUT_THETA,
     OUT_TOUCHDOWN,
+    Segments,
+    Watch,
     _dense,
     _phase,
 )
@@ -69,13 +72,13 @@ from biped_pin.walking.kernel_impact import impact, push_jump
 
 
 @njit(cache=CACHE)
-def _limits_code(re, im, par, alphas, binom, st, x, min_base, direction, g):
+def _limits_code(tables, st, x, watch, g):
     """(outcome, event index) of a limit (CG1, CG2, CG3, base) broken at x, or a closed-loop failure
     there; (OUT_TOUCHDOWN, -1) when none (a broken limit never crosses zero: it is reported at once).
     The event functions at x go to ``g`` (N_EVENTS,)."""
     work = np.empty((3, N_DYN))
     out5 = np.empty(5)
-    status = events(re, im, par, alphas, binom, st, x, min_base, direction, work, out5, g)
+    status = events(tables, st, x, watch.min_base, watch.direction, work, out5, g)
     if status != ST_OK:
         return (OUT_CONTROL if status == ST_CONTROL else OUT_NONFINITE), -1
     for k in (EV_THETA, EV_NORMAL, EV_FRICTION, EV_BASE):
@@ -85,47 +88,44 @@ def _limits_code(re, im, par, alphas, binom, st, x, min_base, direction, g):
 
 
 @njit(cache=CACHE)
-def _pushed_phase(re, im, par, alphas, binom, st, t, x, t_final, active, dirs, min_base, direction, bufs, nseg, t_push):
+def _pushed_phase(tables, st, t, x, t_final, t_push, watch, segs):
     """:func:`_phase` to t_final, cut at the push time ``t_push`` when it comes first (inf: no push).
 
     At the cut the push's velocity jump is applied and the limits are checked at the pushed state,
     then a fresh :func:`_phase` goes on (as the reference route calls solve_ivp again). Returns
-    (outcome, event index or -1, t, x, bufs, nseg, pushed).
+    (outcome, event index or -1, t, x, segs, pushed).
     """
     pushed = False
     if t_push < t_final:
-        code, k, t, x, bufs, nseg = _phase(
-            re, im, par, alphas, binom, st, t, x, t_push, active, dirs, min_base, direction, bufs, nseg
-        )
+        code, k, t, x, segs = _phase(tables, st, t, x, t_push, watch, segs)
         if k >= 0 or code != OUT_NO_TOUCHDOWN:
-            return code, k, t, x, bufs, nseg, False
+            return code, k, t, x, segs, False
         x = x.copy()
-        push_jump(re, im, par, st, x)
+        push_jump(tables.re, tables.im, tables.par, st, x)
         pushed = True
-        code, k = _limits_code(re, im, par, alphas, binom, st, x, min_base, direction, np.empty(N_EVENTS))
+        code, k = _limits_code(tables, st, x, watch, np.empty(N_EVENTS))
         if code != OUT_TOUCHDOWN:
-            return code, k, t, x, bufs, nseg, True
-    code, k, t, x, bufs, nseg = _phase(
-        re, im, par, alphas, binom, st, t, x, t_final, active, dirs, min_base, direction, bufs, nseg
-    )
-    return code, k, t, x, bufs, nseg, pushed
+            return code, k, t, x, segs, True
+    code, k, t, x, segs = _phase(tables, st, t, x, t_final, watch, segs)
+    return code, k, t, x, segs, pushed
 
 
 @njit(cache=CACHE)
-def walk_step(re, im, par, alphas, binom, st, t0, x0):
-    """One step from the post-impact state x0 (4,) at t0 with stance index st.
+def walk_step(tables, st, t0, x0):
+    """One step of the model ``tables`` (a :class:`~biped_pin.walking.kernel.Tables`) from the
+    post-impact state x0 (4,) at t0 with stance index st.
 
     A push (``par[P_PUSH_X]``, ``par[P_PUSH_Z]`` not both 0) acts ``par[P_PUSH_T]`` after t0 (at once
     when 0, before the start-of-step checks); a push due after the step has ended is not applied.
 
     Returns:
-        (outcome, t_end, x_end (4,), impact_out (10,) (see kernel.impact; NaN unless
-        touchdown), seg_t, seg_h, seg_y, seg_f, n_seg, n_first) where the first ``n_first``
-        segments belong to the phase before touchdown was armed.
+        (outcome, t_end, x_end (4,), impact_out (10,) (see kernel.impact; NaN unless touchdown),
+        segments) where ``segments`` (a :class:`~biped_pin.walking.kernel_dop853.Segments`) holds the
+        accepted steps, the first ``n_first`` of the phase before touchdown was armed.
     """
+    re, im, par = tables.re, tables.im, tables.par
     cap = 256
-    bufs = (np.empty(cap), np.empty(cap), np.empty((cap, 4)), np.empty((cap, 7, 4)))
-    nseg = 0
+    segs = Segments(np.empty(cap), np.empty(cap), np.empty((cap, 4)), np.empty((cap, 7, 4)), 0, 0)
     imp = np.full(10, np.nan)
     work = np.empty((3, N_DYN))
     direction = 1.0 if par[P_TMINUS] - par[P_TPLUS] >= 0.0 else -1.0
@@ -139,53 +139,54 @@ def walk_step(re, im, par, alphas, binom, st, t0, x0):
             t_push = t0 + par[P_PUSH_T]
         else:
             push_jump(re, im, par, st, x)
-    g = np.empty(N_EVENTS)
-    code, k = _limits_code(re, im, par, alphas, binom, st, x, min_base, direction, g)
-    if code != OUT_TOUCHDOWN:
-        return code, t0, x, imp, bufs[0], bufs[1], bufs[2], bufs[3], nseg, 0
     dirs = np.full(N_EVENTS, -1.0)
     dirs[EV_ARMED] = 1.0
+    until_armed = np.ones(N_EVENTS, dtype=np.bool_)
+    until_armed[EV_TOUCHDOWN] = False
+    armed = np.ones(N_EVENTS, dtype=np.bool_)
+    armed[EV_ARMED] = False
+    armed[1] = False  # scuff is not watched once touchdown is armed
+    first = Watch(until_armed, dirs, min_base, direction)
+    g = np.empty(N_EVENTS)
+    code, k = _limits_code(tables, st, x, first, g)
+    if code != OUT_TOUCHDOWN:
+        return code, t0, x, imp, segs
     t_final = t0 + par[P_MAX_T]
     t = t0
-    n_first = 0
     if g[EV_ARMED] < 0.0:
-        active = np.ones(N_EVENTS, dtype=np.bool_)
-        active[EV_TOUCHDOWN] = False
-        code, k, t, x, bufs, nseg, pushed = _pushed_phase(
-            re, im, par, alphas, binom, st, t, x, t_final, active, dirs, min_base, direction, bufs, nseg, t_push
-        )
+        code, k, t, x, segs, pushed = _pushed_phase(tables, st, t, x, t_final, t_push, first, segs)
         if pushed:
             t_push = np.inf
-        n_first = nseg
+        segs = Segments(segs.t, segs.h, segs.y, segs.f, segs.n, segs.n)  # n_first: this phase's steps
         if k != EV_ARMED:
             out = code if k < 0 else _EVENT_OUT[k]
-            return out, t, x, imp, bufs[0], bufs[1], bufs[2], bufs[3], nseg, n_first
-    active = np.ones(N_EVENTS, dtype=np.bool_)
-    active[EV_ARMED] = False
-    active[1] = False  # scuff is not watched once touchdown is armed
-    code, k, t, x, bufs, nseg, _ = _pushed_phase(
-        re, im, par, alphas, binom, st, t, x, t_final, active, dirs, min_base, direction, bufs, nseg, t_push
+            return out, t, x, imp, segs
+    code, k, t, x, segs, _ = _pushed_phase(
+        tables, st, t, x, t_final, t_push, Watch(armed, dirs, min_base, direction), segs
     )
     if k < 0:
-        return code, t, x, imp, bufs[0], bufs[1], bufs[2], bufs[3], nseg, n_first
+        return code, t, x, imp, segs
     out = _EVENT_OUT[k]
     if k == EV_TOUCHDOWN:
         impact(re, im, par, st, x, imp)
         for j in range(10):
             if not math.isfinite(imp[j]):
                 out = OUT_NONFINITE
-    return out, t, x, imp, bufs[0], bufs[1], bufs[2], bufs[3], nseg, n_first
+    return out, t, x, imp, segs
 
 
 @njit(cache=CACHE)
-def sample(re, im, par, alphas, binom, st, times, seg_t, seg_h, seg_y, seg_f, nseg, n_first, x_end):
-    """States (n + 1, 4), torque (n + 1,) and GRF (n + 1, 2) at ``times`` (n,) then at x_end.
+def sample(tables, st, times, segs, x_end):
+    """States (n + 1, 4), torque (n + 1,) and GRF (n + 1, 2) at ``times`` (n,) then at x_end, from
+    a step's :class:`~biped_pin.walking.kernel_dop853.Segments`.
 
     A time t up to the arming of touchdown is read from the first phase's segments (when it
     has any), later ones
     from the second phase's, each from the segment whose start precedes t (scipy's
     OdeSolution). Torque and GRF are NaN where the closed loop fails.
     """
+    re, im, par, alphas, binom = tables
+    seg_t, seg_h, seg_y, seg_f, nseg, n_first = segs
     n = times.size
     states = np.empty((n + 1, 4), dtype=x_end.dtype)  # complex for a complex-step run
     u = np.empty(n + 1, dtype=x_end.dtype)

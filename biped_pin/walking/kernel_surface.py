@@ -20,20 +20,22 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from biped_pin.walking.kernel import CACHE, P_GX, P_GZ, P_TMINUS, P_TPLUS, Packed, bezier
+from biped_pin.walking.kernel import CACHE, P_GX, P_GZ, P_TMINUS, P_TPLUS, Packed, Tables, bezier
 from biped_pin.walking.kernel_door import impact_velocity_map
 
 FloatArray = NDArray[np.float64]
 
 
 @njit(cache=CACHE)
-def _zero_dynamics_terms(re, im, par, alphas, binom, st, theta):
-    """kappa = 1/(D_21 h_d' + D_22) and dsigma_2/dt = -dV/dq_m on the surface q_i = h_d(theta),
-    over the grid theta (n,) (the loop of :func:`biped_pin.zero_dynamics.zero_dynamics`).
+def _zero_dynamics_terms(tables, st, theta):
+    """kappa = 1/(D_21 h_d' + D_22) and dsigma_2/dt = -dV/dq_m on the surface q_i = h_d(theta) of the
+    model ``tables`` (a :class:`~biped_pin.walking.kernel.Tables`), over the grid theta (n,) (the loop of
+    :func:`biped_pin.zero_dynamics.zero_dynamics`).
 
     Only the values of the rows D_12, D_22, M w_x, M w_z (1, 2, 5, 6) are summed, orders in the
     outer loop and the grid points in the inner one, so that the inner loop vectorises.
     """
+    re, im, par, alphas, binom = tables
     n = theta.size
     span = par[P_TMINUS] - par[P_TPLUS]
     gx, gz = par[P_GX], par[P_GZ]
@@ -69,10 +71,12 @@ def _zero_dynamics_terms(re, im, par, alphas, binom, st, theta):
 
 
 @njit(cache=CACHE, nogil=True)
-def _integrand_rows(re, im, par, alphas, binom, st, theta, inv_kappa, rate):  # pragma: no cover - compiled
-    """1/kappa and dsigma_2/dt for each row of ``alphas`` (the kernel's loop per shape)."""
-    for s in range(alphas.shape[0]):
-        k, r = _zero_dynamics_terms(re, im, par, alphas[s], binom, st, theta)
+def _integrand_rows(tables, shapes, st, theta, inv_kappa, rate):  # pragma: no cover - compiled
+    """1/kappa and dsigma_2/dt for each row of ``shapes`` (S, M + 1), the Bezier coefficients replacing
+    the ``alphas`` of ``tables`` (the kernel's loop per shape)."""
+    re, im, par, _, binom = tables
+    for s in range(shapes.shape[0]):
+        k, r = _zero_dynamics_terms(Tables(re, im, par, shapes[s], binom), st, theta)
         for p in range(theta.size):
             inv_kappa[s, p] = 1.0 / k[p]
             rate[s, p] = r[p]
@@ -83,9 +87,7 @@ def zero_dynamics_integrands(packed: Packed, stance: str, theta: FloatArray) -> 
     grid = np.ascontiguousarray(theta, dtype=float)
     if grid.ndim != 1:
         raise ValueError(f"zero_dynamics_integrands: theta must be (n,), got shape {grid.shape}")
-    result: tuple[FloatArray, FloatArray] = _zero_dynamics_terms(
-        packed.re, packed.im, packed.par, packed.alphas, packed.binom, packed.stance_index(stance), grid
-    )
+    result: tuple[FloatArray, FloatArray] = _zero_dynamics_terms(packed.tables, packed.stance_index(stance), grid)
     return result
 
 
@@ -101,9 +103,7 @@ def surface_integrands(
         )
     inv = np.empty((alphas.shape[0], theta.size))
     rate = np.empty_like(inv)
-    _integrand_rows(
-        packed.re, packed.im, packed.par, alphas, packed.binom, packed.stance_index(stance), theta, inv, rate
-    )
+    _integrand_rows(packed.tables, alphas, packed.stance_index(stance), theta, inv, rate)
     return inv, rate
 
 

@@ -217,17 +217,19 @@ def rollout(
     ext = np.full((n, steps, kr.N_EXTREMES), np.nan)
     count = min(thread_count(threads), max(1, math.ceil(n / BLOCK)))
     args = (
-        *(packed.re, packed.im, pars, packed.alphas, packed.binom, st0, starts),
-        *(mu, sched.ground_height, sched.velocity_jump, sched.push, sched.push_time, float(check_dt)),
+        packed.tables,
+        kr.Walks(pars, st0, starts),
+        kr.Schedule(mu, sched.ground_height, sched.velocity_jump, sched.push, sched.push_time),
+        float(check_dt),
     )
-    outputs = (code, post, pre, times, lengths, ext)
+    outputs = kr.Records(code, post, pre, times, lengths, ext)
     blocks = [(i, min(i + BLOCK, n)) for i in range(0, n, BLOCK)]
     if count == 1:
         for first, last in blocks:
-            kr.walk_range(*args, first, last, *outputs)
+            kr.walk_range(*args, first, last, outputs)
     else:
         with cf.ThreadPoolExecutor(count, thread_name_prefix="biped_pin-rollout") as pool:
-            for future in [pool.submit(kr.walk_range, *args, first, last, *outputs) for first, last in blocks]:
+            for future in [pool.submit(kr.walk_range, *args, first, last, outputs) for first, last in blocks]:
                 future.result()
     return RolloutResult(
         outcome=_frozen(code),
