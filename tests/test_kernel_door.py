@@ -110,10 +110,9 @@ MAX_KERNEL_PARAMETERS = 8
 
 #: njit functions allowed more, with why.
 MANY_PARAMETERS: dict[str, str] = {
-    # Both run at every stage of every integrator step: they take the model's five arrays unpacked,
-    # their callers unpack the Tables once per call of theirs (a tuple per evaluation measured slower).
+    # The right-hand side, run at every integrator stage: it takes the model's five arrays unpacked (its
+    # callers unpack the Tables), the form scripts/benchmark.py and test_kernel.py time and test it in.
     "kernel.py:closed_loop": "the closed-loop right-hand side, per evaluation",
-    "kernel_dop853.py:_f": "the state derivative around closed_loop, per evaluation",
 }
 
 

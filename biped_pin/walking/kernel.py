@@ -304,7 +304,7 @@ def closed_loop(re, im, par, alphas, binom, st, x, work, out):
     (3, 11) receives the plant's table sample (rows of dynamics.tabulated). With ``par[P_NOMINAL]``
     the computed torque cancels the controller's own tables (stance index ``st + NOMINAL_OFFSET``)
     instead of the plant's. Returns a status code. The model comes as the five arrays of :class:`Tables`,
-    unpacked: this runs at every right-hand side evaluation, its callers unpack the tuple once per call.
+    unpacked: the one kernel over 8 parameters, the per-evaluation form the RHS benchmark and tests call.
     """
     a0, a1, bu0, bu1 = _affine(re, im, par, st, x, work)
     w0x, w0z, w1x, w1z, w2x, w2z = work[0, 5], work[0, 6], work[1, 5], work[1, 6], work[2, 5], work[2, 6]

@@ -92,9 +92,9 @@ class Scratch(NamedTuple):
 
 
 @njit(cache=CACHE)
-def _f(re, im, par, alphas, binom, st, y, work, out5, dy):
-    """State derivative dy (4,) and the closed-loop status (the model's arrays unpacked, as
-    :func:`~biped_pin.walking.kernel.closed_loop`: called at every stage of every step)."""
+def _f(tables, st, y, work, out5, dy):
+    """State derivative dy (4,) and the closed-loop status."""
+    re, im, par, alphas, binom = tables
     status = closed_loop(re, im, par, alphas, binom, st, y, work, out5)
     dy[0] = y[2]
     dy[1] = y[3]
@@ -229,7 +229,7 @@ def _phase(tables, st, t0, y0, t_bound, watch, segs):
 
     Returns (outcome, event index or -1, t, y, segs).
     """
-    re, im, par, alphas, binom = tables
+    par = tables.par
     seg_t, seg_h, seg_y, seg_f, nseg, n_first = segs
     active, dirs, min_base, direction = watch
     rtol, atol = par[P_RTOL], par[P_ATOL]
@@ -240,7 +240,7 @@ def _phase(tables, st, t0, y0, t_bound, watch, segs):
     y = y0.copy()
     t = t0
     f = np.empty(4)
-    status = _f(re, im, par, alphas, binom, st, y, work, out5, f)
+    status = _f(tables, st, y, work, out5, f)
     if status != ST_OK:
         code = OUT_CONTROL if status == ST_CONTROL else OUT_NONFINITE
         return code, -1, t, y, Segments(seg_t, seg_h, seg_y, seg_f, nseg, n_first)
@@ -252,7 +252,7 @@ def _phase(tables, st, t0, y0, t_bound, watch, segs):
     h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
     h0 = min(h0, interval)
     f1 = np.empty(4)
-    _f(re, im, par, alphas, binom, st, y + h0 * f, work, out5, f1)
+    _f(tables, st, y + h0 * f, work, out5, f1)
     d2 = _rms((f1 - f) / scale) / h0
     if d1 <= 1e-15 and d2 <= 1e-15:
         h1 = max(1e-6, h0 * 1e-3)
@@ -289,7 +289,7 @@ def _phase(tables, st, t0, y0, t_bound, watch, segs):
                 k_ext[0, j] = f[j]
             for s in range(1, _N_STAGES):
                 _stage_state(k_ext, s, y, h, stage)
-                status = _f(re, im, par, alphas, binom, st, stage, work, out5, dy)
+                status = _f(tables, st, stage, work, out5, dy)
                 if status != ST_OK:
                     code = OUT_CONTROL if status == ST_CONTROL else OUT_NONFINITE
                     return code, -1, t, y, Segments(seg_t, seg_h, seg_y, seg_f, nseg, n_first)
@@ -299,7 +299,7 @@ def _phase(tables, st, t0, y0, t_bound, watch, segs):
                 for r in range(_N_STAGES):
                     acc += k_ext[r, j] * _B[r]
                 y_new[j] = y[j] + h * acc
-            status = _f(re, im, par, alphas, binom, st, y_new, work, out5, dy)
+            status = _f(tables, st, y_new, work, out5, dy)
             if status != ST_OK:
                 code = OUT_CONTROL if status == ST_CONTROL else OUT_NONFINITE
                 return code, -1, t, y, Segments(seg_t, seg_h, seg_y, seg_f, nseg, n_first)
@@ -329,7 +329,7 @@ def _phase(tables, st, t0, y0, t_bound, watch, segs):
         # dense output (three extra stages)
         for s in range(_N_STAGES + 1, 16):
             _stage_state(k_ext, s, y, h, stage)
-            status = _f(re, im, par, alphas, binom, st, stage, work, out5, dy)
+            status = _f(tables, st, stage, work, out5, dy)
             if status != ST_OK:
                 code = OUT_CONTROL if status == ST_CONTROL else OUT_NONFINITE
                 return code, -1, t, y, Segments(seg_t, seg_h, seg_y, seg_f, nseg, n_first)

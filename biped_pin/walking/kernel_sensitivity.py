@@ -51,7 +51,6 @@ def _propagate(tables, st, x0, segs, t_end, keep):
     counts are read). With ``keep`` also every step's complex dense output (start states (n, 4), F (n, 7, 4))
     for :func:`biped_pin.walking.kernel_step.sample`; returns (state at t_e, start states, F).
     """
-    re, im, par, alphas, binom = tables
     seg_t, seg_h, nseg, n_first = segs.t, segs.h, segs.n, segs.n_first
     seg_y = np.zeros((nseg if keep else 0, 4), dtype=np.complex128)
     seg_f = np.zeros((nseg if keep else 0, 7, 4), dtype=np.complex128)
@@ -70,24 +69,24 @@ def _propagate(tables, st, x0, segs, t_end, keep):
         t_stop = seg_t[n_first] if (phase == 0 and n_first < nseg) else t_end
         for j in range(lo, hi):
             h = seg_h[j]
-            _f(re, im, par, alphas, binom, st, y, work, out5, dy)
+            _f(tables, st, y, work, out5, dy)
             k_ext[0] = dy
             for s in range(1, _N_STAGES):
                 _stage_state(k_ext, s, y, h, stage)
-                _f(re, im, par, alphas, binom, st, stage, work, out5, dy)
+                _f(tables, st, stage, work, out5, dy)
                 k_ext[s] = dy
             for c in range(4):
                 acc = 0.0j
                 for r in range(_N_STAGES):
                     acc += k_ext[r, c] * _B[r]
                 y_new[c] = y[c] + h * acc
-            _f(re, im, par, alphas, binom, st, y_new, work, out5, dy)
+            _f(tables, st, y_new, work, out5, dy)
             k_ext[_N_STAGES] = dy
             last = j == hi - 1
             if last or keep:
                 for s in range(_N_STAGES + 1, 16):
                     _stage_state(k_ext, s, y, h, stage)
-                    _f(re, im, par, alphas, binom, st, stage, work, out5, dy)
+                    _f(tables, st, stage, work, out5, dy)
                     k_ext[s] = dy
                 _dense_coefficients(k_ext, y, y_new, h, f_mat)
                 if keep:
