@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from biped_pin.walking import kernel_impact as _impact
 from biped_pin.walking import kernel_sensitivity as _ks
 from biped_pin.walking import kernel_step as _step
-from biped_pin.walking.kernel import N_DYN, P_PUSH_X, P_PUSH_Z, Packed, Tables, fourier
+from biped_pin.walking.kernel import P_PUSH_X, P_PUSH_Z, Packed, Tables
 from biped_pin.walking.kernel_dop853 import Segments
 
 FloatArray = NDArray[np.float64]
@@ -198,34 +198,17 @@ def step_derivative(
 
 
 def push_jump_of(packed: Packed, stance: str, state: Array, impulse: tuple[float, float]) -> Array:
-    """``state`` (4,) after the velocity jump of ``impulse`` (x, z) [N s] at the base origin, ``stance`` pinned.
-
-    Real arguments run :func:`biped_pin.walking.kernel_impact.push_jump` itself (the walks' push at a
-    step's start); a complex pack or state runs the same formula on complex numbers (that kernel's
-    work array is real), the complex step's extension of the jump.
-    """
+    """``state`` (4,) after the velocity jump of ``impulse`` (x, z) [N s] at the base origin, ``stance`` pinned
+    (:func:`biped_pin.walking.kernel_impact.push_jump`; complex for a complex pack or state: the
+    complex step's extension of the jump)."""
     x = _state("push_jump_of: state", state)
-    st = packed.stance_index(stance)
-    if not any(np.iscomplexobj(a) for a in (x, packed.re, packed.im)):
-        par = packed.par.copy()
-        par[P_PUSH_X], par[P_PUSH_Z] = float(impulse[0]), float(impulse[1])
-        out = x.copy()
-        _impact.push_jump(packed.re, packed.im, par, st, out)
-        return out
-    x = x.astype(complex)
-    work = np.empty((3, N_DYN), dtype=complex)
-    fourier(packed.re[st].astype(complex), packed.im[st].astype(complex), 0, N_DYN, x[0], work)
-    d11, d12, d22 = work[0, 0], work[0, 1], work[0, 2]
-    cm, sm = np.cos(x[1]), np.sin(x[1])
-    # Columns of the base origin's Jacobian (ground frame), as push_jump has them.
-    c0x, c0z = cm * work[1, 9] - sm * work[1, 10], sm * work[1, 9] + cm * work[1, 10]
-    c1x, c1z = -cm * work[0, 10] - sm * work[0, 9], -sm * work[0, 10] + cm * work[0, 9]
-    ix, iz = float(impulse[0]), float(impulse[1])
-    r0, r1 = c0x * ix + c0z * iz, c1x * ix + c1z * iz
-    det = d11 * d22 - d12 * d12
-    x[2] += (d22 * r0 - d12 * r1) / det
-    x[3] += (d11 * r1 - d12 * r0) / det
-    return x
+    dtype = np.result_type(x.dtype, packed.re.dtype, packed.par.dtype)
+    par = packed.par.astype(dtype, copy=True)
+    par[P_PUSH_X], par[P_PUSH_Z] = float(impulse[0]), float(impulse[1])
+    out = x.astype(dtype, copy=True)
+    _impact.push_jump(packed.re.astype(dtype, copy=False), packed.im.astype(dtype, copy=False), par,
+                      packed.stance_index(stance), out)  # fmt: skip
+    return out
 
 
 __all__ = [

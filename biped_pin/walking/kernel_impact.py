@@ -115,9 +115,10 @@ def push_jump(re, im, par, st, x):
 
     The impulse acts at the base origin with the stance foot pinned (its reaction has no moment
     about the foot and does no work): :math:`D(q)\,\Delta\dot q = J_b(q)^T \iota`, J_b the base
-    origin's Jacobian (ground frame), from the plant's tables of stance index ``st``.
+    origin's Jacobian (ground frame), from the plant's tables of stance index ``st``. Complex tables
+    or a complex x (the complex step) give the complex jump: x must then be complex.
     """
-    work = np.empty((3, N_DYN))
+    work = np.zeros((3, N_DYN)) + 0.0 * (x[0] + re[st, 0, 0])  # complex when either is
     fourier(re[st], im[st], 0, N_DYN, x[0], work)
     d11, d12, d22 = work[0, 0], work[0, 1], work[0, 2]
     cm, sm = np.cos(x[1]), np.sin(x[1])
