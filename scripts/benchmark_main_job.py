@@ -1,8 +1,8 @@
 """Times the main job (``biped-pin reproduce``, with its studies) on this machine.
 
 Usage: ``python scripts/benchmark_main_job.py [--runs N] [--no-studies | --both [--write-docs]]``.
-Headless; writes into a temporary folder that it removes. Prints the wall time, the CPU time of
-this process and of its study workers, the load average before and after (the machine may be
+Headless; writes into a temporary folder that it removes. Every run is a fresh process. Prints the
+wall time, the CPU time of the runs (their processes and study workers), the load average before and after (the machine may be
 shared), and the studies' own timing from results.json: their wall time, the sum of the points'
 times in their workers (wall and CPU) and the serial-equivalent ratio (summed point time /
 studies' wall). ``--both`` times, in the same run, the job with its studies and with ``--no-studies``,
@@ -18,13 +18,13 @@ import json
 import os
 import resource
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 from speed_tables import Table, machine_line, write
-
-from biped_pin.app.cli.main import main
 
 #: ``--both``'s modes: the whole job with and without its studies, and the paper's chain alone (no robust
 #: gait, no envelope: what the main job was when its speed target was set) with and without them.
@@ -37,11 +37,18 @@ BOTH_MODES: dict[str, tuple[str, ...]] = {
 
 
 def run_once(out: Path, flags: tuple[str, ...] = ()) -> float:
+    """Wall time of one ``biped-pin reproduce`` in a fresh process (imports and the numba cache's load
+    included, as a user runs it; no cache of an earlier run in this process helps it)."""
     started = time.perf_counter()
-    code = main(["-q", "reproduce", "--out", str(out), *flags])
+    done = subprocess.run(
+        [sys.executable, "-m", "biped_pin.app.cli.main", "-q", "reproduce", "--out", str(out), *flags],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     elapsed = time.perf_counter() - started
-    if code != 0:
-        raise SystemExit(f"reproduce failed with exit code {code}")
+    if done.returncode != 0:
+        raise SystemExit(f"reproduce failed with exit code {done.returncode}: {done.stderr.strip()[-500:]}")
     return elapsed
 
 
@@ -97,12 +104,10 @@ def main_benchmark(argv: list[str] | None = None) -> int:
     measured = {label: _timed(args.runs, flags) for label, flags in modes.items()}
     for label, (times, results) in measured.items():
         _report(label, times, results)
-    own = resource.getrusage(resource.RUSAGE_SELF)
-    workers = resource.getrusage(resource.RUSAGE_CHILDREN)
+    runs = resource.getrusage(resource.RUSAGE_CHILDREN)
     print(
-        f"CPU over all runs: this process {own.ru_utime + own.ru_stime:.1f} s, study workers "
-        f"{workers.ru_utime + workers.ru_stime:.1f} s; load average (1 min) {load_before[0]:.1f} before, "
-        f"{os.getloadavg()[0]:.1f} after"
+        f"CPU over all runs (their processes and study workers): {runs.ru_utime + runs.ru_stime:.1f} s; "
+        f"load average (1 min) {load_before[0]:.1f} before, {os.getloadavg()[0]:.1f} after"
     )
     if args.write_docs:
         command = f"python scripts/benchmark_main_job.py --runs {args.runs} --both"
