@@ -63,6 +63,21 @@ def test_walk_step_sample_and_heights_equal_the_raw_kernel(packed):
     assert abs(heights[-1]) <= 1e-9  # the step ends at the swing foot's touchdown
 
 
+def test_the_step_door_gets_a_plain_tuple_from_the_kernel(packed):
+    """A named tuple returned to Python is boxed by running its class's __new__: a signal's exception
+    there crashed the process (SIGSEGV on SIGTERM during a long simulate, under load). The entry
+    point the door calls returns the segments as a plain tuple, with the named walk_step's values."""
+    st = packed.stance_index("a")
+    flat = kstep.walk_step_plain(packed.tables, st, 0.0, X0)
+    assert type(flat[4]) is tuple and not hasattr(flat[4], "_fields")
+    named = kstep.walk_step(packed.tables, st, 0.0, X0)
+    assert flat[0] == named[0] and flat[1] == named[1]
+    n = named[4].n
+    assert flat[4][4:] == (n, named[4].n_first)
+    for a, b in zip(flat[4][:4], named[4][:4], strict=True):
+        assert np.array_equal(a[:n], b[:n])  # the rows used (the buffers' tails are not written)
+
+
 def test_impact_of_and_the_complex_step_equal_the_raw_kernel(packed):
     step = door.walk_step(packed, "a", 0.0, X0)
     raw = np.empty(10)

@@ -75,7 +75,7 @@ def _state(name: str, x: Array, rows: bool = False) -> Array:
 def walk_step(packed: Packed, stance: str, t0: float, x0: Array) -> StepResult:
     """One closed-loop step from the post-impact state ``x0`` (4,) at ``t0`` [s], ``stance`` on the ground."""
     x = _state("walk_step: x0", x0)
-    code, t_end, x_end, imp, segs = _step.walk_step(packed.tables, packed.stance_index(stance), float(t0), x)
+    code, t_end, x_end, imp, segs = _step.walk_step_plain(packed.tables, packed.stance_index(stance), float(t0), x)
     seg_t, seg_h, seg_y, seg_f, n_seg, n_first = segs
     return StepResult(int(code), float(t_end), x_end, imp, seg_t, seg_h, seg_y, seg_f, int(n_seg), int(n_first))
 

@@ -176,6 +176,17 @@ def walk_step(tables, st, t0, x0):
 
 
 @njit(cache=CACHE)
+def walk_step_plain(tables, st, t0, x0):
+    """:func:`walk_step` for callers in Python: the segments as a plain tuple (t, h, y, f, n, n_first).
+
+    Boxing a named tuple runs Python code (its class's ``__new__``); a signal's exception raised there
+    leaves numba's boxing a NULL object and the process dies (SIGSEGV, measured under load: the stop
+    on SIGTERM during a long ``simulate``). A plain tuple is boxed in C."""
+    code, t_end, x_end, imp, s = walk_step(tables, st, t0, x0)
+    return code, t_end, x_end, imp, (s.t, s.h, s.y, s.f, s.n, s.n_first)
+
+
+@njit(cache=CACHE)
 def sample(tables, st, times, segs, x_end):
     """States (n + 1, 4), torque (n + 1,) and GRF (n + 1, 2) at ``times`` (n,) then at x_end, from
     a step's :class:`~biped_pin.walking.kernel_dop853.Segments`.
