@@ -215,12 +215,9 @@ def gait_sensitivities(
     r = setting.walk(np.array(x0), Disturbances(ground_height=ground), steps=1, rtol=LINEARISATION_TOL)
     if np.any(r.steps_completed < 1):
         raise RobustnessError(f"gait sensitivity: a one-step walk near the fixed point failed ({r.reasons})")
-    post = _section(r.post_impact_states[:, 0])
     y = np.column_stack([r.step_time[:, 0], r.step_length[:, 0]])
     c = np.column_stack([(y[2 * j] - y[2 * j + 1]) / (2.0 * hs[j]) for j in range(3)])
-    dz = post[6] - post[7]
-    dz[0] = math.remainder(dz[0], 2.0 * math.pi)
-    b_height, d_height = dz / (2.0 * HEIGHT_STEP), (y[6] - y[7]) / (2.0 * HEIGHT_STEP)
+    b_height, d_height = _difference((r, 6), (r, 7), HEIGHT_STEP, "a")
     jump = push_velocity_jump(setting.model, setting.state, setting.stance, 1.0)
     b_push = np.array([0.0, jump[0], jump[1]])
     cases = [("ground_height", "m", b_height, d_height), ("push", "N s", a @ b_push, c @ b_push)]
