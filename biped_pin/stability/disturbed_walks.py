@@ -26,9 +26,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from biped_pin._common import readonly
-from biped_pin.dynamics.tabulated import TabulatedModel
+from biped_pin.dynamics.tabulated import TabulatedModel, tabulate
 from biped_pin.errors import RobustnessError
-from biped_pin.walking.control import Controller
+from biped_pin.mechanism.design import BipedDesign
+from biped_pin.model.walker_build import paper_walker
+from biped_pin.walking.control import ComputedTorque, Controller
 from biped_pin.walking.disturbances import Disturbances
 from biped_pin.walking.rollout import RolloutResult, rollout
 from biped_pin.walking.trajectory import SimulationOptions, StopReason
@@ -95,6 +97,13 @@ class WalkSetting:
     def starts(self, n: int) -> FloatArray:
         """n copies of x* (n, 4), to be changed in place."""
         return np.tile(np.asarray(self.state, dtype=float), (n, 1))
+
+    def on_plant(self, design: BipedDesign, controller: ComputedTorque, femur: float, tibia: float) -> WalkSetting:
+        """These walks on a plant with ``design``'s femur and tibia masses times ``femur`` and ``tibia``,
+        the computed torque keeping this setting's model (model error: the plant's orbit is its own)."""
+        m = design.masses
+        plant = replace(design, masses=replace(m, femur=femur * m.femur, tibia=tibia * m.tibia))
+        return replace(self, model=tabulate(paper_walker(plant)), controller=replace(controller, model=self.model))
 
 
 @dataclass(frozen=True)

@@ -34,16 +34,14 @@ the disturbance's, by central differences of one-step rollouts at integrator tol
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from biped_pin._common import readonly
-from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.errors import RobustnessError
 from biped_pin.mechanism.design import BipedDesign
-from biped_pin.model.walker_build import paper_walker
 from biped_pin.stability.disturbed_walks import WalkSetting, push_velocity_jump
 from biped_pin.stability.poincare import ReturnMap
 from biped_pin.walking.control import ComputedTorque
@@ -171,15 +169,13 @@ def _model_errors(
     setting: WalkSetting, design: BipedDesign, controller: ComputedTorque
 ) -> list[tuple[str, FloatArray, FloatArray]]:
     """(name, B, D) of each mass group's plant / model factor, the controller keeping the nominal model."""
-    own = replace(controller, model=setting.model)
     x0 = np.asarray([setting.state], float)
     out = []
     for group in ("femur", "tibia"):
         walks = []
         for f in (1.0 + MASS_STEP, 1.0 - MASS_STEP):
-            m = design.masses
-            plant = replace(design, masses=replace(m, **{group: f * getattr(m, group)}))
-            on_plant = replace(setting, model=tabulate(paper_walker(plant)), controller=own)
+            factors = (f, 1.0) if group == "femur" else (1.0, f)
+            on_plant = setting.on_plant(design, controller, *factors)
             walks.append((on_plant.walk(x0, steps=1, rtol=LINEARISATION_TOL), 0))
         out.append((f"{group} mass", *_difference(walks[0], walks[1], MASS_STEP, f"a {group}-mass")))
     return out

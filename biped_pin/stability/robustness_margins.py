@@ -33,9 +33,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from biped_pin.dynamics.tabulated import tabulate
 from biped_pin.mechanism.design import BipedDesign
-from biped_pin.model.walker_build import paper_walker
 from biped_pin.stability.disturbed_walks import Survival, WalkSetting, push_velocity_jump, survival
 from biped_pin.walking.control import ComputedTorque, Controller
 from biped_pin.walking.disturbances import Disturbances
@@ -186,10 +184,7 @@ def _model_kinds(setting: WalkSetting, design: BipedDesign, controller: Controll
     def plant(sign: float) -> Callable[[float], WalkSetting]:
         def build(s: float) -> WalkSetting:
             f = 1.0 + sign * s
-            m = design.masses
-            heavy = replace(design, masses=replace(m, femur=f * m.femur, tibia=f * m.tibia))
-            own = replace(controller, model=setting.model)  # the controller keeps the nominal model
-            return replace(setting, model=tabulate(paper_walker(heavy)), controller=own, threads=1)
+            return replace(setting.on_plant(design, controller, f, f), threads=1)
 
         return build
 
